@@ -12,7 +12,8 @@ from turboelectric.electrical.network import MOTOR_RATED_W
 from turboelectric.solvers.starc_steady import solve_starc_steady
 from turboelectric.solvers.transient import check_transient, simulate
 from turboelectric.systems.gtf_design import design_gtf
-from turboelectric.systems.operating import baseline_starc_inputs
+from turboelectric.systems.envelope import POWER_SETTINGS_NFC_PCT
+from turboelectric.systems.operating import baseline_inputs, baseline_starc_inputs
 from turboelectric.systems.parameters import END_OF_LIFE
 from turboelectric.systems.starc_abl import build_starc_design, starc_plant
 from turboelectric.systems.tailfan_design import design_tailfan
@@ -76,6 +77,34 @@ def test_one_string_open_the_other_carries_at_least_half(design, cruise):
     assert float(o.tailfan.P_motors) >= 0.5 * required
     assert float(o.string2.P_generator_shaft) == 0.0 and float(o.string2.I_cable) == 0.0
     assert float(o.gtf2.P_LP_ext) == 0.0 and float(o.gtf1.P_LP_ext) > float(cruise.outputs.gtf1.P_LP_ext)
+
+
+def test_one_gtf_at_idle_the_other_string_carries_at_least_half(design, cruise):
+    # GTF2 pulled back to idle (the lowest power setting of the envelope, with its idle VBV);
+    # the tail-fan controller moves the demand to string 1, up to motor 1's rating, and
+    # leaves generator 2 unloaded
+    required = float(cruise.outputs.tailfan.P_motors)
+    available = min(required, MOTOR_RATED_W)
+    alt, mach, nfc = CRUISE
+    idle = float(np.min(POWER_SETTINGS_NFC_PCT))
+    inp = baseline_starc_inputs(alt, mach, nfc, P_LP_ext_guess=available / 0.88)
+    idle_gtf = baseline_inputs(alt, mach, idle)
+    inp = dataclasses.replace(inp, gtf2=dataclasses.replace(
+        idle_gtf, P_LP_ext=jnp.asarray(0.0), LP_ext_max_fraction=jnp.asarray(1.0)))
+    res = solve_starc_steady(design, inp, gtf_nfc_pct=[nfc, idle], tf_power_W=available, motor_share=[1.0, 0.0])
+    o = res.outputs
+    assert all(np.all(np.isfinite(np.asarray(v))) for v in jax.tree_util.tree_leaves(o))
+    assert float(o.string1.P_motor_shaft) >= 0.5 * required
+    np.testing.assert_allclose(float(o.tailfan.P_motors), available, rtol=1e-9)
+    assert float(o.gtf2.P_LP_ext) == 0.0
+    np.testing.assert_allclose(float(o.gtf2.Nfc_pct), idle, rtol=1e-8)
+    # the loaded engine burns more than at the shared cruise point; the idle one far less
+    assert float(o.gtf1.Wf) > float(cruise.outputs.gtf1.Wf) > 1.5 * float(o.gtf2.Wf)
+
+
+def test_motor_share_outside_0_to_1_is_refused(design, cruise):
+    with pytest.raises(ValueError, match="motor_share"):
+        solve_starc_steady(design, cruise.inputs, gtf_nfc_pct=[90.0, 90.0], tf_power_W=2.0e6, motor_share=[1.2, 0.0])
 
 
 _sim = jax.jit(lambda d, s0, x0, U: simulate(starc_plant, d, s0, x0, U, DT))

@@ -1,4 +1,5 @@
-"""Convergent nozzle (choked and unchoked) and the static state of a stream in a known area.
+"""Convergent nozzle (choked and unchoked), the static state of a stream in a known area and
+the area that passes a stream at a given Mach number.
 
 Stations: in → throat (exit).  Design: the throat area is sized so the nozzle passes the
 design flow.  Off-design: the caller closes `W - W_capacity`.
@@ -63,6 +64,18 @@ def convergent_nozzle(flow: FlowStation, area, Ps_amb, Cv=1.0, Cd=1.0) -> Nozzle
                              PR_nozzle=flow.Pt / Ps_amb, choked=(P_crit >= Ps_amb).astype(float))
 
 
+def _mass_flow_parameter(g, M):
+    # W·sqrt(R·Tt)/(Pt·A) of an ideal gas at Mach M, ratio of specific heats g.
+    return jnp.sqrt(g) * M * (1.0 + 0.5 * (g - 1.0) * M**2) ** (-(g + 1.0) / (2.0 * (g - 1.0)))
+
+
+def area_at_mach(flow: FlowStation, mach):
+    """Flow area [m²] that passes `flow` at Mach number `mach` [-] (ideal gas, gamma at Tt)."""
+    R = thermo.R(flow.FAR)
+    g = thermo.gamma(flow.Tt, flow.FAR)
+    return flow.W * jnp.sqrt(R * flow.Tt) / (flow.Pt * _mass_flow_parameter(g, mach))
+
+
 def static_state_at_area(flow: FlowStation, area):
     """Subsonic static state (Ps [Pa], Ts [K], Mach [-]) of `flow` through `area` [m²].
 
@@ -73,10 +86,9 @@ def static_state_at_area(flow: FlowStation, area):
     R = thermo.R(flow.FAR)
     g = thermo.gamma(flow.Tt, flow.FAR)
     target = flow.W * jnp.sqrt(R * flow.Tt) / (flow.Pt * area)
-    e = (g + 1.0) / (2.0 * (g - 1.0))
 
     def mass_flow_parameter(M):
-        return jnp.sqrt(g) * M * (1.0 + 0.5 * (g - 1.0) * M**2) ** (-e)
+        return _mass_flow_parameter(g, M)
 
     def step(M):
         f, df = jax.jvp(mass_flow_parameter, (M,), (jnp.ones_like(M),))

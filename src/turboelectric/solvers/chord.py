@@ -15,24 +15,34 @@ import jax.numpy as jnp
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class ChordResult:
-    """x solution; aux what fn returned beside the residual at x; J the Jacobian used last
-    (to carry to the next solve); residual_norm the max-norm of the residual at x;
-    iterations; jacobians evaluated; converged flag."""
+    """x solution; aux what fn returned beside the residual at x; J_inv the inverse of the
+    Jacobian used last (to carry to the next solve); jacobian_current whether it may be carried (False when the
+    last iteration asked for a fresh one that was never computed); residual_norm the
+    max-norm of the residual at x; iterations; jacobians evaluated; converged flag."""
 
     x: jax.Array
     aux: object
-    J: jax.Array
+    J_inv: jax.Array
+    jacobian_current: jax.Array
     residual_norm: jax.Array
     iterations: jax.Array
     jacobians: jax.Array
     converged: jax.Array
 
 
-def chord_solve(fn, x0, J0, *, tol=1e-10, max_iter=30, refresh_ratio=0.25, max_step=0.25) -> ChordResult:
-    """Solve r(x) = 0 from x0 using J0 until it stops contracting, then fresh Jacobians.
+def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, refresh_ratio=0.25,
+                max_step=0.25) -> ChordResult:
+    """Solve r(x) = 0 from x0 using the inverse Jacobian J_inv0 until it stops contracting,
+    then fresh Jacobians.
 
     fn(x) -> (r, aux): aux (any pytree) is returned for the solution, so a caller that
     needs more than the residual at the root does not evaluate its model again.
+    The inverse is carried, not the matrix: a chord iteration is then one matrix-vector
+    product instead of a factorisation, which costs more than the residual evaluation of a
+    small system. The scaled systems here are well conditioned, and an inexact step only
+    costs an iteration, never accuracy: convergence is judged on the residual.
+    need_jacobian (traceable bool): J_inv0 is not usable (first solve of a run); the first
+    iteration evaluates one. A start that already satisfies `tol` evaluates none.
     """
     jac = jax.jacfwd(lambda x: fn(x)[0])
 
@@ -41,28 +51,33 @@ def chord_solve(fn, x0, J0, *, tol=1e-10, max_iter=30, refresh_ratio=0.25, max_s
         return jnp.where(jnp.isfinite(n), n, jnp.inf)
 
     def not_done(s):
-        x, r, aux, J, fresh, k, nj = s
+        x, r, aux, J_inv, need, k, nj = s
         return (norm(r) >= tol) & (k < max_iter)
 
     def iterate(s):
-        x, r, aux, J, fresh, k, nj = s
-        dx = jnp.linalg.solve(J, -r)
+        x, r, aux, J_inv, need, k, nj = s
+        # The model's Jacobian has one call site, here: every refresh goes through it, so a
+        # compiled transient holds one copy of the forward-mode program.
+        J_inv = jax.lax.cond(need, lambda: jnp.linalg.inv(jac(x)), lambda: J_inv)
+        fresh = need
+        dx = -J_inv @ r
         dx = jnp.where(jnp.isfinite(dx), dx, 0.0)
         dx = dx * jnp.minimum(1.0, max_step / (jnp.max(jnp.abs(dx)) + 1e-300))
         x_new = x + dx
         r_new, aux_new = fn(x_new)
         good = (norm(r_new) <= refresh_ratio * norm(r)) | (norm(r_new) < tol)
         # A stale Jacobian that stops contracting: undo the step, retry with a fresh one.
-        # A fresh Jacobian that contracts slowly (far from the root): keep going with it.
+        # A fresh Jacobian that contracts slowly (far from the root): keep going, refreshed.
         retry = ~good & ~fresh
         x_next = jnp.where(retry, x, x_new)
         r_next = jnp.where(retry, r, r_new)
         aux_next = jax.tree_util.tree_map(lambda a, b: jnp.where(retry, a, b), aux, aux_new)
-        J_next = jax.lax.cond(good, lambda: J, lambda: jac(x_next))
-        return x_next, r_next, aux_next, J_next, ~good, k + 1, nj + (~good).astype(int)
+        return x_next, r_next, aux_next, J_inv, ~good, k + 1, nj + fresh.astype(int)
 
     r0, aux0 = fn(x0)
-    x, r, aux, J, _, k, nj = jax.lax.while_loop(
-        not_done, iterate, (x0, r0, aux0, J0, jnp.asarray(False), jnp.asarray(0), jnp.asarray(0)))
+    J_inv0 = jnp.zeros((x0.shape[0], r0.shape[0]), dtype=float) if J_inv0 is None else J_inv0
+    x, r, aux, J_inv, need, k, nj = jax.lax.while_loop(
+        not_done, iterate, (x0, r0, aux0, J_inv0, jnp.asarray(need_jacobian), jnp.asarray(0), jnp.asarray(0)))
     n = norm(r)
-    return ChordResult(x=x, aux=aux, J=J, residual_norm=n, iterations=k, jacobians=nj, converged=n < tol)
+    return ChordResult(x=x, aux=aux, J_inv=J_inv, jacobian_current=~need, residual_norm=n, iterations=k, jacobians=nj,
+                       converged=n < tol)

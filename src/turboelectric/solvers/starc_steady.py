@@ -42,7 +42,7 @@ class STARCSteadyError(RuntimeError):
     """The STARC-ABL steady state did not converge."""
 
 
-def _unpack(design: STARCDesign, inputs: STARCInputs, z, gtf_target: bool, tf_target):
+def _unpack(design: STARCDesign, inputs: STARCInputs, z, gtf_target: bool, tf_target, share=None):
     g, t = design.gtf, design.tailfan
     _, Tt2_1, Pt2_1 = gtf_inlet_state(g, inputs.gtf1)
     _, Tt2_2, Pt2_2 = gtf_inlet_state(g, inputs.gtf2)
@@ -60,15 +60,16 @@ def _unpack(design: STARCDesign, inputs: STARCInputs, z, gtf_target: bool, tf_ta
                                      gtf2=dataclasses.replace(inputs.gtf2, Wf=wf2))
         k += 2
     if tf_target is not None:
-        share = inputs.connected / jnp.maximum(jnp.sum(inputs.connected), 1e-12)
+        if share is None:
+            share = inputs.connected / jnp.maximum(jnp.sum(inputs.connected), 1e-12)
         tau = z[k] * t.torque_des
         inputs = dataclasses.replace(inputs, tailfan=dataclasses.replace(
             inputs.tailfan, tau_motor_1=tau * share[0], tau_motor_2=tau * share[1]))
     return inputs, x, s
 
 
-def _residual(design, inputs, z, gtf_nfc, tf_target, tf_value):
-    inputs, x, s = _unpack(design, inputs, z, gtf_nfc is not None, tf_target)
+def _residual(design, inputs, z, gtf_nfc, tf_target, tf_value, share):
+    inputs, x, s = _unpack(design, inputs, z, gtf_nfc is not None, tf_target, share)
     r, ds, out = evaluate_starc(design, inputs, x, s)
     g, t, I = design.gtf, design.tailfan, design.inertias
     torques = jnp.stack([ds[0] * I.I_L / g.torque_L_des, ds[1] * I.I_H / g.torque_H_des,
@@ -85,10 +86,11 @@ def _residual(design, inputs, z, gtf_nfc, tf_target, tf_value):
 
 
 @partial(jax.jit, static_argnames=("gtf_target", "tf_target"))
-def _solve(design, inputs, z0, gtf_nfc, tf_value, *, gtf_target, tf_target):
+def _solve(design, inputs, z0, gtf_nfc, tf_value, share, *, gtf_target, tf_target):
     nfc = gtf_nfc if gtf_target else None
-    res = newton_solve(lambda z: _residual(design, inputs, z, nfc, tf_target, tf_value), z0, tol=1e-10, max_iter=80)
-    used, x, s = _unpack(design, inputs, res.x, gtf_target, tf_target)
+    res = newton_solve(lambda z: _residual(design, inputs, z, nfc, tf_target, tf_value, share), z0, tol=1e-10,
+                       max_iter=80)
+    used, x, s = _unpack(design, inputs, res.x, gtf_target, tf_target, share)
     _, _, out = evaluate_starc(design, used, x, s)
     return STARCSteady(newton=res, inputs=used, states=s, outputs=out)
 
@@ -118,7 +120,7 @@ def initial_guess(design: STARCDesign, inputs: STARCInputs, gtf_nfc=None, gtf_ta
 
 
 def solve_starc_steady(design: STARCDesign, inputs: STARCInputs, *, gtf_nfc_pct=None, tf_power_W=None,
-                       tf_nc_pct=None, z0=None, check=True) -> STARCSteady:
+                       tf_nc_pct=None, motor_share=None, z0=None, check=True) -> STARCSteady:
     """Solve the whole system at one operating point.
 
     gtf_nfc_pct  (2,) corrected fan speed targets of GTF1 and GTF2 [% of design]; when None
@@ -126,6 +128,11 @@ def solve_starc_steady(design: STARCDesign, inputs: STARCInputs, *, gtf_nfc_pct=
     tf_power_W   total motor shaft power delivered to the tail fan [W], or
     tf_nc_pct    tail-fan corrected speed target [% of design]; when both are None the motor
                  torques in `inputs.tailfan` are used
+    motor_share  (2,) fractions of the targeted tail-fan torque given to motor 1 and 2 (they
+                 need not sum to one only if the caller means it; an open string delivers
+                 nothing whatever its share); by default the connected strings share equally.
+                 The tail-fan controller's lever in a fault: with one GTF at idle it moves the
+                 demand onto the other string.
     """
     if tf_power_W is not None and tf_nc_pct is not None:
         raise ValueError("give at most one of tf_power_W and tf_nc_pct")
@@ -135,7 +142,14 @@ def solve_starc_steady(design: STARCDesign, inputs: STARCInputs, *, gtf_nfc_pct=
     nfc = jnp.asarray(gtf_nfc_pct if gtf_target else [0.0, 0.0], float)
     if z0 is None:
         z0 = initial_guess(design, inputs, gtf_nfc_pct, gtf_target, tf_target)
-    res = _solve(design, inputs, z0, nfc, tf_value, gtf_target=gtf_target, tf_target=tf_target)
+    if motor_share is None:
+        conn = jnp.asarray(inputs.connected, float)
+        share = conn / jnp.maximum(jnp.sum(conn), 1e-12)
+    else:
+        share = jnp.asarray(motor_share, float)
+        if share.shape != (2,) or not bool(jnp.all((share >= 0.0) & (share <= 1.0))):
+            raise ValueError(f"motor_share {np.asarray(share).tolist()} must be two fractions in 0..1")
+    res = _solve(design, inputs, z0, nfc, tf_value, share, gtf_target=gtf_target, tf_target=tf_target)
     if check:
         n = float(res.newton.residual_norm)
         if int(res.newton.status) != NewtonStatus.CONVERGED or not n < 1e-8:

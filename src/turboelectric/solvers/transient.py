@@ -31,14 +31,16 @@ from turboelectric.solvers.chord import chord_solve
 @dataclass(frozen=True)
 class TransientResult:
     """t [s] (n+1); states (n+1, ns); x algebraic independents (n+1, nx); outputs pytree with
-    leading axis n+1; residual_norm of each recorded solve; jacobians evaluated per step;
-    failed flag and fail_time [s] / fail_residual of the first failing step."""
+    leading axis n+1 (None when not asked for); residual_norm of each recorded solve;
+    iterations (Newton iterations, all stages) and jacobians evaluated per step; failed flag and fail_time [s] / fail_residual of the first
+    failing step."""
 
     t: jax.Array
     states: jax.Array
     x: jax.Array
     outputs: object
     residual_norm: jax.Array
+    iterations: jax.Array
     jacobians: jax.Array
     failed: jax.Array
     fail_time: jax.Array
@@ -49,81 +51,148 @@ class TransientError(RuntimeError):
     """The algebraic solve of a transient step did not converge."""
 
 
-def simulate(plant, params, s0, x0, inputs, dt: float, *, method: str = "rk4", tol: float = 1e-10,
-             max_iter: int = 30) -> TransientResult:
-    """Integrate `plant` from states s0 (x0 a guess for the algebraic independents) over
-    the input sequence `inputs` (a pytree whose leaves carry a leading time axis of n
-    steps) with step dt [s]. Traceable: jit it with `method` static."""
-    if method not in ("rk4", "euler"):
-        raise ValueError(f"integrator {method!r} is not one of 'rk4', 'euler'")
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class StepCarry:
+    """What one integrator step hands the next: states s, algebraic independents x (the
+    warm start), the carried inverse Jacobian and whether it must be refreshed, and whether
+    the run has failed (its states are then frozen)."""
+
+    s: jax.Array
+    x: jax.Array
+    J_inv: jax.Array
+    need_jacobian: jax.Array
+    failed: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class StepRecord:
+    """One step as recorded: the states and the solved independents at its start, the
+    residual of that solve and the worst of all stages, whether the start solve and all
+    stages converged, Newton iterations and Jacobians spent, and `measured`, what the
+    caller's `measure(y)` picked from the outputs at the start of the step (a controller's
+    sensors) or None."""
+
+    s: jax.Array
+    x: jax.Array
+    residual_norm: jax.Array
+    worst_residual: jax.Array
+    start_converged: jax.Array
+    converged: jax.Array
+    iterations: jax.Array
+    jacobians: jax.Array
+    measured: object
+
+
+def initial_carry(s0, x0) -> StepCarry:
+    """Carry for the first step from states s0 and a guess x0 (the Jacobian is evaluated on
+    the first step only if the guess does not already solve the flow balance)."""
     s0 = jnp.asarray(s0, float)
     x0 = jnp.asarray(x0, float)
-    u_first = jax.tree_util.tree_map(lambda v: v[0], inputs)
-    n = jax.tree_util.tree_leaves(inputs)[0].shape[0]
+    return StepCarry(s=s0, x=x0, J_inv=jnp.zeros((x0.shape[0], x0.shape[0])), need_jacobian=jnp.asarray(True),
+                     failed=jnp.asarray(False))
 
-    def residual(u, s):
+
+def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-10, max_iter: int = 30,
+              measure=None):
+    """One fixed step of the T-MATS scheme as a function step(carry, u) -> (carry, record),
+    to be driven by `lax.scan`: by `simulate` on a table of inputs, or by a closed loop
+    whose controller computes u from the previous record's `measured`. Inputs are held
+    over the step (zero-order hold)."""
+    if method not in ("rk4", "euler"):
+        raise ValueError(f"integrator {method!r} is not one of 'rk4', 'euler'")
+
+    def solve(u, s, x, J_inv, need):
         def fn(x):
             r, ds, y = plant(params, x, s, u)
-            return r, (ds, y)
-        return fn
+            return r, (ds, None if measure is None else measure(y))
+        return chord_solve(fn, x, J_inv, need_jacobian=need, tol=tol, max_iter=max_iter)
 
-    def stage(u, s, x, J):
-        sol = chord_solve(residual(u, s), x, J, tol=tol, max_iter=max_iter)
-        ds, y = sol.aux
-        return sol, ds, y
-
-    J0 = jax.jacfwd(lambda x: residual(u_first, s0)(x)[0])(x0)
-
-    # Butcher weights of the explicit stages; the stages run in one scan so the plant and
-    # its Newton are compiled once, not once per stage.
+    # Butcher weights of the explicit stages. The stages run in one scan so the plant and
+    # its Newton are compiled once, not once per stage; the first stage solves at the
+    # step's start, where the record (and any measurement) is taken.
     if method == "euler":
         a_stage, b_stage = jnp.array([0.0]), jnp.array([1.0])
     else:
         a_stage, b_stage = jnp.array([0.0, 0.5, 0.5, 1.0]), jnp.array([1.0, 2.0, 2.0, 1.0]) / 6.0
 
-    def advance(carry, u):
-        s, x, J, _, _, _ = carry
+    def step(carry: StepCarry, u):
+        s = carry.s
 
-        def one_stage(c, ab):
-            k_prev, acc, x, J, ok, worst, n_jac = c
+        def stage(c, ab):
+            k_prev, acc, x, J_inv, need, ok, worst, n_jac, n_it = c
             a, b = ab
-            sol, k, y = stage(u, s + a * dt * k_prev, x, J)
-            c = (k, acc + b * k, sol.x, sol.J, ok & sol.converged, jnp.maximum(worst, sol.residual_norm),
-                 n_jac + sol.jacobians)
-            return c, (y, sol.x, sol.residual_norm)
+            sol = solve(u, s + a * dt * k_prev, x, J_inv, need)
+            k, measured = sol.aux
+            c = (k, acc + b * k, sol.x, sol.J_inv, ~sol.jacobian_current, ok & sol.converged,
+                 jnp.maximum(worst, sol.residual_norm), n_jac + sol.jacobians, n_it + sol.iterations)
+            return c, (sol.x, sol.residual_norm, sol.converged, measured)
 
-        init = (jnp.zeros_like(s), jnp.zeros_like(s), x, J, jnp.asarray(True), jnp.asarray(0.0), jnp.asarray(0))
-        (k_last, acc, x_end, J_end, ok, worst, n_jac), (ys, xs, rs) = jax.lax.scan(one_stage, init, (a_stage, b_stage))
-        s_new = s + dt * acc
-        ok = ok & jnp.all(jnp.isfinite(s_new))
-        y_first = jax.tree_util.tree_map(lambda v: v[0], ys)
-        return (s_new, x_end, J_end, ok, worst, n_jac), (s, xs[0], y_first, rs[0])
+        init = (jnp.zeros_like(s), jnp.zeros_like(s), carry.x, carry.J_inv, carry.need_jacobian,
+                jnp.asarray(True), jnp.asarray(0.0), jnp.asarray(0), jnp.asarray(0))
+        if method == "euler":
+            # one stage: called directly, since a scan of length one is still a loop
+            c, rec = stage(init, (a_stage[0], b_stage[0]))
+            xs, rs, oks, ms = jax.tree_util.tree_map(lambda v: v[None], rec)
+        else:
+            c, (xs, rs, oks, ms) = jax.lax.scan(stage, init, (a_stage, b_stage))
+        _, acc, x_n, J_n, need_n, ok, worst, n_jac, n_it = c
+        s_n = s + dt * acc
+        ok = ok & jnp.all(jnp.isfinite(s_n))
+        # After a failure the states stay frozen; later steps are still evaluated (a scan
+        # has a fixed length) but nothing they produce is kept.
+        hold = carry.failed | ~ok
+        new = StepCarry(s=jnp.where(hold, s, s_n), x=jnp.where(hold, carry.x, x_n),
+                        J_inv=jnp.where(hold, carry.J_inv, J_n), need_jacobian=need_n | hold,
+                        failed=carry.failed | ~ok)
+        record = StepRecord(s=s, x=xs[0], residual_norm=rs[0], worst_residual=worst, start_converged=oks[0],
+                            converged=ok, iterations=n_it, jacobians=n_jac,
+                            measured=jax.tree_util.tree_map(lambda v: v[0], ms))
+        return new, record
 
-    def step(carry, u_k):
-        s, x, J, failed, fail_k, fail_res, k = carry
+    return step
 
-        # After a failure the states stay frozen; the step is still evaluated (scan has a
-        # fixed length) but nothing it produces is kept.
-        (s_n, x_n, J_n, ok, worst, n_jac), rec = advance((s, x, J, None, None, None), u_k)
-        bad = ~ok
-        newly = bad & ~failed
-        hold = failed | bad
-        carry = (jnp.where(hold, s, s_n), jnp.where(hold, x, x_n), jnp.where(hold, J, J_n),
-                 failed | bad, jnp.where(newly, k, fail_k), jnp.where(newly, worst, fail_res), k + 1)
-        s_rec, x_rec, y_rec, r_rec = rec
-        return carry, (s_rec, x_rec, y_rec, r_rec, n_jac)
 
-    init = (s0, x0, J0, jnp.asarray(False), jnp.asarray(-1), jnp.asarray(0.0), jnp.asarray(0))
-    (s_end, x_end, J_end, failed, fail_k, fail_res, _), (S, X, Y, R, NJ) = jax.lax.scan(step, init, inputs)
-    u_last = jax.tree_util.tree_map(lambda v: v[-1], inputs)
-    last = chord_solve(residual(u_last, s_end), x_end, J_end, tol=tol, max_iter=max_iter)
-    _, y_last = last.aux
-    cat = lambda a, b: jnp.concatenate([a, b[None]], axis=0)  # noqa: E731
+def first_failure(records: StepRecord, n: int, dt: float):
+    """(failed, fail_time [s], fail_residual) of a scan of n steps plus one padded step that
+    only solves at the final state."""
+    bad = jnp.concatenate([~records.converged[:n], ~records.start_converged[n:n + 1]])
+    worst = jnp.concatenate([records.worst_residual[:n], records.residual_norm[n:n + 1]])
+    k = jnp.argmax(bad)
+    failed = jnp.any(bad)
+    return failed, jnp.where(failed, dt * k, dt * n), jnp.where(failed, worst[k], records.residual_norm[n])
+
+
+def simulate(plant, params, s0, x0, inputs, dt: float, *, method: str = "rk4", tol: float = 1e-10,
+             max_iter: int = 30, outputs=True) -> TransientResult:
+    """Integrate `plant` from states s0 (x0 a guess for the algebraic independents) over
+    the input sequence `inputs` (a pytree whose leaves carry a leading time axis of n
+    steps) with step dt [s]. Traceable: jit it with `method` and `outputs` static.
+
+    outputs: True records the plant's whole output pytree at every instant, False none
+    (states and independents only), a function y -> pytree records what it selects. The
+    loop itself carries only states, independents and the Jacobian; the outputs are
+    evaluated afterwards, all instants in one vectorised pass at the recorded (x, s, u),
+    which are the converged points, so they are the same numbers at a fraction of the cost
+    of stacking hundreds of output leaves inside the loop.
+    """
+    n = jax.tree_util.tree_leaves(inputs)[0].shape[0]
+    step = make_step(plant, params, dt, method=method, tol=tol, max_iter=max_iter)
+    # One extra step on the last input gives the solve at the final state from the same
+    # compiled loop body (its state advance is discarded).
+    padded = jax.tree_util.tree_map(lambda v: jnp.concatenate([v, v[-1:]], axis=0), inputs)
+    _, rec = jax.lax.scan(step, initial_carry(s0, x0), padded)
+    failed, fail_time, fail_residual = first_failure(rec, n, dt)
+    if outputs is False:
+        Y = None
+    else:
+        select = (lambda y: y) if outputs is True else outputs
+        Y = jax.vmap(lambda x, s, u: select(plant(params, x, s, u)[2]))(rec.x, rec.s, padded)
     return TransientResult(
-        t=dt * jnp.arange(n + 1), states=cat(S, s_end), x=cat(X, last.x),
-        outputs=jax.tree_util.tree_map(cat, Y, y_last), residual_norm=cat(R, last.residual_norm),
-        jacobians=NJ, failed=failed | ~last.converged, fail_time=jnp.where(failed, dt * fail_k, dt * n),
-        fail_residual=jnp.where(failed, fail_res, last.residual_norm))
+        t=dt * jnp.arange(n + 1), states=rec.s, x=rec.x, outputs=Y, residual_norm=rec.residual_norm,
+        iterations=rec.iterations[:n], jacobians=rec.jacobians[:n], failed=failed, fail_time=fail_time,
+        fail_residual=fail_residual)
 
 
 def check_transient(result: TransientResult) -> None:

@@ -5,8 +5,17 @@ sea level to 40,000 ft and Mach 0 to 0.85, with the usual lower Mach numbers at 
 altitude (speed limit near 340 kt below 10,000 ft) and higher ones at altitude; the cruise
 box (35,000–37,500 ft, M 0.72–0.80) is on the grid. Power settings are corrected-fan-speed
 targets from idle to maximum until the PLA schedule exists.
+
+The same points as a grid, for tables scheduled on them (the PWLM, the control schedules):
+altitude rows (n_alt,), each with its own six Mach numbers (n_alt, n_mach), and power
+settings ascending (n_power,). `to_grid` / `from_grid` move a per-point array between the
+flat envelope order and that grid; `corner_weights` interpolates on it: linear in power,
+linear in Mach within each of the two bracketing altitude rows, linear in altitude between
+them (eight grid points, weights summing to one; at a grid node one weight is exactly 1);
+outside the grid the nearest edge is held, never extrapolated.
 """
 
+import jax.numpy as jnp
 import numpy as np
 
 FT = 0.3048
@@ -44,3 +53,60 @@ def envelope_points() -> dict[str, np.ndarray]:
     nfc = POWER_SETTINGS_NFC_PCT[::-1]
     return {"alt_m": np.repeat(alt, nfc.size), "mach": np.repeat(mach, nfc.size),
             "nfc_pct": np.tile(nfc, alt.size)}
+
+
+def grid_axes() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The envelope as a grid: altitude rows alt_m (n_alt,) [m], their Mach numbers
+    (n_alt, n_mach) [-], power settings nfc_pct (n_power,) ascending [% of design Nfc]."""
+    alt, mach = flight_conditions()
+    alts = np.unique(alt)
+    return alts, mach.reshape(alts.size, -1), POWER_SETTINGS_NFC_PCT.copy()
+
+
+def to_grid(v):
+    """A per-point array with leading axis in `envelope_points` order (726, ...) reshaped to
+    (n_alt, n_mach, n_power, ...) with power ascending."""
+    alts, mach, nfc = grid_axes()
+    shape = jnp.shape(v)
+    # envelope order: altitude rows, Mach within a row, power from maximum down: flip power
+    return jnp.reshape(v, mach.shape + (nfc.size,) + shape[1:])[:, :, ::-1]
+
+
+def from_grid(v):
+    """Inverse of `to_grid`: (n_alt, n_mach, n_power, ...) back to envelope order (726, ...)."""
+    shape = jnp.shape(v)
+    return jnp.reshape(jnp.asarray(v)[:, :, ::-1], (-1,) + shape[3:])
+
+
+def bracket(grid, q):
+    """Index i of the cell [grid[i], grid[i+1]] around q and the weight of grid[i+1] [-],
+    clipped so that a query outside the grid holds the edge value."""
+    i = jnp.clip(jnp.searchsorted(grid, q) - 1, 0, grid.shape[0] - 2)
+    w = jnp.clip((q - grid[i]) / (grid[i + 1] - grid[i]), 0.0, 1.0)
+    return i, w
+
+
+def flight_condition_weights(alt_grid, mach_grid, alt_m, mach):
+    """The four (alt row, Mach) grid indices around a flight condition, shape (4, 2), and
+    their weights (4,); edges held (see the module notes)."""
+    ia, wa = bracket(alt_grid, alt_m)
+    idx, wts = [], []
+    for da, fa in ((0, 1.0 - wa), (1, wa)):
+        im, wm = bracket(mach_grid[ia + da], mach)
+        for dm, fm in ((0, 1.0 - wm), (1, wm)):
+            idx.append(jnp.stack([ia + da, im + dm]))
+            wts.append(fa * fm)
+    return jnp.stack(idx), jnp.stack(wts)
+
+
+def corner_weights(alt_grid, mach_grid, power_grid, alt_m, mach, power_pct):
+    """The eight (alt row, Mach, power) grid indices around a query, shape (8, 3), and their
+    weights (8,); edges held (see the module notes)."""
+    fc_idx, fc_w = flight_condition_weights(alt_grid, mach_grid, alt_m, mach)
+    ip, wp = bracket(power_grid, power_pct)
+    idx, wts = [], []
+    for k in range(4):
+        for dp, fp in ((0, 1.0 - wp), (1, wp)):
+            idx.append(jnp.concatenate([fc_idx[k], jnp.atleast_1d(ip + dp)]))
+            wts.append(fc_w[k] * fp)
+    return jnp.stack(idx), jnp.stack(wts)

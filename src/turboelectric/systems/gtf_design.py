@@ -18,7 +18,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from turboelectric.components import burner, convergent_nozzle, duct, mix, ram_inlet, split
+from turboelectric.components import area_at_mach, burner, convergent_nozzle, duct, mix, ram_inlet, split
 from turboelectric.gas import thermo
 from turboelectric.gas.atmosphere import flight_totals
 from turboelectric.gas.station import FlowStation, T_STD
@@ -52,13 +52,6 @@ def _fuel_for_T4(flow: FlowStation, T4, LHV, eta):
         h4 = thermo.h(T4, FAR4)
         Wf = flow.W * (h4 - flow.ht) / (eta * LHV - h4)
     return Wf
-
-
-def _area_for_mach(flow: FlowStation, mach):
-    R = thermo.R(flow.FAR)
-    g = thermo.gamma(flow.Tt, flow.FAR)
-    mfp = jnp.sqrt(g) * mach * (1.0 + 0.5 * (g - 1.0) * mach**2) ** (-(g + 1.0) / (2.0 * (g - 1.0)))
-    return flow.W * jnp.sqrt(R * flow.Tt) / (flow.Pt * mfp)
 
 
 def _fan_and_lpc(p: GTFDesignInputs, W, BPR, fs):
@@ -165,7 +158,7 @@ def design_gtf(p: GTFDesignInputs = GTFDesignInputs()) -> GTFDesign:
     return GTFDesign(
         fan_map=fan_map, lpc_map=lpc_map, hpc_map=hpc_map, hpt_map=hpt_map, lpt_map=lpt_map,
         fan_s=fan_s, lpc_s=lpc_s, hpc_s=hpc_s, hpt_s=hpt_s, lpt_s=lpt_s,
-        A_core=f(A_core), A_bypass=f(A_bypass), A3=f(_area_for_mach(st3, p.mach_HPC_exit)),
+        A_core=f(A_core), A_bypass=f(A_bypass), A3=f(area_at_mach(st3, p.mach_HPC_exit)),
         ram_recovery=f(p.ram_recovery), dPqP_core_duct=f(p.dPqP_core_duct),
         dPqP_LPC_HPC=f(p.dPqP_LPC_HPC), dPqP_burner=f(p.dPqP_burner), dPqP_HPT_LPT=f(p.dPqP_HPT_LPT),
         dPqP_LPT_exit=f(p.dPqP_LPT_exit), dPqP_bypass=f(p.dPqP_bypass), Cv_core=f(p.Cv_core),

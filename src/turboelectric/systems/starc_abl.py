@@ -102,8 +102,18 @@ def evaluate_starc(design: STARCDesign, inputs: STARCInputs, x, s):
 
     st1, rv1 = string(0, wL1)
     st2, rv2 = string(1, wL2)
-    r1, tq1, o1 = evaluate(design.gtf, _no_cap(inputs.gtf1, st1.P_generator_shaft), xg1, wL1, wH1)
-    r2, tq2, o2 = evaluate(design.gtf, _no_cap(inputs.gtf2, st2.P_generator_shaft), xg2, wL2, wH2)
+    # The two engines share one design: evaluated as a vmapped pair, the XLA program holds
+    # one copy of the GTF's kernels working on length-2 vectors instead of two copies, which
+    # nearly halves the cost of a system evaluation inside a time loop.
+    pair = jax.tree_util.tree_map(lambda a, b: jnp.stack([jnp.asarray(a, float), jnp.asarray(b, float)]),
+                                  _no_cap(inputs.gtf1, st1.P_generator_shaft),
+                                  _no_cap(inputs.gtf2, st2.P_generator_shaft))
+    r12, tq12, o12 = jax.vmap(evaluate, in_axes=(None, 0, 0, 0, 0))(
+        design.gtf, pair, jnp.stack([xg1, xg2]), jnp.stack([wL1, wL2]), jnp.stack([wH1, wH2]))
+    r1, r2 = r12[0], r12[1]
+    tq1, tq2 = tq12[0], tq12[1]
+    o1 = jax.tree_util.tree_map(lambda v: v[0], o12)
+    o2 = jax.tree_util.tree_map(lambda v: v[1], o12)
     tf_in = dataclasses.replace(tf, tau_motor_1=tau[0], tau_motor_2=tau[1])
     rt, tqT, ot = evaluate_tailfan(design.tailfan, tf_in, xt, wT)
     I = design.inertias

@@ -18,24 +18,16 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from turboelectric.components import convergent_nozzle, duct
+from turboelectric.components import area_at_mach, bli_inlet, convergent_nozzle, duct
 from turboelectric.gas import thermo
 from turboelectric.gas.atmosphere import flight_totals
 from turboelectric.gas.station import FlowStation, T_STD
 from turboelectric.maps.library import load_map
 from turboelectric.maps.scaling import compressor_scalars
 from turboelectric.systems.parameters import RPM
-from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs, bli_inlet
+from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs
 from turboelectric.systems.tailfan_parameters import (MOTOR_TORQUE_MAX_OVER_DESIGN, N_MAX_OVER_DESIGN,
                                                       TailFanDesignInputs)
-
-
-def flow_area(flow: FlowStation, mach):
-    """Flow area [m²] that passes `flow` at Mach number `mach` [-] (ideal gas, gamma at Tt)."""
-    R = thermo.R(flow.FAR)
-    g = thermo.gamma(flow.Tt, flow.FAR)
-    mfp = jnp.sqrt(g) * mach * (1.0 + 0.5 * (g - 1.0) * mach**2) ** (-(g + 1.0) / (2.0 * (g - 1.0)))
-    return flow.W * jnp.sqrt(R * flow.Tt) / (flow.Pt * mfp)
 
 
 def tip_diameter(area, hub_tip_ratio):
@@ -47,7 +39,7 @@ def reference_fan_diameter(p: TailFanDesignInputs = TailFanDesignInputs()):
     """Tip diameter [m] of the [N3] fan at its top-of-climb flow, by the same sizing rule."""
     fs = flight_totals(jnp.asarray(p.alt_m), jnp.asarray(p.mach), jnp.asarray(p.dT_isa))
     st2 = FlowStation.from_WTP(p.reference_W_kg_s, fs.Tt, fs.Pt * p.reference_ram_recovery, 0.0)
-    return tip_diameter(flow_area(st2, p.fan_face_mach), p.reference_hub_tip_ratio)
+    return tip_diameter(area_at_mach(st2, p.fan_face_mach), p.reference_hub_tip_ratio)
 
 
 def motor_rotor_inertia(torque, p: TailFanDesignInputs = TailFanDesignInputs()):
@@ -75,7 +67,7 @@ def design_tailfan(p: TailFanDesignInputs = TailFanDesignInputs()) -> TailFanDes
 
     D_ref = reference_fan_diameter(p)
     tip_speed = p.reference_N_rpm * RPM * 0.5 * D_ref  # [m/s]
-    D = tip_diameter(flow_area(st2, p.fan_face_mach), p.hub_tip_ratio)
+    D = tip_diameter(area_at_mach(st2, p.fan_face_mach), p.hub_tip_ratio)
     N = tip_speed / (0.5 * D)
     torque = p.shaft_power_W / N
     inertia_fan = p.reference_inertia_kg_m2 * (D / D_ref) ** 5
