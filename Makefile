@@ -25,6 +25,8 @@ test-fast: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_steady.py
 	$(BIN)/python benchmarks/bench_transient.py
+	$(BIN)/python benchmarks/bench_gain_design.py
+	$(BIN)/python benchmarks/bench_closed_loop.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

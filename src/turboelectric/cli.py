@@ -139,6 +139,46 @@ def simulate(
     typer.echo(f"time series written to {path}")
 
 
+class TakeoffCase(str, Enum):
+    all = "all"
+    mixed = "mixed"
+    new = "new"
+    eol = "eol"
+
+
+@app.command()
+def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help="Result folder (replaced atomically)."),
+            health: TakeoffCase = typer.Option(TakeoffCase.all, "--health",
+                                               help="mixed: GTF1 new, GTF2 end of life (paper Fig. 12); "
+                                                    "new; eol; all three."),
+            egt_raise: float = typer.Option(0.0, "--egt-raise", help="Raise the EGT limit by this fraction."),
+            as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """FAA takeoff transient: sea-level static, PLA 51 -> 80 deg at t = 1 s, closed loop."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from turboelectric.studies.takeoff import run_takeoff
+
+    cases = ("mixed", "new", "eol") if health == TakeoffCase.all else (health.value,)
+    if not 0.0 <= egt_raise <= 0.2:
+        _fail(f"--egt-raise {egt_raise:g} is outside 0..0.2")
+    try:
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                      transient=True) as bar:
+            task = bar.add_task("designing the controller", total=None)
+            summary = run_takeoff(out, cases, egt_raise=egt_raise,
+                                  progress=lambda s: bar.update(task, description=s))
+    except (ValueError, RuntimeError) as err:
+        _fail(str(err))
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        for c, s in summary["cases"].items():
+            typer.echo(f"{c}: t95 total {s['t95_s']['total']:.2f} s, GTF1 {s['t95_s']['GTF1']:.2f} s, "
+                       f"GTF2 {s['t95_s']['GTF2']:.2f} s; min LPC SM {min(s['SM_LPC_min_pct'].values()):.1f} %, "
+                       f"min HPC SM {min(s['SM_HPC_min_pct'].values()):.1f} %")
+        typer.echo(f"written to {out}")
+
+
 @app.command()
 def paper(out: Path = typer.Option(Path("out/paper"), "--out", help="Report folder (replaced atomically)."),
           health: Health = typer.Option(Health.new, "--health")) -> None:

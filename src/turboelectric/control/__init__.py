@@ -1,5 +1,7 @@
-"""Control layer: PLA schedules, gain-scheduled PI with anti-windup, limit regulators and
-Min/Max selection, the controller design tool. Not yet built (see the issues).
+"""Control layer (paper §IV.B): power management (PLA → commands), open-loop schedules,
+the controller design tool (gain-scheduled PI from the PWLM, checked with python-control),
+the GTF FADEC with its Min/Max limit logic and anti-windup, the tail-fan speed controller,
+the limits, and the closed loop around the STARC-ABL plant.
 
 May import every layer up to solvers/.
 """

@@ -6,12 +6,14 @@ side (vmap). The walk keeps every Newton start close to its answer, which is wha
 the low-power points converge from a top-of-climb design guess.
 """
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 
 from turboelectric.solvers.steady import SteadyResult, check_converged, initial_guess, solve_point
 from turboelectric.systems.envelope import POWER_SETTINGS_NFC_PCT, envelope_points
-from turboelectric.systems.gtf import GTFDesign, GTFInputs
+from turboelectric.systems.gtf import GTFDesign, GTFInputs, check_gtf_inputs
 from turboelectric.systems.operating import baseline_inputs
 from turboelectric.systems.parameters import NEW_ENGINE, GTFHealth
 
@@ -43,11 +45,25 @@ def solve_envelope_grid(design: GTFDesign, inputs: GTFInputs, nfc_pct, *, check=
     return res
 
 
-def solve_envelope(design: GTFDesign, health: GTFHealth = NEW_ENGINE, *, check=True) -> SteadyResult:
-    """All 726 envelope points on the baseline operating rules, flattened to shape (726,)."""
+def solve_envelope(design: GTFDesign, health: GTFHealth = NEW_ENGINE, *, VBV=None, P_LP_ext=None,
+                   check=True) -> SteadyResult:
+    """All 726 envelope points, flattened to shape (726,), on the baseline operating rules
+    unless overridden (control.schedules passes its own):
+
+    VBV       bleed fraction [-] per point, shape (726,) in `envelope_points` order
+    P_LP_ext  generator power demand [W] per point, same shape; the baseline cap at
+              `LP_extraction_ratio` of the LPT power still applies to it
+    """
     pts = envelope_points()
     n_ps = POWER_SETTINGS_NFC_PCT.size
     inputs = baseline_inputs(pts["alt_m"], pts["mach"], pts["nfc_pct"], health=health)
+    overrides = {k: jnp.asarray(v, float) for k, v in (("VBV", VBV), ("P_LP_ext", P_LP_ext)) if v is not None}
+    for k, v in overrides.items():
+        if v.shape != (pts["nfc_pct"].size,):
+            raise ValueError(f"{k} override has shape {v.shape}; the envelope needs one value per point, "
+                             f"shape ({pts['nfc_pct'].size},) in envelope_points order")
+    inputs = dataclasses.replace(inputs, **overrides)
+    check_gtf_inputs(inputs, fuel_given=False)
     grid = jax.tree_util.tree_map(lambda v: v.reshape((-1, n_ps) + v.shape[1:]), inputs)
     res = solve_envelope_grid(design, grid, pts["nfc_pct"].reshape(-1, n_ps), check=check)
     return jax.tree_util.tree_map(lambda v: v.reshape((-1,) + v.shape[2:]), res)

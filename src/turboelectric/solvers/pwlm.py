@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.linearize import LinearModel, linearize
-from turboelectric.systems.envelope import POWER_SETTINGS_NFC_PCT, flight_conditions
+from turboelectric.systems.envelope import corner_weights as envelope_corner_weights
+from turboelectric.systems.envelope import grid_axes, to_grid
 from turboelectric.systems.gtf import GTFDesign
 from turboelectric.systems.gtf_dynamics import GTFPlant, gtf_linear_fn, input_vector, scaled_inertias
 from turboelectric.systems.parameters import NEW_ENGINE, GTFHealth
@@ -37,25 +37,10 @@ class PWLM:
     power_pct: jax.Array
 
 
-def _bracket(grid, q):
-    i = jnp.clip(jnp.searchsorted(grid, q) - 1, 0, grid.shape[0] - 2)
-    w = jnp.clip((q - grid[i]) / (grid[i + 1] - grid[i]), 0.0, 1.0)
-    return i, w
-
-
 def corner_weights(pwlm: PWLM, alt_m, mach, power_pct):
     """The eight (alt, Mach, power) grid indices around a query and their weights; outside
     the grid the nearest edge is held (no extrapolation)."""
-    ia, wa = _bracket(pwlm.alt_m, alt_m)
-    ip, wp = _bracket(pwlm.power_pct, power_pct)
-    idx, wts = [], []
-    for da, fa in ((0, 1.0 - wa), (1, wa)):
-        im, wm = _bracket(pwlm.mach[ia + da], mach)
-        for dm, fm in ((0, 1.0 - wm), (1, wm)):
-            for dp, fp in ((0, 1.0 - wp), (1, wp)):
-                idx.append(jnp.stack([ia + da, im + dm, ip + dp]))
-                wts.append(fa * fm * fp)
-    return jnp.stack(idx), jnp.stack(wts)
+    return envelope_corner_weights(pwlm.alt_m, pwlm.mach, pwlm.power_pct, alt_m, mach, power_pct)
 
 
 def interpolate(pwlm: PWLM, alt_m, mach, power_pct) -> LinearModel:
@@ -82,10 +67,6 @@ def build_pwlm(design: GTFDesign, health: GTFHealth = NEW_ENGINE, envelope=None)
     """Solve the envelope (or take a solved one) and linearize all 726 points in one call."""
     env = solve_envelope(design, health) if envelope is None else envelope
     models = _linearize_batch(GTFPlant(design, scaled_inertias(design)), env)
-    alt, mach = flight_conditions()
-    alts = np.unique(alt)
-    n_alt, n_mach, n_pow = alts.size, alt.size // alts.size, POWER_SETTINGS_NFC_PCT.size
-    # envelope order: altitude rows, Mach within a row, power from maximum down: flip power
-    grid = jax.tree_util.tree_map(lambda v: v.reshape((n_alt, n_mach, n_pow) + v.shape[1:])[:, :, ::-1], models)
-    return PWLM(models=grid, alt_m=jnp.asarray(alts), mach=jnp.asarray(mach.reshape(n_alt, n_mach)),
-                power_pct=jnp.asarray(POWER_SETTINGS_NFC_PCT))
+    alts, mach, power = grid_axes()
+    return PWLM(models=jax.tree_util.tree_map(to_grid, models), alt_m=jnp.asarray(alts),
+                mach=jnp.asarray(mach), power_pct=jnp.asarray(power))

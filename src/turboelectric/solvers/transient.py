@@ -95,11 +95,12 @@ def initial_carry(s0, x0) -> StepCarry:
 
 
 def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-10, max_iter: int = 30,
-              measure=None):
+              measure=None, refresh_ratio: float = 0.25):
     """One fixed step of the T-MATS scheme as a function step(carry, u) -> (carry, record),
     to be driven by `lax.scan`: by `simulate` on a table of inputs, or by a closed loop
     whose controller computes u from the previous record's `measured`. Inputs are held
-    over the step (zero-order hold)."""
+    over the step (zero-order hold). refresh_ratio: a chord iteration that shrinks the
+    residual by less than this asks for a fresh Jacobian (see solvers.chord)."""
     if method not in ("rk4", "euler"):
         raise ValueError(f"integrator {method!r} is not one of 'rk4', 'euler'")
 
@@ -107,7 +108,7 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
         def fn(x):
             r, ds, y = plant(params, x, s, u)
             return r, (ds, None if measure is None else measure(y))
-        return chord_solve(fn, x, J_inv, need_jacobian=need, tol=tol, max_iter=max_iter)
+        return chord_solve(fn, x, J_inv, need_jacobian=need, tol=tol, max_iter=max_iter, refresh_ratio=refresh_ratio)
 
     # Butcher weights of the explicit stages. The stages run in one scan so the plant and
     # its Newton are compiled once, not once per stage; the first stage solves at the

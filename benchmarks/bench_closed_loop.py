@@ -1,0 +1,82 @@
+"""Benchmark: the closed-loop STARC-ABL (two FADECs, tail-fan controller, schedules, plant)
+on the FAA takeoff profile, and the controller design.
+
+Run with `.venv/bin/python benchmarks/bench_closed_loop.py [--out FILE]`. Reports the
+time of each design stage (first call, with compilation), the closed-loop real-time factor
+at the 0.015 s sample time after compilation (Euler and RK4 plant steps), three cases
+side by side with vmap, and peak resident memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import turboelectric  # noqa: F401  (x64)
+from turboelectric.api import default_system
+from turboelectric.control.closed_loop import run_closed_loop, trim
+from turboelectric.control.design import design_controller
+from turboelectric.studies.takeoff import CASES, DT, takeoff_profile
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("out/bench/closed_loop.json"))
+    args = ap.parse_args(argv)
+    system = default_system()
+    stages = {}
+    t_last = [time.perf_counter()]
+
+    def mark(name):
+        now = time.perf_counter()
+        stages[name] = now - t_last[0]
+        t_last[0] = now
+
+    names = iter(["schedules_s", "pwlm_s", "gtf_gains_s", "tailfan_gains_s"])
+    t0 = time.perf_counter()
+    ctrl = design_controller(system, progress=lambda s: mark(next(names, "other")) if s != "schedules on the envelope"
+                             else None)
+    stages["design_total_s"] = time.perf_counter() - t0
+    prof = takeoff_profile()
+    n = prof.pla_deg.shape[0]
+    result = {"dt_s": DT, "steps": n, "simulated_s": n * DT, "design": stages}
+    state0, base, _ = trim(system, ctrl, prof, CASES["mixed"])
+    for method in ("euler", "rk4"):
+        run = jax.jit(lambda s0, p, m=method: run_closed_loop(system, ctrl, s0, base, p, DT, method=m))
+        t = time.perf_counter()
+        jax.block_until_ready(run(state0, prof))
+        compile_s = time.perf_counter() - t
+        times = []
+        for _ in range(3):
+            t = time.perf_counter()
+            jax.block_until_ready(run(state0, prof))
+            times.append(time.perf_counter() - t)
+        wall = float(np.median(times))
+        result[f"closed_loop_{method}"] = {"compile_and_first_run_s": compile_s, "wall_s": wall,
+                                           "real_time_factor": n * DT / wall}
+    # the three takeoff cases at once
+    trims = [trim(system, ctrl, prof, h)[:2] for h in CASES.values()]
+    stacked = jax.tree_util.tree_map(lambda *v: jnp.stack(v), *trims)
+    run = jax.jit(jax.vmap(lambda s0, b: run_closed_loop(system, ctrl, s0, b, prof, DT)))
+    jax.block_until_ready(run(*stacked))
+    t = time.perf_counter()
+    jax.block_until_ready(run(*stacked))
+    wall = time.perf_counter() - t
+    result["closed_loop_euler_3_cases_vmap"] = {"wall_s": wall, "real_time_factor_each": n * DT / wall,
+                                                "real_time_factor_aggregate": 3 * n * DT / wall}
+    result["peak_rss_MiB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    result["jax_backend"] = jax.default_backend()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2))
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

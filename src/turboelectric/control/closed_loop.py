@@ -1,0 +1,284 @@
+"""The controlled STARC-ABL system: power lever → schedules → FADECs and tail-fan
+controller → plant, stepped at the controller's sample time in one `lax.scan`.
+
+Data flow of one step (paper Fig. 3, 6): the pilot's PLA (with the user's offsets for the
+GTFs and the tail fan) gives each GTF's Nfc command and the tail fan's Nc command on
+altitude and Mach; each GTF's FADEC, with gains scheduled on (altitude, Mach, measured
+Nfc), returns its fuel flow through the Min/Max logic; VBV and VAFN follow their open-loop
+schedules on the measured corrected fan speed; the tail-fan controller returns the total
+motor torque, split over the connected strings. The plant then advances one step (the
+T-MATS scheme of solvers.transient) and its sensors are read for the next sample.
+
+Profiles (PLA, altitude, Mach, ISA deviation, offsets, string states) are time series at
+the sample time; health is per GTF and fixed for a run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+
+from turboelectric.control import fadec
+from turboelectric.control.fadec import GTFLimits, GTFLoopGains, GTFSensed, TailFanLimits
+from turboelectric.control.gain_design import GainTable, scheduled_gains, scheduled_tailfan_gains
+from turboelectric.control.power_management import PowerManagement, gtf_nfc_command, tailfan_nc_command  # noqa: F401
+from turboelectric.control.schedules import Schedules, schedule_at
+from turboelectric.solvers.pwlm import PWLM, interpolate
+from turboelectric.solvers.transient import StepCarry, first_failure, initial_carry, make_step
+from turboelectric.systems.gtf import GTFInputs
+from turboelectric.systems.parameters import NEW_ENGINE, GTFHealth
+from turboelectric.systems.starc_abl import STARCDesign, STARCInputs, starc_plant
+from turboelectric.systems.tailfan import TailFanInputs
+
+DT = 0.015
+# what the controllers measure, per GTF then the tail fan (the `measure` of the plant step)
+GTF_SIGNALS = ("Nfc_pct", "N_L", "N_H", "Ps3", "EGT")
+ACTIVE_NAMES = fadec.ACTIVE
+TAILFAN_ACTIVE_NAMES = fadec.TAILFAN_ACTIVE
+RECORDED = ("Nfc_pct", "N_L", "N_H", "Ps3", "EGT", "T4", "SM_LPC", "SM_HPC", "SM_fan", "Fn", "Wf", "P_LP_ext")
+TAILFAN_RECORDED = ("Nc_pct", "N", "P_motors", "SM_fan", "Fn")
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class ControllerDesign:
+    """Everything the controllers need: the PWLM (for the limiters' gain scaling), the
+    designed gain tables, the schedules, the power management, the limits of each GTF
+    (one GTFLimits with a leading axis of 2) and of the tail fan, and the lags [s]."""
+
+    pwlm: PWLM
+    gtf_gains: GainTable
+    tailfan_gains: object
+    schedules: Schedules
+    power: PowerManagement
+    gtf_limits: GTFLimits
+    tailfan_limits: TailFanLimits
+    tau_sensor: float = 0.02
+    tau_fuel: float = 1.0 / (2.0 * jnp.pi * 6.0)
+    tau_torque: float = 0.005
+    omega_accel: float = 8.0
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Profile:
+    """Time series at the sample time, each of length n: pla_deg [deg]; alt_m [m]; mach [-];
+    dT_isa [K]; pla_offset_gtf_deg, pla_offset_tailfan_deg [deg] (the optimized mission's
+    +2° / −2°); connected (n, 2) string states."""
+
+    pla_deg: jax.Array
+    alt_m: jax.Array
+    mach: jax.Array
+    dT_isa: jax.Array
+    pla_offset_gtf_deg: jax.Array
+    pla_offset_tailfan_deg: jax.Array
+    connected: jax.Array
+
+
+def constant_profile(n, *, alt_m=0.0, mach=0.0, dT_isa=0.0, pla_deg=51.0, offsets=(0.0, 0.0)) -> Profile:
+    full = lambda v: jnp.full(n, float(v))  # noqa: E731
+    return Profile(pla_deg=full(pla_deg), alt_m=full(alt_m), mach=full(mach), dT_isa=full(dT_isa),
+                   pla_offset_gtf_deg=full(offsets[0]), pla_offset_tailfan_deg=full(offsets[1]),
+                   connected=jnp.ones((n, 2)))
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class LoopState:
+    """Carry of the closed loop: the plant's step carry, both FADECs (stacked, leading axis
+    2), the tail-fan controller, and the latest measurements (per GTF (2, 5), tail fan (2,))."""
+
+    plant: StepCarry
+    fadecs: fadec.FADECState
+    tailfan: fadec.TailFanControllerState
+    measured_gtf: jax.Array
+    measured_tailfan: jax.Array
+
+
+def _measure(y):
+    g = jnp.stack([jnp.stack([getattr(o, k) for k in GTF_SIGNALS]) for o in (y.gtf1, y.gtf2)])
+    rec = jnp.stack([jnp.stack([getattr(o, k) for k in RECORDED]) for o in (y.gtf1, y.gtf2)])
+    t = jnp.stack([getattr(y.tailfan, k) for k in TAILFAN_RECORDED])
+    return g, rec, t
+
+
+def _gtf_gains(ctrl: ControllerDesign, alt, mach, nfc) -> GTFLoopGains:
+    Kp, Ki = scheduled_gains(ctrl.gtf_gains, ctrl.pwlm, alt, mach, nfc)
+    lm = interpolate(ctrl.pwlm, alt, mach, nfc)
+    # steady gains from Wf (input 0): outputs Nfc_pct (0), EGT (6), Ps3 (7); states N_L, N_H
+    ds = -jnp.linalg.solve(lm.A, lm.B[:, 0])
+    dy = lm.C @ ds + lm.D[:, 0]
+    dc = jnp.stack([dy[0], ds[0], ds[1], dy[7], dy[6]])
+    return GTFLoopGains(Kp=Kp, Ki=Ki, dc_gain=dc, b_Ndot=lm.B[1, 0])
+
+
+def _inputs(base: STARCInputs, row, Wf, sched1, sched2, sched_tf, tau_total):
+    # Each motor is given the share of the torque that its string's generator may take by
+    # the extraction schedule at its own GTF's measured speed: an engine that lags (an
+    # end-of-life one on its EGT limit, one pulled back) is loaded less, instead of being
+    # dragged down by an even split of the tail fan's demand.
+    conn = row["connected"]
+    allowed = conn * jnp.stack([sched1.P_LP_ext_W, sched2.P_LP_ext_W])
+    share = allowed / jnp.maximum(jnp.sum(allowed), 1e-12)
+
+    def gtf(u: GTFInputs, wf, sc):
+        return dataclasses.replace(u, alt_m=row["alt_m"], mach=row["mach"], dT_isa=row["dT_isa"], Wf=wf,
+                                   VBV=sc.VBV, VAFN=sc.VAFN)
+
+    tf = dataclasses.replace(base.tailfan, alt_m=row["alt_m"], mach=row["mach"], dT_isa=row["dT_isa"],
+                             VAFN=sched_tf.tailfan_VAFN, tau_motor_1=tau_total * share[0],
+                             tau_motor_2=tau_total * share[1])
+    return STARCInputs(gtf1=gtf(base.gtf1, Wf[0], sched1), gtf2=gtf(base.gtf2, Wf[1], sched2), tailfan=tf,
+                       connected=conn)
+
+
+def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInputs, dt: float = DT, *,
+                   method: str = "euler"):
+    """step(LoopState, profile row) -> (LoopState, record) for `lax.scan`."""
+    # A closed loop moves the operating point every step (fuel, bleed, torque all follow the
+    # controllers), so a Jacobian that merely contracts is kept too long: ask for a fresh one
+    # unless an iteration gains a factor 20 (a fresh one gains about 1000).
+    plant_step = make_step(starc_plant, system, dt, method=method, measure=_measure, refresh_ratio=0.05)
+
+    def step(state: LoopState, row):
+        alt, mach = row["alt_m"], row["mach"]
+        pla_gtf = row["pla_deg"] + row["pla_offset_gtf_deg"]
+        pla_tf = row["pla_deg"] + row["pla_offset_tailfan_deg"]
+        nfc_cmd = gtf_nfc_command(ctrl.power, pla_gtf, alt, mach)
+        m = state.measured_gtf  # (2, 5)
+        # The tail fan's speed command follows the extraction schedule on the GTFs' measured
+        # corrected fan speed, shifted by the difference the two levers' offsets command: in
+        # steady state this is the schedule at the tail fan's own PLA, and in a transient the
+        # generators are never asked for more than the spooling GTFs' schedule allows (a
+        # command on the lever alone would load idling engines with full tail-fan power).
+        conn = row["connected"]
+        sensed_nfc = state.fadecs.sensed.Nfc_pct
+        nfc_level = jnp.sum(conn * sensed_nfc) / jnp.maximum(jnp.sum(conn), 1e-12)
+        offset = gtf_nfc_command(ctrl.power, pla_tf, alt, mach) - nfc_cmd
+        nc_cmd = schedule_at(ctrl.schedules, alt, mach, nfc_level + offset).tailfan_nc_pct
+
+        def one_fadec(fs, m_i, limits):
+            meas = GTFSensed(*[m_i[j] for j in range(5)])
+            gains = _gtf_gains(ctrl, alt, mach, fs.sensed.Nfc_pct)
+            return fadec.fadec_step(fs, meas, nfc_cmd, gains, limits, dt=dt, tau_sensor=ctrl.tau_sensor,
+                                    tau_fuel=ctrl.tau_fuel, omega_accel=ctrl.omega_accel)
+
+        fadecs, Wf, active, Wf_reg = jax.vmap(one_fadec)(state.fadecs, m, ctrl.gtf_limits)
+        sched1 = schedule_at(ctrl.schedules, alt, mach, fadecs.sensed.Nfc_pct[0])
+        sched2 = schedule_at(ctrl.schedules, alt, mach, fadecs.sensed.Nfc_pct[1])
+        sched_tf = schedule_at(ctrl.schedules, alt, mach, 0.5 * (fadecs.sensed.Nfc_pct[0] + fadecs.sensed.Nfc_pct[1]))
+        mt = state.measured_tailfan
+        Kp_t, Ki_t, dNc_dN = scheduled_tailfan_gains(ctrl.tailfan_gains, alt, mach, state.tailfan.sensed[0])
+        tfc, tau, tf_active = fadec.tailfan_step(state.tailfan, mt[0], mt[1], nc_cmd, Kp_t, Ki_t, dNc_dN,
+                                                 ctrl.tailfan_limits, dt=dt, tau_sensor=ctrl.tau_sensor,
+                                                 tau_torque=ctrl.tau_torque)
+        u = _inputs(base, row, Wf, sched1, sched2, sched_tf, tau)
+        plant, rec = plant_step(state.plant, u)
+        g, recorded, t = rec.measured
+        new = LoopState(plant=plant, fadecs=fadecs, tailfan=tfc, measured_gtf=g, measured_tailfan=t[:2])
+        out = {"t_states": rec.s, "gtf": recorded, "tailfan": t, "Wf": Wf, "Wf_reg": Wf_reg, "active": active,
+               "tailfan_active": tf_active, "tau_tailfan": tau, "Nfc_cmd": nfc_cmd, "Nc_cmd": nc_cmd,
+               "VBV": jnp.stack([sched1.VBV, sched2.VBV]), "converged": rec.converged,
+               "residual_norm": rec.residual_norm, "worst_residual": rec.worst_residual,
+               "start_converged": rec.start_converged, "iterations": rec.iterations, "jacobians": rec.jacobians}
+        return new, out
+
+    return step
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """t [s] of each step's start, where its record is taken; records (dict of arrays with a
+    leading time axis: plant states, the GTFs' RECORDED signals (n, 2, ·), the tail fan's
+    TAILFAN_RECORDED, fuel flows, commands, VBV, the regulator in control); failed flag,
+    fail_time [s] and fail_residual of the first step whose flow balance did not converge."""
+
+    t: jax.Array
+    records: dict
+    failed: jax.Array
+    fail_time: jax.Array
+    fail_residual: jax.Array
+
+
+class ClosedLoopError(RuntimeError):
+    """The closed-loop run stopped: a step's flow balance did not converge."""
+
+
+def _row(profile: Profile, k=None):
+    d = {f.name: getattr(profile, f.name) for f in dataclasses.fields(profile)}
+    return d if k is None else jax.tree_util.tree_map(lambda v: v[k], d)
+
+
+def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(NEW_ENGINE, NEW_ENGINE)):
+    """Steady state at the profile's first sample, on the schedules and commands of its
+    PLA: (LoopState, base STARCInputs, the STARC steady state). Eager (runs the system
+    Newton)."""
+    from turboelectric.solvers.starc_steady import solve_starc_steady  # noqa: PLC0415 (solvers → control ok)
+    from turboelectric.systems.operating import baseline_starc_inputs  # noqa: PLC0415
+
+    r = _row(profile, 0)
+    alt, mach = r["alt_m"], r["mach"]
+    nfc = gtf_nfc_command(ctrl.power, r["pla_deg"] + r["pla_offset_gtf_deg"], alt, mach)
+    nc = tailfan_nc_command(ctrl.power, ctrl.schedules, r["pla_deg"] + r["pla_offset_tailfan_deg"], alt, mach)
+    sc = schedule_at(ctrl.schedules, alt, mach, nfc)
+    base = baseline_starc_inputs(alt, mach, nfc, r["dT_isa"], health1=health[0], health2=health[1],
+                                 connected=r["connected"], tailfan_VAFN=sc.tailfan_VAFN,
+                                 P_LP_ext_guess=sc.P_LP_ext_W)
+    base = dataclasses.replace(base, gtf1=dataclasses.replace(base.gtf1, VBV=sc.VBV, VAFN=sc.VAFN),
+                               gtf2=dataclasses.replace(base.gtf2, VBV=sc.VBV, VAFN=sc.VAFN))
+    ss = solve_starc_steady(system, base, gtf_nfc_pct=[float(nfc), float(nfc)], tf_nc_pct=float(nc))
+    o = ss.outputs
+    g = jnp.stack([jnp.stack([getattr(e, k) for k in GTF_SIGNALS]) for e in (o.gtf1, o.gtf2)])
+
+    def f_init(wf, m):
+        return fadec.fadec_init(wf, GTFSensed(*[m[j] for j in range(5)]))
+
+    fadecs = jax.vmap(f_init)(jnp.stack([o.gtf1.Wf, o.gtf2.Wf]), g)
+    tau = ss.inputs.tailfan.tau_motor_1 + ss.inputs.tailfan.tau_motor_2
+    tfc = fadec.tailfan_init(tau, o.tailfan.Nc_pct, o.tailfan.N)
+    state = LoopState(plant=initial_carry(ss.states, ss.newton.x[:18]), fadecs=fadecs, tailfan=tfc,
+                      measured_gtf=g, measured_tailfan=jnp.stack([o.tailfan.Nc_pct, o.tailfan.N]))
+    return state, ss.inputs, ss
+
+
+def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopState, base: STARCInputs,
+                    profile: Profile, dt: float = DT, method: str = "euler") -> ClosedLoopResult:
+    """Traceable: the closed loop over the whole profile in one scan (jit with method
+    static). Use `simulate_closed_loop` for the eager entry with trim and checks."""
+    step = make_loop_step(system, ctrl, base, dt, method=method)
+    n = profile.pla_deg.shape[0]
+    _, rec = jax.lax.scan(step, state0, _row(profile))
+    bad = ~rec["converged"]
+    k = jnp.argmax(bad)
+    failed = jnp.any(bad)
+    return ClosedLoopResult(t=dt * jnp.arange(n), records=rec, failed=failed,
+                            fail_time=jnp.where(failed, dt * k, dt * n),
+                            fail_residual=jnp.where(failed, rec["worst_residual"][k], 0.0))
+
+
+_run = jax.jit(run_closed_loop, static_argnames=("dt", "method"))
+
+
+def check_closed_loop(result: ClosedLoopResult) -> None:
+    if bool(result.failed):
+        raise ClosedLoopError(
+            f"closed-loop run stopped at t = {float(result.fail_time):.3f} s: the flow balance did not converge "
+            f"(residual {float(result.fail_residual):.3e}); the operating point may have left the maps")
+
+
+def simulate_closed_loop(system: STARCDesign, ctrl: ControllerDesign, profile: Profile,
+                         health=(NEW_ENGINE, NEW_ENGINE), dt: float = DT, method: str = "euler",
+                         check: bool = True) -> ClosedLoopResult:
+    """Trim at the first sample, then fly the profile. Inputs are checked eagerly."""
+    from turboelectric.control.power_management import check_pla  # noqa: PLC0415
+
+    check_pla(profile.pla_deg)
+    state0, base, _ = trim(system, ctrl, profile, health)
+    res = _run(system, ctrl, state0, base, profile, dt=dt, method=method)
+    if check:
+        check_closed_loop(res)
+    return res

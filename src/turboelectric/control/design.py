@@ -1,0 +1,63 @@
+"""The whole controller of the STARC-ABL system designed from its plant, in order:
+
+1. schedules (VBV, VAFN, extraction, tail-fan power and speed) on the 726-point envelope
+   of the new engine, with the bleed the end-of-life engine needs — `control.schedules`;
+2. the PWLM of that scheduled envelope — `solvers.pwlm`;
+3. the GTF set-point gains at every point from the PWLM, and the tail fan's from its own
+   linearizations — `control.gain_design`;
+4. the power management (PLA → commands) — `control.power_management`;
+5. the limits, from the same envelope — `control.limits`.
+
+Nothing is typed in: change the plant and everything follows.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+
+from turboelectric.control.closed_loop import ControllerDesign
+from turboelectric.control.gain_design import build_tailfan_plant, design_gains, design_tailfan_gains
+from turboelectric.control.limits import gtf_limits, tailfan_limits
+from turboelectric.control.power_management import build_power_management
+from turboelectric.control.schedules import VBV_IDLE_OPENING, schedules_from_steady, solve_schedule_points
+from turboelectric.solvers.pwlm import build_pwlm
+from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
+from turboelectric.systems.starc_abl import STARCDesign
+
+
+def with_limits(ctrl: ControllerDesign, limits) -> ControllerDesign:
+    """The same controller with other GTF limits (one GTFLimits for both engines)."""
+    import dataclasses  # noqa: PLC0415
+
+    pair = jax.tree_util.tree_map(lambda v: jnp.stack([jnp.asarray(v, float)] * 2), limits)
+    return dataclasses.replace(ctrl, gtf_limits=pair)
+
+
+def design_controller(system: STARCDesign, *, vbv_idle_opening: float = VBV_IDLE_OPENING, egt_raise: float = 0.0,
+                      progress=None) -> ControllerDesign:
+    """Design everything (module notes). egt_raise raises the EGT limit by that fraction
+    (the paper's 5 % after the end-of-life takeoff); progress(str) is told each stage."""
+    say = progress or (lambda s: None)
+    say("schedules on the envelope")
+    # The VBV must hold the LPC stall-margin floor over the engine's whole life: the
+    # end-of-life engine, whose LPC runs closer to stall, sets the bleed; the new engine's
+    # schedules are then built on that bleed.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # its flagged points are reported by the new-engine build
+        worn = solve_schedule_points(system.gtf, system.tailfan, END_OF_LIFE, vbv_idle_opening)
+    steady = solve_schedule_points(system.gtf, system.tailfan, NEW_ENGINE, vbv_idle_opening, VBV_at_least=worn.VBV)
+    sched = schedules_from_steady(steady)
+    say("piecewise linear model")
+    pwlm = build_pwlm(system.gtf, envelope=steady.gtf)
+    say("GTF gains at 726 points")
+    gains = design_gains(pwlm)
+    say("tail-fan gains")
+    tf_gains = design_tailfan_gains(build_tailfan_plant(system.tailfan))
+    pm = build_power_management(sched)
+    limits = gtf_limits(steady.gtf, egt_raise=egt_raise)
+    pair = jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), limits)
+    return ControllerDesign(pwlm=pwlm, gtf_gains=gains, tailfan_gains=tf_gains, schedules=sched, power=pm,
+                            gtf_limits=pair, tailfan_limits=tailfan_limits(system.tailfan, sched))

@@ -1,0 +1,209 @@
+"""FAA takeoff transient (paper §V.B.1, Fig. 12): sea-level static, PLA 51° → 80° at t = 1 s.
+
+The FAA rule (14 CFR 33.73): from flight idle to 95 % of rated takeoff thrust within 5 s.
+Rated takeoff thrust here is the steady thrust of the all-new system at PLA 80° at sea-level
+static: the requirement an end-of-life engine must still meet.
+
+Cases: GTF1 new + GTF2 end of life (the paper's Fig. 12), both new, both end of life.
+Reported per case: t95_s of each GTF and of the total thrust (the tail fan's too), the
+minimum LPC and HPC stall margins after the step, the peak EGT, and which regulators took
+control, with their time spans.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, TAILFAN_ACTIVE_NAMES, constant_profile
+from turboelectric.control.closed_loop import simulate_closed_loop
+from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
+from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
+
+STEP_TIME_S = 1.0
+DURATION_S = 10.0
+CASES = {"mixed": (NEW_ENGINE, END_OF_LIFE), "new": (NEW_ENGINE, NEW_ENGINE), "eol": (END_OF_LIFE, END_OF_LIFE)}
+
+
+def takeoff_profile(duration_s=DURATION_S, step_time_s=STEP_TIME_S, pla_from=PLA_IDLE_DEG, pla_to=PLA_MAX_DEG,
+                    alt_m=0.0, mach=0.0):
+    n = int(round(duration_s / DT))
+    p = constant_profile(n, alt_m=alt_m, mach=mach, pla_deg=pla_from)
+    t = DT * np.arange(n)
+    return p.__class__(**{**p.__dict__, "pla_deg": jnp.where(jnp.asarray(t) >= step_time_s, pla_to, pla_from)})
+
+
+def time_to_fraction(t, y, target, t0):
+    """First time after t0 at which y reaches target, minus t0 [s]; inf if never."""
+    t, y = np.asarray(t), np.asarray(y)
+    hit = np.nonzero((t >= t0) & (y >= target))[0]
+    return float(t[hit[0]] - t0) if hit.size else float("inf")
+
+
+def active_spans(t, active, names, skip=0):
+    """[(name, t_start, t_end)] of the runs of each regulator other than index `skip`."""
+    t, active = np.asarray(t), np.asarray(active)
+    spans = []
+    start = 0
+    for k in range(1, active.size + 1):
+        if k == active.size or active[k] != active[start]:
+            if int(active[start]) != skip:
+                spans.append({"regulator": names[int(active[start])], "t_start_s": float(t[start]),
+                              "t_end_s": float(t[k - 1] + DT)})
+            start = k
+    return spans
+
+
+def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=STEP_TIME_S):
+    """The metrics of one run (see the module docstring)."""
+    t = np.asarray(result.t)
+    rec = {k: np.asarray(v) for k, v in result.records.items()}
+    gtf = rec["gtf"]  # (n, 2, len(RECORDED))
+    col = {k: i for i, k in enumerate(RECORDED)}
+    Fn = gtf[:, :, col["Fn"]]
+    Fn_tf = rec["tailfan"][:, 4]
+    total = Fn.sum(axis=1) + Fn_tf
+    after = t >= step_time_s
+    out = {
+        "t95_s": {"GTF1": time_to_fraction(t, Fn[:, 0], 0.95 * rated_gtf_N, step_time_s),
+                  "GTF2": time_to_fraction(t, Fn[:, 1], 0.95 * rated_gtf_N, step_time_s),
+                  "tail_fan": time_to_fraction(t, Fn_tf, 0.95 * rated_tailfan_N, step_time_s),
+                  "total": time_to_fraction(t, total, 0.95 * rated_total_N, step_time_s)},
+        "SM_LPC_min_pct": {f"GTF{i + 1}": float(gtf[after, i, col["SM_LPC"]].min()) for i in range(2)},
+        "SM_HPC_min_pct": {f"GTF{i + 1}": float(gtf[after, i, col["SM_HPC"]].min()) for i in range(2)},
+        "EGT_max_K": {f"GTF{i + 1}": float(gtf[:, i, col["EGT"]].max()) for i in range(2)},
+        "limits_active": {f"GTF{i + 1}": active_spans(t, rec["active"][:, i], ACTIVE_NAMES) for i in range(2)},
+        "tailfan_limits_active": active_spans(t, rec["tailfan_active"], TAILFAN_ACTIVE_NAMES),
+        "rated_thrust_N": {"GTF": rated_gtf_N, "tail_fan": rated_tailfan_N, "total": rated_total_N},
+    }
+    return out
+
+
+def write_json(path: Path, data) -> None:
+    tmp = Path(str(path) + ".partial")
+    tmp.write_text(json.dumps(data, indent=2))
+    tmp.replace(path)
+
+
+def rated_thrust(system, ctrl):
+    """Steady thrust of the all-new system at PLA 80° at sea-level static: (per GTF, tail
+    fan, total) [N]."""
+    from turboelectric.control.closed_loop import trim  # noqa: PLC0415
+
+    _, _, ss = trim(system, ctrl, takeoff_profile(duration_s=2 * DT, step_time_s=0.0, pla_from=PLA_MAX_DEG))
+    o = ss.outputs
+    return float(o.gtf1.Fn), float(o.tailfan.Fn), float(o.Fn_total)
+
+
+def _figures(folder: Path, name: str, result, rated, step_time_s=STEP_TIME_S):
+    from turboelectric.report.figures import plt, save  # noqa: PLC0415
+
+    t = np.asarray(result.t)
+    rec = {k: np.asarray(v) for k, v in result.records.items()}
+    gtf = rec["gtf"]
+    col = {k: i for i, k in enumerate(RECORDED)}
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    ax.plot(t, gtf[:, 0, col["Fn"]] / 1e3, label="GTF1 Fn")
+    ax.plot(t, gtf[:, 1, col["Fn"]] / 1e3, label="GTF2 Fn")
+    ax.plot(t, rec["tailfan"][:, 4] / 1e3, label="tail fan Fn")
+    ax.axhline(0.95 * rated[0] / 1e3, color="0.4", ls=":", lw=1, label="95 % rated (GTF)")
+    ax.axvspan(step_time_s, step_time_s + 5.0, color="tab:green", alpha=0.08, label="FAA 5 s")
+    ax2 = ax.twinx()
+    ax2.plot(t, rec["Nfc_cmd"], color="tab:red", ls="--", lw=1, label="Nfc cmd (GTF)")
+    ax2.plot(t, rec["Nc_cmd"], color="tab:purple", ls="--", lw=1, label="Nc cmd (tail fan)")
+    ax2.set_ylabel("command [% of design speed]")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("net thrust [kN]")
+    ax.set_title(f"FAA takeoff ({name}): thrust")
+    ax.grid(alpha=0.3)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="lower right")
+    fig.tight_layout()
+    save(fig, folder / f"takeoff_{name}_thrust.png")
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for i in range(2):
+        ax.plot(t, gtf[:, i, col["SM_LPC"]], label=f"GTF{i + 1} LPC SM")
+        ax.plot(t, gtf[:, i, col["SM_HPC"]], ls="--", label=f"GTF{i + 1} HPC SM")
+    ax.axhline(10.0, color="tab:red", lw=1, ls=":", label="10 % limit")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("stall margin [%]")
+    ax.set_title(f"FAA takeoff ({name}): stall margins")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    save(fig, folder / f"takeoff_{name}_stall_margin.png")
+    return [f"takeoff_{name}_thrust.png", f"takeoff_{name}_stall_margin.png"]
+
+
+def _timeseries_rows(result):
+    t = np.asarray(result.t)
+    rec = {k: np.asarray(v) for k, v in result.records.items()}
+    rows = []
+    for k in range(t.size):
+        row = {"t_s": float(t[k]), "Nfc_cmd_pct": float(rec["Nfc_cmd"][k]), "Nc_cmd_tailfan_pct": float(rec["Nc_cmd"][k])}
+        for i in range(2):
+            for j, name in enumerate(RECORDED):
+                row[f"GTF{i + 1}_{name}"] = float(rec["gtf"][k, i, j])
+            row[f"GTF{i + 1}_regulator"] = ACTIVE_NAMES[int(rec["active"][k, i])]
+        for j, name in enumerate(("Nc_pct", "N_rad_s", "P_motors_W", "SM_fan", "Fn_N")):
+            row[f"tailfan_{name}"] = float(rec["tailfan"][k, j])
+        rows.append(row)
+    return rows
+
+
+def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=None, egt_raise=0.0,
+                progress=None) -> dict:
+    """Run the takeoff cases and write figures, time series and summary.json into `out`
+    (atomically). Returns the summary. `ctrl` (a designed controller) skips the design."""
+    import csv  # noqa: PLC0415
+
+    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.control.design import design_controller  # noqa: PLC0415
+    from turboelectric.report.html import write_report  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder  # noqa: PLC0415
+
+    say = progress or (lambda s: None)
+    for c in cases:
+        if c not in CASES:
+            raise ValueError(f"takeoff case {c!r} is not one of {', '.join(CASES)}")
+    system = default_system() if system is None else system
+    if ctrl is None:
+        ctrl = design_controller(system, egt_raise=egt_raise, progress=say)
+    rated = rated_thrust(system, ctrl)
+    summary = {"cases": {}, "step_time_s": STEP_TIME_S, "pla_deg": [PLA_IDLE_DEG, PLA_MAX_DEG]}
+    results = {}
+    for c in cases:
+        say(f"takeoff case {c}")
+        res = simulate_closed_loop(system, ctrl, takeoff_profile(), health=CASES[c])
+        results[c] = res
+        summary["cases"][c] = summarize(res, *rated_args(rated))
+    with atomic_folder(out) as tmp:
+        sections = []
+        for c, res in results.items():
+            figs = _figures(tmp, c, res, rated)
+            rows = _timeseries_rows(res)
+            with open(tmp / f"takeoff_{c}_timeseries.csv", "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=list(rows[0]))
+                w.writeheader()
+                w.writerows(rows)
+            s = summary["cases"][c]
+            sections.append({"title": f"Case {c}", "figures": figs,
+                             "tables": [[{"quantity": f"t95 {k} [s]", "value": v} for k, v in s["t95_s"].items()]
+                                        + [{"quantity": f"min LPC SM {k} [%]", "value": v}
+                                           for k, v in s["SM_LPC_min_pct"].items()]
+                                        + [{"quantity": f"min HPC SM {k} [%]", "value": v}
+                                           for k, v in s["SM_HPC_min_pct"].items()]
+                                        + [{"quantity": f"max EGT {k} [K]", "value": v}
+                                           for k, v in s["EGT_max_K"].items()]]})
+        write_report(tmp, "FAA takeoff transient (paper Fig. 12)", sections)
+        write_json(tmp / "summary.json", summary)
+    return summary
+
+
+def rated_args(rated):
+    gtf, tail, total = rated
+    return gtf, total, tail
