@@ -1,0 +1,142 @@
+"""The controlled STARC-ABL system: the FAA takeoff rule, limits held in PLA slams, and
+integrator anti-windup. One controller design and one compiled closed loop serve all
+tests (every profile has the same length)."""
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from turboelectric.api import default_system
+from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, simulate_closed_loop
+from turboelectric.control.design import design_controller, with_limits
+from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, summarize, takeoff_profile
+
+COL = {k: i for i, k in enumerate(RECORDED)}
+CRUISE_ALT_M, CRUISE_MACH = 10668.0, 0.78
+# Known model issue, not a controller one: at 35 kft the idle steady state (VBV at its 0.40
+# maximum) already runs at EGT ≈ 1,560 K with negative LPC stall margin, far above every
+# limit, before the slam begins. Strict: these start to fail loudly once the model is fixed.
+HIGH_IDLE = pytest.mark.xfail(strict=True, reason="35 kft idle steady state runs hot (EGT ~1560 K, LPC SM < 0)")
+WHERE = [(0.0, 0.0), pytest.param(CRUISE_ALT_M, CRUISE_MACH, marks=HIGH_IDLE)]
+
+
+@pytest.fixture(scope="module")
+def system():
+    return default_system()
+
+
+@pytest.fixture(scope="module")
+def ctrl(system):
+    # the EGT limit raised 5 %, as the paper does after its end-of-life takeoff
+    return design_controller(system, egt_raise=0.05)
+
+
+def _one_limits(ctrl):
+    import jax  # noqa: PLC0415
+
+    return jax.tree_util.tree_map(lambda v: v[0], ctrl.gtf_limits)
+
+
+def test_pla_outside_the_lever_range_is_refused_before_any_solve(system):
+    prof = takeoff_profile(pla_to=85.0)
+    with pytest.raises(ValueError, match="51"):
+        simulate_closed_loop(system, None, prof)
+
+
+@pytest.fixture(scope="module")
+def takeoff(system, ctrl):
+    rated = rated_thrust(system, ctrl)
+    return {c: summarize(simulate_closed_loop(system, ctrl, takeoff_profile(), health=h), *rated_args(rated))
+            for c, h in CASES.items()}
+
+
+@pytest.mark.slow
+def test_faa_takeoff_95_percent_thrust_within_5_s_new_and_end_of_life(takeoff):
+    for case in ("mixed", "new", "eol"):
+        t95 = takeoff[case]["t95_s"]
+        assert t95["GTF1"] < 5.0 and t95["GTF2"] < 5.0 and t95["total"] < 5.0, (case, t95)
+    # the paper's Fig. 12: the new engine answers faster than the end-of-life one
+    mixed = takeoff["mixed"]["t95_s"]
+    assert mixed["GTF1"] < mixed["GTF2"]
+    assert takeoff["new"]["t95_s"]["total"] < takeoff["eol"]["t95_s"]["total"]
+
+
+@pytest.mark.slow
+def test_faa_takeoff_keeps_10_percent_stall_margin(takeoff):
+    for case, s in takeoff.items():
+        assert min(s["SM_LPC_min_pct"].values()) >= 10.0, (case, s["SM_LPC_min_pct"])
+        assert min(s["SM_HPC_min_pct"].values()) >= 10.0, (case, s["SM_HPC_min_pct"])
+
+
+@pytest.mark.slow
+def test_end_of_life_takeoff_meets_the_designed_egt_limit(system, ctrl):
+    # the paper's finding: with the limit as designed (5 % lower), the end-of-life engine's
+    # EGT regulator takes control during the takeoff acceleration; the new engine's does not
+    lim = _one_limits(ctrl)
+    designed = dataclasses.replace(lim, EGT_max=lim.EGT_max / 1.05)
+    res = simulate_closed_loop(system, with_limits(ctrl, designed), takeoff_profile(), health=CASES["mixed"])
+    active = np.asarray(res.records["active"])
+    egt = ACTIVE_NAMES.index("EGT_max")
+    assert np.any(active[:, 1] == egt) and not np.any(active[:, 0] == egt)
+    _check_within_limits(res, designed)
+
+
+def _slam(system, ctrl, alt, mach):
+    return simulate_closed_loop(system, ctrl, takeoff_profile(alt_m=alt, mach=mach))
+
+
+def _check_within_limits(res, limits, tol=0.005):
+    g = np.asarray(res.records["gtf"])
+    L = limits
+    for name, lim in (("N_L", L.N_L_max), ("N_H", L.N_H_max), ("Ps3", L.Ps3_max), ("EGT", L.EGT_max)):
+        worst = g[:, :, COL[name]].max()
+        assert worst <= float(lim) * (1 + tol), f"{name} reached {worst:.6g}, limit {float(lim):.6g}"
+    ru = g[:, :, COL["Wf"]] / g[:, :, COL["Ps3"]]
+    assert ru.max() <= float(L.RU_max) * (1 + tol) and ru.min() >= float(L.RU_min) * (1 - tol)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("alt, mach", WHERE, ids=["SLS", "35kft"])
+def test_pla_slam_stays_within_limits(system, ctrl, alt, mach):
+    res = _slam(system, ctrl, alt, mach)
+    _check_within_limits(res, _one_limits(ctrl))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("alt, mach", WHERE, ids=["SLS", "35kft"])
+def test_binding_N_H_limit_is_held_in_a_slam(system, ctrl, alt, mach):
+    # a red line the engine would cross at full power: the N_H regulator must hold it
+    where = (alt, mach)
+    free = _slam(system, ctrl, *where)
+    NH_top = float(np.asarray(free.records["gtf"])[-1, 0, COL["N_H"]])
+    lim = dataclasses.replace(_one_limits(ctrl), N_H_max=jnp.asarray(0.98 * NH_top))
+    res = _slam(system, with_limits(ctrl, lim), *where)
+    _check_within_limits(res, lim)
+    active = np.asarray(res.records["active"])
+    assert np.any(active[-1] == ACTIVE_NAMES.index("NH_max"))
+    # and the engine does get to its red line (the limiter is not just cutting fuel)
+    assert float(np.asarray(res.records["gtf"])[-1, 0, COL["N_H"]]) > 0.995 * float(lim.N_H_max)
+
+
+@pytest.mark.slow
+def test_set_point_takes_over_from_a_limit_without_overshoot(system, ctrl):
+    # 5 s on a binding N_H limit at full PLA, then a PLA whose Nfc command lies below it
+    free = _slam(system, ctrl, 0.0, 0.0)
+    NH_top = float(np.asarray(free.records["gtf"])[-1, 0, COL["N_H"]])
+    lim = dataclasses.replace(_one_limits(ctrl), N_H_max=jnp.asarray(0.97 * NH_top))
+    c = with_limits(ctrl, lim)
+    prof = takeoff_profile(step_time_s=0.0, pla_from=80.0)
+    t = DT * np.arange(prof.pla_deg.shape[0])
+    prof = dataclasses.replace(prof, pla_deg=jnp.where(jnp.asarray(t) < 5.0, 80.0, 66.0))
+    res = simulate_closed_loop(system, c, prof)
+    active = np.asarray(res.records["active"])
+    assert np.all(active[int(4.0 / DT):int(5.0 / DT), 0] == ACTIVE_NAMES.index("NH_max"))
+    cmd = float(np.asarray(res.records["Nfc_cmd"])[-1])
+    nfc = np.asarray(res.records["gtf"])[int(5.0 / DT):, 0, COL["Nfc_pct"]]
+    assert nfc[-1] == pytest.approx(cmd, abs=0.2)
+    assert nfc[0] > cmd + 5.0  # it had to come down to the new command
+    # coming down: no dip through the command by more than 2 % of it
+    assert nfc.min() >= cmd - 0.02 * cmd
+    assert active[-1, 0] == ACTIVE_NAMES.index("Nfc")
