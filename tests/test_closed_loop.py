@@ -15,10 +15,11 @@ from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, summa
 
 COL = {k: i for i, k in enumerate(RECORDED)}
 CRUISE_ALT_M, CRUISE_MACH = 10668.0, 0.78
-# Known model issue, not a controller one: at 35 kft the idle steady state (VBV at its 0.40
-# maximum) already runs at EGT ≈ 1,560 K with negative LPC stall margin, far above every
-# limit, before the slam begins. Strict: these start to fail loudly once the model is fixed.
-HIGH_IDLE = pytest.mark.xfail(strict=True, reason="35 kft idle steady state runs hot (EGT ~1560 K, LPC SM < 0)")
+# Known open problem: the 35 kft slam overshoots (EGT to ~1,560 K, N_H past a binding limit).
+# The idle there starts with LPC SM 2.9 % and HPC SM 6 % at VBV 0.40; the likely cause is the
+# acceleration limit, an absolute N_H rate sized at sea-level static and not corrected to the
+# inlet, which at altitude asks for a far larger relative fuel rise. Strict, so a fix shows.
+HIGH_IDLE = pytest.mark.xfail(strict=True, reason="uncorrected acceleration limit at 35 kft (see the comment)")
 WHERE = [(0.0, 0.0), pytest.param(CRUISE_ALT_M, CRUISE_MACH, marks=HIGH_IDLE)]
 
 
