@@ -3,15 +3,14 @@ on the FAA takeoff profile, and the controller design.
 
 Run with `.venv/bin/python benchmarks/bench_closed_loop.py [--out FILE]`. Reports the
 time of each design stage (first call, with compilation), the closed-loop real-time factor
-at the 0.015 s sample time after compilation (Euler and RK4 plant steps), three cases
-side by side with vmap, and peak resident memory.
+at the 0.015 s sample time after compilation (Euler and RK4 plant steps) with the chord
+iterations and Jacobians per step, the same loop holding idle (its floor: no iterations),
+three cases side by side with vmap, and peak resident memory.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import resource
 import time
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import turboelectric  # noqa: F401  (x64)
+from _common import finish
 from turboelectric.api import default_system
 from turboelectric.control.closed_loop import run_closed_loop, trim
 from turboelectric.control.design import design_controller
@@ -59,8 +59,24 @@ def main(argv=None) -> None:
             jax.block_until_ready(run(state0, prof))
             times.append(time.perf_counter() - t)
         wall = float(np.median(times))
+        res = run(state0, prof)
+        it, jac = np.asarray(res.records["iterations"]), np.asarray(res.records["jacobians"])
         result[f"closed_loop_{method}"] = {"compile_and_first_run_s": compile_s, "wall_s": wall,
-                                           "real_time_factor": n * DT / wall}
+                                           "real_time_factor": n * DT / wall, "us_per_step": wall / n * 1e6,
+                                           "chord_iterations_per_step": float(it.mean()),
+                                           "jacobians_per_step": float(jac.mean())}
+    # the floor: the same loop holding flight idle (no chord iteration needed)
+    hold = takeoff_profile(pla_to=51.0)
+    run = jax.jit(lambda s0, p: run_closed_loop(system, ctrl, s0, base, p, DT))
+    jax.block_until_ready(run(state0, hold))
+    times = []
+    for _ in range(3):
+        t = time.perf_counter()
+        jax.block_until_ready(run(state0, hold))
+        times.append(time.perf_counter() - t)
+    wall = float(np.median(times))
+    result["closed_loop_euler_idle_hold"] = {"wall_s": wall, "real_time_factor": n * DT / wall,
+                                             "us_per_step": wall / n * 1e6}
     # the three takeoff cases at once
     trims = [trim(system, ctrl, prof, h)[:2] for h in CASES.values()]
     stacked = jax.tree_util.tree_map(lambda *v: jnp.stack(v), *trims)
@@ -71,11 +87,7 @@ def main(argv=None) -> None:
     wall = time.perf_counter() - t
     result["closed_loop_euler_3_cases_vmap"] = {"wall_s": wall, "real_time_factor_each": n * DT / wall,
                                                 "real_time_factor_aggregate": 3 * n * DT / wall}
-    result["peak_rss_MiB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    result["jax_backend"] = jax.default_backend()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
-    print(json.dumps(result, indent=2))
+    finish(result, args.out)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import time
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import jax
 import numpy as np
 
 import turboelectric  # noqa: F401  (x64)
+from _common import finish
 from turboelectric.control.gain_design import (GTF_LOOP, TAILFAN_LOOP, build_tailfan_plant, design_gains,
                                                design_tailfan_gains, loop_report)
 from turboelectric.solvers.pwlm import build_pwlm
@@ -93,10 +93,7 @@ def main(argv=None) -> None:
     result["tailfan_design_first_call_s"] = first
     result["tailfan_design_s"] = t
     _verify(tf_table.gains, tf_plant.plant, TAILFAN_LOOP, result, "tailfan")
-    result["jax_backend"] = jax.default_backend()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
-    print(json.dumps(result, indent=2))
+    finish(result, args.out)
 
 
 if __name__ == "__main__":

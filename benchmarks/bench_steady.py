@@ -9,8 +9,6 @@ per operating point, peak resident memory, and pyCycle's seconds per off-design 
 from __future__ import annotations
 
 import argparse
-import json
-import resource
 import sys
 import time
 from pathlib import Path
@@ -24,10 +22,7 @@ import turboelectric  # noqa: E402,F401  (enables x64)
 from turboelectric.solvers.envelope import solve_envelope  # noqa: E402
 from turboelectric.systems.gtf_design import design_gtf  # noqa: E402
 from turboelectric.systems.parameters import END_OF_LIFE  # noqa: E402
-
-
-def peak_rss_mib() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+from _common import finish, peak_rss_mib  # noqa: E402
 
 
 def bench_turboelectric(repeats: int) -> dict:
@@ -81,9 +76,7 @@ def main(argv=None) -> None:
         if isinstance(r, dict) and "s_per_offdesign_point" in r:
             result[f"speedup_per_point_vs_pycycle_{method}"] = r["s_per_offdesign_point"] / ours["s_per_point"]
     result["peak_rss_MiB"] = peak_rss_mib()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
-    print(json.dumps(result, indent=2))
+    finish(result, args.out)
 
 
 if __name__ == "__main__":

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import resource
 import time
 from pathlib import Path
 
@@ -23,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import turboelectric  # noqa: F401  (x64)
+from _common import finish
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.pwlm import build_pwlm
 from turboelectric.solvers.starc_steady import solve_starc_steady
@@ -102,11 +101,7 @@ def main(argv=None) -> None:
     t, pw = _time(lambda: build_pwlm(gtf, envelope=env))
     result["linearize_726_points_s"] = t
     result["linearize_s_per_point"] = t / 726
-    result["peak_rss_MiB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    result["jax_backend"] = jax.default_backend()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
-    print(json.dumps(result, indent=2))
+    finish(result, args.out)
 
 
 if __name__ == "__main__":

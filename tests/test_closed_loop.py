@@ -11,16 +11,11 @@ import pytest
 from turboelectric.api import default_system
 from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, simulate_closed_loop
 from turboelectric.control.design import design_controller, with_limits
-from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, summarize, takeoff_profile
+from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, run_takeoff, summarize, takeoff_profile
 
 COL = {k: i for i, k in enumerate(RECORDED)}
 CRUISE_ALT_M, CRUISE_MACH = 10668.0, 0.78
-# Known open problem: the 35 kft slam overshoots (EGT to ~1,560 K, N_H past a binding limit).
-# The idle there starts with LPC SM 2.9 % and HPC SM 6 % at VBV 0.40; the likely cause is the
-# acceleration limit, an absolute N_H rate sized at sea-level static and not corrected to the
-# inlet, which at altitude asks for a far larger relative fuel rise. Strict, so a fix shows.
-HIGH_IDLE = pytest.mark.xfail(strict=True, reason="uncorrected acceleration limit at 35 kft (see the comment)")
-WHERE = [(0.0, 0.0), pytest.param(CRUISE_ALT_M, CRUISE_MACH, marks=HIGH_IDLE)]
+WHERE = [(0.0, 0.0), (CRUISE_ALT_M, CRUISE_MACH)]
 
 
 @pytest.fixture(scope="module")
@@ -82,6 +77,30 @@ def test_end_of_life_takeoff_meets_the_designed_egt_limit(system, ctrl):
     egt = ACTIVE_NAMES.index("EGT_max")
     assert np.any(active[:, 1] == egt) and not np.any(active[:, 0] == egt)
     _check_within_limits(res, designed)
+
+
+@pytest.mark.slow
+def test_takeoff_study_reports_the_papers_two_findings(system, ctrl, tmp_path):
+    import json  # noqa: PLC0415
+
+    out = tmp_path / "takeoff"
+    summary = run_takeoff(out, ("mixed",), system=system, ctrl=ctrl, egt_raise=0.05)
+    assert json.loads((out / "summary.json").read_text()) == json.loads(json.dumps(summary))
+    assert (out / "index.html").exists() and (out / "takeoff_findings.png").stat().st_size > 0
+    f = summary["findings"]
+    raised = summary["cases"]["mixed"]
+    # EGT: on the designed limit the end-of-life GTF2 is held by its EGT regulator and falls
+    # short of the thrust it makes on the raised limit; the new GTF1 never meets it
+    e = f["EGT_designed_limit"]
+    assert e["EGT_regulator_in_control"] == {"GTF1": False, "GTF2": True}
+    assert e["t95_s"]["GTF2"] > raised["t95_s"]["GTF2"]
+    assert e["EGT_max_K"]["GTF2"] <= e["EGT_limit_K"] * 1.005
+    # VBV: on the baseline rule the LPC margin of each engine dips lower than on the
+    # schedule with the idle opening, and the end-of-life engine below 10 %
+    v = f["VBV_baseline_rule"]
+    for g in ("GTF1", "GTF2"):
+        assert v["SM_LPC_min_pct"][g] < raised["SM_LPC_min_pct"][g] - 1.0
+    assert v["SM_LPC_min_pct"]["GTF2"] < 10.0 <= raised["SM_LPC_min_pct"]["GTF2"]
 
 
 def _slam(system, ctrl, alt, mach):

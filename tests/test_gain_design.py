@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from turboelectric.control.gain_design import (GTF_LOOP, TAILFAN_LOOP, GainDesignError, build_tailfan_plant,
-                                               design_gains, design_tailfan_gains, loop_report,
-                                               pade_coefficients, scheduled_gains, scheduled_tailfan_gains)
+                                               FADEC_COLUMNS, FADEC_REGULATED, design_gains, design_tailfan_gains,
+                                               fadec_table, loop_report, pade_coefficients, scheduled_fadec,
+                                               scheduled_gains, scheduled_tailfan_gains)
 from turboelectric.gas.station import T_STD
 from turboelectric.solvers.linearize import LinearModel
 from turboelectric.solvers.pwlm import PWLM, build_pwlm
@@ -231,6 +232,35 @@ def test_scheduled_gains_are_the_table_at_nodes_and_interpolate_between(pwlm, gt
     # traceable: a derivative through the lookup exists and is finite
     dkp = jax.grad(lambda q: scheduled_gains(gtf_table, pwlm, alt[3], mach[3, 2], q)[0])(83.0)
     assert np.isfinite(float(dkp))
+
+
+@pytest.mark.slow
+def test_fadec_limiters_cross_over_with_the_set_point_loop(pwlm, gtf_table):
+    # The limiter on output y has gain Kp·scale_y: its loop gain at the designed crossover
+    # must equal the set-point loop's, |Kp·scale_y·G_y(jωc)| = |Kp·G_Nfc(jωc)|, with G from
+    # python-control on the PWLM's matrices.
+    table = fadec_table(pwlm, gtf_table)
+    values = np.asarray(table.values)
+    col = {k: i for i, k in enumerate(FADEC_COLUMNS)}
+    for i in _sample(gtf_table.Kp.shape, 25, seed=7):
+        m = jax.tree_util.tree_map(lambda v: np.asarray(v)[i], pwlm.models)
+        n = m.A.shape[0]
+        C = np.vstack([np.eye(n)[k] if kind == "x" else m.C[k] for kind, k in FADEC_REGULATED])
+        D = np.array([0.0 if kind == "x" else m.D[k, 0] for kind, k in FADEC_REGULATED])
+        G = control.ss(m.A, m.B[:, :1], C, D[:, None])(1j * float(gtf_table.wc[i]))[:, 0]
+        gains = values[i][[col[f"scale_{k}"] for k in ("Nfc", "N_L", "N_H", "Ps3", "EGT")]] * np.abs(G)
+        np.testing.assert_allclose(gains, np.abs(G[0]), rtol=1e-9)
+        assert values[i][col["b_Ndot"]] == pytest.approx(m.B[1, 0], rel=1e-12)
+    # why not the steady gains: at high altitude and low power EGT falls with more fuel in
+    # steady state, yet the limiter's scale stays positive
+    A, B, Cm, Dm = (np.asarray(v) for v in (pwlm.models.A, pwlm.models.B, pwlm.models.C, pwlm.models.D))
+    dc_egt = np.einsum("...j,...j->...", Cm[..., 6, :], -np.linalg.solve(A, B[..., :, :1])[..., 0]) + Dm[..., 6, 0]
+    assert np.any(dc_egt < 0.0) and np.all(values[..., col["scale_EGT"]] > 0.0)
+    # one lookup gives the table's Kp, Ki at a node
+    a, mi, p = 5, 3, 4
+    v = scheduled_fadec(table, pwlm.alt_m[a], pwlm.mach[a, mi], pwlm.power_pct[p])
+    assert float(v[0]) == pytest.approx(float(gtf_table.Kp[a, mi, p]), rel=1e-13)
+    assert float(v[1]) == pytest.approx(float(gtf_table.Ki[a, mi, p]), rel=1e-13)
 
 
 # ---------------------------------------------------------------- tail fan

@@ -151,7 +151,9 @@ def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help="Result 
             health: TakeoffCase = typer.Option(TakeoffCase.all, "--health",
                                                help="mixed: GTF1 new, GTF2 end of life (paper Fig. 12); "
                                                     "new; eol; all three."),
-            egt_raise: float = typer.Option(0.0, "--egt-raise", help="Raise the EGT limit by this fraction."),
+            egt_raise: float = typer.Option(0.05, "--egt-raise",
+                                            help="Raise the EGT limit by this fraction (the paper's 5 % after "
+                                                 "the end-of-life takeoff; the findings rerun without it)."),
             as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """FAA takeoff transient: sea-level static, PLA 51 -> 80 deg at t = 1 s, closed loop."""
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn

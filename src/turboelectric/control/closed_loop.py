@@ -23,10 +23,12 @@ import jax.numpy as jnp
 
 from turboelectric.control import fadec
 from turboelectric.control.fadec import GTFLimits, GTFLoopGains, GTFSensed, TailFanLimits
-from turboelectric.control.gain_design import GainTable, scheduled_gains, scheduled_tailfan_gains
+from turboelectric.control.gain_design import FADECTable, GainTable, scheduled_fadec, scheduled_tailfan_gains
+from turboelectric.gas.atmosphere import P0, isa
 from turboelectric.control.power_management import PowerManagement, gtf_nfc_command, tailfan_nc_command  # noqa: F401
 from turboelectric.control.schedules import Schedules, schedule_at
-from turboelectric.solvers.pwlm import PWLM, interpolate
+from turboelectric.solvers.pwlm import PWLM
+from turboelectric.solvers.scan import packed_scan
 from turboelectric.solvers.transient import StepCarry, first_failure, initial_carry, make_step
 from turboelectric.systems.gtf import GTFInputs
 from turboelectric.systems.parameters import NEW_ENGINE, GTFHealth
@@ -45,12 +47,14 @@ TAILFAN_RECORDED = ("Nc_pct", "N", "P_motors", "SM_fan", "Fn")
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class ControllerDesign:
-    """Everything the controllers need: the PWLM (for the limiters' gain scaling), the
-    designed gain tables, the schedules, the power management, the limits of each GTF
-    (one GTFLimits with a leading axis of 2) and of the tail fan, and the lags [s]."""
+    """Everything the controllers need: the PWLM the gains were designed on, the designed
+    gain tables (the set-point loop's design record and the FADEC's stacked schedule), the
+    schedules, the power management, the limits of each GTF (one GTFLimits with a leading
+    axis of 2) and of the tail fan, and the lags [s]."""
 
     pwlm: PWLM
     gtf_gains: GainTable
+    fadec_table: FADECTable
     tailfan_gains: object
     schedules: Schedules
     power: PowerManagement
@@ -99,20 +103,27 @@ class LoopState:
 
 
 def _measure(y):
+    """What the controllers read each sample: GTF_SIGNALS per GTF (2, 5), the tail fan's
+    Nc_pct and N (2,). Only these are computed inside the loop (module notes of run_closed_loop)."""
     g = jnp.stack([jnp.stack([getattr(o, k) for k in GTF_SIGNALS]) for o in (y.gtf1, y.gtf2)])
-    rec = jnp.stack([jnp.stack([getattr(o, k) for k in RECORDED]) for o in (y.gtf1, y.gtf2)])
-    t = jnp.stack([getattr(y.tailfan, k) for k in TAILFAN_RECORDED])
-    return g, rec, t
+    return g, jnp.stack([y.tailfan.Nc_pct, y.tailfan.N])
+
+
+def _recorded(y):
+    g = jnp.stack([jnp.stack([getattr(o, k) for k in RECORDED]) for o in (y.gtf1, y.gtf2)])
+    return g, jnp.stack([getattr(y.tailfan, k) for k in TAILFAN_RECORDED])
 
 
 def _gtf_gains(ctrl: ControllerDesign, alt, mach, nfc) -> GTFLoopGains:
-    Kp, Ki = scheduled_gains(ctrl.gtf_gains, ctrl.pwlm, alt, mach, nfc)
-    lm = interpolate(ctrl.pwlm, alt, mach, nfc)
-    # steady gains from Wf (input 0): outputs Nfc_pct (0), EGT (6), Ps3 (7); states N_L, N_H
-    ds = -jnp.linalg.solve(lm.A, lm.B[:, 0])
-    dy = lm.C @ ds + lm.D[:, 0]
-    dc = jnp.stack([dy[0], ds[0], ds[1], dy[7], dy[6]])
-    return GTFLoopGains(Kp=Kp, Ki=Ki, dc_gain=dc, b_Ndot=lm.B[1, 0])
+    v = scheduled_fadec(ctrl.fadec_table, alt, mach, nfc)  # gain_design.FADEC_COLUMNS
+    return GTFLoopGains(Kp=v[0], Ki=v[1], scale=v[2:7], b_Ndot=v[7])
+
+
+def air_data_delta(alt_m, mach):
+    """δ = free-stream total pressure / 101,325 Pa, as the air-data computer gives it
+    (isentropic ram, γ = 1.4): what the FADEC corrects its acceleration limits by. The
+    engine-face δ2 is this times the inlet recovery (above 0.99 on the GTF)."""
+    return isa(alt_m).Ps / P0 * (1.0 + 0.2 * mach**2) ** 3.5
 
 
 def _inputs(base: STARCInputs, row, Wf, sched1, sched2, sched_tf, tau_total):
@@ -160,10 +171,12 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
         offset = gtf_nfc_command(ctrl.power, pla_tf, alt, mach) - nfc_cmd
         nc_cmd = schedule_at(ctrl.schedules, alt, mach, nfc_level + offset).tailfan_nc_pct
 
+        delta = air_data_delta(alt, mach)
+
         def one_fadec(fs, m_i, limits):
             meas = GTFSensed(*[m_i[j] for j in range(5)])
             gains = _gtf_gains(ctrl, alt, mach, fs.sensed.Nfc_pct)
-            return fadec.fadec_step(fs, meas, nfc_cmd, gains, limits, dt=dt, tau_sensor=ctrl.tau_sensor,
+            return fadec.fadec_step(fs, meas, nfc_cmd, gains, limits, delta, dt=dt, tau_sensor=ctrl.tau_sensor,
                                     tau_fuel=ctrl.tau_fuel, omega_accel=ctrl.omega_accel)
 
         fadecs, Wf, active, Wf_reg = jax.vmap(one_fadec)(state.fadecs, m, ctrl.gtf_limits)
@@ -177,9 +190,9 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
                                                  tau_torque=ctrl.tau_torque)
         u = _inputs(base, row, Wf, sched1, sched2, sched_tf, tau)
         plant, rec = plant_step(state.plant, u)
-        g, recorded, t = rec.measured
-        new = LoopState(plant=plant, fadecs=fadecs, tailfan=tfc, measured_gtf=g, measured_tailfan=t[:2])
-        out = {"t_states": rec.s, "gtf": recorded, "tailfan": t, "Wf": Wf, "Wf_reg": Wf_reg, "active": active,
+        g, t = rec.measured
+        new = LoopState(plant=plant, fadecs=fadecs, tailfan=tfc, measured_gtf=g, measured_tailfan=t)
+        out = {"t_states": rec.s, "x": rec.x, "inputs": u, "Wf": Wf, "Wf_reg": Wf_reg, "active": active,
                "tailfan_active": tf_active, "tau_tailfan": tau, "Nfc_cmd": nfc_cmd, "Nc_cmd": nc_cmd,
                "VBV": jnp.stack([sched1.VBV, sched2.VBV]), "converged": rec.converged,
                "residual_norm": rec.residual_norm, "worst_residual": rec.worst_residual,
@@ -248,10 +261,18 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
 def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopState, base: STARCInputs,
                     profile: Profile, dt: float = DT, method: str = "euler") -> ClosedLoopResult:
     """Traceable: the closed loop over the whole profile in one scan (jit with method
-    static). Use `simulate_closed_loop` for the eager entry with trim and checks."""
+    static). Use `simulate_closed_loop` for the eager entry with trim and checks.
+
+    Inside the loop the plant computes only what the controllers measure; the recorded
+    signals (thrust, stall margins, T4, ...) come afterwards from one batched evaluation
+    of the plant at every step's solved state and inputs, which costs a fraction of
+    computing them step by step (the surge-line lookups of the stall margins alone
+    doubled a step's cost)."""
     step = make_loop_step(system, ctrl, base, dt, method=method)
     n = profile.pla_deg.shape[0]
-    _, rec = jax.lax.scan(step, state0, _row(profile))
+    _, rec = packed_scan(step, state0, _row(profile))
+    recorded = jax.vmap(lambda x, s, u: _recorded(starc_plant(system, x, s, u)[2]))
+    rec["gtf"], rec["tailfan"] = recorded(rec.pop("x"), rec["t_states"], rec.pop("inputs"))
     bad = ~rec["converged"]
     k = jnp.argmax(bad)
     failed = jnp.any(bad)

@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 
 from turboelectric.control.closed_loop import ControllerDesign
-from turboelectric.control.gain_design import build_tailfan_plant, design_gains, design_tailfan_gains
+from turboelectric.control.gain_design import build_tailfan_plant, design_gains, design_tailfan_gains, fadec_table
 from turboelectric.control.limits import gtf_limits, tailfan_limits
 from turboelectric.control.power_management import build_power_management
 from turboelectric.control.schedules import VBV_IDLE_OPENING, schedules_from_steady, solve_schedule_points
@@ -59,5 +59,6 @@ def design_controller(system: STARCDesign, *, vbv_idle_opening: float = VBV_IDLE
     pm = build_power_management(sched)
     limits = gtf_limits(steady.gtf, egt_raise=egt_raise)
     pair = jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), limits)
-    return ControllerDesign(pwlm=pwlm, gtf_gains=gains, tailfan_gains=tf_gains, schedules=sched, power=pm,
+    return ControllerDesign(pwlm=pwlm, gtf_gains=gains, fadec_table=fadec_table(pwlm, gains), tailfan_gains=tf_gains,
+                            schedules=sched, power=pm,
                             gtf_limits=pair, tailfan_limits=tailfan_limits(system.tailfan, sched))

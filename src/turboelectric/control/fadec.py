@@ -21,11 +21,17 @@ the selected command instead of winding up, so whichever takes over starts from 
 flow actually delivered: no bump, no overshoot from a stored integral.
 
 Limit regulators. Their gains are derived from the set-point gains at the same operating
-point, not typed in: a limiter on output y uses Kp_y = Kp·G_Nfc(0)/G_y(0) with G(0) the
-steady-state gain from fuel flow (from the PWLM), so each limit loop has about the set-point
-loop's crossover. The acceleration limiter is integral action on the measured HP spool
-acceleration: dWf/dt = (ω_acc / b)·(Ndot_max − Ndot), b = ∂Ndot/∂Wf at once (the PWLM's B),
-so Ndot converges on its limit at the rate ω_acc. Deceleration likewise on Ndot_min.
+point, not typed in: a limiter on output y uses Kp_y = Kp·|G_Nfc(jωc)|/|G_y(jωc)|, the
+gains from fuel flow at the set-point loop's crossover ωc (from the PWLM,
+`gain_design.FADECTable`), so each limit loop crosses over where the set-point loop does.
+The acceleration limiter is integral action on the measured HP spool acceleration:
+dWf/dt = (ω_acc / b)·(Ndot_max·δ2 − Ndot), b = ∂Ndot/∂Wf at once (the PWLM's B), so Ndot
+converges on its limit at the rate ω_acc. Deceleration likewise on Ndot_min.
+
+The acceleration limits are corrected: the FADEC holds Ndot/δ2 (δ2 = Pt2/101,325 Pa, from
+the air data), not Ndot. The spool torque a fuel step buys scales with the inlet pressure,
+so an absolute rate sized at sea level asks for about three times the relative fuel rise
+at 35,000 ft (δ2 ≈ 0.35), and turbine temperatures far beyond any limit follow.
 
 Sensors and actuator: first-order lags (sensor τ, fuel actuator at 6 Hz bandwidth),
 discretised exactly for the sample time; the controller uses the measurements of the
@@ -58,7 +64,8 @@ def lag_coefficient(dt, tau):
 class GTFLimits:
     """Operating limits of one GTF: N_L_max, N_H_max [rad/s]; Ps3_max, Ps3_min [Pa];
     EGT_max [K]; RU_max, RU_min [kg/s per Pa] (Wf/Ps3); Ndot_max, Ndot_min HP spool
-    acceleration and deceleration limits [rad/s²]; Wf_min, Wf_max absolute fuel flow [kg/s]."""
+    acceleration and deceleration limits corrected to the inlet, Ndot/δ2 [rad/s²];
+    Wf_min, Wf_max absolute fuel flow [kg/s]."""
 
     N_L_max: jax.Array
     N_H_max: jax.Array
@@ -90,12 +97,12 @@ class GTFSensed:
 @dataclass(frozen=True)
 class GTFLoopGains:
     """Scheduled at the operating point: Kp [kg/s per %], Ki [kg/s per %·s] of the Nfc loop;
-    dc_gain steady-state gains from Wf of (Nfc_pct, N_L, N_H, Ps3, EGT); b_Ndot the
-    immediate HP spool acceleration per unit fuel flow [rad/s² per kg/s]."""
+    scale, the limiters' gain factors for (Nfc_pct, N_L, N_H, Ps3, EGT) (see the module
+    notes); b_Ndot the immediate HP spool acceleration per unit fuel flow [rad/s² per kg/s]."""
 
     Kp: jax.Array
     Ki: jax.Array
-    dc_gain: jax.Array  # (5,)
+    scale: jax.Array  # (5,)
     b_Ndot: jax.Array
 
 
@@ -123,19 +130,19 @@ def fadec_init(Wf, measured: GTFSensed) -> FADECState:
                       Wf_cmd=Wf, Wf_act=Wf)
 
 
-def fadec_step(state: FADECState, measured: GTFSensed, Nfc_cmd, gains: GTFLoopGains, limits: GTFLimits, *,
-               dt, tau_sensor, tau_fuel, omega_accel):
+def fadec_step(state: FADECState, measured: GTFSensed, Nfc_cmd, gains: GTFLoopGains, limits: GTFLimits, delta2,
+               *, dt, tau_sensor, tau_fuel, omega_accel):
     """One sample: filter the measurements, run the regulators, select, move the actuator.
+    delta2 is the inlet total pressure over 101,325 Pa (air data).
 
     Returns (new state, Wf_act [kg/s] for the plant over the next step, active index into
     ACTIVE, Wf_reg the set-point request)."""
     a_s = lag_coefficient(dt, tau_sensor)
     sensed = jax.tree_util.tree_map(lambda f, m: f + a_s * (m - f), state.sensed, measured)
     Ndot = (sensed.N_H - state.N_H_prev) / dt
-    g = gains.dc_gain
-    # Limiter gains: the set-point loop's, rescaled by each output's steady gain from Wf
-    # (regulated outputs Nfc, N_L, N_H, Ps3, EGT, and Ps3 again for the minimum).
-    scale = g[0] / g[jnp.array([0, 1, 2, 3, 4, 3])]
+    # limiter gains: the set-point loop's, rescaled per regulated output (Ps3 twice: the
+    # maximum and the minimum)
+    scale = gains.scale[jnp.array([0, 1, 2, 3, 4, 3])]
     Kp_all = gains.Kp * scale
     Ki_all = gains.Ki * scale
     # errors, positive when the regulator wants more fuel
@@ -149,8 +156,10 @@ def fadec_step(state: FADECState, measured: GTFSensed, Nfc_cmd, gains: GTFLoopGa
     ])
     u = Kp_all * e + state.I
     b = jnp.maximum(gains.b_Ndot, 1e-12)
-    Wf_accel = state.Wf_accel + dt * omega_accel / b * (limits.Ndot_max - Ndot)
-    Wf_decel = state.Wf_decel + dt * omega_accel / b * (limits.Ndot_min - Ndot)
+    Ndot_max = limits.Ndot_max * delta2
+    Ndot_min = limits.Ndot_min * delta2
+    Wf_accel = state.Wf_accel + dt * omega_accel / b * (Ndot_max - Ndot)
+    Wf_decel = state.Wf_decel + dt * omega_accel / b * (Ndot_min - Ndot)
     ru_max = limits.RU_max * sensed.Ps3
     ru_min = limits.RU_min * sensed.Ps3
     candidates = jnp.stack([u[0], u[1], u[2], u[3], u[4], Wf_accel, Wf_decel, u[5], ru_max, ru_min])
@@ -170,9 +179,9 @@ def fadec_step(state: FADECState, measured: GTFSensed, Nfc_cmd, gains: GTFLoopGa
     I = state.I + dt * (Ki_all * e + ifb * (wf - u))
     # The integral-type acceleration regulators are reset onto the selected flow whenever
     # they are not in control from above (accel) or below (decel): they cannot wind up.
-    Wf_accel = jnp.minimum(Wf_accel, wf + dt * omega_accel / b * jnp.abs(limits.Ndot_max))
+    Wf_accel = jnp.minimum(Wf_accel, wf + dt * omega_accel / b * jnp.abs(Ndot_max))
     Wf_accel = jnp.maximum(Wf_accel, wf)
-    Wf_decel = jnp.maximum(Wf_decel, wf - dt * omega_accel / b * jnp.abs(limits.Ndot_min))
+    Wf_decel = jnp.maximum(Wf_decel, wf - dt * omega_accel / b * jnp.abs(Ndot_min))
     Wf_decel = jnp.minimum(Wf_decel, wf)
     a_f = lag_coefficient(dt, tau_fuel)
     Wf_act = state.Wf_act + a_f * (wf - state.Wf_act)

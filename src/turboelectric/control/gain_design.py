@@ -54,6 +54,8 @@ from turboelectric.gas.station import T_STD
 from turboelectric.solvers.linearize import LinearModel, linearize
 from turboelectric.solvers.pwlm import PWLM, corner_weights
 from turboelectric.solvers.tailfan_steady import solve_tailfan
+from turboelectric.systems.envelope import bracket as _bracket
+from turboelectric.systems.envelope import corner_weights as envelope_corner_weights
 from turboelectric.systems.envelope import flight_conditions
 from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs, inlet_state, tailfan_plant
 
@@ -369,6 +371,87 @@ def scheduled_gains(table: GainTable, pwlm: PWLM, alt_m, mach, power_pct):
     return pick(table.Kp), pick(table.Ki)
 
 
+# ---------------------------------------------------------------- FADEC schedule
+
+# What the FADEC's regulators act on, each a row of the GTF linear model: ("x", i) a state
+# (N_L, N_H), ("y", i) a LINEAR_OUTPUTS entry. The set-point loop's Nfc comes first.
+FADEC_REGULATED = (("y", 0), ("x", 0), ("x", 1), ("y", 7), ("y", 6))  # Nfc_pct, N_L, N_H, Ps3, EGT
+# columns of FADECTable.values
+FADEC_COLUMNS = ("Kp", "Ki", "scale_Nfc", "scale_N_L", "scale_N_H", "scale_Ps3", "scale_EGT", "b_Ndot")
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class FADECTable:
+    """Everything a GTF FADEC schedules on (alt, Mach, Nfc), stacked so that one lookup
+    serves a sample: values (n_alt, n_mach, n_power, 8) in FADEC_COLUMNS order, on the
+    PWLM's grid axes.
+
+    Kp, Ki: the set-point loop's gains. scale_y: the limiter on output y uses Kp·scale_y
+    and Ki·scale_y, with scale_y = |G_Nfc(jωc)| / |G_y(jωc)| at the node's designed
+    crossover ωc, so every limit loop crosses over where the set-point loop does.
+    b_Ndot: ∂(dN_H/dt)/∂Wf at once [rad/s² per kg/s] (the linear model's B), the gain of
+    the integral-type acceleration regulators.
+
+    Why the scale is read at the crossover and not at zero frequency: at high altitude
+    and low power the EGT's steady gain from fuel is negative (the spools speed up, more
+    air passes, the turbine runs cooler: 192 of the 726 nodes), while its gain at the
+    loop's frequencies is positive and large (fuel heats the gas at once). A limiter
+    scaled by the steady gain flips sign there and drives fuel away from its limit.
+    """
+
+    values: jax.Array
+    alt_m: jax.Array
+    mach: jax.Array
+    power_pct: jax.Array
+
+
+def _rows(models: LinearModel, kind: str, i: int):
+    n = models.A.shape[-1]
+    if kind == "x":
+        return jnp.broadcast_to(jnp.eye(n)[i], models.A.shape[:-1]), jnp.zeros(models.A.shape[:-2])
+    return models.C[..., i, :], models.D[..., i, 0]
+
+
+@jax.jit
+def _fadec_values(models: LinearModel, Kp, Ki, wc):
+    grid_shape = models.A.shape[:-2]
+    n = models.A.shape[-1]
+    A = models.A.reshape(-1, n, n)
+    b = models.B[..., :, 0].reshape(-1, n)
+    mags = []
+    for kind, i in FADEC_REGULATED:
+        c, d = _rows(models, kind, i)
+        G = _plant_response(A, b, c.reshape(-1, n), d.reshape(-1), wc.reshape(-1, 1))[:, 0]
+        mags.append(jnp.abs(G))
+    scale = [mags[0] / m for m in mags]
+    cols = [Kp.reshape(-1), Ki.reshape(-1), *scale, models.B[..., 1, 0].reshape(-1)]
+    return jnp.stack(cols, axis=-1).reshape(grid_shape + (len(FADEC_COLUMNS),))
+
+
+def fadec_table(pwlm: PWLM, gains: GainTable) -> FADECTable:
+    """The FADEC's schedule from the PWLM and the designed set-point gains (see FADECTable).
+    Raises GainDesignError where a limiter could not be scaled (a regulated output with no
+    response at the crossover) or where fuel does not accelerate the HP spool."""
+    values = _fadec_values(pwlm.models, gains.Kp, gains.Ki, gains.wc)
+    v = np.asarray(values)
+    bad = ~np.isfinite(v).all(axis=-1) | (v[..., -1] <= 0.0)
+    if bad.any():
+        i = tuple(int(k) for k in np.argwhere(bad)[0])
+        raise GainDesignError(
+            f"FADEC schedule undefined at alt {float(pwlm.alt_m[i[0]]):.0f} m, Mach "
+            f"{float(pwlm.mach[i[0], i[1]]):.3f}, power {float(pwlm.power_pct[i[2]]):.1f} %: "
+            f"{dict(zip(FADEC_COLUMNS, v[i].tolist()))}")
+    return FADECTable(values=values, alt_m=pwlm.alt_m, mach=pwlm.mach, power_pct=pwlm.power_pct)
+
+
+def scheduled_fadec(table: FADECTable, alt_m, mach, power_pct):
+    """FADEC_COLUMNS values (8,) at (alt_m [m], mach [-], power_pct [% Nfc]), interpolated
+    as the PWLM is; traceable, one gather for the lot."""
+    idx, w = envelope_corner_weights(table.alt_m, table.mach, table.power_pct, alt_m, mach, power_pct)
+    return jnp.tensordot(w, table.values[idx[:, 0], idx[:, 1], idx[:, 2]], axes=1)
+
+
 # ---------------------------------------------------------------- python-control analysis
 
 @dataclass(frozen=True)
@@ -521,9 +604,3 @@ def scheduled_tailfan_gains(table: TailFanGainTable, alt_m, mach, nc_pct):
             for j, v in enumerate((table.gains.Kp, table.gains.Ki, p.dNc_dN)):
                 total[j] = total[j] + fa * fm * ((1.0 - wp) * v[a, m, ip] + wp * v[a, m, ip + 1])
     return tuple(total)
-
-
-def _bracket(grid, q):
-    # as solvers.pwlm: the lower index of the cell and the weight of the upper node, held at the edges
-    i = jnp.clip(jnp.searchsorted(grid, q) - 1, 0, grid.shape[0] - 2)
-    return i, jnp.clip((q - grid[i]) / (grid[i + 1] - grid[i]), 0.0, 1.0)

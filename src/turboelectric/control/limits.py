@@ -15,7 +15,8 @@ runs hotter and faster for the same fan speed) can reach them — the paper's EG
 - ratio unit Wf/Ps3: the band [0.5, 1.6] × the envelope's steady range (lean flame-out
   below, rich blow-out / surge-side fuel spike above);
 - HP spool acceleration: idle to maximum N_H at sea-level static in `t_accel` seconds
-  (2 s: the FAA rule leaves 5 s to 95 % thrust) and back in `t_decel` (3 s);
+  (2 s: the FAA rule leaves 5 s to 95 % thrust) and back in `t_decel` (3 s), held as
+  corrected rates Ndot/δ2 (δ2 = 1 at sea-level static; see control.fadec);
 - fuel flow: 0.2 × the envelope's minimum to 1.5 × its maximum (metering valve range).
 """
 

@@ -31,7 +31,7 @@ class ChordResult:
 
 
 def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, refresh_ratio=0.25,
-                max_step=0.25) -> ChordResult:
+                max_step=0.25, residual=None) -> ChordResult:
     """Solve r(x) = 0 from x0 using the inverse Jacobian J_inv0 until it stops contracting,
     then fresh Jacobians.
 
@@ -43,8 +43,13 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
     costs an iteration, never accuracy: convergence is judged on the residual.
     need_jacobian (traceable bool): J_inv0 is not usable (first solve of a run); the first
     iteration evaluates one. A start that already satisfies `tol` evaluates none.
+    residual: optional x -> r, the same residual without the aux. When given, the
+    iterations evaluate only it and fn runs once, at the solution: worth it when the aux
+    costs much that the residual does not need (a plant's stall margins and thrust, say),
+    since the compiler drops what the residual does not use.
     """
-    jac = jax.jacfwd(lambda x: fn(x)[0])
+    res_fn = (lambda x: fn(x)[0]) if residual is None else residual
+    jac = jax.jacfwd(res_fn)
 
     def norm(r):
         n = jnp.max(jnp.abs(r))
@@ -64,7 +69,7 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
         dx = jnp.where(jnp.isfinite(dx), dx, 0.0)
         dx = dx * jnp.minimum(1.0, max_step / (jnp.max(jnp.abs(dx)) + 1e-300))
         x_new = x + dx
-        r_new, aux_new = fn(x_new)
+        r_new, aux_new = fn(x_new) if residual is None else (residual(x_new), aux)
         good = (norm(r_new) <= refresh_ratio * norm(r)) | (norm(r_new) < tol)
         # A stale Jacobian that stops contracting: undo the step, retry with a fresh one.
         # A fresh Jacobian that contracts slowly (far from the root): keep going, refreshed.
@@ -74,10 +79,12 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
         aux_next = jax.tree_util.tree_map(lambda a, b: jnp.where(retry, a, b), aux, aux_new)
         return x_next, r_next, aux_next, J_inv, ~good, k + 1, nj + fresh.astype(int)
 
-    r0, aux0 = fn(x0)
+    r0, aux0 = fn(x0) if residual is None else (residual(x0), None)
     J_inv0 = jnp.zeros((x0.shape[0], r0.shape[0]), dtype=float) if J_inv0 is None else J_inv0
     x, r, aux, J_inv, need, k, nj = jax.lax.while_loop(
         not_done, iterate, (x0, r0, aux0, J_inv0, jnp.asarray(need_jacobian), jnp.asarray(0), jnp.asarray(0)))
+    if residual is not None:
+        r, aux = fn(x)
     n = norm(r)
     return ChordResult(x=x, aux=aux, J_inv=J_inv, jacobian_current=~need, residual_norm=n, iterations=k, jacobians=nj,
                        converged=n < tol)

@@ -96,3 +96,19 @@ def failed_points(status, residual_norm, tol):
     status = np.atleast_1d(np.asarray(status))
     norms = np.atleast_1d(np.asarray(residual_norm))
     return np.flatnonzero((status != NewtonStatus.CONVERGED) | ~(norms < tol))
+
+
+def first_failure(result: NewtonResult, tol):
+    """The first failed point of a solve (batched or not) for an error message, or None:
+    (flat index, its residual norm, the Newton status message, a " (k of n points
+    failed)" suffix, empty for a single point)."""
+    import numpy as np  # noqa: PLC0415
+
+    bad = failed_points(result.status, result.residual_norm, tol)
+    if bad.size == 0:
+        return None
+    status = np.atleast_1d(np.asarray(result.status))
+    norms = np.atleast_1d(np.asarray(result.residual_norm))
+    i = int(bad[0])
+    suffix = f" ({bad.size} of {status.size} points failed)" if np.ndim(result.status) > 0 else ""
+    return i, float(norms[i]), NewtonStatus(int(status[i])).message(), suffix

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.solvers.newton import NewtonResult, NewtonStatus, failed_points, newton_solve
+from turboelectric.solvers.newton import NewtonResult, first_failure, newton_solve
 from turboelectric.systems.gtf import (FLOW_INDEPENDENTS, FLOW_RESIDUALS, GTFDesign, GTFInputs,
                                        GTFOutputs, check_gtf_inputs, evaluate, inlet_state)
 from turboelectric.systems.gtf_design import design_guess
@@ -137,19 +137,16 @@ def describe_point(inputs: GTFInputs, i=None) -> str:
 
 def check_converged(result: SteadyResult, tol=1e-8) -> None:
     """Raise SteadyStateError for the first point whose scaled residual norm is not below tol."""
-    bad = failed_points(result.newton.status, result.newton.residual_norm, tol)
-    if bad.size == 0:
+    failure = first_failure(result.newton, tol)
+    if failure is None:
         return
-    status = np.atleast_1d(np.asarray(result.newton.status))
-    norms = np.atleast_1d(np.asarray(result.newton.residual_norm))
-    i = int(bad[0])
+    i, norm, status, suffix = failure
     batched = np.ndim(result.newton.status) > 0
-    r = np.asarray(result.newton.residual).reshape(-1, len(RESIDUALS) + (np.shape(result.newton.residual)[-1] - len(RESIDUALS)))[i]
+    r = np.asarray(result.newton.residual).reshape(-1, np.shape(result.newton.residual)[-1])[i]
     names = RESIDUALS + ("Nfc_target",)
     worst = int(np.nanargmax(np.abs(np.where(np.isfinite(r), r, np.inf))))
     where = f"point {i} ({describe_point(result.inputs, i)})" if batched else f"the point ({describe_point(result.inputs)})"
     raise SteadyStateError(
-        f"steady state did not converge at {where}: scaled residual norm {norms[i]:.3e} "
+        f"steady state did not converge at {where}: scaled residual norm {norm:.3e} "
         f"(limit {tol:.0e}) after {int(np.atleast_1d(np.asarray(result.newton.iterations))[i])} iterations, "
-        f"largest residual {names[worst]} = {r[worst]:.3e}; Newton {NewtonStatus(int(status[i])).message()}"
-        + (f" ({bad.size} of {status.size} points failed)" if batched else ""))
+        f"largest residual {names[worst]} = {r[worst]:.3e}; Newton {status}" + suffix)

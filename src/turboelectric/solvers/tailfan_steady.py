@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.gas.station import T_STD
-from turboelectric.solvers.newton import NewtonResult, NewtonStatus, failed_points, newton_solve
+from turboelectric.solvers.newton import NewtonResult, first_failure, newton_solve
 from turboelectric.systems.input_checks import finite_in
 from turboelectric.systems.tailfan import (TailFanDesign, TailFanInputs, TailFanOutputs,
                                            check_tailfan_inputs, evaluate_tailfan, inlet_state)
@@ -158,16 +158,13 @@ def _check_target(design, mode, target):
 
 def check_tailfan_converged(result: TailFanSteady, tol=1e-8) -> None:
     """Raise TailFanSolveError for the first point whose scaled residual is not below tol."""
-    bad = failed_points(result.newton.status, result.newton.residual_norm, tol)
-    if bad.size == 0:
+    failure = first_failure(result.newton, tol)
+    if failure is None:
         return
-    status = np.atleast_1d(np.asarray(result.newton.status))
-    norms = np.atleast_1d(np.asarray(result.newton.residual_norm))
-    i = int(bad[0])
+    i, norm, status, suffix = failure
     pick = lambda v: float(np.asarray(v).reshape(-1)[i])  # noqa: E731
     u = result.inputs
     raise TailFanSolveError(
         f"tail-fan steady state did not converge at alt {pick(u.alt_m):.0f} m, Mach "
         f"{pick(u.mach):.3f}, dT_isa {pick(u.dT_isa):+.1f} K, VAFN {pick(u.VAFN):.3f}: scaled "
-        f"residual norm {norms[i]:.3e} (limit {tol:.0e}); Newton {NewtonStatus(int(status[i])).message()}"
-        + (f" ({bad.size} of {status.size} points failed)" if status.size > 1 else ""))
+        f"residual norm {norm:.3e} (limit {tol:.0e}); Newton {status}" + suffix)

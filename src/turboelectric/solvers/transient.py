@@ -55,11 +55,14 @@ class TransientError(RuntimeError):
 @dataclass(frozen=True)
 class StepCarry:
     """What one integrator step hands the next: states s, algebraic independents x (the
-    warm start), the carried inverse Jacobian and whether it must be refreshed, and whether
-    the run has failed (its states are then frozen)."""
+    warm start), dx the change of the start-of-step solution over the last step (the
+    Euler step's predictor: the next start is guessed at x + dx), the carried inverse
+    Jacobian and whether it must be refreshed, and whether the run has failed (its states
+    are then frozen)."""
 
     s: jax.Array
     x: jax.Array
+    dx: jax.Array
     J_inv: jax.Array
     need_jacobian: jax.Array
     failed: jax.Array
@@ -90,8 +93,8 @@ def initial_carry(s0, x0) -> StepCarry:
     the first step only if the guess does not already solve the flow balance)."""
     s0 = jnp.asarray(s0, float)
     x0 = jnp.asarray(x0, float)
-    return StepCarry(s=s0, x=x0, J_inv=jnp.zeros((x0.shape[0], x0.shape[0])), need_jacobian=jnp.asarray(True),
-                     failed=jnp.asarray(False))
+    return StepCarry(s=s0, x=x0, dx=jnp.zeros_like(x0), J_inv=jnp.zeros((x0.shape[0], x0.shape[0])),
+                     need_jacobian=jnp.asarray(True), failed=jnp.asarray(False))
 
 
 def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-10, max_iter: int = 30,
@@ -108,7 +111,12 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
         def fn(x):
             r, ds, y = plant(params, x, s, u)
             return r, (ds, None if measure is None else measure(y))
-        return chord_solve(fn, x, J_inv, need_jacobian=need, tol=tol, max_iter=max_iter, refresh_ratio=refresh_ratio)
+
+        # With a measurement (a closed loop's sensors: thrust, stall margins, EGT), the
+        # iterations evaluate the residual alone and the measured outputs once at the root.
+        residual = None if measure is None else (lambda x: plant(params, x, s, u)[0])
+        return chord_solve(fn, x, J_inv, need_jacobian=need, tol=tol, max_iter=max_iter, refresh_ratio=refresh_ratio,
+                           residual=residual)
 
     # Butcher weights of the explicit stages. The stages run in one scan so the plant and
     # its Newton are compiled once, not once per stage; the first stage solves at the
@@ -130,7 +138,12 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
                  jnp.maximum(worst, sol.residual_norm), n_jac + sol.jacobians, n_it + sol.iterations)
             return c, (sol.x, sol.residual_norm, sol.converged, measured)
 
-        init = (jnp.zeros_like(s), jnp.zeros_like(s), carry.x, carry.J_inv, carry.need_jacobian,
+        # Euler: the one solve is at the step's start, and the start solutions of
+        # successive steps move smoothly, so the last change extrapolated is a better
+        # guess than the last solution (one to two chord iterations fewer in a transient).
+        # RK4's last stage already solves near the next start.
+        x_guess = carry.x + carry.dx if method == "euler" else carry.x
+        init = (jnp.zeros_like(s), jnp.zeros_like(s), x_guess, carry.J_inv, carry.need_jacobian,
                 jnp.asarray(True), jnp.asarray(0.0), jnp.asarray(0), jnp.asarray(0))
         if method == "euler":
             # one stage: called directly, since a scan of length one is still a loop
@@ -145,6 +158,7 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
         # has a fixed length) but nothing they produce is kept.
         hold = carry.failed | ~ok
         new = StepCarry(s=jnp.where(hold, s, s_n), x=jnp.where(hold, carry.x, x_n),
+                        dx=jnp.where(hold, 0.0, x_n - carry.x) if method == "euler" else carry.dx,
                         J_inv=jnp.where(hold, carry.J_inv, J_n), need_jacobian=need_n | hold,
                         failed=carry.failed | ~ok)
         record = StepRecord(s=s, x=xs[0], residual_norm=rs[0], worst_residual=worst, start_converged=oks[0],

@@ -8,6 +8,18 @@ Cases: GTF1 new + GTF2 end of life (the paper's Fig. 12), both new, both end of 
 Reported per case: t95_s of each GTF and of the total thrust (the tail fan's too), the
 minimum LPC and HPC stall margins after the step, the peak EGT, and which regulators took
 control, with their time spans.
+
+The paper's two findings, each run on the Fig. 12 case beside the cases above (`findings`
+in the summary):
+- EGT. With the EGT limit as designed, the end-of-life engine runs into it during the
+  acceleration and its thrust stays short of 95 % of rated; the paper then raises the
+  limit 5 % for its later studies. The cases above run on the raised limit
+  (`egt_raise`, default 0.05); the finding reruns the Fig. 12 case on the designed one.
+- LPC stall margin. With the VBV on its baseline rule (no idle opening, no stall-margin
+  floor: `baseline_vbv`), the LPC margin dips after the step; the paper opens the valve
+  10 % at idle. The cases above run on the designed schedule (the opening and the floor of
+  `control.schedules`); the finding reruns the Fig. 12 case on the baseline rule, with
+  everything else the same (gains designed on the scheduled bleed).
 """
 
 from __future__ import annotations
@@ -22,6 +34,8 @@ from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, TAILFA
 from turboelectric.control.closed_loop import simulate_closed_loop
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
+
+EGT_RAISE = 0.05  # [P §V.B.1]: the EGT limit raised 5 % after the end-of-life takeoff
 
 STEP_TIME_S = 1.0
 DURATION_S = 10.0
@@ -40,7 +54,7 @@ def time_to_fraction(t, y, target, t0):
     """First time after t0 at which y reaches target, minus t0 [s]; inf if never."""
     t, y = np.asarray(t), np.asarray(y)
     hit = np.nonzero((t >= t0) & (y >= target))[0]
-    return float(t[hit[0]] - t0) if hit.size else float("inf")
+    return round(float(t[hit[0]] - t0), 6) if hit.size else float("inf")
 
 
 def active_spans(t, active, names, skip=0):
@@ -51,8 +65,8 @@ def active_spans(t, active, names, skip=0):
     for k in range(1, active.size + 1):
         if k == active.size or active[k] != active[start]:
             if int(active[start]) != skip:
-                spans.append({"regulator": names[int(active[start])], "t_start_s": float(t[start]),
-                              "t_end_s": float(t[k - 1] + DT)})
+                spans.append({"regulator": names[int(active[start])], "t_start_s": round(float(t[start]), 6),
+                              "t_end_s": round(float(t[k - 1] + DT), 6)})
             start = k
     return spans
 
@@ -96,6 +110,75 @@ def rated_thrust(system, ctrl):
     _, _, ss = trim(system, ctrl, takeoff_profile(duration_s=2 * DT, step_time_s=0.0, pla_from=PLA_MAX_DEG))
     o = ss.outputs
     return float(o.gtf1.Fn), float(o.tailfan.Fn), float(o.Fn_total)
+
+
+def baseline_vbv(ctrl):
+    """The controller with its VBV table replaced by the baseline rule alone (no idle
+    opening, no LPC stall-margin floor); everything else unchanged."""
+    import dataclasses  # noqa: PLC0415
+
+    from turboelectric.systems.operating import baseline_VBV  # noqa: PLC0415
+
+    sc = ctrl.schedules
+    rule = baseline_VBV(sc.nfc_pct[None, None, :], sc.mach[:, :, None])
+    return dataclasses.replace(ctrl, schedules=dataclasses.replace(sc, VBV=jnp.broadcast_to(rule, sc.VBV.shape)))
+
+
+def designed_egt_limit(ctrl, egt_raise):
+    """The controller with its EGT limit back at the designed value (the raise undone)."""
+    import dataclasses  # noqa: PLC0415
+
+    lim = ctrl.gtf_limits
+    return dataclasses.replace(ctrl, gtf_limits=dataclasses.replace(lim, EGT_max=lim.EGT_max / (1.0 + egt_raise)))
+
+
+def findings(system, ctrl, rated, egt_raise, *, say=lambda s: None):
+    """The paper's two takeoff findings on the Fig. 12 case (module notes): (summary, results)."""
+    health = CASES["mixed"]
+    say("finding: EGT limit as designed")
+    egt = simulate_closed_loop(system, designed_egt_limit(ctrl, egt_raise), takeoff_profile(), health=health)
+    say("finding: VBV on the baseline rule")
+    vbv = simulate_closed_loop(system, baseline_vbv(ctrl), takeoff_profile(), health=health)
+    se, sv = summarize(egt, *rated_args(rated)), summarize(vbv, *rated_args(rated))
+    egt_max = float(np.asarray(designed_egt_limit(ctrl, egt_raise).gtf_limits.EGT_max)[1])
+    summary = {
+        "EGT_designed_limit": {
+            "EGT_limit_K": egt_max, "egt_raise_undone": egt_raise,
+            "EGT_regulator_in_control": {g: any(sp["regulator"] == "EGT_max" for sp in se["limits_active"][g])
+                                         for g in ("GTF1", "GTF2")},
+            "t95_s": se["t95_s"], "EGT_max_K": se["EGT_max_K"], "limits_active": se["limits_active"]},
+        "VBV_baseline_rule": {"SM_LPC_min_pct": sv["SM_LPC_min_pct"], "SM_HPC_min_pct": sv["SM_HPC_min_pct"],
+                              "t95_s": sv["t95_s"]},
+    }
+    return summary, {"egt_designed": egt, "vbv_baseline": vbv}
+
+
+def _findings_figure(folder: Path, results, reference, rated):
+    from turboelectric.report.figures import plt, save  # noqa: PLC0415
+
+    col = {k: i for i, k in enumerate(RECORDED)}
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.0, 4.2))
+    for name, res, ls in (("EGT limit raised 5 %", reference, "-"), ("EGT limit as designed", results["egt_designed"], "--")):
+        t, g = np.asarray(res.t), np.asarray(res.records["gtf"])
+        a1.plot(t, g[:, 1, col["Fn"]] / rated[0] * 100.0, ls=ls, label=f"GTF2 (end of life), {name}")
+    a1.axhline(95.0, color="0.4", ls=":", lw=1)
+    a1.set_xlabel("time [s]")
+    a1.set_ylabel("net thrust [% of rated]")
+    a1.set_title("end-of-life engine on its EGT limit")
+    for name, res, ls in (("VBV as scheduled", reference, "-"), ("VBV baseline rule", results["vbv_baseline"], "--")):
+        t, g = np.asarray(res.t), np.asarray(res.records["gtf"])
+        for i in range(2):
+            a2.plot(t, g[:, i, col["SM_LPC"]], ls=ls, label=f"GTF{i + 1}, {name}")
+    a2.axhline(10.0, color="tab:red", ls=":", lw=1)
+    a2.set_xlabel("time [s]")
+    a2.set_ylabel("LPC stall margin [%]")
+    a2.set_title("LPC stall margin and the idle VBV opening")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    save(fig, folder / "takeoff_findings.png")
+    return ["takeoff_findings.png"]
 
 
 def _figures(folder: Path, name: str, result, rated, step_time_s=STEP_TIME_S):
@@ -155,10 +238,11 @@ def _timeseries_rows(result):
     return rows
 
 
-def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=None, egt_raise=0.0,
-                progress=None) -> dict:
-    """Run the takeoff cases and write figures, time series and summary.json into `out`
-    (atomically). Returns the summary. `ctrl` (a designed controller) skips the design."""
+def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=None, egt_raise=EGT_RAISE,
+                with_findings=True, progress=None) -> dict:
+    """Run the takeoff cases (and the paper's two findings) and write figures, time series
+    and summary.json into `out` (atomically). Returns the summary. `ctrl`, a controller
+    designed with the same `egt_raise`, skips the design."""
     import csv  # noqa: PLC0415
 
     from turboelectric.api import default_system  # noqa: PLC0415
@@ -174,15 +258,38 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     if ctrl is None:
         ctrl = design_controller(system, egt_raise=egt_raise, progress=say)
     rated = rated_thrust(system, ctrl)
-    summary = {"cases": {}, "step_time_s": STEP_TIME_S, "pla_deg": [PLA_IDLE_DEG, PLA_MAX_DEG]}
+    summary = {"cases": {}, "step_time_s": STEP_TIME_S, "pla_deg": [PLA_IDLE_DEG, PLA_MAX_DEG],
+               "egt_raise": egt_raise}
     results = {}
     for c in cases:
         say(f"takeoff case {c}")
         res = simulate_closed_loop(system, ctrl, takeoff_profile(), health=CASES[c])
         results[c] = res
         summary["cases"][c] = summarize(res, *rated_args(rated))
+    extra = {}
+    if with_findings:
+        summary["findings"], extra = findings(system, ctrl, rated, egt_raise, say=say)
+        reference = results["mixed"] if "mixed" in results else simulate_closed_loop(
+            system, ctrl, takeoff_profile(), health=CASES["mixed"])
+        ref = summarize(reference, *rated_args(rated))
     with atomic_folder(out) as tmp:
         sections = []
+        if with_findings:
+            f = summary["findings"]
+            e, v = f["EGT_designed_limit"], f["VBV_baseline_rule"]
+            rows = [{"finding": "EoL GTF2 EGT regulator in control, designed limit",
+                     "value": e["EGT_regulator_in_control"]["GTF2"]},
+                    {"finding": "new GTF1 EGT regulator in control, designed limit",
+                     "value": e["EGT_regulator_in_control"]["GTF1"]},
+                    {"finding": "EoL GTF2 t95, designed limit [s]", "value": e["t95_s"]["GTF2"]},
+                    {"finding": "EoL GTF2 t95, limit raised 5 % [s]",
+                     "value": ref["t95_s"]["GTF2"]}]
+            rows += [{"finding": f"min LPC SM {g}, VBV baseline rule [%]", "value": v["SM_LPC_min_pct"][g]}
+                     for g in ("GTF1", "GTF2")]
+            rows += [{"finding": f"min LPC SM {g}, VBV as scheduled [%]",
+                      "value": ref["SM_LPC_min_pct"][g]} for g in ("GTF1", "GTF2")]
+            sections.append({"title": "The paper's two findings (Fig. 12 case)",
+                             "figures": _findings_figure(tmp, extra, reference, rated), "tables": [rows]})
         for c, res in results.items():
             figs = _figures(tmp, c, res, rated)
             rows = _timeseries_rows(res)

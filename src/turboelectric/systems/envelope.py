@@ -81,7 +81,9 @@ def from_grid(v):
 def bracket(grid, q):
     """Index i of the cell [grid[i], grid[i+1]] around q and the weight of grid[i+1] [-],
     clipped so that a query outside the grid holds the edge value."""
-    i = jnp.clip(jnp.searchsorted(grid, q) - 1, 0, grid.shape[0] - 2)
+    # compare-all: a grid of a dozen nodes is one vector compare; the default binary search
+    # is a while loop, which on XLA:CPU costs microseconds per lookup inside a time loop
+    i = jnp.clip(jnp.searchsorted(grid, q, method="compare_all") - 1, 0, grid.shape[0] - 2)
     w = jnp.clip((q - grid[i]) / (grid[i + 1] - grid[i]), 0.0, 1.0)
     return i, w
 
