@@ -8,9 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from turboelectric.api import default_system
 from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, simulate_closed_loop
-from turboelectric.control.design import design_controller, with_limits
+from turboelectric.control.design import with_limits
 from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, run_takeoff, summarize, takeoff_profile
 
 COL = {k: i for i, k in enumerate(RECORDED)}
@@ -19,14 +18,14 @@ WHERE = [(0.0, 0.0), (CRUISE_ALT_M, CRUISE_MACH)]
 
 
 @pytest.fixture(scope="module")
-def system():
-    return default_system()
+def system(starc_system):
+    return starc_system
 
 
 @pytest.fixture(scope="module")
-def ctrl(system):
-    # the EGT limit raised 5 %, as the paper does after its end-of-life takeoff
-    return design_controller(system, egt_raise=0.05)
+def ctrl(designed_controller):
+    # the EGT limit raised 5 %, as the paper does after its end-of-life takeoff (conftest)
+    return designed_controller
 
 
 def _one_limits(ctrl):
@@ -85,7 +84,9 @@ def test_takeoff_study_reports_the_papers_two_findings(system, ctrl, tmp_path):
 
     out = tmp_path / "takeoff"
     summary = run_takeoff(out, ("mixed",), system=system, ctrl=ctrl, egt_raise=0.05)
-    assert json.loads((out / "summary.json").read_text()) == json.loads(json.dumps(summary))
+    from turboelectric.studies.takeoff import jsonable  # noqa: PLC0415
+
+    assert json.loads((out / "summary.json").read_text()) == jsonable(summary)
     assert (out / "index.html").exists() and (out / "takeoff_findings.png").stat().st_size > 0
     f = summary["findings"]
     raised = summary["cases"]["mixed"]

@@ -14,6 +14,8 @@ from typing import Optional
 
 import typer
 
+from turboelectric.report import writer
+
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Dynamic simulation and control design of turboelectric propulsion (NASA STARC-ABL).")
 
@@ -172,12 +174,39 @@ def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help="Result 
     except (ValueError, RuntimeError) as err:
         _fail(str(err))
     if as_json:
-        typer.echo(json.dumps(summary, indent=2))
+        typer.echo(json.dumps(writer.jsonable(summary), indent=2, allow_nan=False))
     else:
         for c, s in summary["cases"].items():
             typer.echo(f"{c}: t95 total {s['t95_s']['total']:.2f} s, GTF1 {s['t95_s']['GTF1']:.2f} s, "
                        f"GTF2 {s['t95_s']['GTF2']:.2f} s; min LPC SM {min(s['SM_LPC_min_pct'].values()):.1f} %, "
                        f"min HPC SM {min(s['SM_HPC_min_pct'].values()):.1f} %")
+        typer.echo(f"written to {out}")
+
+
+@app.command()
+def envelope(out: Path = typer.Option(Path("out/envelope"), "--out", help="Result folder (replaced atomically)."),
+             nonlinear: bool = typer.Option(True, "--nonlinear/--no-nonlinear",
+                                            help="Rerun a sample of points on the nonlinear closed loop."),
+             as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """Envelope study: a 10 % PLA step at all 726 points on the PWLM with the designed FADEC."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from turboelectric.studies.envelope_response import run_envelope_study
+
+    try:
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                      transient=True) as bar:
+            task = bar.add_task("designing the controller", total=None)
+            summary = run_envelope_study(out, nonlinear=nonlinear, progress=lambda s: bar.update(task, description=s))
+    except (ValueError, RuntimeError) as err:
+        _fail(str(err))
+    if as_json:
+        typer.echo(json.dumps(writer.jsonable(summary), indent=2, allow_nan=False))
+    else:
+        r = summary["rise_time_s"]
+        typer.echo(f"rise time median {r['median']:.2f} s, p95 {r['p95']:.2f} s, max {r['max']:.2f} s; "
+                   f"over 3 s: {summary['count_rise_over_3s']}, over 5 s: {summary['count_rise_over_5s']}; "
+                   f"HPC SM below 10 %: {summary['count_SM_HPC_below_10pct']}")
         typer.echo(f"written to {out}")
 
 

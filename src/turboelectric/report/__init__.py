@@ -1,4 +1,5 @@
 """Reports: records in the field's units, figures and the HTML report, written atomically.
 
-May import every layer below it; nothing imports it but the command line.
+Studies write through it and the command line prints with it; it imports no layer above the
+studies.
 """

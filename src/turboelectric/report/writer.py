@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import shutil
 import tempfile
 from pathlib import Path
@@ -31,3 +33,22 @@ def atomic_folder(target: Path):
     tmp.rename(target)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def jsonable(data):
+    """`data` with every non-finite float as None: strict JSON has no Infinity or NaN (a
+    time never reached is inf in Python and null in a report's JSON)."""
+    if isinstance(data, dict):
+        return {k: jsonable(v) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [jsonable(v) for v in data]
+    if isinstance(data, float) and not math.isfinite(data):
+        return None
+    return data
+
+
+def write_json(path: Path, data) -> None:
+    """Strict JSON (see `jsonable`), written beside and moved into place."""
+    tmp = Path(str(path) + ".partial")
+    tmp.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False))
+    tmp.replace(path)

@@ -15,11 +15,16 @@ in the summary):
   acceleration and its thrust stays short of 95 % of rated; the paper then raises the
   limit 5 % for its later studies. The cases above run on the raised limit
   (`egt_raise`, default 0.05); the finding reruns the Fig. 12 case on the designed one.
-- LPC stall margin. With the VBV on its baseline rule (no idle opening, no stall-margin
-  floor: `baseline_vbv`), the LPC margin dips after the step; the paper opens the valve
-  10 % at idle. The cases above run on the designed schedule (the opening and the floor of
-  `control.schedules`); the finding reruns the Fig. 12 case on the baseline rule, with
-  everything else the same (gains designed on the scheduled bleed).
+- LPC stall margin. The paper's LPC margin dips below 10 % right after the step, and it
+  opens the VBV 10 % at idle. The cases above run on the designed schedule (that opening
+  and the stall-margin floor of `control.schedules`); the finding reruns the Fig. 12 case
+  with the VBV on its baseline rule alone (`baseline_vbv`), everything else the same
+  (gains designed on the scheduled bleed). In this model the margin does not dip right
+  after the step on the baseline rule: it rises at first (18 -> 24 % on the new engine) and
+  falls as the engine approaches full power, to 7 % (new) and 1 % (end of life) at
+  sea-level static maximum power, where the baseline rule has the valve shut. The
+  schedule's floor, not the idle opening, is what keeps ours above 10 % (module notes of
+  `control.schedules`); the idle opening raises the idle margin (to 41 % and 38 %).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import numpy as np
 from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, TAILFAN_ACTIVE_NAMES, constant_profile
 from turboelectric.control.closed_loop import simulate_closed_loop
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
+from turboelectric.report.writer import jsonable, write_json  # noqa: F401  (the studies' JSON writers)
 from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
 
 EGT_RAISE = 0.05  # [P §V.B.1]: the EGT limit raised 5 % after the end-of-life takeoff
@@ -96,10 +102,6 @@ def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=S
     return out
 
 
-def write_json(path: Path, data) -> None:
-    tmp = Path(str(path) + ".partial")
-    tmp.write_text(json.dumps(data, indent=2))
-    tmp.replace(path)
 
 
 def rated_thrust(system, ctrl):
@@ -172,7 +174,7 @@ def _findings_figure(folder: Path, results, reference, rated):
     a2.axhline(10.0, color="tab:red", ls=":", lw=1)
     a2.set_xlabel("time [s]")
     a2.set_ylabel("LPC stall margin [%]")
-    a2.set_title("LPC stall margin and the idle VBV opening")
+    a2.set_title("LPC stall margin: VBV schedule vs baseline rule")
     for a in (a1, a2):
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
