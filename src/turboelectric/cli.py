@@ -211,6 +211,34 @@ def envelope(out: Path = typer.Option(Path("out/envelope"), "--out", help="Resul
 
 
 @app.command()
+def powersplit(out: Path = typer.Option(Path("out/powersplit"), "--out", help="Result folder (replaced atomically)."),
+               as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """Power split at cruise: sweep the tail-fan PLA with the total thrust held, TSFC of each split."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from turboelectric.studies.powersplit import run_powersplit
+
+    try:
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                      transient=True) as bar:
+            task = bar.add_task("designing the controller", total=None)
+            summary = run_powersplit(out, progress=lambda s: bar.update(task, description=s))
+    except (ValueError, RuntimeError) as err:
+        _fail(str(err))
+    if as_json:
+        typer.echo(json.dumps(writer.jsonable(summary), indent=2, allow_nan=False))
+    else:
+        for case, by in summary["cases"].items():
+            for key, v in by.items():
+                o = v["optimum"]
+                typer.echo(f"{case}, {key}: optimum tail-fan {o['tailfan_offset_deg']:+.0f} deg, GTF "
+                           f"{o['gtf_offset_deg']:+.1f} deg, TSFC {o['TSFC_change_pct']:+.2f} %, extraction "
+                           f"{o['extraction_change_per_string_hp']:+.0f} hp per string; baseline vs nominal "
+                           f"{v['baseline_TSFC_vs_nominal_pct']:+.2f} %")
+        typer.echo(f"written to {out}")
+
+
+@app.command()
 def paper(out: Path = typer.Option(Path("out/paper"), "--out", help="Report folder (replaced atomically)."),
           health: Health = typer.Option(Health.new, "--health")) -> None:
     """The main job: the paper's studies on the embedded STARC-ABL, written as one report."""

@@ -1,0 +1,245 @@
+"""Power-split study at cruise (paper §V.C, Fig. 14): how the split of thrust between the
+GTFs and the electric tail fan moves the fuel burn.
+
+At each cruise condition the baseline is the scheduled split: both levers at the cruise
+PLA (`CRUISE_PLA_DEG`, *assumed*: the paper does not give its cruise lever; 72° commands
+about 89 % Nfc at 35,000 ft, Mach 0.78). The tail fan's lever then sweeps from flight idle
+to maximum (its Nc command from the power management, the extraction following from the
+network), and at each step the GTFs' corrected fan speed is re-trimmed until the total net
+thrust equals the baseline's again (a secant on Nfc, each iterate a full STARC-ABL steady
+state). TSFC = fuel of both GTFs / total net thrust.
+
+Cases: nominal (new engines, Table 2 strings), end of life (both GTFs), and machine
+efficiencies 0.98 (generator and motor, the paper's better-machine case). Each case's
+optimum is reported against its own baseline and every TSFC against the nominal baseline.
+A lever setting that would need the GTFs above their maximum Nfc, or whose steady state
+does not converge, is infeasible and left out.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command, tailfan_nc_command
+from turboelectric.control.schedules import schedule_at
+from turboelectric.electrical.network import StringParams
+from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady
+from turboelectric.systems.operating import baseline_starc_inputs
+from turboelectric.systems.parameters import END_OF_LIFE, HP, NEW_ENGINE
+
+FT = 0.3048
+CRUISE_PLA_DEG = 72.0
+CRUISE_CONDITIONS = ((35000 * FT, 0.72), (35000 * FT, 0.75), (35000 * FT, 0.78), (35000 * FT, 0.80))
+SWEEP_STEP_DEG = 1.0
+THRUST_RTOL = 1e-7
+_SECANT_ITERATIONS = 12
+
+
+def case_setups(system):
+    """name -> (system, health of both GTFs)."""
+    better = dataclasses.replace(system, string=StringParams.starc_abl(eff_machine=0.98))
+    return {"nominal": (system, NEW_ENGINE), "end_of_life": (system, END_OF_LIFE), "machines_0.98": (better, NEW_ENGINE)}
+
+
+class _Point:
+    """Solves STARC-ABL steady states at one flight condition on the schedules, warm-started."""
+
+    def __init__(self, system, ctrl, alt_m, mach, health):
+        self.system, self.ctrl, self.alt, self.mach, self.health = system, ctrl, alt_m, mach, health
+        self.z = None
+
+    def __call__(self, nfc, nc):
+        sc = schedule_at(self.ctrl.schedules, self.alt, self.mach, nfc)
+        base = baseline_starc_inputs(self.alt, self.mach, nfc, health1=self.health, health2=self.health,
+                                     tailfan_VAFN=sc.tailfan_VAFN, P_LP_ext_guess=sc.P_LP_ext_W)
+        base = dataclasses.replace(base, gtf1=dataclasses.replace(base.gtf1, VBV=sc.VBV, VAFN=sc.VAFN),
+                                   gtf2=dataclasses.replace(base.gtf2, VBV=sc.VBV, VAFN=sc.VAFN))
+        res = solve_starc_steady(self.system, base, gtf_nfc_pct=[float(nfc), float(nfc)], tf_nc_pct=float(nc),
+                                 z0=self.z)
+        self.z = res.newton.x
+        return res
+
+
+def _record(res, pla_tf, nc, nfc, gtf_pla):
+    o = res.outputs
+    return {"pla_tailfan_deg": float(pla_tf), "Nc_tailfan_pct": float(nc), "pla_gtf_deg": float(gtf_pla),
+            "Nfc_gtf_pct": float(nfc), "Fn_total_N": float(o.Fn_total), "Wf_total_kg_s": float(o.Wf_total),
+            "TSFC_kg_N_s": float(o.TSFC), "P_LP_ext_per_string_W": float(o.gtf1.P_LP_ext),
+            "SM_HPC_pct": float(o.gtf1.SM_HPC), "SM_LPC_pct": float(o.gtf1.SM_LPC), "T40_K": float(o.gtf1.T4),
+            "thrust_ratio_tailfan": float(o.tailfan.Fn / o.Fn_total)}
+
+
+def thrust_matched(point: _Point, nc, Fn_target, nfc_guess):
+    """The GTF Nfc [%] at which the total net thrust is Fn_target with the tail fan at nc,
+    by a secant from nfc_guess; returns the steady state, or None if it cannot be found."""
+    a = nfc_guess
+    try:
+        fa = float(point(a, nc).outputs.Fn_total) - Fn_target
+        b = a + (1.0 if fa < 0.0 else -1.0)
+        rb = point(b, nc)
+        fb = float(rb.outputs.Fn_total) - Fn_target
+        for _ in range(_SECANT_ITERATIONS):
+            if abs(fb) <= THRUST_RTOL * Fn_target:
+                return b, rb
+            c = b - fb * (b - a) / (fb - fa)
+            a, fa, b = b, fb, float(np.clip(c, 40.0, 110.0))
+            rb = point(b, nc)
+            fb = float(rb.outputs.Fn_total) - Fn_target
+    except STARCSteadyError:
+        return None
+    return (b, rb) if abs(fb) <= THRUST_RTOL * Fn_target else None
+
+
+def sweep(system, ctrl, alt_m, mach, health, *, pla_deg=CRUISE_PLA_DEG, step_deg=SWEEP_STEP_DEG):
+    """The baseline record and the thrust-matched sweep (feasible points only) at one
+    flight condition; the GTF lever of each point is the power management's inverse."""
+    point = _Point(system, ctrl, alt_m, mach, health)
+    nfc0 = float(gtf_nfc_command(ctrl.power, pla_deg, alt_m, mach))
+    nc0 = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla_deg, alt_m, mach))
+    base = point(nfc0, nc0)
+    baseline = _record(base, pla_deg, nc0, nfc0, pla_deg)
+    idle = float(gtf_nfc_command(ctrl.power, PLA_IDLE_DEG, alt_m, mach))
+    top = float(gtf_nfc_command(ctrl.power, PLA_MAX_DEG, alt_m, mach))
+    rows = []
+    # from the baseline outwards, so each solve starts next to the last one
+    levers = np.arange(PLA_IDLE_DEG, PLA_MAX_DEG + 1e-9, step_deg)
+    up, down = levers[levers >= pla_deg], levers[levers < pla_deg][::-1]
+    for side in (up, down):
+        point.z, guess = base.newton.x, nfc0
+        for pla_tf in side:
+            nc = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla_tf, alt_m, mach))
+            found = thrust_matched(point, nc, baseline["Fn_total_N"], guess)
+            if found is None:
+                break
+            nfc, res = found
+            if nfc > top + 1e-9:
+                break  # the GTFs would need more than their maximum
+            guess = nfc
+            gtf_pla = PLA_IDLE_DEG + (nfc - idle) / (top - idle) * (PLA_MAX_DEG - PLA_IDLE_DEG)
+            rows.append(_record(res, pla_tf, nc, nfc, gtf_pla))
+    rows.sort(key=lambda r: r["pla_tailfan_deg"])
+    return baseline, rows
+
+
+def optimum(baseline, rows):
+    """The lowest-TSFC sweep point and what it changes against the baseline."""
+    best = min(rows, key=lambda r: r["TSFC_kg_N_s"])
+    levers = [r["pla_tailfan_deg"] for r in rows]
+    return {"pla_tailfan_deg": best["pla_tailfan_deg"], "pla_gtf_deg": best["pla_gtf_deg"],
+            "tailfan_offset_deg": best["pla_tailfan_deg"] - baseline["pla_tailfan_deg"],
+            "gtf_offset_deg": best["pla_gtf_deg"] - baseline["pla_gtf_deg"],
+            "TSFC_change_pct": 100.0 * (best["TSFC_kg_N_s"] / baseline["TSFC_kg_N_s"] - 1.0),
+            "extraction_change_per_string_hp": (best["P_LP_ext_per_string_W"] - baseline["P_LP_ext_per_string_W"]) / HP,
+            "interior": bool(min(levers) < best["pla_tailfan_deg"] < max(levers))}
+
+
+def run_sweeps(system, ctrl, conditions=CRUISE_CONDITIONS, cases=None, say=lambda s: None) -> dict:
+    """Every case at every condition: {case: {"alt_m, mach": {baseline, rows, optimum,
+    TSFC_vs_nominal_pct}}}."""
+    setups = case_setups(system)
+    cases = list(setups) if cases is None else list(cases)
+    out = {}
+    nominal_tsfc = {}
+    for case in ["nominal"] + [c for c in cases if c != "nominal"]:
+        sysc, health = setups[case]
+        out[case] = {}
+        for alt, mach in conditions:
+            key = f"{alt / FT:.0f} ft, M {mach:.2f}"
+            say(f"power split, {case}, {key}")
+            baseline, rows = sweep(sysc, ctrl, alt, mach, health)
+            if case == "nominal":
+                nominal_tsfc[key] = baseline["TSFC_kg_N_s"]
+            entry = {"alt_m": alt, "mach": mach, "baseline": baseline, "rows": rows, "optimum": optimum(baseline, rows),
+                     "baseline_TSFC_vs_nominal_pct": 100.0 * (baseline["TSFC_kg_N_s"] / nominal_tsfc[key] - 1.0)}
+            out[case][key] = entry
+    return {c: out[c] for c in cases}
+
+
+def _figures(folder, results):
+    from turboelectric.report.figures import plt, save  # noqa: PLC0415
+
+    names = []
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.2))
+    for case, by_cond in results.items():
+        for key, e in by_cond.items():
+            if not key.endswith(("0.75", "0.80")):
+                continue
+            x = [r["pla_tailfan_deg"] - e["baseline"]["pla_tailfan_deg"] for r in e["rows"]]
+            y = [100.0 * (r["TSFC_kg_N_s"] / e["baseline"]["TSFC_kg_N_s"] - 1.0) for r in e["rows"]]
+            ax = axes[0] if key.endswith("0.75") else axes[1]
+            ax.plot(x, y, marker=".", label=case)
+    for ax, m in zip(axes, ("0.75", "0.80"), strict=True):
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.set_xlabel("tail-fan PLA − baseline [deg]")
+        ax.set_ylabel("TSFC change from the case's baseline [%]")
+        ax.set_title(f"35,000 ft, M {m}, thrust held (Fig. 14a)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    save(fig, folder / "powersplit_tsfc.png")
+    names.append("powersplit_tsfc.png")
+    nominal = results.get("nominal", {})
+    key = next((k for k in nominal if k.endswith("0.80")), None)
+    if key is not None:
+        e = nominal[key]
+        x = [r["pla_tailfan_deg"] - e["baseline"]["pla_tailfan_deg"] for r in e["rows"]]
+        fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.4), sharex=True)
+        for ax, (k, label) in zip(axes.flat, (("SM_HPC_pct", "HPC SM [%]"), ("SM_LPC_pct", "LPC SM [%]"),
+                                              ("T40_K", "T40 [K]"), ("thrust_ratio_tailfan", "tail-fan thrust share [-]")),
+                                  strict=True):
+            ax.plot(x, [r[k] for r in e["rows"]], marker=".")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        for ax in axes[1]:
+            ax.set_xlabel("tail-fan PLA − baseline [deg]")
+        fig.suptitle(f"nominal, {key}: margins, T40 and thrust share along the sweep (Fig. 14b)")
+        fig.tight_layout()
+        save(fig, folder / "powersplit_margins.png")
+        names.append("powersplit_margins.png")
+    return names
+
+
+def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS, cases=None, progress=None) -> dict:
+    """The study into `out` (atomically): figures, the sweeps as CSV, summary.json, index.html."""
+    import csv  # noqa: PLC0415
+    from pathlib import Path  # noqa: PLC0415
+
+    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.control.design import design_controller  # noqa: PLC0415
+    from turboelectric.report.html import write_report  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
+
+    say = progress or (lambda s: None)
+    system = default_system() if system is None else system
+    if ctrl is None:
+        ctrl = design_controller(system, progress=say)
+    results = run_sweeps(system, ctrl, conditions, cases, say=say)
+    summary = {"cruise_pla_deg": CRUISE_PLA_DEG, "sweep_step_deg": SWEEP_STEP_DEG,
+               "cases": {c: {k: {"optimum": e["optimum"], "baseline_TSFC_vs_nominal_pct": e["baseline_TSFC_vs_nominal_pct"],
+                                 "baseline": e["baseline"], "feasible_points": len(e["rows"])}
+                             for k, e in by.items()} for c, by in results.items()},
+               "paper": {"optimum": "about -0.5 % TSFC with about 200 hp less per string",
+                         "machines_0.98": "about 2 % better", "end_of_life": "about 5 % worse"}}
+    with atomic_folder(Path(out)) as tmp:
+        figs = _figures(tmp, results)
+        with open(tmp / "powersplit_sweeps.csv", "w", newline="") as f:
+            w = None
+            for case, by in results.items():
+                for key, e in by.items():
+                    for r in e["rows"]:
+                        row = {"case": case, "condition": key, **r}
+                        if w is None:
+                            w = csv.DictWriter(f, fieldnames=list(row))
+                            w.writeheader()
+                        w.writerow(row)
+        table = [{"case": c, "condition": k, "optimum tail-fan offset [deg]": v["optimum"]["tailfan_offset_deg"],
+                  "TSFC change at optimum [%]": v["optimum"]["TSFC_change_pct"],
+                  "extraction change per string [hp]": v["optimum"]["extraction_change_per_string_hp"],
+                  "baseline TSFC vs nominal [%]": v["baseline_TSFC_vs_nominal_pct"]}
+                 for c, by in summary["cases"].items() for k, v in by.items()]
+        write_report(tmp, "Power split at cruise (paper Fig. 14)", [
+            {"title": "Thrust-matched sweep of the tail-fan lever", "figures": figs, "tables": [table]}])
+        write_json(tmp / "summary.json", summary)
+    return summary

@@ -1,0 +1,51 @@
+"""Power split at cruise (paper Fig. 14): the thrust-matched sweep holds the baseline's
+total thrust, has an interior TSFC optimum at both cruise Machs, and shows the paper's
+trends (less extraction: more HPC margin and a cooler T40; more extraction: more LPC
+margin); end of life burns more, better machines less."""
+
+import numpy as np
+import pytest
+
+from turboelectric.studies.powersplit import FT, run_sweeps
+
+CONDITIONS = ((35000 * FT, 0.75), (35000 * FT, 0.80))
+
+
+@pytest.fixture(scope="module")
+def sweeps(starc_system, designed_controller):
+    return run_sweeps(starc_system, designed_controller, CONDITIONS)
+
+
+@pytest.mark.slow
+def test_sweep_holds_the_baseline_thrust_and_has_an_interior_optimum(sweeps):
+    for key, e in sweeps["nominal"].items():
+        F0 = e["baseline"]["Fn_total_N"]
+        assert len(e["rows"]) >= 15, key
+        for r in e["rows"]:
+            assert r["Fn_total_N"] == pytest.approx(F0, rel=1e-6)
+        opt = e["optimum"]
+        assert opt["interior"], key
+        # a real saving, with less power taken from the GTFs (the paper: -0.5 %, 200 hp less)
+        assert -3.0 < opt["TSFC_change_pct"] < 0.0 and opt["extraction_change_per_string_hp"] < 0.0, (key, opt)
+
+
+@pytest.mark.slow
+def test_extraction_trends_are_the_papers(sweeps):
+    for key, e in sweeps["nominal"].items():
+        rows = sorted(e["rows"], key=lambda r: r["P_LP_ext_per_string_W"])
+        p = np.array([r["P_LP_ext_per_string_W"] for r in rows])
+
+        def trend(k):
+            # Spearman's rank correlation with the extraction: the trends are monotonic,
+            # not linear (T40 bends up sharply at high extraction)
+            v = np.array([r[k] for r in rows])
+            return np.corrcoef(np.argsort(np.argsort(p)), np.argsort(np.argsort(v)))[0, 1]
+
+        assert trend("SM_HPC_pct") < -0.95 and trend("T40_K") > 0.95 and trend("SM_LPC_pct") > 0.95, key
+
+
+@pytest.mark.slow
+def test_end_of_life_burns_more_and_better_machines_less(sweeps):
+    for key in sweeps["nominal"]:
+        assert sweeps["end_of_life"][key]["baseline_TSFC_vs_nominal_pct"] > 1.0
+        assert sweeps["machines_0.98"][key]["baseline_TSFC_vs_nominal_pct"] < -0.5
