@@ -114,7 +114,8 @@ def _recorded(y):
     return g, jnp.stack([getattr(y.tailfan, k) for k in TAILFAN_RECORDED])
 
 
-def _gtf_gains(ctrl: ControllerDesign, alt, mach, nfc) -> GTFLoopGains:
+def scheduled_loop_gains(ctrl: ControllerDesign, alt, mach, nfc) -> GTFLoopGains:
+    """The FADEC's scheduled gains at (alt [m], Mach [-], sensed Nfc [%]); traceable."""
     v = scheduled_fadec(ctrl.fadec_table, alt, mach, nfc)  # gain_design.FADEC_COLUMNS
     return GTFLoopGains(Kp=v[0], Ki=v[1], scale=v[2:7], b_Ndot=v[7])
 
@@ -175,7 +176,7 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
 
         def one_fadec(fs, m_i, limits):
             meas = GTFSensed(*[m_i[j] for j in range(5)])
-            gains = _gtf_gains(ctrl, alt, mach, fs.sensed.Nfc_pct)
+            gains = scheduled_loop_gains(ctrl, alt, mach, fs.sensed.Nfc_pct)
             return fadec.fadec_step(fs, meas, nfc_cmd, gains, limits, delta, dt=dt, tau_sensor=ctrl.tau_sensor,
                                     tau_fuel=ctrl.tau_fuel, omega_accel=ctrl.omega_accel)
 

@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control import fadec
-from turboelectric.control.closed_loop import DT, ControllerDesign, _gtf_gains, air_data_delta
+from turboelectric.control.closed_loop import DT, ControllerDesign, air_data_delta, scheduled_loop_gains
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command
 from turboelectric.control.schedules import schedule_at
 from turboelectric.solvers.pwlm import interpolate
@@ -84,7 +84,7 @@ def pwlm_step_response(ctrl: ControllerDesign, limits: fadec.GTFLimits, alt_m, m
 
     def sample(carry, _):
         s, y, fs = carry
-        gains = _gtf_gains(ctrl, alt_m, mach, fs.sensed.Nfc_pct)
+        gains = scheduled_loop_gains(ctrl, alt_m, mach, fs.sensed.Nfc_pct)
         fs, Wf, active, _ = fadec.fadec_step(fs, _sensed(y, s), nfc_cmd, gains, limits, delta, dt=dt,
                                              tau_sensor=ctrl.tau_sensor, tau_fuel=ctrl.tau_fuel,
                                              omega_accel=ctrl.omega_accel)
