@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import turboelectric  # noqa: F401  (x64)
-from _common import finish
+from _common import finish, median_wall_s
 from turboelectric.api import default_system
 from turboelectric.control.closed_loop import run_closed_loop, trim
 from turboelectric.control.design import design_controller
@@ -48,33 +48,22 @@ def main(argv=None) -> None:
     n = prof.pla_deg.shape[0]
     result = {"dt_s": DT, "steps": n, "simulated_s": n * DT, "design": stages}
     state0, base, _ = trim(system, ctrl, prof, CASES["mixed"])
+    runs = {}
     for method in ("euler", "rk4"):
-        run = jax.jit(lambda s0, p, m=method: run_closed_loop(system, ctrl, s0, base, p, DT, method=m))
+        run = runs[method] = jax.jit(lambda s0, p, m=method: run_closed_loop(system, ctrl, s0, base, p, DT, method=m))
         t = time.perf_counter()
-        jax.block_until_ready(run(state0, prof))
+        res = jax.block_until_ready(run(state0, prof))
         compile_s = time.perf_counter() - t
-        times = []
-        for _ in range(3):
-            t = time.perf_counter()
-            jax.block_until_ready(run(state0, prof))
-            times.append(time.perf_counter() - t)
-        wall = float(np.median(times))
-        res = run(state0, prof)
+        wall = median_wall_s(lambda run=run: jax.block_until_ready(run(state0, prof)))
         it, jac = np.asarray(res.records["iterations"]), np.asarray(res.records["jacobians"])
         result[f"closed_loop_{method}"] = {"compile_and_first_run_s": compile_s, "wall_s": wall,
                                            "real_time_factor": n * DT / wall, "us_per_step": wall / n * 1e6,
                                            "chord_iterations_per_step": float(it.mean()),
                                            "jacobians_per_step": float(jac.mean())}
     # the floor: the same loop holding flight idle (no chord iteration needed)
+    # (same shapes: the compiled Euler loop serves it)
     hold = takeoff_profile(pla_to=51.0)
-    run = jax.jit(lambda s0, p: run_closed_loop(system, ctrl, s0, base, p, DT))
-    jax.block_until_ready(run(state0, hold))
-    times = []
-    for _ in range(3):
-        t = time.perf_counter()
-        jax.block_until_ready(run(state0, hold))
-        times.append(time.perf_counter() - t)
-    wall = float(np.median(times))
+    wall = median_wall_s(lambda: jax.block_until_ready(runs["euler"](state0, hold)))
     result["closed_loop_euler_idle_hold"] = {"wall_s": wall, "real_time_factor": n * DT / wall,
                                              "us_per_step": wall / n * 1e6}
     # the three takeoff cases at once

@@ -11,17 +11,18 @@ import pytest  # noqa: E402
 
 
 @pytest.fixture(scope="session")
-def starc_system():
+def system():
+    """The embedded STARC-ABL default."""
     from turboelectric.api import default_system
 
     return default_system()
 
 
 @pytest.fixture(scope="session")
-def designed_controller(starc_system):
+def ctrl(system):
     """The controller of the STARC-ABL default with the EGT limit raised 5 % (the paper's
     handling after the end-of-life takeoff), designed once for every test that flies it
     (about 110 s on the CI machine)."""
     from turboelectric.control.design import design_controller
 
-    return design_controller(starc_system, egt_raise=0.05)
+    return design_controller(system, egt_raise=0.05)

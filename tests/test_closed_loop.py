@@ -17,17 +17,6 @@ CRUISE_ALT_M, CRUISE_MACH = 10668.0, 0.78
 WHERE = [(0.0, 0.0), (CRUISE_ALT_M, CRUISE_MACH)]
 
 
-@pytest.fixture(scope="module")
-def system(starc_system):
-    return starc_system
-
-
-@pytest.fixture(scope="module")
-def ctrl(designed_controller):
-    # the EGT limit raised 5 %, as the paper does after its end-of-life takeoff (conftest)
-    return designed_controller
-
-
 def _one_limits(ctrl):
     import jax  # noqa: PLC0415
 

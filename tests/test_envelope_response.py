@@ -14,17 +14,6 @@ from turboelectric.studies.envelope_response import (point_pla, pwlm_step_respon
                                                       stepped_pla)
 
 
-@pytest.fixture(scope="module")
-def system(starc_system):
-    return starc_system
-
-
-@pytest.fixture(scope="module")
-def ctrl(designed_controller):
-    # the EGT limit raised 5 %, as the paper does after its end-of-life takeoff (conftest)
-    return designed_controller
-
-
 def test_rise_time_of_a_first_order_response_is_ln9_tau():
     t = np.linspace(0.0, 10.0, 20001)
     tau = 0.7

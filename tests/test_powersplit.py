@@ -12,8 +12,8 @@ CONDITIONS = ((35000 * FT, 0.75), (35000 * FT, 0.80))
 
 
 @pytest.fixture(scope="module")
-def sweeps(starc_system, designed_controller):
-    return run_sweeps(starc_system, designed_controller, CONDITIONS)
+def sweeps(system, ctrl):
+    return run_sweeps(system, ctrl, CONDITIONS)
 
 
 @pytest.mark.slow

@@ -148,6 +148,25 @@ class TakeoffCase(str, Enum):
     eol = "eol"
 
 
+def _run_study(study, *args, **kwargs) -> dict:
+    """Run a study function that designs the controller and reports its stages through
+    `progress`, behind a spinner; a ValueError or RuntimeError ends the command with its
+    message."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    try:
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                      transient=True) as bar:
+            task = bar.add_task("designing the controller", total=None)
+            return study(*args, progress=lambda s: bar.update(task, description=s), **kwargs)
+    except (ValueError, RuntimeError) as err:
+        _fail(str(err))
+
+
+def _echo_json(summary: dict) -> None:
+    typer.echo(json.dumps(writer.jsonable(summary), indent=2, allow_nan=False))
+
+
 @app.command()
 def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help="Result folder (replaced atomically)."),
             health: TakeoffCase = typer.Option(TakeoffCase.all, "--health",
@@ -158,23 +177,14 @@ def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help="Result 
                                                  "the end-of-life takeoff; the findings rerun without it)."),
             as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """FAA takeoff transient: sea-level static, PLA 51 -> 80 deg at t = 1 s, closed loop."""
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
     from turboelectric.studies.takeoff import run_takeoff
 
     cases = ("mixed", "new", "eol") if health == TakeoffCase.all else (health.value,)
     if not 0.0 <= egt_raise <= 0.2:
         _fail(f"--egt-raise {egt_raise:g} is outside 0..0.2")
-    try:
-        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                      transient=True) as bar:
-            task = bar.add_task("designing the controller", total=None)
-            summary = run_takeoff(out, cases, egt_raise=egt_raise,
-                                  progress=lambda s: bar.update(task, description=s))
-    except (ValueError, RuntimeError) as err:
-        _fail(str(err))
+    summary = _run_study(run_takeoff, out, cases, egt_raise=egt_raise)
     if as_json:
-        typer.echo(json.dumps(writer.jsonable(summary), indent=2, allow_nan=False))
+        _echo_json(summary)
     else:
         for c, s in summary["cases"].items():
             typer.echo(f"{c}: t95 total {s['t95_s']['total']:.2f} s, GTF1 {s['t95_s']['GTF1']:.2f} s, "
@@ -189,19 +199,11 @@ def envelope(out: Path = typer.Option(Path("out/envelope"), "--out", help="Resul
                                             help="Rerun a sample of points on the nonlinear closed loop."),
              as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Envelope study: a 10 % PLA step at all 726 points on the PWLM with the designed FADEC."""
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
     from turboelectric.studies.envelope_response import run_envelope_study
 
-    try:
-        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                      transient=True) as bar:
-            task = bar.add_task("designing the controller", total=None)
-            summary = run_envelope_study(out, nonlinear=nonlinear, progress=lambda s: bar.update(task, description=s))
-    except (ValueError, RuntimeError) as err:
-        _fail(str(err))
+    summary = _run_study(run_envelope_study, out, nonlinear=nonlinear)
     if as_json:
-        typer.echo(json.dumps(writer.jsonable(summary), indent=2, allow_nan=False))
+        _echo_json(summary)
     else:
         r = summary["rise_time_s"]
         typer.echo(f"rise time median {r['median']:.2f} s, p95 {r['p95']:.2f} s, max {r['max']:.2f} s; "
@@ -214,19 +216,11 @@ def envelope(out: Path = typer.Option(Path("out/envelope"), "--out", help="Resul
 def powersplit(out: Path = typer.Option(Path("out/powersplit"), "--out", help="Result folder (replaced atomically)."),
                as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Power split at cruise: sweep the tail-fan PLA with the total thrust held, TSFC of each split."""
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
     from turboelectric.studies.powersplit import run_powersplit
 
-    try:
-        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                      transient=True) as bar:
-            task = bar.add_task("designing the controller", total=None)
-            summary = run_powersplit(out, progress=lambda s: bar.update(task, description=s))
-    except (ValueError, RuntimeError) as err:
-        _fail(str(err))
+    summary = _run_study(run_powersplit, out)
     if as_json:
-        typer.echo(json.dumps(writer.jsonable(summary), indent=2, allow_nan=False))
+        _echo_json(summary)
     else:
         for case, by in summary["cases"].items():
             for key, v in by.items():

@@ -37,7 +37,7 @@ from turboelectric.control.closed_loop import DT, ControllerDesign, air_data_del
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command
 from turboelectric.control.schedules import schedule_at
 from turboelectric.solvers.pwlm import interpolate
-from turboelectric.systems.envelope import envelope_points
+from turboelectric.systems.envelope import FT, envelope_points
 from turboelectric.systems.gtf_dynamics import LINEAR_OUTPUTS
 
 STEP_FRACTION = 0.10
@@ -263,7 +263,7 @@ def _figures(folder, resp: EnvelopeResponse, tailfan_rise_s):
     names.append("envelope_rise_time_hist.png")
     fig = plt.figure(figsize=(7.0, 5.2))
     ax = fig.add_subplot(projection="3d")
-    sc = ax.scatter(resp.mach[finite], resp.alt_m[finite] / 0.3048 / 1000.0, resp.nfc0_pct[finite], c=r[finite],
+    sc = ax.scatter(resp.mach[finite], resp.alt_m[finite] / FT / 1000.0, resp.nfc0_pct[finite], c=r[finite],
                     cmap="viridis", s=10)
     ax.set_xlabel("Mach [-]")
     ax.set_ylabel("altitude [kft]")

@@ -26,10 +26,10 @@ from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gt
 from turboelectric.control.schedules import schedule_at
 from turboelectric.electrical.network import StringParams
 from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady
+from turboelectric.systems.envelope import FT
 from turboelectric.systems.operating import baseline_starc_inputs
 from turboelectric.systems.parameters import END_OF_LIFE, HP, NEW_ENGINE
 
-FT = 0.3048
 CRUISE_PLA_DEG = 72.0
 CRUISE_CONDITIONS = ((35000 * FT, 0.72), (35000 * FT, 0.75), (35000 * FT, 0.78), (35000 * FT, 0.80))
 SWEEP_STEP_DEG = 1.0

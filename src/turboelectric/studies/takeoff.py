@@ -271,9 +271,11 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     extra = {}
     if with_findings:
         summary["findings"], extra = findings(system, ctrl, rated, egt_raise, say=say)
-        reference = results["mixed"] if "mixed" in results else simulate_closed_loop(
-            system, ctrl, takeoff_profile(), health=CASES["mixed"])
-        ref = summarize(reference, *rated_args(rated))
+        if "mixed" in results:
+            reference, ref = results["mixed"], summary["cases"]["mixed"]
+        else:
+            reference = simulate_closed_loop(system, ctrl, takeoff_profile(), health=CASES["mixed"])
+            ref = summarize(reference, *rated_args(rated))
     with atomic_folder(out) as tmp:
         sections = []
         if with_findings:
