@@ -17,7 +17,7 @@ demo: $(STAMP)
 	$(BIN)/turboelectric paper --out $(OUT)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow"
@@ -28,6 +28,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_gain_design.py
 	$(BIN)/python benchmarks/bench_closed_loop.py
 	$(BIN)/python benchmarks/bench_studies.py
+	$(BIN)/python benchmarks/bench_paper.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -26,3 +26,13 @@ def ctrl(system):
     from turboelectric.control.design import design_controller
 
     return design_controller(system, egt_raise=0.05)
+
+
+@pytest.fixture(scope="session")
+def paper_report(system, ctrl, tmp_path_factory):
+    """The main report, every stage, on the session's controller: (folder, summary). The
+    mission's and the report's tests read it, so the long studies run once per session."""
+    from turboelectric.studies.paper import run_paper
+
+    out = tmp_path_factory.mktemp("paper") / "report"
+    return out, run_paper(out, system=system, ctrl=ctrl, progress=False)

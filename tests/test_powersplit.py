@@ -49,3 +49,33 @@ def test_end_of_life_burns_more_and_better_machines_less(sweeps):
     for key in sweeps["nominal"]:
         assert sweeps["end_of_life"][key]["baseline_TSFC_vs_nominal_pct"] > 1.0
         assert sweeps["machines_0.98"][key]["baseline_TSFC_vs_nominal_pct"] < -0.5
+
+
+@pytest.mark.slow
+def test_gradient_optimum_agrees_with_the_sweep(sweeps):
+    # L-BFGS-B on the implicit-function-theorem gradient lands within one sweep step of
+    # the sweep's best lever, and its TSFC is no worse than the sweep's best point
+    for case, by in sweeps.items():
+        for key, e in by.items():
+            g, o = e["gradient_optimum"], e["optimum"]
+            assert abs(g["offset_vs_sweep_deg"]) <= 1.0, (case, key, g)
+            assert g["TSFC_change_pct"] <= o["TSFC_change_pct"] + 1e-6, (case, key, g, o)
+            assert g["within_gtf_max"], (case, key)
+
+
+@pytest.mark.slow
+def test_gradient_is_the_derivative_of_the_thrust_matched_tsfc(system, ctrl, sweeps):
+    # the IFT gradient against a central difference of two converged thrust-matched solves
+    from turboelectric.studies.powersplit import _tsfc_with_gradient
+    from turboelectric.systems.parameters import NEW_ENGINE
+
+    key, e = next(iter(sweeps["nominal"].items()))
+    b = e["baseline"]
+    import jax.numpy as jnp
+
+    w0 = jnp.concatenate([jnp.asarray(e["baseline_z"]), jnp.atleast_1d(b["Nfc_gtf_pct"] / 100.0)])
+    args = (system, ctrl, e["alt_m"], e["mach"], NEW_ENGINE, b["Fn_total_N"], w0)
+    p, h = b["pla_tailfan_deg"] - 2.5, 1e-3  # between grid nodes of the schedules
+    T, g, _, _ = _tsfc_with_gradient(*args, p)
+    Tp, Tm = (float(_tsfc_with_gradient(*args, p + s * h)[0]) for s in (1.0, -1.0))
+    assert float(g) == pytest.approx((Tp - Tm) / (2 * h), rel=1e-4)

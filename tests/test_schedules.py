@@ -425,3 +425,35 @@ def test_table_rows_and_figure(sched, tmp_path):
     path = plot_schedules(sched, tmp_path / "fig7.png")
     assert path.stat().st_size > 10_000
     assert [p.name for p in tmp_path.iterdir()] == ["fig7.png"]  # no temporary file left
+
+
+def test_altitude_idle_is_the_lowest_setting_operable_all_the_way_up(sched):
+    # synthetic steady sets on the envelope grid: the floor is the lowest power setting
+    # from which every higher one meets the LPC floor and the EGT limit, in every set
+    from types import SimpleNamespace
+
+    from turboelectric.control.power_management import build_power_management, gtf_nfc_command, gtf_nfc_demand
+    from turboelectric.control.power_management import operable_idle
+
+    alts, mach, nfc = grid_axes()
+    shape = mach.shape + (nfc.size,)
+    unmet_a, unmet_b = np.zeros(shape, bool), np.zeros(shape, bool)
+    egt = np.full(shape, 700.0)
+    unmet_a[0, 0, :2] = True  # two lowest settings stall: idle at the third
+    unmet_b[1, 2, 4] = True  # a hole in the other health state: idle above it
+    egt[2, 3, :3] = 900.0  # too hot at the three lowest
+    unmet_a[3, 1, :] = True  # nowhere operable: the maximum
+    sets = [SimpleNamespace(SM_LPC_unmet=from_grid(jnp.asarray(u)), gtf=SimpleNamespace(
+        outputs=SimpleNamespace(EGT=from_grid(jnp.asarray(egt))))) for u in (unmet_a, unmet_b)]
+    floor = operable_idle(SimpleNamespace(nfc_pct=jnp.asarray(nfc)), sets, 869.0)
+    expected = np.full(mach.shape, nfc[0])
+    expected[0, 0], expected[1, 2], expected[2, 3], expected[3, 1] = nfc[2], nfc[5], nfc[3], nfc[-1]
+    np.testing.assert_array_equal(floor, expected)
+    # the closed loop's command: the lever's, held at the floor from below
+    pm = build_power_management(sched, gtf_nfc_floor_pct=np.where(np.arange(mach.shape[0])[:, None] == 0, 70.0,
+                                                                 float(nfc[0])) * np.ones(mach.shape))
+    for pla in (51.0, 55.0, 65.0, 80.0):
+        lever = float(gtf_nfc_command(pm, pla, 0.0, 0.0))
+        assert float(gtf_nfc_demand(pm, pla, 0.0, 0.0)) == pytest.approx(max(lever, 70.0), abs=1e-12)
+        assert float(gtf_nfc_demand(pm, pla, float(alts[-1]), float(mach[-1, 0]))) == pytest.approx(
+            float(gtf_nfc_command(pm, pla, float(alts[-1]), float(mach[-1, 0]))), abs=1e-12)

@@ -233,6 +233,35 @@ def powersplit(out: Path = typer.Option(Path("out/powersplit"), "--out", help="R
 
 
 @app.command()
+def mission(profile: Path = typer.Option(None, "--profile",
+                                         help="Waypoint table (CSV: t_s, alt_ft, mach, pla_deg, pla_offset_gtf_deg, "
+                                              "pla_offset_tailfan_deg, phase); default the embedded 900 nmi mission."),
+            out: Path = typer.Option(Path("out/mission"), "--out", help="Result folder (replaced atomically)."),
+            as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """900 nmi mission, closed loop: nominal, deteriorated and optimized power split, flown side by side."""
+    from turboelectric.studies.mission import read_waypoints, run_mission
+
+    if profile is not None:
+        try:
+            read_waypoints(profile)  # a bad table fails before minutes of controller design
+        except ValueError as err:
+            _fail(str(err))
+    summary = _run_study(run_mission, out, profile)
+    if as_json:
+        _echo_json(summary)
+    else:
+        typer.echo(f"range {summary['range_nmi']:.0f} nmi in {summary['duration_s'] / 60:.0f} min")
+        for c, s in summary["cases"].items():
+            v = s["limit_violations"]
+            typer.echo(f"{c}: cruise TSFC {s.get('cruise_TSFC_change_pct', 0.0):+.2f} %, mean HPC SM "
+                       f"{s.get('SM_HPC_mean_change_pct', 0.0):+.1f} %, extraction "
+                       f"{s.get('power_extracted_mean_change_pct', 0.0):+.2f} %; min LPC SM {s['SM_LPC_min_pct']:.1f} %, "
+                       f"max EGT {s['EGT_max_K']:.0f} K; "
+                       + ("within limits" if not v else f"{len(v)} limit violations"))
+        typer.echo(f"written to {out}")
+
+
+@app.command()
 def paper(out: Path = typer.Option(Path("out/paper"), "--out", help="Report folder (replaced atomically)."),
           health: Health = typer.Option(Health.new, "--health")) -> None:
     """The main job: the paper's studies on the embedded STARC-ABL, written as one report."""

@@ -25,7 +25,7 @@ from turboelectric.control import fadec
 from turboelectric.control.fadec import GTFLimits, GTFLoopGains, GTFSensed, TailFanLimits
 from turboelectric.control.gain_design import FADECTable, GainTable, scheduled_fadec, scheduled_tailfan_gains
 from turboelectric.gas.atmosphere import P0, isa
-from turboelectric.control.power_management import PowerManagement, gtf_nfc_command, tailfan_nc_command  # noqa: F401
+from turboelectric.control.power_management import PowerManagement, gtf_nfc_command, gtf_nfc_demand  # noqa: F401
 from turboelectric.control.schedules import Schedules, schedule_at
 from turboelectric.solvers.pwlm import PWLM
 from turboelectric.solvers.scan import packed_scan
@@ -36,6 +36,11 @@ from turboelectric.systems.starc_abl import STARCDesign, STARCInputs, starc_plan
 from turboelectric.systems.tailfan import TailFanInputs
 
 DT = 0.015
+# The flow balance's scaled residual has a round-off floor near 1e-10 at some low-speed
+# points (a mission's touchdown, Mach 0.22 → 0 at idle, stalled there for 30 iterations),
+# so the loop accepts 1e-9: still six orders below anything the controllers can sense.
+LOOP_TOL = 1e-9
+RECORD_CHUNK = 2048  # steps per batch of the recorded signals' evaluation (run_closed_loop)
 # what the controllers measure, per GTF then the tail fan (the `measure` of the plant step)
 GTF_SIGNALS = ("Nfc_pct", "N_L", "N_H", "Ps3", "EGT")
 ACTIVE_NAMES = fadec.ACTIVE
@@ -71,7 +76,9 @@ class ControllerDesign:
 class Profile:
     """Time series at the sample time, each of length n: pla_deg [deg]; alt_m [m]; mach [-];
     dT_isa [K]; pla_offset_gtf_deg, pla_offset_tailfan_deg [deg] (the optimized mission's
-    +2° / −2°); connected (n, 2) string states."""
+    +2° / −2°); connected (n, 2) string states; dt_s [s] the length of each sample, or None
+    for the loop's fixed sample time (a mission takes long samples in its steady segments
+    and the controller's own in its manoeuvres: `studies.mission`)."""
 
     pla_deg: jax.Array
     alt_m: jax.Array
@@ -80,6 +87,7 @@ class Profile:
     pla_offset_gtf_deg: jax.Array
     pla_offset_tailfan_deg: jax.Array
     connected: jax.Array
+    dt_s: jax.Array | None = None
 
 
 def constant_profile(n, *, alt_m=0.0, mach=0.0, dT_isa=0.0, pla_deg=51.0, offsets=(0.0, 0.0)) -> Profile:
@@ -127,39 +135,54 @@ def air_data_delta(alt_m, mach):
     return isa(alt_m).Ps / P0 * (1.0 + 0.2 * mach**2) ** 3.5
 
 
-def _inputs(base: STARCInputs, row, Wf, sched1, sched2, sched_tf, tau_total):
+def _commands(row, Wf, sched1, sched2, sched_tf, tau_total):
+    """What the controllers set in one step, as one vector (CMD_WIDTH,): fuel flows, VBV
+    and VAFN of both GTFs, the tail-fan nozzle, the two motor torques. Recording this and
+    not the whole STARCInputs keeps a long run's record small; `_apply` rebuilds the
+    inputs from it."""
     # Each motor is given the share of the torque that its string's generator may take by
     # the extraction schedule at its own GTF's measured speed: an engine that lags (an
     # end-of-life one on its EGT limit, one pulled back) is loaded less, instead of being
     # dragged down by an even split of the tail fan's demand.
-    conn = row["connected"]
-    allowed = conn * jnp.stack([sched1.P_LP_ext_W, sched2.P_LP_ext_W])
+    allowed = row["connected"] * jnp.stack([sched1.P_LP_ext_W, sched2.P_LP_ext_W])
     share = allowed / jnp.maximum(jnp.sum(allowed), 1e-12)
+    return jnp.stack([Wf[0], Wf[1], sched1.VBV, sched2.VBV, sched1.VAFN, sched2.VAFN, sched_tf.tailfan_VAFN,
+                      tau_total * share[0], tau_total * share[1]])
 
-    def gtf(u: GTFInputs, wf, sc):
-        return dataclasses.replace(u, alt_m=row["alt_m"], mach=row["mach"], dT_isa=row["dT_isa"], Wf=wf,
-                                   VBV=sc.VBV, VAFN=sc.VAFN)
+
+CMD_WIDTH = 9
+
+
+def _apply(base: STARCInputs, row, cmd) -> STARCInputs:
+    """The plant's inputs of one step: the trimmed base, the flight condition of the
+    profile row, the controllers' commands (`_commands`)."""
+    def gtf(u: GTFInputs, i):
+        return dataclasses.replace(u, alt_m=row["alt_m"], mach=row["mach"], dT_isa=row["dT_isa"], Wf=cmd[i],
+                                   VBV=cmd[2 + i], VAFN=cmd[4 + i])
 
     tf = dataclasses.replace(base.tailfan, alt_m=row["alt_m"], mach=row["mach"], dT_isa=row["dT_isa"],
-                             VAFN=sched_tf.tailfan_VAFN, tau_motor_1=tau_total * share[0],
-                             tau_motor_2=tau_total * share[1])
-    return STARCInputs(gtf1=gtf(base.gtf1, Wf[0], sched1), gtf2=gtf(base.gtf2, Wf[1], sched2), tailfan=tf,
-                       connected=conn)
+                             VAFN=cmd[6], tau_motor_1=cmd[7], tau_motor_2=cmd[8])
+    return STARCInputs(gtf1=gtf(base.gtf1, 0), gtf2=gtf(base.gtf2, 1), tailfan=tf, connected=row["connected"])
 
 
 def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInputs, dt: float = DT, *,
-                   method: str = "euler"):
-    """step(LoopState, profile row) -> (LoopState, record) for `lax.scan`."""
+                   method: str = "euler", batch_axis=None):
+    """step(LoopState, profile row) -> (LoopState, record) for `lax.scan`; a row's dt_s,
+    when the profile has one, overrides dt. batch_axis: the vmap axis name when cases
+    run side by side (solvers.chord)."""
+    dt_fixed = dt
     # A closed loop moves the operating point every step (fuel, bleed, torque all follow the
     # controllers), so a Jacobian that merely contracts is kept too long: ask for a fresh one
     # unless an iteration gains a factor 20 (a fresh one gains about 1000).
-    plant_step = make_step(starc_plant, system, dt, method=method, measure=_measure, refresh_ratio=0.05)
+    plant_step = make_step(starc_plant, system, dt, method=method, measure=_measure, refresh_ratio=0.05,
+                           batch_axis=batch_axis, tol=LOOP_TOL)
 
     def step(state: LoopState, row):
+        dt = dt_fixed if row.get("dt_s") is None else row["dt_s"]
         alt, mach = row["alt_m"], row["mach"]
         pla_gtf = row["pla_deg"] + row["pla_offset_gtf_deg"]
         pla_tf = row["pla_deg"] + row["pla_offset_tailfan_deg"]
-        nfc_cmd = gtf_nfc_command(ctrl.power, pla_gtf, alt, mach)
+        nfc_cmd = gtf_nfc_demand(ctrl.power, pla_gtf, alt, mach)
         m = state.measured_gtf  # (2, 5)
         # The tail fan's speed command follows the extraction schedule on the GTFs' measured
         # corrected fan speed, shifted by the difference the two levers' offsets command: in
@@ -169,7 +192,7 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
         conn = row["connected"]
         sensed_nfc = state.fadecs.sensed.Nfc_pct
         nfc_level = jnp.sum(conn * sensed_nfc) / jnp.maximum(jnp.sum(conn), 1e-12)
-        offset = gtf_nfc_command(ctrl.power, pla_tf, alt, mach) - nfc_cmd
+        offset = gtf_nfc_demand(ctrl.power, pla_tf, alt, mach) - nfc_cmd
         nc_cmd = schedule_at(ctrl.schedules, alt, mach, nfc_level + offset).tailfan_nc_pct
 
         delta = air_data_delta(alt, mach)
@@ -189,11 +212,11 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
         tfc, tau, tf_active = fadec.tailfan_step(state.tailfan, mt[0], mt[1], nc_cmd, Kp_t, Ki_t, dNc_dN,
                                                  ctrl.tailfan_limits, dt=dt, tau_sensor=ctrl.tau_sensor,
                                                  tau_torque=ctrl.tau_torque)
-        u = _inputs(base, row, Wf, sched1, sched2, sched_tf, tau)
-        plant, rec = plant_step(state.plant, u)
+        cmd = _commands(row, Wf, sched1, sched2, sched_tf, tau)
+        plant, rec = plant_step(state.plant, _apply(base, row, cmd), dt)
         g, t = rec.measured
         new = LoopState(plant=plant, fadecs=fadecs, tailfan=tfc, measured_gtf=g, measured_tailfan=t)
-        out = {"t_states": rec.s, "x": rec.x, "inputs": u, "Wf": Wf, "Wf_reg": Wf_reg, "active": active,
+        out = {"t_states": rec.s, "x": rec.x, "commands": cmd, "Wf": Wf, "Wf_reg": Wf_reg, "active": active,
                "tailfan_active": tf_active, "tau_tailfan": tau, "Nfc_cmd": nfc_cmd, "Nc_cmd": nc_cmd,
                "VBV": jnp.stack([sched1.VBV, sched2.VBV]), "converged": rec.converged,
                "residual_norm": rec.residual_norm, "worst_residual": rec.worst_residual,
@@ -236,8 +259,10 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
 
     r = _row(profile, 0)
     alt, mach = r["alt_m"], r["mach"]
-    nfc = gtf_nfc_command(ctrl.power, r["pla_deg"] + r["pla_offset_gtf_deg"], alt, mach)
-    nc = tailfan_nc_command(ctrl.power, ctrl.schedules, r["pla_deg"] + r["pla_offset_tailfan_deg"], alt, mach)
+    nfc = gtf_nfc_demand(ctrl.power, r["pla_deg"] + r["pla_offset_gtf_deg"], alt, mach)
+    # the loop's tail-fan command in steady state (make_loop_step)
+    nc = schedule_at(ctrl.schedules, alt, mach,
+                     gtf_nfc_demand(ctrl.power, r["pla_deg"] + r["pla_offset_tailfan_deg"], alt, mach)).tailfan_nc_pct
     sc = schedule_at(ctrl.schedules, alt, mach, nfc)
     base = baseline_starc_inputs(alt, mach, nfc, r["dT_isa"], health1=health[0], health2=health[1],
                                  connected=r["connected"], tailfan_VAFN=sc.tailfan_VAFN,
@@ -260,7 +285,7 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
 
 
 def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopState, base: STARCInputs,
-                    profile: Profile, dt: float = DT, method: str = "euler") -> ClosedLoopResult:
+                    profile: Profile, dt: float = DT, method: str = "euler", batch_axis=None) -> ClosedLoopResult:
     """Traceable: the closed loop over the whole profile in one scan (jit with method
     static). Use `simulate_closed_loop` for the eager entry with trim and checks.
 
@@ -268,21 +293,30 @@ def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopSta
     signals (thrust, stall margins, T4, ...) come afterwards from one batched evaluation
     of the plant at every step's solved state and inputs, which costs a fraction of
     computing them step by step (the surge-line lookups of the stall margins alone
-    doubled a step's cost)."""
-    step = make_loop_step(system, ctrl, base, dt, method=method)
+    doubled a step's cost). That evaluation runs in chunks of RECORD_CHUNK steps, so a
+    long run (a mission of 10^5 steps) never holds the plant's intermediates for all
+    its steps at once."""
+    step = make_loop_step(system, ctrl, base, dt, method=method, batch_axis=batch_axis)
     n = profile.pla_deg.shape[0]
-    _, rec = packed_scan(step, state0, _row(profile))
-    recorded = jax.vmap(lambda x, s, u: _recorded(starc_plant(system, x, s, u)[2]))
-    rec["gtf"], rec["tailfan"] = recorded(rec.pop("x"), rec["t_states"], rec.pop("inputs"))
+    rows = _row(profile)
+    _, rec = packed_scan(step, state0, rows)
+
+    def recorded(a):
+        x, s, cmd, row = a
+        return _recorded(starc_plant(system, x, s, _apply(base, row, cmd))[2])
+
+    rec["gtf"], rec["tailfan"] = jax.lax.map(recorded, (rec.pop("x"), rec["t_states"], rec["commands"], rows),
+                                             batch_size=RECORD_CHUNK)
     bad = ~rec["converged"]
     k = jnp.argmax(bad)
     failed = jnp.any(bad)
-    return ClosedLoopResult(t=dt * jnp.arange(n), records=rec, failed=failed,
-                            fail_time=jnp.where(failed, dt * k, dt * n),
+    h = jnp.full(n, dt) if profile.dt_s is None else profile.dt_s
+    t = jnp.concatenate([jnp.zeros(1), jnp.cumsum(h)])
+    return ClosedLoopResult(t=t[:n], records=rec, failed=failed, fail_time=jnp.where(failed, t[k], t[n]),
                             fail_residual=jnp.where(failed, rec["worst_residual"][k], 0.0))
 
 
-_run = jax.jit(run_closed_loop, static_argnames=("dt", "method"))
+_run = jax.jit(run_closed_loop, static_argnames=("dt", "method", "batch_axis"))
 
 
 def check_closed_loop(result: ClosedLoopResult) -> None:
@@ -304,3 +338,50 @@ def simulate_closed_loop(system: STARCDesign, ctrl: ControllerDesign, profile: P
     if check:
         check_closed_loop(res)
     return res
+
+
+LIMIT_TOLERANCE = 0.005  # the Min/Max regulators hold a limit by feedback: 0.5 % transient overshoot allowed
+
+
+def limit_violations(result: ClosedLoopResult, ctrl: ControllerDesign, *, tol: float = LIMIT_TOLERANCE,
+                     engines=("GTF1", "GTF2")) -> list[dict]:
+    """Every limit the run exceeded (an empty list: flown within limits), each as
+    {"engine", "quantity", "limit", "worst", "first_t_s", "duration_s"}. Checked: the
+    limits the FADEC protects (N_L, N_H, Ps3, EGT maxima, the ratio unit Wf/Ps3 both
+    ways) and the tail fan's speed and motor power, each with `tol` of overshoot; and
+    surge itself (a stall margin of a compressor or fan at or below zero), with none.
+    One result, not a batch (index a batched result first)."""
+    import numpy as np  # noqa: PLC0415 (eager reporting, outside any trace)
+
+    t = np.asarray(result.t)
+    h = np.diff(np.append(t, 2 * t[-1] - t[-2])) if t.size > 1 else np.ones_like(t)
+    g = np.asarray(result.records["gtf"])
+    tf = np.asarray(result.records["tailfan"])
+    col = {k: i for i, k in enumerate(RECORDED)}
+    tcol = {k: i for i, k in enumerate(TAILFAN_RECORDED)}
+    found = []
+
+    def check(engine, quantity, value, limit, upper, allowed):
+        # upper: a maximum (value above `allowed` is a violation), else a minimum
+        bad = value > allowed if upper else value < allowed
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            found.append({"engine": engine, "quantity": quantity, "limit": float(limit),
+                          "worst": float(value.max() if upper else value.min()), "first_t_s": float(t[k]),
+                          "duration_s": float(np.sum(h[bad]))})
+
+    L = jax.tree_util.tree_map(np.asarray, ctrl.gtf_limits)
+    for i, e in enumerate(engines):
+        v = lambda k: g[:, i, col[k]]  # noqa: E731
+        for q, lim in (("N_L", L.N_L_max[i]), ("N_H", L.N_H_max[i]), ("Ps3", L.Ps3_max[i]), ("EGT", L.EGT_max[i])):
+            check(e, f"{q} max", v(q), lim, True, lim * (1 + tol))
+        ru = v("Wf") / v("Ps3")
+        check(e, "Wf/Ps3 max", ru, L.RU_max[i], True, L.RU_max[i] * (1 + tol))
+        check(e, "Wf/Ps3 min", ru, L.RU_min[i], False, L.RU_min[i] * (1 - tol))
+        for q in ("SM_LPC", "SM_HPC", "SM_fan"):
+            check(e, f"{q} (surge)", v(q), 0.0, False, 1e-12)
+    T = jax.tree_util.tree_map(np.asarray, ctrl.tailfan_limits)
+    check("tail fan", "N max", tf[:, tcol["N"]], T.N_max, True, T.N_max * (1 + tol))
+    check("tail fan", "motor power max", tf[:, tcol["P_motors"]], T.P_max, True, T.P_max * (1 + tol))
+    check("tail fan", "SM_fan (surge)", tf[:, tcol["SM_fan"]], 0.0, False, 1e-12)
+    return found

@@ -5,8 +5,9 @@
 2. the PWLM of that scheduled envelope — `solvers.pwlm`;
 3. the GTF set-point gains at every point from the PWLM, and the tail fan's from its own
    linearizations — `control.gain_design`;
-4. the power management (PLA → commands) — `control.power_management`;
-5. the limits, from the same envelope — `control.limits`.
+4. the limits, from the same envelope — `control.limits`;
+5. the power management (PLA → commands, the altitude idle where the envelope's lowest
+   setting is not operable) — `control.power_management`.
 
 Nothing is typed in: change the plant and everything follows.
 """
@@ -21,7 +22,7 @@ import jax.numpy as jnp
 from turboelectric.control.closed_loop import ControllerDesign
 from turboelectric.control.gain_design import build_tailfan_plant, design_gains, design_tailfan_gains, fadec_table
 from turboelectric.control.limits import gtf_limits, tailfan_limits
-from turboelectric.control.power_management import build_power_management
+from turboelectric.control.power_management import build_power_management, operable_idle
 from turboelectric.control.schedules import VBV_IDLE_OPENING, schedules_from_steady, solve_schedule_points
 from turboelectric.solvers.pwlm import build_pwlm
 from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
@@ -56,8 +57,8 @@ def design_controller(system: STARCDesign, *, vbv_idle_opening: float = VBV_IDLE
     gains = design_gains(pwlm)
     say("tail-fan gains")
     tf_gains = design_tailfan_gains(build_tailfan_plant(system.tailfan))
-    pm = build_power_management(sched)
     limits = gtf_limits(steady.gtf, egt_raise=egt_raise)
+    pm = build_power_management(sched, gtf_nfc_floor_pct=operable_idle(sched, (worn, steady), limits.EGT_max))
     pair = jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), limits)
     return ControllerDesign(pwlm=pwlm, gtf_gains=gains, fadec_table=fadec_table(pwlm, gains), tailfan_gains=tf_gains,
                             schedules=sched, power=pm,

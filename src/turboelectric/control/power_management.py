@@ -15,6 +15,18 @@ caller passes PLA + GTF_PLA_OFFSET_DEG to `gtf_nfc_command` and PLA + TAILFAN_PL
 to `tailfan_nc_command`. The pilot's PLA is checked at the edge (`check_pla`, eager); the
 command functions, being traceable, clip whatever PLA they get into 51..80° silently, so an
 offset lever near a stop stays at the stop instead of running off the schedule.
+
+Altitude idle. With NASA's generic maps the envelope's lowest power setting (60 % Nfc) is
+not an operable idle everywhere: at 35,000 ft and M 0.78 the worn engine's LPC has no
+margin left there even with the VBV fully open (a 900 nmi mission's top-of-descent chop
+put it 5 % past its surge line for a minute), and at 37,500–40,000 ft the idle EGT exceeds
+the limit. Real FADECs schedule a raised flight idle at altitude; here `operable_idle`
+finds, at each flight condition, the lowest envelope power setting from which every
+setting up to maximum meets the LPC stall-margin floor (new and end-of-life engine, the
+schedules' `SM_LPC_unmet`) and keeps the end-of-life steady EGT within its limit, and
+`gtf_nfc_demand` (what the closed loop flies) never commands less. The lever's map itself
+(`gtf_nfc_command`) is unchanged, so the 726-point envelope study still starts from every
+one of its points: below the floor the lever has a dead band, as an idle stop has.
 """
 
 from __future__ import annotations
@@ -62,12 +74,33 @@ class PowerManagement:
     gtf_nfc_max_pct: jax.Array
     tailfan_nc_idle_pct: jax.Array
     tailfan_nc_max_pct: jax.Array
+    gtf_nfc_floor_pct: jax.Array
 
 
-def build_power_management(sched: Schedules, gtf_nfc_idle_pct=None, gtf_nfc_max_pct=None) -> PowerManagement:
+def operable_idle(sched: Schedules, steady_sets, EGT_max) -> np.ndarray:
+    """The altitude idle (module notes): (n_alt, n_mach) [% Nfc], the lowest envelope
+    power setting from which every setting up to maximum is operable in all of
+    `steady_sets` (ScheduleSteady of each health): LPC margin floor met, steady EGT ≤
+    EGT_max [K]. A condition with no operable setting gets the maximum."""
+    from turboelectric.systems.envelope import to_grid  # noqa: PLC0415
+
+    ok = np.ones(np.shape(to_grid(steady_sets[0].SM_LPC_unmet)), bool)
+    for st in steady_sets:
+        ok &= ~np.asarray(to_grid(st.SM_LPC_unmet), bool)
+        ok &= np.asarray(to_grid(st.gtf.outputs.EGT)) <= float(EGT_max)
+    # operable from level p upwards: a cumulative AND from the top
+    from_top = np.flip(np.logical_and.accumulate(np.flip(ok, axis=-1), axis=-1), axis=-1)
+    nfc = np.asarray(sched.nfc_pct)
+    first = np.argmax(from_top, axis=-1)
+    return np.where(from_top.any(axis=-1), nfc[first], nfc[-1])
+
+
+def build_power_management(sched: Schedules, gtf_nfc_idle_pct=None, gtf_nfc_max_pct=None,
+                           gtf_nfc_floor_pct=None) -> PowerManagement:
     """Lever-stop commands on the schedules' flight conditions. gtf_nfc_idle_pct and
     gtf_nfc_max_pct [% Nfc]: scalars or (n_alt, n_mach) tables; by default the schedules'
-    lowest and highest Nfc (flight idle = the envelope's lowest power, maximum = 100 %)."""
+    lowest and highest Nfc (flight idle = the envelope's lowest power, maximum = 100 %).
+    gtf_nfc_floor_pct: the altitude idle (`operable_idle`), by default the idle."""
     shape = sched.mach.shape
     idle = jnp.broadcast_to(jnp.asarray(sched.nfc_pct[0] if gtf_nfc_idle_pct is None else gtf_nfc_idle_pct,
                                         float), shape)
@@ -81,7 +114,9 @@ def build_power_management(sched: Schedules, gtf_nfc_idle_pct=None, gtf_nfc_max_
     return PowerManagement(
         alt_m=sched.alt_m, mach=sched.mach, gtf_nfc_idle_pct=idle, gtf_nfc_max_pct=top,
         tailfan_nc_idle_pct=tail_nc(flat(alt), flat(sched.mach), flat(idle)).reshape(shape),
-        tailfan_nc_max_pct=tail_nc(flat(alt), flat(sched.mach), flat(top)).reshape(shape))
+        tailfan_nc_max_pct=tail_nc(flat(alt), flat(sched.mach), flat(top)).reshape(shape),
+        gtf_nfc_floor_pct=idle if gtf_nfc_floor_pct is None else jnp.broadcast_to(
+            jnp.asarray(gtf_nfc_floor_pct, float), shape))
 
 
 def lever_fraction(pla_deg):
@@ -97,6 +132,14 @@ def gtf_nfc_command(pm: PowerManagement, pla_deg, alt_m, mach):
     idle = jnp.dot(w, pm.gtf_nfc_idle_pct[idx[:, 0], idx[:, 1]])
     top = jnp.dot(w, pm.gtf_nfc_max_pct[idx[:, 0], idx[:, 1]])
     return idle + lever_fraction(pla_deg) * (top - idle)
+
+
+def gtf_nfc_demand(pm: PowerManagement, pla_deg, alt_m, mach):
+    """What the closed loop commands: the lever's Nfc (`gtf_nfc_command`), never below the
+    altitude idle at (alt, Mach) (module notes). Traceable."""
+    idx, w = flight_condition_weights(pm.alt_m, pm.mach, alt_m, mach)
+    floor = jnp.dot(w, pm.gtf_nfc_floor_pct[idx[:, 0], idx[:, 1]])
+    return jnp.maximum(gtf_nfc_command(pm, pla_deg, alt_m, mach), floor)
 
 
 def tailfan_nc_command(pm: PowerManagement, sched: Schedules, pla_deg, alt_m, mach):

@@ -52,3 +52,21 @@ def write_json(path: Path, data) -> None:
     tmp = Path(str(path) + ".partial")
     tmp.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False))
     tmp.replace(path)
+
+
+def release_memory() -> None:
+    """Drop every compiled JAX program and hand freed memory back to the system: between
+    the stages of a long run, whose programs share little, this keeps the peak at the
+    largest stage's instead of the sum (`jax.clear_caches`; glibc's `malloc_trim`, where
+    there is one, returns the freed heap the allocator would otherwise keep resident)."""
+    import ctypes  # noqa: PLC0415
+    import gc  # noqa: PLC0415
+
+    import jax  # noqa: PLC0415
+
+    jax.clear_caches()
+    gc.collect()
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: the allocator keeps what it has
+        pass

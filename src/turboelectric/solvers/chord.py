@@ -31,7 +31,7 @@ class ChordResult:
 
 
 def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, refresh_ratio=0.25,
-                max_step=0.25, residual=None) -> ChordResult:
+                max_step=0.25, residual=None, batch_axis=None) -> ChordResult:
     """Solve r(x) = 0 from x0 using the inverse Jacobian J_inv0 until it stops contracting,
     then fresh Jacobians.
 
@@ -47,6 +47,11 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
     iterations evaluate only it and fn runs once, at the solution: worth it when the aux
     costs much that the residual does not need (a plant's stall margins and thrust, say),
     since the compiler drops what the residual does not use.
+    batch_axis: the vmap axis name when many systems are solved side by side (a batch of
+    cases in one scan). Under vmap a cond on a batched flag becomes a select that runs
+    both branches, so every iteration would pay for a Jacobian; with the axis named, the
+    flag is reduced over the batch first and one refresh serves every member whenever any
+    of them needs it.
     """
     res_fn = (lambda x: fn(x)[0]) if residual is None else residual
     jac = jax.jacfwd(res_fn)
@@ -63,6 +68,8 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
         x, r, aux, J_inv, need, k, nj = s
         # The model's Jacobian has one call site, here: every refresh goes through it, so a
         # compiled transient holds one copy of the forward-mode program.
+        if batch_axis is not None:
+            need = jax.lax.psum(need.astype(jnp.int32), batch_axis) > 0
         J_inv = jax.lax.cond(need, lambda: jnp.linalg.inv(jac(x)), lambda: J_inv)
         fresh = need
         dx = -J_inv @ r

@@ -42,7 +42,9 @@ class STARCSteadyError(RuntimeError):
     """The STARC-ABL steady state did not converge."""
 
 
-def _unpack(design: STARCDesign, inputs: STARCInputs, z, gtf_target: bool, tf_target, share=None):
+def unpack_unknowns(design: STARCDesign, inputs: STARCInputs, z, gtf_target: bool, tf_target, share=None):
+    """The system Newton's unknowns z as (inputs with the targeted fuel flows and motor
+    torques filled in, the plant's algebraic independents x, the spool speeds s [rad/s])."""
     g, t = design.gtf, design.tailfan
     _, Tt2_1, Pt2_1 = gtf_inlet_state(g, inputs.gtf1)
     _, Tt2_2, Pt2_2 = gtf_inlet_state(g, inputs.gtf2)
@@ -68,8 +70,10 @@ def _unpack(design: STARCDesign, inputs: STARCInputs, z, gtf_target: bool, tf_ta
     return inputs, x, s
 
 
-def _residual(design, inputs, z, gtf_nfc, tf_target, tf_value, share):
-    inputs, x, s = _unpack(design, inputs, z, gtf_nfc is not None, tf_target, share)
+def system_residual(design, inputs, z, gtf_nfc, tf_target, tf_value, share):
+    """The system Newton's residual (module notes); traceable, for callers that add
+    equations of their own (the power split's thrust constraint)."""
+    inputs, x, s = unpack_unknowns(design, inputs, z, gtf_nfc is not None, tf_target, share)
     r, ds, out = evaluate_starc(design, inputs, x, s)
     g, t, I = design.gtf, design.tailfan, design.inertias
     torques = jnp.stack([ds[0] * I.I_L / g.torque_L_des, ds[1] * I.I_H / g.torque_H_des,
@@ -88,9 +92,9 @@ def _residual(design, inputs, z, gtf_nfc, tf_target, tf_value, share):
 @partial(jax.jit, static_argnames=("gtf_target", "tf_target"))
 def _solve(design, inputs, z0, gtf_nfc, tf_value, share, *, gtf_target, tf_target):
     nfc = gtf_nfc if gtf_target else None
-    res = newton_solve(lambda z: _residual(design, inputs, z, nfc, tf_target, tf_value, share), z0, tol=1e-10,
+    res = newton_solve(lambda z: system_residual(design, inputs, z, nfc, tf_target, tf_value, share), z0, tol=1e-10,
                        max_iter=80)
-    used, x, s = _unpack(design, inputs, res.x, gtf_target, tf_target, share)
+    used, x, s = unpack_unknowns(design, inputs, res.x, gtf_target, tf_target, share)
     _, _, out = evaluate_starc(design, used, x, s)
     return STARCSteady(newton=res, inputs=used, states=s, outputs=out)
 

@@ -98,12 +98,14 @@ def initial_carry(s0, x0) -> StepCarry:
 
 
 def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-10, max_iter: int = 30,
-              measure=None, refresh_ratio: float = 0.25):
+              measure=None, refresh_ratio: float = 0.25, batch_axis=None):
     """One fixed step of the T-MATS scheme as a function step(carry, u) -> (carry, record),
     to be driven by `lax.scan`: by `simulate` on a table of inputs, or by a closed loop
     whose controller computes u from the previous record's `measured`. Inputs are held
     over the step (zero-order hold). refresh_ratio: a chord iteration that shrinks the
-    residual by less than this asks for a fresh Jacobian (see solvers.chord)."""
+    residual by less than this asks for a fresh Jacobian (see solvers.chord). The step
+    length may be overridden per call (step(carry, u, dt=h), h traceable: a multi-rate
+    profile). batch_axis: see solvers.chord (cases vmapped under that axis name)."""
     if method not in ("rk4", "euler"):
         raise ValueError(f"integrator {method!r} is not one of 'rk4', 'euler'")
 
@@ -116,7 +118,7 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
         # iterations evaluate the residual alone and the measured outputs once at the root.
         residual = None if measure is None else (lambda x: plant(params, x, s, u)[0])
         return chord_solve(fn, x, J_inv, need_jacobian=need, tol=tol, max_iter=max_iter, refresh_ratio=refresh_ratio,
-                           residual=residual)
+                           residual=residual, batch_axis=batch_axis)
 
     # Butcher weights of the explicit stages. The stages run in one scan so the plant and
     # its Newton are compiled once, not once per stage; the first stage solves at the
@@ -126,7 +128,10 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
     else:
         a_stage, b_stage = jnp.array([0.0, 0.5, 0.5, 1.0]), jnp.array([1.0, 2.0, 2.0, 1.0]) / 6.0
 
-    def step(carry: StepCarry, u):
+    dt_default = dt
+
+    def step(carry: StepCarry, u, dt=None):
+        dt = dt_default if dt is None else dt
         s = carry.s
 
         def stage(c, ab):

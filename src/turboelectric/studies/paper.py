@@ -1,8 +1,12 @@
-"""The main job: the paper's studies on the embedded STARC-ABL, into one report.
+"""The main job: the paper's studies on the embedded STARC-ABL, in order, into one report.
 
-Today it holds what the GTF layer can answer: the design point, the 726-point steady
-envelope for a new and an end-of-life engine, and the LP-extraction trend of the paper's
-Fig. 4. Later studies (transients, control, power split, mission) add their sections here.
+Stages (STAGES): the GTF layer's steady results (design point, the 726-point steady
+envelope new and end of life, the LP-extraction trend of Fig. 4); the controller design;
+the FAA takeoff (Fig. 12); the envelope study on the PWLM (Fig. 10, 11); the power split
+at cruise (Fig. 14); the 900 nmi mission (Fig. 15, 16). The front page puts our figure
+next to the paper's for every finding and lists what we assumed where the paper is
+silent; each study keeps its own page and data in a subfolder. The folder is written
+atomically: a stage that fails leaves the previous report untouched.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from turboelectric.api import default_design, design_point
 from turboelectric.report import figures
 from turboelectric.report.html import write_report
 from turboelectric.report.records import gtf_point_record
-from turboelectric.report.writer import atomic_folder
+from turboelectric.report.writer import atomic_folder, release_memory
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.steady import solve_steady
 from turboelectric.systems.envelope import envelope_points
@@ -30,6 +34,7 @@ from turboelectric.systems.operating import baseline_inputs
 from turboelectric.systems.parameters import HEALTH, GTFDesignInputs
 
 FT = 0.3048
+STAGES = ("steady", "controller", "takeoff", "envelope", "powersplit", "mission")
 EXTRACTION_SWEEP = {"alt_m": 35000 * FT, "mach": 0.78, "nfc_pct": 90.0}
 
 
@@ -81,81 +86,245 @@ def _envelope_summary(res, seconds) -> dict:
             "EGT_max_K": float(np.max(np.asarray(o.EGT))), "Fn_max_N": float(np.max(np.asarray(o.Fn)))}
 
 
-def run_paper(out: Path, health: str = "new") -> dict:
-    """Run every study available and write the report folder `out` atomically."""
-    out = Path(out)
+def steady_stage(folder: Path, health: str, say) -> tuple[dict, list[dict]]:
+    """The GTF layer's part of the report: design point, 726-point steady envelopes (new
+    and end of life), the LP-extraction trend. Writes its CSVs and figures into `folder`;
+    returns (summary, report sections)."""
     pts = envelope_points()
-    with Progress(transient=True) as progress, atomic_folder(out) as folder:
-        task = progress.add_task("design point", total=5)
-        design = default_design()
-        dp = design_point()
-        progress.update(task, advance=1, description="envelope, new engine (compiles once, ~1 min)")
-        env_new, t_new = envelope_study("new")
-        progress.update(task, advance=1, description="envelope, end of life")
-        env_eol, t_eol = envelope_study("eol")
-        progress.update(task, advance=1, description="LP extraction sweep")
-        p_ext, sweep = extraction_sweep()
-        progress.update(task, advance=1, description="figures and report")
+    say("design point")
+    design = default_design()
+    dp = design_point()
+    say("steady envelope, new engine (compiles once, ~1 min)")
+    env_new, t_new = envelope_study("new")
+    say("steady envelope, end of life")
+    env_eol, t_eol = envelope_study("eol")
+    say("LP extraction sweep")
+    p_ext, sweep = extraction_sweep()
+    say("steady figures")
 
-        rows_new = _envelope_rows(env_new, pts)
-        _write_csv(folder / "envelope_new.csv", rows_new)
-        _write_csv(folder / "envelope_eol.csv", _envelope_rows(env_eol, pts))
-        sweep_rows = [{"LP_extraction_W": float(p_ext[i]), "SM_HPC_pct": float(sweep.outputs.SM_HPC[i]),
-                       "SM_LPC_pct": float(sweep.outputs.SM_LPC[i]), "SM_fan_pct": float(sweep.outputs.SM_fan[i]),
-                       "Fn_N": float(sweep.outputs.Fn[i]), "T4_K": float(sweep.outputs.T4[i])} for i in range(p_ext.size)]
-        _write_csv(folder / "extraction_sweep.csv", sweep_rows)
+    rows_new = _envelope_rows(env_new, pts)
+    _write_csv(folder / "envelope_new.csv", rows_new)
+    _write_csv(folder / "envelope_eol.csv", _envelope_rows(env_eol, pts))
+    sweep_rows = [{"LP_extraction_W": float(p_ext[i]), "SM_HPC_pct": float(sweep.outputs.SM_HPC[i]),
+                   "SM_LPC_pct": float(sweep.outputs.SM_LPC[i]), "SM_fan_pct": float(sweep.outputs.SM_fan[i]),
+                   "Fn_N": float(sweep.outputs.Fn[i]), "T4_K": float(sweep.outputs.T4[i])} for i in range(p_ext.size)]
+    _write_csv(folder / "extraction_sweep.csv", sweep_rows)
 
-        o = env_sel = env_new if health == "new" else env_eol
-        st = o.outputs.stations
-        ext_mw = np.asarray(o.outputs.P_LP_ext) / 1e6
-        figs = {
-            "map_fan.png": figures.compressor_map_with_points(
-                design.fan_map, design.fan_s, np.asarray(st["2"].Wc()), np.asarray(o.outputs.PR_fan), ext_mw,
-                "LP extraction [MW]", "Fan map, 726 envelope points"),
-            "map_lpc.png": figures.compressor_map_with_points(
-                design.lpc_map, design.lpc_s, np.asarray(st["23"].Wc()), np.asarray(o.outputs.PR_LPC),
-                np.asarray(env_sel.inputs.VBV), "VBV bleed fraction [-]", "LPC map, 726 envelope points"),
-            "map_hpc.png": figures.compressor_map_with_points(
-                design.hpc_map, design.hpc_s, np.asarray(st["25"].Wc()), np.asarray(o.outputs.PR_HPC), ext_mw,
-                "LP extraction [MW]", "HPC map, 726 envelope points"),
-            "extraction_sweep.png": figures.lines(
-                p_ext / 1e6, {"HPC SM": [r["SM_HPC_pct"] for r in sweep_rows], "LPC SM": [r["SM_LPC_pct"] for r in sweep_rows],
-                              "fan SM": [r["SM_fan_pct"] for r in sweep_rows]},
-                "LP extraction [MW]", "stall margin [%]",
-                "Stall margin vs LP extraction, 35 kft M 0.78 Nfc 90 %"),
-        }
-        top = np.asarray(pts["nfc_pct"]) == 100.0
-        figs["envelope_tsfc.png"] = figures.envelope_conditions(
-            pts["alt_m"][top] / FT, pts["mach"][top], np.asarray(o.outputs.TSFC)[top] * 1e6,
-            "TSFC [mg/(N·s)]", "TSFC at 100 % Nfc over the 66 flight conditions")
-        for name, fig in figs.items():
-            figures.save(fig, folder / name)
+    o = env_sel = env_new if health == "new" else env_eol
+    st = o.outputs.stations
+    ext_mw = np.asarray(o.outputs.P_LP_ext) / 1e6
+    figs = {
+        "map_fan.png": figures.compressor_map_with_points(
+            design.fan_map, design.fan_s, np.asarray(st["2"].Wc()), np.asarray(o.outputs.PR_fan), ext_mw,
+            "LP extraction [MW]", "Fan map, 726 envelope points"),
+        "map_lpc.png": figures.compressor_map_with_points(
+            design.lpc_map, design.lpc_s, np.asarray(st["23"].Wc()), np.asarray(o.outputs.PR_LPC),
+            np.asarray(env_sel.inputs.VBV), "VBV bleed fraction [-]", "LPC map, 726 envelope points"),
+        "map_hpc.png": figures.compressor_map_with_points(
+            design.hpc_map, design.hpc_s, np.asarray(st["25"].Wc()), np.asarray(o.outputs.PR_HPC), ext_mw,
+            "LP extraction [MW]", "HPC map, 726 envelope points"),
+        "extraction_sweep.png": figures.lines(
+            p_ext / 1e6, {"HPC SM": [r["SM_HPC_pct"] for r in sweep_rows], "LPC SM": [r["SM_LPC_pct"] for r in sweep_rows],
+                          "fan SM": [r["SM_fan_pct"] for r in sweep_rows]},
+            "LP extraction [MW]", "stall margin [%]",
+            "Stall margin vs LP extraction, 35 kft M 0.78 Nfc 90 %"),
+    }
+    top = np.asarray(pts["nfc_pct"]) == 100.0
+    figs["envelope_tsfc.png"] = figures.envelope_conditions(
+        pts["alt_m"][top] / FT, pts["mach"][top], np.asarray(o.outputs.TSFC)[top] * 1e6,
+        "TSFC [mg/(N·s)]", "TSFC at 100 % Nfc over the 66 flight conditions")
+    for name, fig in figs.items():
+        figures.save(fig, folder / name)
 
-        summary = {
-            "design_point": dp,
-            "envelope": {"new": _envelope_summary(env_new, t_new), "eol": _envelope_summary(env_eol, t_eol)},
-            "extraction_sweep": {"condition": EXTRACTION_SWEEP, "rows": sweep_rows},
-        }
-        summary["headline"] = {
-            "design_Fn_N": dp["Fn_N"], "design_TSFC_kg_per_N_s": dp["TSFC_kg_per_N_s"], "design_BPR": dp["BPR"],
-            "design_LP_extraction_W": dp["LP_extraction_W"],
-            "envelope_points_converged": f"{summary['envelope']['new']['converged']}/{summary['envelope']['new']['points']}",
-            "envelope_solve_s": t_new,
-        }
-        (folder / "summary.json").write_text(json.dumps(summary, indent=2))
-        design_rows = [{"quantity": k, "value": v} for k, v in dp.items() if not isinstance(v, dict)]
-        station_rows = [{"station": k, **v} for k, v in dp["stations"].items()]
-        env_rows = [{"health": h, **s} for h, s in summary["envelope"].items()]
-        write_report(folder, "turboelectric: STARC-ABL studies", [
-            {"title": "GTF design point (top of climb, 35,000 ft, M 0.80)",
-             "text": "The designed engine solved off-design at its own inputs. The bypass ratio is "
-                     "derived: the N+3 cycle cannot hand 33 % of its LPT power to a generator at BPR 23.7.",
-             "tables": [design_rows, station_rows]},
-            {"title": "Steady envelope: 66 flight conditions × 11 corrected-fan-speed settings",
-             "text": "One batched, compiled call per health state; baseline VBV/VAFN/extraction rules.",
-             "tables": [env_rows], "figures": ["map_fan.png", "map_lpc.png", "map_hpc.png", "envelope_tsfc.png"]},
-            {"title": "LP extraction and stall margins (the paper's Fig. 4 trend)",
-             "tables": [sweep_rows], "figures": ["extraction_sweep.png"]},
-        ])
-        progress.update(task, advance=1)
+    summary = {
+        "design_point": dp,
+        "envelope": {"new": _envelope_summary(env_new, t_new), "eol": _envelope_summary(env_eol, t_eol)},
+        "extraction_sweep": {"condition": EXTRACTION_SWEEP, "rows": sweep_rows},
+    }
+    summary["headline"] = {
+        "design_Fn_N": dp["Fn_N"], "design_TSFC_kg_per_N_s": dp["TSFC_kg_per_N_s"], "design_BPR": dp["BPR"],
+        "design_LP_extraction_W": dp["LP_extraction_W"],
+        "envelope_points_converged": f"{summary['envelope']['new']['converged']}/{summary['envelope']['new']['points']}",
+        "envelope_solve_s": t_new,
+    }
+    design_rows = [{"quantity": k, "value": v} for k, v in dp.items() if not isinstance(v, dict)]
+    station_rows = [{"station": k, **v} for k, v in dp["stations"].items()]
+    env_rows = [{"health": h, **s} for h, s in summary["envelope"].items()]
+    sections = [
+        {"title": "GTF design point (top of climb, 35,000 ft, M 0.80)",
+         "text": "The designed engine solved off-design at its own inputs. The bypass ratio is "
+                 "derived: the N+3 cycle cannot hand 33 % of its LPT power to a generator at BPR 23.7.",
+         "tables": [design_rows, station_rows]},
+        {"title": "Steady envelope: 66 flight conditions × 11 corrected-fan-speed settings",
+         "text": "One batched, compiled call per health state; baseline VBV/VAFN/extraction rules.",
+         "tables": [env_rows], "figures": ["map_fan.png", "map_lpc.png", "map_hpc.png", "envelope_tsfc.png"]},
+        {"title": "LP extraction and stall margins (the paper's Fig. 4 trend)",
+         "tables": [sweep_rows], "figures": ["extraction_sweep.png"]},
+    ]
+    return summary, sections
+
+
+# What the report rests on that the paper does not give (each module's notes say more).
+ASSUMPTIONS = [
+    ("GTF cycle", "NASA N+3 geared turbofan scaled so each GTF gives 80 % of takeoff and 55 % of top-of-climb thrust; "
+                  "bypass ratio derived so the LPT can give 33 % of its power to the generator (SPEC 1.1)"),
+    ("maps", "NASA's generic HBTF fan, LPC, HPC, HPT, LPT maps (R-line form), scaled at the design point"),
+    ("envelope", "66 flight conditions, sea level to 40,000 ft, Mach 0 to 0.85, × 11 power settings 60-100 % Nfc "
+                 "(the paper's Fig. 5 is not in its text)"),
+    ("end of life", "health scalars of the order of C-MAPSS40k's end-of-life profile: compressors lose flow and "
+                    "efficiency (HPC 0.96 / 0.97), turbines lose efficiency and gain flow (HPT 1.02 / 0.975)"),
+    ("tail fan", "BLI inlet recovery as a function of flight condition; motors 2.6 MW in all"),
+    ("electrical", "power flow with the paper's Table 2 efficiencies: machines 0.96, converters 0.98, cable 0.996"),
+    ("controller", "gains designed on the PWLM at 0.015 s; limits from the envelope (EGT raised 5 % after the "
+                   "end-of-life takeoff, as the paper); VBV opened 10 % at idle; altitude idle raised where the "
+                   "envelope's 60 % Nfc is not operable (LPC margin, EGT)"),
+    ("cruise lever", "PLA 72° at cruise (about 89 % Nfc at 35,000 ft, M 0.78); the paper gives no cruise PLA"),
+    ("mission", "the waypoint table data/mission_900nmi.csv (the paper's Fig. 15 is not in its text): taxi, "
+                "takeoff at 80°, climb at 77°, cruise at 72°, idle descent; flown on time, no aircraft drag model"),
+]
+
+
+def findings_rows(summary: dict) -> list[dict]:
+    """Our figure next to the paper's for each finding the report reproduces."""
+    rows = []
+
+    def add(study, finding, ours, paper):
+        rows.append({"study": study, "finding": finding, "ours": ours, "paper": paper})
+
+    e = summary.get("envelope_response")
+    if e:
+        r = e["rise_time_s"]
+        add("envelope (Fig. 10)", "rise time median / p95 / max [s]", f"{r['median']:.2f} / {r['p95']:.2f} / {r['max']:.2f}",
+            "most <= 3 s, all <= 5 s")
+        add("envelope (Fig. 10)", "responses over 3 s / over 5 s", f"{e['count_rise_over_3s']} / {e['count_rise_over_5s']}",
+            "few / 0")
+        add("envelope (Fig. 11)", "minimum HPC SM below 10 %", f"{e['count_SM_HPC_below_10pct']} of {e['points']}",
+            "about 5 of 726")
+    t = summary.get("takeoff")
+    if t:
+        m = t["cases"]["mixed"]
+        add("takeoff (Fig. 12)", "t95 new GTF1 / end-of-life GTF2 [s]",
+            f"{m['t95_s']['GTF1']:.2f} / {m['t95_s']['GTF2']:.2f}", "< 3 (rule: 5)")
+        add("takeoff (Fig. 12)", "minimum LPC SM, new / end of life [%]",
+            f"{m['SM_LPC_min_pct']['GTF1']:.1f} / {m['SM_LPC_min_pct']['GTF2']:.1f}",
+            "below 10 at first; held after the 10 % idle VBV opening")
+        f = t.get("findings", {}).get("EGT_designed_limit")
+        if f:
+            add("takeoff (Fig. 12)", "end-of-life t95 on the designed EGT limit [s]", f["t95_s"]["GTF2"],
+                "slowed by the EGT limiter: limit raised 5 %")
+    p = summary.get("powersplit")
+    if p:
+        for case, paper in (("nominal", "about -0.5 % with about 200 hp less per string"),
+                            ("machines_0.98", "about 2 % better"), ("end_of_life", "about 5 % worse")):
+            for key, v in p["cases"].get(case, {}).items():
+                if not key.endswith(("0.75", "0.80")):
+                    continue
+                o = v["optimum"]
+                g = v.get("gradient_optimum")
+                ours = (f"optimum {o['TSFC_change_pct']:+.2f} % at tail fan {o['tailfan_offset_deg']:+.0f}°, "
+                        f"{o['extraction_change_per_string_hp']:+.0f} hp per string; baseline vs nominal "
+                        f"{v['baseline_TSFC_vs_nominal_pct']:+.2f} %")
+                if g:
+                    ours += f"; gradient optimum at {g['tailfan_offset_deg']:+.2f}° ({g['TSFC_change_pct']:+.2f} %)"
+                add("power split (Fig. 14)", f"{case}, {key}", ours, paper)
+    mi = summary.get("mission")
+    if mi:
+        c = mi["cases"]
+        add("mission (Fig. 16)", "optimized: cruise TSFC change [%]", c["optimized"]["cruise_TSFC_change_pct"], -0.58)
+        add("mission (Fig. 16)", "optimized: cruise extraction change [%]",
+            c["optimized"]["power_extracted_cruise_change_pct"], -8.5)
+        add("mission (Fig. 16)", "deteriorated: mean HPC SM change [%]", c["deteriorated"]["SM_HPC_mean_change_pct"], -8.2)
+        add("mission (Fig. 16)", "deteriorated: mean extraction change [%]",
+            c["deteriorated"]["power_extracted_mean_change_pct"], 2.6)
+        add("mission (Fig. 16)", "limit violations (nominal / deteriorated / optimized)",
+            " / ".join(str(len(c[k]["limit_violations"])) for k in ("nominal", "deteriorated", "optimized")), "none")
+        add("mission (Fig. 16)", "tightest LPC SM [%] (case, phase)",
+            f"{min(v['SM_LPC_min_pct'] for v in c.values()):.1f} "
+            f"({min(c, key=lambda k: c[k]['SM_LPC_min_pct'])}, "
+            f"{c[min(c, key=lambda k: c[k]['SM_LPC_min_pct'])]['SM_LPC_min_phase']})", "near idle")
+        add("mission (Fig. 16)", "deteriorated: peak EGT / limit [K] (phase)",
+            f"{c['deteriorated']['EGT_max_K']:.0f} / {c['deteriorated']['EGT_limit_K']:.0f} "
+            f"({c['deteriorated']['EGT_max_phase']})", "nearly reached in the takeoff acceleration")
+    return rows
+
+
+def _study_figures(folder: Path, sub: str) -> list[str]:
+    return sorted(f"{sub}/{p.name}" for p in (folder / sub).glob("*.png"))
+
+
+def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=None, progress: bool = True) -> dict:
+    """Every study of the paper, in order, into one report folder `out`, written
+    atomically: index.html (figures inline, our findings next to the paper's, the
+    assumptions), one subfolder per study with its data (CSV) and its own page, and
+    summary.json (each study's summary and the wall time of each stage).
+    `system`/`ctrl`: reuse a built system and a controller designed with the EGT limit
+    raised 5 % (tests do); `stages`: a subset of STAGES (default all)."""
+    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.control.design import design_controller  # noqa: PLC0415
+    from turboelectric.report.writer import write_json  # noqa: PLC0415
+    from turboelectric.studies.envelope_response import run_envelope_study  # noqa: PLC0415
+    from turboelectric.studies.mission import run_mission  # noqa: PLC0415
+    from turboelectric.studies.powersplit import run_powersplit  # noqa: PLC0415
+    from turboelectric.studies.takeoff import EGT_RAISE, run_takeoff  # noqa: PLC0415
+
+    stages = STAGES if stages is None else tuple(stages)
+    unknown = [s for s in stages if s not in STAGES]
+    if unknown:
+        raise ValueError(f"paper stages {', '.join(unknown)} are not among {', '.join(STAGES)}")
+    out = Path(out)
+    timings = {}
+    summary = {}
+    with Progress(transient=True, disable=not progress) as bar, atomic_folder(out) as folder:
+        task = bar.add_task("", total=len(stages) + 1)
+        say = lambda s: bar.update(task, description=s)  # noqa: E731
+
+        def stage(name, fn):
+            say(name)
+            t0 = time.perf_counter()
+            result = fn()
+            # Each stage compiles its own programs (hundreds of MB of code and embedded
+            # tables each); held all at once they took a cold run to 7.1 GiB. A stage
+            # hands on only small summaries, so dropping the compiled programs between
+            # stages costs only the few a later stage shares (the steady trim).
+            release_memory()
+            timings[name] = time.perf_counter() - t0
+            bar.update(task, advance=1)
+            return result
+
+        sections = []
+        if "steady" in stages:
+            summary["steady"], steady_sections = stage("steady", lambda: steady_stage(folder, health, say))
+            summary["headline"] = summary["steady"]["headline"]
+            sections += steady_sections
+        needs_ctrl = any(s in stages for s in ("takeoff", "envelope", "powersplit", "mission"))
+        if system is None and needs_ctrl:
+            system = default_system()
+        if ctrl is None and needs_ctrl:
+            ctrl = stage("controller", lambda: design_controller(system, egt_raise=EGT_RAISE, progress=say))
+        studies = (("takeoff", "FAA takeoff transient (Fig. 12)",
+                    lambda: run_takeoff(folder / "takeoff", system=system, ctrl=ctrl, progress=say)),
+                   ("envelope", "Envelope study on the PWLM (Fig. 10, 11)",
+                    lambda: run_envelope_study(folder / "envelope", system=system, ctrl=ctrl, progress=say)),
+                   ("powersplit", "Power split at cruise (Fig. 14)",
+                    lambda: run_powersplit(folder / "powersplit", system=system, ctrl=ctrl, progress=say)),
+                   ("mission", "900 nmi mission (Fig. 15, 16)",
+                    lambda: run_mission(folder / "mission", system=system, ctrl=ctrl, progress=say)))
+        keys = {"takeoff": "takeoff", "envelope": "envelope_response", "powersplit": "powersplit", "mission": "mission"}
+        for name, title, fn in studies:
+            if name not in stages:
+                continue
+            summary[keys[name]] = stage(name, fn)
+            sections.append({"title": title, "text": f"Data, tables and the study's own page: {name}/index.html.",
+                             "figures": _study_figures(folder, name)})
+        say("report")
+        t0 = time.perf_counter()
+        summary["findings"] = findings_rows(summary)
+        summary["assumptions"] = [{"what": k, "assumed": v} for k, v in ASSUMPTIONS]
+        front = [{"title": "Our figures next to the paper's", "tables": [summary["findings"]]}] if summary["findings"] else []
+        front.append({"title": "Assumptions (where the paper is silent)", "tables": [summary["assumptions"]]})
+        write_report(folder, "turboelectric: the STARC-ABL studies of Chapman et al.", front + sections)
+        timings["report"] = time.perf_counter() - t0
+        summary["stage_wall_s"] = timings
+        write_json(folder / "summary.json", summary)
+        bar.update(task, advance=1)
     return summary

@@ -14,18 +14,33 @@ efficiencies 0.98 (generator and motor, the paper's better-machine case). Each c
 optimum is reported against its own baseline and every TSFC against the nominal baseline.
 A lever setting that would need the GTFs above their maximum Nfc, or whose steady state
 does not converge, is infeasible and left out.
+
+Beyond the paper, `gradient_optimum` finds each optimum with a gradient-based optimizer
+(L-BFGS-B on the tail-fan lever, bounded to the lever's travel) through the
+differentiable model: one Newton solves the whole system together with the thrust
+constraint (the GTF Nfc an unknown, total thrust = baseline an equation), and the
+implicit function theorem at that root gives the exact derivative of TSFC with respect to
+the lever, dTSFC/dPLA = ∂T/∂w · dw/dPLA with J·dw/dPLA = −∂R/∂PLA (one linear solve on
+the Newton Jacobian, no finite differences). The schedules and the power management
+interpolate linearly, so the derivative jumps at their grid nodes; the optimizer is
+handed the one-sided derivative the interpolation gives, and stops where the projected
+gradient vanishes or its step stalls.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command, tailfan_nc_command
 from turboelectric.control.schedules import schedule_at
 from turboelectric.electrical.network import StringParams
-from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady
+from turboelectric.solvers.newton import NewtonStatus, newton_solve
+from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady, system_residual, unpack_unknowns
+from turboelectric.systems.starc_abl import evaluate_starc
 from turboelectric.systems.envelope import FT
 from turboelectric.systems.operating import baseline_starc_inputs
 from turboelectric.systems.parameters import END_OF_LIFE, HP, NEW_ENGINE
@@ -51,11 +66,7 @@ class _Point:
         self.z = None
 
     def __call__(self, nfc, nc):
-        sc = schedule_at(self.ctrl.schedules, self.alt, self.mach, nfc)
-        base = baseline_starc_inputs(self.alt, self.mach, nfc, health1=self.health, health2=self.health,
-                                     tailfan_VAFN=sc.tailfan_VAFN, P_LP_ext_guess=sc.P_LP_ext_W)
-        base = dataclasses.replace(base, gtf1=dataclasses.replace(base.gtf1, VBV=sc.VBV, VAFN=sc.VAFN),
-                                   gtf2=dataclasses.replace(base.gtf2, VBV=sc.VBV, VAFN=sc.VAFN))
+        base = _constrained_inputs(self.system, self.ctrl, self.alt, self.mach, self.health, nfc)
         res = solve_starc_steady(self.system, base, gtf_nfc_pct=[float(nfc), float(nfc)], tf_nc_pct=float(nc),
                                  z0=self.z)
         self.z = res.newton.x
@@ -93,8 +104,9 @@ def thrust_matched(point: _Point, nc, Fn_target, nfc_guess):
 
 
 def sweep(system, ctrl, alt_m, mach, health, *, pla_deg=CRUISE_PLA_DEG, step_deg=SWEEP_STEP_DEG):
-    """The baseline record and the thrust-matched sweep (feasible points only) at one
-    flight condition; the GTF lever of each point is the power management's inverse."""
+    """The baseline record, the thrust-matched sweep (feasible points only) at one
+    flight condition, and the baseline's Newton unknowns; the GTF lever of each point is
+    the power management's inverse."""
     point = _Point(system, ctrl, alt_m, mach, health)
     nfc0 = float(gtf_nfc_command(ctrl.power, pla_deg, alt_m, mach))
     nc0 = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla_deg, alt_m, mach))
@@ -120,7 +132,7 @@ def sweep(system, ctrl, alt_m, mach, health, *, pla_deg=CRUISE_PLA_DEG, step_deg
             gtf_pla = PLA_IDLE_DEG + (nfc - idle) / (top - idle) * (PLA_MAX_DEG - PLA_IDLE_DEG)
             rows.append(_record(res, pla_tf, nc, nfc, gtf_pla))
     rows.sort(key=lambda r: r["pla_tailfan_deg"])
-    return baseline, rows
+    return baseline, rows, base.newton.x
 
 
 def optimum(baseline, rows):
@@ -135,9 +147,87 @@ def optimum(baseline, rows):
             "interior": bool(min(levers) < best["pla_tailfan_deg"] < max(levers))}
 
 
-def run_sweeps(system, ctrl, conditions=CRUISE_CONDITIONS, cases=None, say=lambda s: None) -> dict:
+def _constrained_inputs(system, ctrl, alt_m, mach, health, nfc):
+    """Both GTFs at Nfc on the schedules (VBV, VAFN, the tail-fan nozzle, the extraction
+    as the network's first guess). Traceable."""
+    sc = schedule_at(ctrl.schedules, alt_m, mach, nfc)
+    base = baseline_starc_inputs(alt_m, mach, nfc, health1=health, health2=health, tailfan_VAFN=sc.tailfan_VAFN,
+                                 P_LP_ext_guess=sc.P_LP_ext_W)
+    return dataclasses.replace(base, gtf1=dataclasses.replace(base.gtf1, VBV=sc.VBV, VAFN=sc.VAFN),
+                               gtf2=dataclasses.replace(base.gtf2, VBV=sc.VBV, VAFN=sc.VAFN))
+
+
+def _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, pla_tf):
+    """Residual and outputs of the system at tail-fan lever pla_tf with the GTF Nfc
+    (w[-1] × 100 %) an unknown and the total thrust held at Fn_target."""
+    nfc = 100.0 * w[-1]
+    nc = tailfan_nc_command(ctrl.power, ctrl.schedules, pla_tf, alt_m, mach)
+    inputs = _constrained_inputs(system, ctrl, alt_m, mach, health, nfc)
+    share = inputs.connected / jnp.sum(inputs.connected)
+    z = w[:-1]
+    r = system_residual(system, inputs, z, jnp.stack([nfc, nfc]), "nc_pct", nc, share)
+    used, x, s = unpack_unknowns(system, inputs, z, True, "nc_pct", share)
+    out = evaluate_starc(system, used, x, s)[2]
+    return jnp.concatenate([r, jnp.atleast_1d(out.Fn_total / Fn_target - 1.0)]), out
+
+
+@jax.jit
+def _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, w0, pla_tf):
+    def R(w, p):
+        return _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, p)[0]
+
+    res = newton_solve(lambda w: R(w, pla_tf), w0, tol=1e-11, max_iter=60)
+    w = res.x
+
+    def tsfc(w, p):
+        return _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, p)[1].TSFC
+
+    J = jax.jacfwd(R, argnums=0)(w, pla_tf)
+    dR_dp = jax.jacfwd(R, argnums=1)(w, pla_tf)
+    dw_dp = -jnp.linalg.solve(J, dR_dp)
+    dT_dw, dT_dp = jax.grad(tsfc, argnums=(0, 1))(w, pla_tf)
+    return tsfc(w, pla_tf), dT_dw @ dw_dp + dT_dp, w, res
+
+
+def gradient_optimum(system, ctrl, alt_m, mach, health, baseline, z_baseline, *, start_deg=None) -> dict:
+    """The TSFC-optimal tail-fan lever at one condition by L-BFGS-B on the exact,
+    implicit-function-theorem gradient (module notes), thrust held at the baseline's.
+    z_baseline: the baseline steady state's Newton unknowns (the first start).
+    Returns the optimum's lever, GTF Nfc, TSFC change against the baseline, the gradient
+    there [1/deg, relative], iterations and model evaluations."""
+    from scipy.optimize import minimize  # noqa: PLC0415
+
+    alt_m, mach = float(alt_m), float(mach)
+    Fn_target = float(baseline["Fn_total_N"])
+    T0 = float(baseline["TSFC_kg_N_s"])
+    state = {"w": jnp.concatenate([jnp.asarray(z_baseline), jnp.atleast_1d(baseline["Nfc_gtf_pct"] / 100.0)]),
+             "evaluations": 0}
+
+    def f(p):
+        T, g, w, res = _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, state["w"], float(p[0]))
+        state["evaluations"] += 1
+        if int(res.status) != NewtonStatus.CONVERGED:
+            raise STARCSteadyError(f"thrust-constrained steady state at tail-fan PLA {float(p[0]):.3f}° did not "
+                                   f"converge (residual {float(res.residual_norm):.3e})")
+        state["w"] = w
+        # relative TSFC so the optimizer's tolerances are of order one
+        return float(T) / T0, np.array([float(g) / T0])
+
+    x0 = baseline["pla_tailfan_deg"] if start_deg is None else start_deg
+    top = float(gtf_nfc_command(ctrl.power, PLA_MAX_DEG, alt_m, mach))
+    r = minimize(f, np.array([x0]), jac=True, method="L-BFGS-B", bounds=[(PLA_IDLE_DEG, PLA_MAX_DEG)],
+                 options={"ftol": 1e-12, "gtol": 1e-9, "maxiter": 50})
+    T, g, w, _ = _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, state["w"], float(r.x[0]))
+    nfc = 100.0 * float(w[-1])
+    return {"pla_tailfan_deg": float(r.x[0]), "tailfan_offset_deg": float(r.x[0]) - baseline["pla_tailfan_deg"],
+            "Nfc_gtf_pct": nfc, "TSFC_change_pct": 100.0 * (float(T) / T0 - 1.0),
+            "gradient_per_deg": float(g) / T0, "iterations": int(r.nit), "evaluations": state["evaluations"],
+            "optimizer_message": str(r.message), "within_gtf_max": bool(nfc <= top + 1e-9)}
+
+
+def run_sweeps(system, ctrl, conditions=CRUISE_CONDITIONS, cases=None, say=lambda s: None, gradient=True) -> dict:
     """Every case at every condition: {case: {"alt_m, mach": {baseline, rows, optimum,
-    TSFC_vs_nominal_pct}}}."""
+    baseline_TSFC_vs_nominal_pct, gradient_optimum (when `gradient`)}}}."""
     setups = case_setups(system)
     cases = list(setups) if cases is None else list(cases)
     out = {}
@@ -148,11 +238,17 @@ def run_sweeps(system, ctrl, conditions=CRUISE_CONDITIONS, cases=None, say=lambd
         for alt, mach in conditions:
             key = f"{alt / FT:.0f} ft, M {mach:.2f}"
             say(f"power split, {case}, {key}")
-            baseline, rows = sweep(sysc, ctrl, alt, mach, health)
+            baseline, rows, z = sweep(sysc, ctrl, alt, mach, health)
             if case == "nominal":
                 nominal_tsfc[key] = baseline["TSFC_kg_N_s"]
-            entry = {"alt_m": alt, "mach": mach, "baseline": baseline, "rows": rows, "optimum": optimum(baseline, rows),
+            entry = {"alt_m": alt, "mach": mach, "baseline": baseline, "baseline_z": np.asarray(z), "rows": rows,
+                     "optimum": optimum(baseline, rows),
                      "baseline_TSFC_vs_nominal_pct": 100.0 * (baseline["TSFC_kg_N_s"] / nominal_tsfc[key] - 1.0)}
+            if gradient:
+                say(f"power split, {case}, {key}: gradient optimum")
+                g = gradient_optimum(sysc, ctrl, alt, mach, health, baseline, z)
+                g["offset_vs_sweep_deg"] = g["pla_tailfan_deg"] - entry["optimum"]["pla_tailfan_deg"]
+                entry["gradient_optimum"] = g
             out[case][key] = entry
     return {c: out[c] for c in cases}
 
