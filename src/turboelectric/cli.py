@@ -228,7 +228,9 @@ def powersplit(out: Path = typer.Option(Path("out/powersplit"), "--out", help="R
                 typer.echo(f"{case}, {key}: optimum tail-fan {o['tailfan_offset_deg']:+.0f} deg, GTF "
                            f"{o['gtf_offset_deg']:+.1f} deg, TSFC {o['TSFC_change_pct']:+.2f} %, extraction "
                            f"{o['extraction_change_per_string_hp']:+.0f} hp per string; baseline vs nominal "
-                           f"{v['baseline_TSFC_vs_nominal_pct']:+.2f} %")
+                           f"{v['baseline_TSFC_vs_nominal_pct']:+.2f} %"
+                           + (f"; gradient optimum {v['gradient_optimum']['tailfan_offset_deg']:+.2f} deg, "
+                              f"{v['gradient_optimum']['TSFC_change_pct']:+.3f} %" if "gradient_optimum" in v else ""))
         typer.echo(f"written to {out}")
 
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from turboelectric.control import fadec
 from turboelectric.control.fadec import GTFLimits, GTFLoopGains, GTFSensed, TailFanLimits
@@ -263,13 +264,40 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
     # the loop's tail-fan command in steady state (make_loop_step)
     nc = schedule_at(ctrl.schedules, alt, mach,
                      gtf_nfc_demand(ctrl.power, r["pla_deg"] + r["pla_offset_tailfan_deg"], alt, mach)).tailfan_nc_pct
-    sc = schedule_at(ctrl.schedules, alt, mach, nfc)
-    base = baseline_starc_inputs(alt, mach, nfc, r["dT_isa"], health1=health[0], health2=health[1],
-                                 connected=r["connected"], tailfan_VAFN=sc.tailfan_VAFN,
-                                 P_LP_ext_guess=sc.P_LP_ext_W)
-    base = dataclasses.replace(base, gtf1=dataclasses.replace(base.gtf1, VBV=sc.VBV, VAFN=sc.VAFN),
-                               gtf2=dataclasses.replace(base.gtf2, VBV=sc.VBV, VAFN=sc.VAFN))
-    ss = solve_starc_steady(system, base, gtf_nfc_pct=[float(nfc), float(nfc)], tf_nc_pct=float(nc))
+    from turboelectric.solvers.starc_steady import STARCSteadyError  # noqa: PLC0415
+
+    def solve(level, tf_nc, z0=None):
+        sc = schedule_at(ctrl.schedules, alt, mach, level)
+        base = baseline_starc_inputs(alt, mach, level, r["dT_isa"], health1=health[0], health2=health[1],
+                                     connected=r["connected"], tailfan_VAFN=sc.tailfan_VAFN,
+                                     P_LP_ext_guess=sc.P_LP_ext_W)
+        base = dataclasses.replace(base, gtf1=dataclasses.replace(base.gtf1, VBV=sc.VBV, VAFN=sc.VAFN),
+                                   gtf2=dataclasses.replace(base.gtf2, VBV=sc.VBV, VAFN=sc.VAFN))
+        return solve_starc_steady(system, base, gtf_nfc_pct=[float(level), float(level)], tf_nc_pct=float(tf_nc),
+                                  z0=z0)
+
+    try:
+        ss = solve(nfc, nc)
+    except STARCSteadyError:
+        # The parts-alone start is poor at some points (35,000 ft at the raised altitude
+        # idle, 68 % Nfc); march there from a setting that solves, warm-starting each step.
+        ss = None
+        for start in (gtf_nfc_command(ctrl.power, r["pla_deg"] + r["pla_offset_gtf_deg"], alt, mach), 100.0):
+            if abs(float(start) - float(nfc)) < 1e-9:
+                continue
+            try:
+                z = solve(start, schedule_at(ctrl.schedules, alt, mach, start).tailfan_nc_pct).newton.x
+                for f in np.linspace(0.0, 1.0, 6)[1:]:
+                    level = start + f * (nfc - start)
+                    tf = schedule_at(ctrl.schedules, alt, mach, level).tailfan_nc_pct + f * (
+                        nc - schedule_at(ctrl.schedules, alt, mach, nfc).tailfan_nc_pct)
+                    ss = solve(level, tf, z)
+                    z = ss.newton.x
+                break
+            except STARCSteadyError:
+                ss = None
+        if ss is None:
+            raise
     o = ss.outputs
     g = jnp.stack([jnp.stack([getattr(e, k) for k in GTF_SIGNALS]) for e in (o.gtf1, o.gtf2)])
 
@@ -351,7 +379,6 @@ def limit_violations(result: ClosedLoopResult, ctrl: ControllerDesign, *, tol: f
     ways) and the tail fan's speed and motor power, each with `tol` of overshoot; and
     surge itself (a stall margin of a compressor or fan at or below zero), with none.
     One result, not a batch (index a batched result first)."""
-    import numpy as np  # noqa: PLC0415 (eager reporting, outside any trace)
 
     t = np.asarray(result.t)
     h = np.diff(np.append(t, 2 * t[-1] - t[-2])) if t.size > 1 else np.ones_like(t)

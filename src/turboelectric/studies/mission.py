@@ -371,7 +371,8 @@ def _figures(folder: Path, wp: Waypoints, t, results) -> list[str]:
     fig, axes = plt.subplots(len(rows), 2, figsize=(12.0, 11.0), sharex=True)
     for i, (k, label, pick) in enumerate(rows):
         for c, s in sig.items():
-            axes[i, 0].plot(minutes, pick(s[k]), style.get(c, "-"), lw=0.8, label=c)
+            # nominal drawn wider so the optimized case, on top of it outside cruise, leaves it visible
+            axes[i, 0].plot(minutes, pick(s[k]), style.get(c, "-"), lw=2.0 if c == "nominal" else 0.8, label=c)
             if c != "nominal" and "nominal" in sig:
                 ref = pick(sig["nominal"][k])
                 axes[i, 1].plot(minutes, 100.0 * (pick(s[k]) - ref) / np.where(np.abs(ref) > 1e-12, ref, np.nan),
@@ -383,6 +384,9 @@ def _figures(folder: Path, wp: Waypoints, t, results) -> list[str]:
     axes[0, 0].legend(fontsize=8)
     axes[0, 1].legend(fontsize=8)
     axes[len(rows) - 1, 1].set_ylim(-5, 10)
+    if "nominal" in sig:  # idle descent at near-zero thrust sends TSFC off the scale: show cruise's
+        cruise_tsfc = np.median(sig["nominal"]["TSFC_kg_per_N_s"]) * 1e6
+        axes[len(rows) - 1, 0].set_ylim(0.0, 3.0 * cruise_tsfc)
     for ax in axes[-1]:
         ax.set_xlabel("time [min]")
     fig.suptitle("Operability over the mission (Fig. 16); GTF1 shown, both GTFs of a case have the same health")

@@ -194,8 +194,9 @@ def findings_rows(summary: dict) -> list[dict]:
     e = summary.get("envelope_response")
     if e:
         r = e["rise_time_s"]
-        add("envelope (Fig. 10)", "rise time median / p95 / max [s]", f"{r['median']:.2f} / {r['p95']:.2f} / {r['max']:.2f}",
-            "most <= 3 s, all <= 5 s")
+        add("envelope (Fig. 10)", "rise time median / p95 / max [s]", f"{r['median']:.2f} / {r['p95']:.2f} / "
+            + (f"{r['max']:.2f}" if r["max"] is not None and r["max"] < float("inf")
+               else f"never for {e['count_never_rising']} points"), "most <= 3 s, all <= 5 s")
         add("envelope (Fig. 10)", "responses over 3 s / over 5 s", f"{e['count_rise_over_3s']} / {e['count_rise_over_5s']}",
             "few / 0")
         add("envelope (Fig. 11)", "minimum HPC SM below 10 %", f"{e['count_SM_HPC_below_10pct']} of {e['points']}",
@@ -210,7 +211,9 @@ def findings_rows(summary: dict) -> list[dict]:
             "below 10 at first; held after the 10 % idle VBV opening")
         f = t.get("findings", {}).get("EGT_designed_limit")
         if f:
-            add("takeoff (Fig. 12)", "end-of-life t95 on the designed EGT limit [s]", f["t95_s"]["GTF2"],
+            t95 = f["t95_s"]["GTF2"]
+            add("takeoff (Fig. 12)", "end-of-life t95 on the designed EGT limit [s]",
+                "never: held by the EGT regulator" if t95 is None or t95 == float("inf") else t95,
                 "slowed by the EGT limiter: limit raised 5 %")
     p = summary.get("powersplit")
     if p:

@@ -314,7 +314,8 @@ def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS,
     results = run_sweeps(system, ctrl, conditions, cases, say=say)
     summary = {"cruise_pla_deg": CRUISE_PLA_DEG, "sweep_step_deg": SWEEP_STEP_DEG,
                "cases": {c: {k: {"optimum": e["optimum"], "baseline_TSFC_vs_nominal_pct": e["baseline_TSFC_vs_nominal_pct"],
-                                 "baseline": e["baseline"], "feasible_points": len(e["rows"])}
+                                 "baseline": e["baseline"], "feasible_points": len(e["rows"]),
+                                 **({"gradient_optimum": e["gradient_optimum"]} if "gradient_optimum" in e else {})}
                              for k, e in by.items()} for c, by in results.items()},
                "paper": {"optimum": "about -0.5 % TSFC with about 200 hp less per string",
                          "machines_0.98": "about 2 % better", "end_of_life": "about 5 % worse"}}
@@ -333,7 +334,9 @@ def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS,
         table = [{"case": c, "condition": k, "optimum tail-fan offset [deg]": v["optimum"]["tailfan_offset_deg"],
                   "TSFC change at optimum [%]": v["optimum"]["TSFC_change_pct"],
                   "extraction change per string [hp]": v["optimum"]["extraction_change_per_string_hp"],
-                  "baseline TSFC vs nominal [%]": v["baseline_TSFC_vs_nominal_pct"]}
+                  "baseline TSFC vs nominal [%]": v["baseline_TSFC_vs_nominal_pct"],
+                  "gradient optimum tail-fan offset [deg]": v.get("gradient_optimum", {}).get("tailfan_offset_deg"),
+                  "gradient optimum TSFC change [%]": v.get("gradient_optimum", {}).get("TSFC_change_pct")}
                  for c, by in summary["cases"].items() for k, v in by.items()]
         write_report(tmp, "Power split at cruise (paper Fig. 14)", [
             {"title": "Thrust-matched sweep of the tail-fan lever", "figures": figs, "tables": [table]}])
