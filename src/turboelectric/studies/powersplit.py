@@ -185,8 +185,8 @@ def _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, w0, pla_tf
     J = jax.jacfwd(R, argnums=0)(w, pla_tf)
     dR_dp = jax.jacfwd(R, argnums=1)(w, pla_tf)
     dw_dp = -jnp.linalg.solve(J, dR_dp)
-    dT_dw, dT_dp = jax.grad(tsfc, argnums=(0, 1))(w, pla_tf)
-    return tsfc(w, pla_tf), dT_dw @ dw_dp + dT_dp, w, res
+    T, (dT_dw, dT_dp) = jax.value_and_grad(tsfc, argnums=(0, 1))(w, pla_tf)
+    return T, dT_dw @ dw_dp + dT_dp, w, res
 
 
 def gradient_optimum(system, ctrl, alt_m, mach, health, baseline, z_baseline, *, start_deg=None) -> dict:
