@@ -98,3 +98,38 @@ def test_splitter_bypass_ratio():
     core, byp = split(f, 12.5)
     np.testing.assert_allclose(float(byp.W / core.W), 12.5, rtol=1e-14)
     np.testing.assert_allclose(float(byp.W + core.W), 100.0, rtol=1e-15)
+
+
+def test_worn_compressor_keeps_the_new_surge_line_at_equal_corrected_flow():
+    # A flow-capacity loss moves the operating characteristic, not the stall limit: at the
+    # same corrected flow the surge pressure ratio PR·(1 + SM/100) of a worn HPC equals the
+    # new one's (found at the speed that passes that flow), and so the worn one gains no
+    # margin from flowing less.
+    from turboelectric.components import TurbomachineHealth
+    from turboelectric.components.compressor import compressor
+    from turboelectric.maps.library import load_map
+    from turboelectric.maps.scaling import compressor_scalars
+
+    m = load_map("hpc")
+    sc = compressor_scalars(m, 10000.0, 25.0, 14.0, 0.86)
+    T = 450.0
+    inlet = FlowStation.from_WhP(20.0, thermo.h(T, 0.0), 2.0e5, 0.0)
+    N_per_Nc = float(jnp.sqrt(T / 288.15))
+    worn = TurbomachineHealth(flow=0.96, eff=0.97)
+
+    def surge_PR(perf):
+        return float(perf.PR * (1.0 + perf.SM / 100.0))
+
+    for Nc, R in ((9000.0, 2.0), (10000.0, 1.6), (10500.0, 2.2)):
+        _, pw = compressor(inlet, Nc * N_per_Nc, R, m, sc, worn)
+        lo, hi = 0.7 * Nc, 1.3 * Nc  # the new compressor's speed at the worn one's flow
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            _, pn = compressor(inlet, mid * N_per_Nc, R, m, sc)
+            lo, hi = (mid, hi) if float(pn.Wc_map) < float(pw.Wc_map) else (lo, mid)
+        np.testing.assert_allclose(float(pn.Wc_map), float(pw.Wc_map), rtol=1e-10)
+        np.testing.assert_allclose(surge_PR(pw), surge_PR(pn), rtol=1e-8)
+        # at its own speed and R-line the worn machine flows 4 % less, so it sits nearer
+        # the line than the new one does there: less margin, never more
+        _, pn_same = compressor(inlet, Nc * N_per_Nc, R, m, sc)
+        assert float(pw.SM) < float(pn_same.SM)

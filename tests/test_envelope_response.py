@@ -41,11 +41,12 @@ def test_small_step_on_the_pwlm_follows_the_designed_linear_loop(ctrl):
     pla0 = float(point_pla(ctrl, alt, mach, nfc0))
     limits = jax.tree_util.tree_map(lambda v: v[0], ctrl.gtf_limits)
     t = 0.015 * np.arange(1, 601)
-    rise = {}
+    rise, unit = {}, {}
     for hold in (True, False):
         nfc, _, _, active, cmd = pwlm_step_response(ctrl, limits, alt, mach, nfc0, pla0 + 0.3, 600, hold_model=hold)
         assert np.all(np.asarray(active) == 0)
         rise[hold] = rise_time(t, np.asarray(nfc), nfc0, float(cmd))
+        unit[hold] = (np.asarray(nfc) - nfc0) / (float(cmd) - nfc0)
     lm = jax.tree_util.tree_map(lambda v: np.asarray(v)[a, m, p], pw.models)
     G = control.ss(lm.A, lm.B[:, :1], lm.C[:1], lm.D[:1, :1])
     Kp, Ki = float(ctrl.gtf_gains.Kp[a, m, p]), float(ctrl.gtf_gains.Ki[a, m, p])
@@ -54,7 +55,15 @@ def test_small_step_on_the_pwlm_follows_the_designed_linear_loop(ctrl):
                * control.tf([1.0], [s.tau_actuator, 1.0]) * G)
     T = control.feedback(forward, control.tf([1.0], [s.tau_sensor, 1.0]))
     ref = control.step_info(T)["RiseTime"]
-    assert rise[True] == pytest.approx(ref, rel=0.02)
+    # The rise time is ill-conditioned here: a slow pole sets the approach to 90 %, and the
+    # first tenths of a second differ by design (the sampled loop's kick through its
+    # discrete delay leads the Padé-approximated one by up to 6 % of the step, which moves
+    # the 10 % crossing). So: the rise within 5 %, and the response from one rise time on,
+    # sample by sample, within 1 % of the step.
+    _, y_ref = control.step_response(T, t)
+    later = t >= ref
+    assert np.max(np.abs(unit[True][later] - y_ref[later])) < 0.01
+    assert rise[True] == pytest.approx(ref, rel=0.05)
     assert rise[False] == pytest.approx(ref, rel=0.15)
 
 

@@ -9,6 +9,7 @@ import os
 import shutil
 import subprocess
 
+import numpy as np
 import pytest
 
 from turboelectric.studies.paper import STAGES
@@ -30,14 +31,14 @@ def test_paper_report_is_complete(paper_report):
     assert rows[-1]["SM_HPC_pct"] < rows[0]["SM_HPC_pct"] and rows[-1]["SM_LPC_pct"] > rows[0]["SM_LPC_pct"]
     # every study has its page and its data, and the front page carries each one's figures
     html = (out / "index.html").read_text()
-    for sub in ("takeoff", "envelope", "powersplit", "mission"):
+    for sub in ("takeoff", "electrical", "envelope", "powersplit", "mission"):
         assert (out / sub / "index.html").is_file() and list((out / sub).glob("*.csv")), sub
         for png in (out / sub).glob("*.png"):
             assert f'alt="{png.stem}"' in html, png
     assert html.count("data:image/png;base64,") == len(list(out.rglob("*.png")))
     # the findings table sets ours beside the paper's for every study
     studies = {r["study"].split(" (")[0] for r in on_disk["findings"]}
-    assert studies == {"envelope", "takeoff", "power split", "mission"}
+    assert studies == {"envelope", "takeoff", "electrical", "power split", "mission"}
     assert all(r["paper"] not in (None, "") for r in on_disk["findings"])
     assert not list(out.parent.glob(".*partial*"))  # nothing half-written beside it
 
@@ -93,11 +94,73 @@ def test_three_cases_fly_the_mission_within_limits(paper_report):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the paper's deteriorated HPC loses 8.2 % margin; ours gains it: flow and "
-                                       "efficiency health scalars move the operating point away from the scaled surge "
-                                       "line (HPC scalars alone: 23.8 -> 28.2 % at cruise) and no scalar lowers the "
-                                       "surge line itself; the extraction follows the schedule on Nfc, which the FADEC "
-                                       "holds (module notes of studies.mission)")
 def test_deteriorated_case_has_less_hpc_margin_and_more_extraction(paper_report):
-    d = paper_report[1]["mission"]["cases"]["deteriorated"]
+    m = paper_report[1]["mission"]["cases"]
+    d = m["deteriorated"]
     assert d["SM_HPC_mean_change_pct"] < 0.0 and d["power_extracted_mean_change_pct"] > 0.0
+    # both come with the thrust the aircraft needs: the autothrottle holds the cruise thrust
+    assert abs(d["cruise_Fn_change_pct"]) < 0.5 and d["cruise_gtf_lever_offset_deg"] > 0.0
+    assert abs(m["optimized"]["cruise_Fn_change_pct"]) < 0.5
+
+
+@pytest.mark.slow
+def test_lever_trims_hold_the_nominal_thrust(system, ctrl):
+    # at cruise a worn propulsion system needs more lever for the nominal's thrust and so takes more
+    # power from its GTFs; the split case with 2 deg less tail fan needs more GTF lever
+    from turboelectric.control.power_management import gtf_nfc_demand, tailfan_nc_command
+    from turboelectric.studies.mission import Waypoints, lever_trims
+    from turboelectric.studies.powersplit import ScheduledPoint
+    from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
+
+    alt, mach = 35000 * 0.3048, 0.78
+    wp = Waypoints(t_s=np.array([0.0, 10.0, 20.0]), alt_m=np.full(3, alt), mach=np.full(3, mach),
+                   pla_deg=np.array([72.0, 72.0, 80.0]), offset_gtf_deg=np.array([0.0, 2.0, 0.0]),
+                   offset_tailfan_deg=np.array([0.0, -2.0, 0.0]), phase=("cruise",) * 3)
+
+    def steady(health, pla_gtf, pla_tf):
+        nfc = float(gtf_nfc_demand(ctrl.power, pla_gtf, alt, mach))
+        nc = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla_tf, alt, mach))
+        return ScheduledPoint(system, ctrl, alt, mach, health)(nfc, nc).outputs
+
+    nominal = steady(NEW_ENGINE, 72.0, 72.0)
+    worn = lever_trims(system, ctrl, wp, "autothrottle", END_OF_LIFE)
+    d = worn["gtf_deg"][0]
+    assert worn["tailfan_deg"][0] == d and 0.05 < d < 3.0
+    assert worn["gtf_deg"][2] == 0.0  # the maximum stop is not trimmed
+    o = steady(END_OF_LIFE, 72.0 + d, 72.0 + d)
+    assert float(o.Fn_total) == pytest.approx(float(nominal.Fn_total), rel=1e-5)
+    assert float(o.gtf1.P_LP_ext) > float(nominal.gtf1.P_LP_ext)
+    split = lever_trims(system, ctrl, wp, "split", NEW_ENGINE)
+    assert split["gtf_deg"][0] == 0.0 and split["tailfan_deg"][1] == -2.0 and split["gtf_deg"][1] > 0.0
+    o = steady(NEW_ENGINE, 72.0 + split["gtf_deg"][1], 70.0)
+    assert float(o.Fn_total) == pytest.approx(float(nominal.Fn_total), rel=1e-5)
+
+
+@pytest.mark.slow
+def test_detailed_electrical_model_agrees_with_the_power_flow_on_the_takeoff(paper_report):
+    # paper §V.B.2: within 3 % in the transient and 1 % in steady state on each quantity
+    el = paper_report[1]["electrical_compare"]
+    for q in ("generator_power", "tailfan_required_power", "motor_power"):
+        assert el[q]["max_transient_diff_pct"] < 3.0, (q, el[q])
+        assert abs(el[q]["steady_diff_pct"]) < 1.0, (q, el[q])
+    # the detailed model's own DC link stays regulated through the lever slam
+    lo, hi = el["DC_link_V_range"]
+    assert 950.0 < lo and hi < 1050.0
+
+
+@pytest.mark.slow
+def test_generator_trip_at_cruise_leaves_the_fan_over_half_its_power(system, ctrl):
+    from turboelectric.studies.electrical_faults import run_fault
+
+    r = run_fault(system, ctrl, "generator-trip", 0.3, duration_s=1.5)
+    s = r["summary"]
+    assert s["fan_power_kept_pct"] >= 50.0
+    lo, hi = s["healthy_bus_excursion_pct"]
+    assert -10.0 <= lo and hi <= 10.0
+    # the healthy string carries the fan, and power balances there: the generator gives what its motor
+    # takes plus the chain's losses, nothing from nowhere
+    assert s["healthy_string_share_pct"] > 95.0
+    rec, t = r["records"], r["t"]
+    late = t > t[-1] - 0.2
+    assert np.all(rec["P_gen_shaft"][late, 1] > rec["P_motor_shaft"][late, 1])
+    assert all(np.all(np.isfinite(v)) for v in rec.values())

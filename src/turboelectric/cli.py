@@ -263,6 +263,54 @@ def mission(profile: Path = typer.Option(None, "--profile",
         typer.echo(f"written to {out}")
 
 
+@app.command("electrical-compare")
+def electrical_compare(out: Path = typer.Option(Path("out/electrical-compare"), "--out",
+                                                help="Result folder (replaced atomically)."),
+                       as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """FAA takeoff through both electrical models (power flow and detailed): Fig. 13's differences."""
+    from turboelectric.studies.electrical_compare import QUANTITIES, run_electrical_compare
+
+    summary = _run_study(run_electrical_compare, out)
+    if as_json:
+        _echo_json(summary)
+    else:
+        for q in QUANTITIES:
+            typer.echo(f"{q}: transient {summary[q]['max_transient_diff_pct']:.2f} %, steady "
+                       f"{summary[q]['steady_diff_pct']:+.2f} % (paper: within 3 % / 1 %)")
+        typer.echo(f"detailed model: {summary['simulated_s']:.1f} s simulated in "
+                   f"{summary['detailed_wall_s_with_compile']:.1f} s (compile included)")
+        typer.echo(f"written to {out}")
+
+
+class FaultKind(str, Enum):
+    generator_trip = "generator-trip"
+    string_open = "string-open"
+    dc_short_limited = "dc-short-limited"
+
+
+@app.command()
+def fault(kind: FaultKind = typer.Option(..., "--kind", help="The event on string 1."),
+          at: float = typer.Option(0.5, "--at",
+                                   help="Time of the event in seconds, 0..10 (the cruise point is settled first)."),
+          out: Path = typer.Option(Path("out/fault"), "--out", help="Result folder (replaced atomically)."),
+          as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """An electrical fault at cruise demand on the detailed model: bus excursion, torque dip, recovery."""
+    from turboelectric.studies.electrical_faults import run_fault_study
+
+    if not (0.0 < at <= 10.0):
+        _fail(f"--at {at:g} s is outside 0..10 s")
+    summary = _run_study(run_fault_study, out, kind.value, at)
+    if as_json:
+        _echo_json(summary)
+    else:
+        lo, hi = summary["healthy_bus_excursion_pct"]
+        typer.echo(f"{summary['kind']} at {summary['at_s']:g} s: healthy bus {lo:+.1f} / {hi:+.1f} %, motor torque dip "
+                   f"{summary['motor_torque_dip_pct']:+.1f} %, fan keeps {summary['fan_power_kept_pct']:.1f} % of its "
+                   f"power, healthy string carries {summary['healthy_string_share_pct']:.1f} %, recovery "
+                   f"{summary['recovery_s']:.3f} s")
+        typer.echo(f"written to {out}")
+
+
 @app.command()
 def paper(out: Path = typer.Option(Path("out/paper"), "--out", help="Report folder (replaced atomically)."),
           health: Health = typer.Option(Health.new, "--health")) -> None:

@@ -49,9 +49,15 @@ def compressor(flow: FlowStation, N, Rline, cmap: CompressorMap, scalars: MapSca
     T_ideal = thermo.T_isentropic(flow.Tt, flow.FAR, PR)
     ht = flow.ht + (thermo.h(T_ideal, flow.FAR) - flow.ht) / eff
     out = FlowStation.from_WhP(flow.W, ht, flow.Pt * PR, flow.FAR)
-    # The surge line moves with the map's flow scalar, so it is looked up in map flow units.
-    WcMap_unscaled = Wc_map / (scalars.s_Wc * health.flow)
-    PRmap_surge = surge_PR_at_Wc(cmap, NcMap, WcMap_unscaled)
+    # The surge line scales with the design scalars (it is the designed compressor's), but not
+    # with the health flow scalar: a worn compressor passes less flow at a given speed and
+    # R-line, and its stall line does not move to lower flow with it (tip-clearance growth
+    # and erosion lower the stall pressure rise; they never raise it). So margin is taken
+    # against the new compressor's line at the operating corrected flow. T-MATS and NPSS
+    # scale the line with every flow scalar, which makes a flow-capacity loss look like a
+    # margin gain (4 % less HPC flow: 23.8 -> 28.2 % at 35,000 ft, M 0.78, 89 % Nfc).
+    WcMap_new_engine = Wc_map / scalars.s_Wc
+    PRmap_surge = surge_PR_at_Wc(cmap, NcMap, WcMap_new_engine)
     PR_surge = (PRmap_surge - 1.0) * scalars.s_PR + 1.0
     SM = (PR_surge / PR - 1.0) * 100.0
     perf = CompressorPerformance(Nc=Nc, NcMap=NcMap, Rline=jnp.asarray(Rline, float), Wc=flow.Wc(),

@@ -1,12 +1,17 @@
 """Electrical layer: power flow on a bus admittance matrix and the network parts
-(generator, rectifier, DC bus, cable, inverter, motor); later the detailed PM machines,
-converters and field-oriented control.
+(generator, rectifier, DC bus, cable, inverter, motor); the detailed model of the same
+strings.
 
 powerflow  AC Newton-Raphson power flow in polar form (paper Eq. 2-3), per unit, with the
            MATPOWER pi-model admittance matrix; general, used to check the DC strings.
 network    the STARC-ABL generator → rectifier → DC bus → cable → inverter → motor strings
            (paper §IV.C.1, Table 2), SI units, as parameters and pure functions: a string's
            scaled residual for a caller's Newton, its full state, and faults as inputs.
+
+machines       PM synchronous machine in dq (salient, sinusoidal back-EMF) and its sizing
+converters     switching-average two-level bridge with IGBT/diode conduction and switching losses
+drive_control  field-oriented current loops, MTPA and flux weakening, speed and DC-link loops
+detailed       both strings and the tail-fan shaft with protection and faults, RK4 in lax.scan
 
 May import gas/ (for nothing yet) and no higher layer.
 """

@@ -2,14 +2,22 @@
 nonlinear model, for three cases flown side by side.
 
 Cases:
-- nominal: both GTFs new, the levers' offsets zeroed;
-- deteriorated: both GTFs at end of life, offsets zeroed;
-- optimized: both GTFs new, the power split changed at the cruise point by the table's
-  lever offsets (paper: tail fan −2°, GTFs +2° from about 50 min).
-All three run on the controller designed with the EGT limit raised 5 % (the paper's
-handling after the end-of-life takeoff). The three share one scan: the cases are vmapped
-under one axis name, so the chord solver refreshes one Jacobian for all of them whenever
-any needs it (solvers.chord), and the mission costs about what one case costs.
+- nominal: both GTFs new, flying the table's lever with its offsets zeroed;
+- deteriorated: both GTFs at end of life, on an autothrottle: one lever offset on both
+  levers (GTFs and tail fan) that gives the nominal propulsion system's steady total net
+  thrust at each waypoint, since the aircraft needs that thrust to fly the same profile;
+- optimized: both GTFs new, the power split changed at the cruise point: the table's
+  tail-fan offset (paper: −2° from about 50 min), the GTF lever trimmed to the nominal's
+  thrust (the paper's "+2°" is the table's starting guess), the power-split study's
+  constraint.
+The trims (`lever_trims`) are steady solves at the waypoints, interpolated in time like
+the table; they are made only where the table's lever is off its stops, so idle descents,
+taxi and the takeoff at maximum fly the lever as written (a worn engine at maximum gives
+less thrust, as it would). All three run on the controller designed with the EGT limit
+raised 5 % (the paper's handling after the end-of-life takeoff). The three share one
+scan: the cases are vmapped under one axis name, so the chord solver refreshes one
+Jacobian for all of them whenever any needs it (solvers.chord), and the mission costs
+about what one case costs.
 
 The profile is a waypoint table (`data/mission_900nmi.csv`, or the user's with the same
 columns): time, altitude, Mach, PLA, the GTF and tail-fan lever offsets, the phase name;
@@ -26,9 +34,9 @@ Reported per case (`summary`):
 - cruise_TSFC_change_pct: system TSFC (fuel of both GTFs / total net thrust, the tail
   fan's included) averaged over the cruise window against nominal. The cruise window is
   the cruise-phase samples where the table's offsets are on (the whole cruise phase if it
-  has none), so each case is compared where the optimized one differs. Thrust is not
-  re-trimmed in flight (no aircraft drag model), so the window's thrust change is
-  reported beside it.
+  has none), so each case is compared where the optimized one differs. The trims hold
+  the window's thrust to the nominal's (cruise_Fn_change_pct shows how closely the loop
+  meets the steady trims); the lever offsets flown are reported.
 - SM_HPC_mean_change_pct, power_extracted_mean_change_pct: the flight-mean of the HPC
   stall margin (both GTFs) and of the total LP extraction (the energy extracted) against
   nominal; the cruise window's extraction change too (paper: −8.5 % optimized).
@@ -36,19 +44,20 @@ Reported per case (`summary`):
   SM_HPC_min_pct, EGT_max_K with where they occur, the time the LPC spends below the
   10 % design floor, fuel burned, still-air range.
 
-Where ours differs from the paper (DIFFERENCES, also on the report's page):
-- The deteriorated case gains HPC margin (paper: −8.2 %). Our end-of-life health is flow
-  and efficiency scalars on the maps; they move the HPC's operating point away from its
-  scaled surge line (the HPC's own scalars alone: 23.8 → 28.2 % at 35,000 ft, M 0.78, 89 %
-  Nfc; the HPT's 2 % more flow capacity adds the rest), and nothing lowers the surge line
-  itself, which is what tip-clearance growth does to a worn compressor.
-- Its extraction is the nominal's (paper: +2.6 %): the extraction and the tail fan follow
-  the schedules on the measured Nfc, which the FADEC holds at the same command whatever
-  the health, so a worn engine is asked for the same power. It gives 2.9 % less thrust at
-  cruise for 6.8 % more TSFC instead.
-- The optimized case's TSFC change is larger than the paper's −0.58 % because the
-  levers' −2° / +2° are not thrust-matched here: the case gives more thrust at cruise
-  (reported as cruise_Fn_change_pct), and TSFC falls with GTF power at cruise.
+Where ours differs from the paper (DIFFERENCES, also on the report's page); the figures
+are those of the default table on the default controller:
+- The deteriorated case loses 2.0 % of its mean HPC margin (paper: −8.2 %) and extracts
+  1.4 % more over the flight, 2.4 % more at cruise (paper: +2.6 %). Two model decisions
+  give both signs: the autothrottle (a worn GTF gives 2.9 % less thrust at the same
+  Nfc, so it needs about 0.35° more lever at cruise, which raises the tail-fan command
+  and so the extraction), and a worn compressor's surge line held at the new one's
+  (components.compressor). T-MATS, and our model before that decision, move the line
+  with the flow scalar, and the worn HPC then gains margin (23.8 → 29.1 % at cruise).
+  The rest of the gap is the HPT's 2 % more flow capacity in our assumed health, which
+  lowers the HPC operating line; the paper does not publish its scalars.
+- The optimized case: −0.62 % cruise TSFC (paper −0.58 %) with the GTF lever +1.06°
+  (not the paper's +2°: that is more than the thrust-matched trim) and 12.9 % less
+  cruise extraction (paper −8.5 %).
 - Before the altitude idle (control.power_management) the end-of-life LPC went 5 % past
   its surge line for a minute after the top-of-descent chop: the envelope's 60 % Nfc at
   35,000 ft, M 0.78 has no margin with the VBV fully open.
@@ -66,11 +75,12 @@ import numpy as np
 
 from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, Profile, limit_violations
 from turboelectric.control.closed_loop import run_closed_loop, trim
-from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, check_pla
+from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, check_pla, gtf_nfc_demand, tailfan_nc_command
 from turboelectric.gas.atmosphere import isa
 from turboelectric.report.writer import release_memory
+from turboelectric.studies.powersplit import ScheduledPoint
 from turboelectric.systems.envelope import FT, flight_conditions
-from turboelectric.systems.parameters import HEALTH
+from turboelectric.systems.parameters import HEALTH, NEW_ENGINE
 
 PROFILE_FILE = Path(__file__).parent / "data" / "mission_900nmi.csv"
 COLUMNS = ("t_s", "alt_ft", "mach", "pla_deg", "pla_offset_gtf_deg", "pla_offset_tailfan_deg", "phase")
@@ -81,18 +91,21 @@ NMI = 1852.0
 SM_FLOOR_PCT = 10.0  # the stall-margin design floor [P §V.B.1]
 
 DIFFERENCES = (
-    "Deteriorated case: our worn HPC gains margin where the paper's loses 8.2 %: flow and efficiency health "
-    "scalars move the operating point away from the scaled surge line, and nothing lowers the surge line itself. "
-    "Its extraction equals the nominal's (paper +2.6 %): extraction and tail fan follow the schedules on the "
-    "measured Nfc, which the FADEC holds. Optimized case: the table's -2/+2 degree levers are not thrust-matched, "
-    "so its cruise thrust differs (cruise_Fn_change_pct) and the TSFC change is larger than the paper's -0.58 %. "
-    "Flight idle is raised at altitude where the envelope's 60 % Nfc has no LPC margin or too high an EGT.")
+    "Deteriorated case: it flies an autothrottle (one lever offset giving the nominal's steady thrust off the "
+    "lever's stops), so it takes more power from its GTFs, as the paper's does; its HPC margin is measured "
+    "against the new compressor's surge line (T-MATS moves the line with the flow scalar, which makes the worn "
+    "HPC gain margin), and it loses less than the paper's 8.2 %: our assumed health gives the HPT 2 % more "
+    "flow capacity, which lowers the HPC operating line. Optimized case: the table's -2 degree tail fan with the "
+    "GTF lever trimmed to the nominal's thrust, the power-split study's constraint, rather than the paper's "
+    "+2 degrees. Flight idle is raised at altitude where the envelope's 60 % Nfc has no LPC margin or too high "
+    "an EGT.")
 
-# case → (health of GTF1, GTF2 as systems.parameters.HEALTH names), whether the table's
-# lever offsets are flown
-CASES = {"nominal": (("new", "new"), False),
-         "deteriorated": (("eol", "eol"), False),
-         "optimized": (("new", "new"), True)}
+# case → (health of GTF1, GTF2 as systems.parameters.HEALTH names), lever rule (module notes)
+CASES = {"nominal": (("new", "new"), "table"),
+         "deteriorated": (("eol", "eol"), "autothrottle"),
+         "optimized": (("new", "new"), "split")}
+THRUST_MATCH_RTOL = 1e-6
+_TRIM_ITERATIONS = 12
 
 
 @dataclass(frozen=True)
@@ -206,19 +219,86 @@ def phase_at(wp: Waypoints, t) -> np.ndarray:
     return np.asarray(wp.phase)[k]
 
 
-def mission_profile(wp: Waypoints, with_offsets: bool, t=None, h=None) -> Profile:
-    """The closed loop's Profile of the table at its samples (sample_times unless given)."""
+def mission_profile(wp: Waypoints, offsets=None, t=None, h=None) -> Profile:
+    """The closed loop's Profile of the table at its samples (sample_times unless given).
+    offsets: (GTF, tail-fan) lever offsets [deg] at each waypoint, interpolated like the
+    table (`lever_trims`); None flies the lever alone."""
     if t is None:
         t, h = sample_times(wp)
     f = lambda v: jnp.asarray(np.interp(t, wp.t_s, v))  # noqa: E731
     zero = jnp.zeros(t.size)
     p = Profile(pla_deg=f(wp.pla_deg), alt_m=f(wp.alt_m), mach=f(wp.mach), dT_isa=zero,
-                pla_offset_gtf_deg=f(wp.offset_gtf_deg) if with_offsets else zero,
-                pla_offset_tailfan_deg=f(wp.offset_tailfan_deg) if with_offsets else zero,
+                pla_offset_gtf_deg=zero if offsets is None else f(offsets[0]),
+                pla_offset_tailfan_deg=zero if offsets is None else f(offsets[1]),
                 connected=jnp.ones((t.size, 2)), dt_s=jnp.asarray(h))
     check_pla(p.pla_deg + p.pla_offset_gtf_deg)
     check_pla(p.pla_deg + p.pla_offset_tailfan_deg)
     return p
+
+
+def _steady_thrust(point, ctrl, wp, i, pla_gtf, pla_tf):
+    alt, mach = float(wp.alt_m[i]), float(wp.mach[i])
+    nfc = float(gtf_nfc_demand(ctrl.power, pla_gtf, alt, mach))
+    nc = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla_tf, alt, mach))
+    return float(point(nfc, nc).outputs.Fn_total)
+
+
+def lever_trims(system, ctrl, wp: Waypoints, rule: str, health) -> dict:
+    """The lever offsets [deg] a case flies at each waypoint, by its rule (module notes):
+    "table" none; "autothrottle" one offset on both levers that gives the nominal
+    propulsion system's steady total net thrust; "split" the table's tail-fan offset with
+    the GTF lever trimmed to that thrust, where the table has offsets. Trimmed only where
+    the table's lever is off its stops (idle and maximum are not thrust targets); a trim
+    the lever's maximum cuts short leaves the shortfall reported.
+    Returns {"gtf_deg", "tailfan_deg", "thrust_shortfall_pct"} (arrays over waypoints)."""
+    n = wp.t_s.size
+    gtf, tf, short = np.zeros(n), np.zeros(n), np.zeros(n)
+    if rule == "split":
+        tf = wp.offset_tailfan_deg.copy()
+    inside = (wp.pla_deg > PLA_IDLE_DEG + 1e-9) & (wp.pla_deg < PLA_MAX_DEG - 1e-9)
+    if rule == "split":
+        inside &= (np.abs(wp.offset_gtf_deg) + np.abs(wp.offset_tailfan_deg)) > 0
+    if rule == "table" or not inside.any():
+        return {"gtf_deg": gtf, "tailfan_deg": tf, "thrust_shortfall_pct": short}
+    memo = {}
+    for i in np.flatnonzero(inside):
+        key = (wp.alt_m[i], wp.mach[i], wp.pla_deg[i], tf[i], wp.offset_gtf_deg[i])
+        if key not in memo:
+            memo[key] = _trim_one(system, ctrl, wp, i, rule, health, tf[i])
+        gtf[i], short[i] = memo[key]
+        if rule == "autothrottle":
+            tf[i] = gtf[i]
+    return {"gtf_deg": gtf, "tailfan_deg": tf, "thrust_shortfall_pct": short}
+
+
+def _trim_one(system, ctrl, wp, i, rule, health, tf_offset):
+    """(offset, shortfall %) at waypoint i: a secant on the offset, the lever clipped to its
+    range."""
+    pla = float(wp.pla_deg[i])
+    alt, mach = float(wp.alt_m[i]), float(wp.mach[i])
+    target = _steady_thrust(ScheduledPoint(system, ctrl, alt, mach, NEW_ENGINE), ctrl, wp, i, pla, pla)
+    point = ScheduledPoint(system, ctrl, alt, mach, health)
+    lo, hi = PLA_IDLE_DEG - pla, PLA_MAX_DEG - pla
+
+    def miss(d):
+        tf_lever = pla + (d if rule == "autothrottle" else tf_offset)
+        return _steady_thrust(point, ctrl, wp, i, pla + d, tf_lever) / target - 1.0
+
+    a = float(np.clip(wp.offset_gtf_deg[i] if rule == "split" else 0.0, lo, hi))
+    fa = miss(a)
+    b = float(np.clip(a + (0.5 if fa < 0.0 else -0.5), lo, hi))
+    fb = miss(b)
+    for _ in range(_TRIM_ITERATIONS):
+        if abs(fb) <= THRUST_MATCH_RTOL or fb == fa:
+            break
+        a, fa, b = b, fb, float(np.clip(b - fb * (b - a) / (fb - fa), lo, hi))
+        fb = miss(b)
+        if b == hi and fb < 0.0:
+            return b, -100.0 * fb  # short of thrust at the lever's maximum
+    if abs(fb) > THRUST_MATCH_RTOL:
+        raise RuntimeError(f"mission waypoint {i + 1} (t {wp.t_s[i]:g} s): no lever offset within "
+                           f"{lo:+.1f}..{hi:+.1f} deg matches the nominal thrust (off by {100 * fb:+.3g} %)")
+    return b, 0.0
 
 
 def still_air_range_nmi(t, h, alt_m, mach) -> float:
@@ -235,16 +315,18 @@ _fly_jit = jax.jit(_fly)
 
 
 def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES)):
-    """Trim each case at the table's first row and fly them all in one batched scan.
-    Returns (t, h, {case: ClosedLoopResult}); raises ClosedLoopError naming the case,
-    the time and the residual if any case's flow balance fails."""
+    """Find each case's lever offsets (`lever_trims`), trim it at the table's first row and
+    fly them all in one batched scan. Returns (t, h, {case: ClosedLoopResult},
+    {case: lever_trims}); raises ClosedLoopError naming the case, the time and the
+    residual if any case's flow balance fails."""
     from turboelectric.control.closed_loop import ClosedLoopError, check_closed_loop  # noqa: PLC0415
 
     for c in cases:
         if c not in CASES:
             raise ValueError(f"mission case {c!r} is not one of {', '.join(CASES)}")
     t, h = sample_times(wp)
-    profiles = [mission_profile(wp, CASES[c][1], t, h) for c in cases]
+    levers = {c: lever_trims(system, ctrl, wp, CASES[c][1], HEALTH[CASES[c][0][0]]) for c in cases}
+    profiles = [mission_profile(wp, (levers[c]["gtf_deg"], levers[c]["tailfan_deg"]), t, h) for c in cases]
     trims = [trim(system, ctrl, p, tuple(HEALTH[k] for k in CASES[c][0]))[:2] for c, p in zip(cases, profiles)]
     # The trims' compiled steady solver is not needed again, and the loop's compilation is
     # the run's memory peak: 0.55 GB less with it dropped first (3.8 GB in all).
@@ -259,7 +341,7 @@ def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES)):
             check_closed_loop(r)
         except ClosedLoopError as e:
             raise ClosedLoopError(f"mission case {c}: {e}") from None
-    return t, h, results
+    return t, h, results, levers
 
 
 def _signals(result) -> dict[str, np.ndarray]:
@@ -282,8 +364,8 @@ def cruise_window(wp: Waypoints, t) -> np.ndarray:
     return cruise & on if np.any(cruise & on) else cruise
 
 
-def summarize(wp: Waypoints, t, h, results: dict, ctrl) -> dict:
-    """The per-case figures of the module notes."""
+def summarize(wp: Waypoints, t, h, results: dict, ctrl, levers: dict | None = None) -> dict:
+    """The per-case figures of the module notes; `levers` the cases' `lever_trims`."""
     sig = {c: _signals(r) for c, r in results.items()}
     win = cruise_window(wp, t)
     mean = lambda v, m=slice(None): float(np.sum(v[m] * h[m]) / np.sum(h[m]))  # noqa: E731
@@ -301,7 +383,7 @@ def summarize(wp: Waypoints, t, h, results: dict, ctrl) -> dict:
         k_lpc = np.unravel_index(np.argmin(lpc), lpc.shape)
         rec = {
             "health": list(CASES[c][0]),
-            "offsets_flown": CASES[c][1],
+            "lever_rule": CASES[c][1],
             "cruise_TSFC_kg_per_N_s": mean(s["TSFC_kg_per_N_s"], win),
             "cruise_Fn_N": mean(s["Fn_N"], win),
             "SM_HPC_mean_pct": mean(hpc),
@@ -316,6 +398,17 @@ def summarize(wp: Waypoints, t, h, results: dict, ctrl) -> dict:
             "limit_violations": limit_violations(results[c], ctrl),
             "chord_iterations_per_step": float(np.mean(np.asarray(results[c].records["iterations"]))),
         }
+        if levers is not None and c in levers:
+            lv = levers[c]
+            on = (wp.t_s >= t[win][0]) & (wp.t_s <= t[win][-1] + h[win][-1]) if win.any() else np.zeros(wp.t_s.size, bool)
+            largest = lambda v: float(v[on][np.argmax(np.abs(v[on]))]) if on.any() else 0.0  # noqa: E731
+            rec.update({
+                "cruise_gtf_lever_offset_deg": largest(lv["gtf_deg"]),
+                "cruise_tailfan_lever_offset_deg": largest(lv["tailfan_deg"]),
+                "lever_offsets_deg": {"t_s": wp.t_s.tolist(), "gtf": lv["gtf_deg"].tolist(),
+                                      "tailfan": lv["tailfan_deg"].tolist()},
+                "thrust_shortfall_max_pct": float(np.max(lv["thrust_shortfall_pct"])),
+            })
         if nom is not None:
             pct = lambda a, b: 100.0 * (a / b - 1.0)  # noqa: E731
             rec.update({
@@ -447,9 +540,9 @@ def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ct
         ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
     say("mission: three cases in one batched closed loop (compiles once, about a minute)")
     t0 = time.perf_counter()
-    t, h, results = fly_mission(system, ctrl, wp)
+    t, h, results, levers = fly_mission(system, ctrl, wp)
     wall = time.perf_counter() - t0
-    summary = summarize(wp, t, h, results, ctrl)
+    summary = summarize(wp, t, h, results, ctrl, levers)
     summary["profile"] = str(PROFILE_FILE.name if profile is None else profile)
     summary["wall_s"] = wall
     summary["paper"] = PAPER

@@ -2,7 +2,8 @@
 
 Stages (STAGES): the GTF layer's steady results (design point, the 726-point steady
 envelope new and end of life, the LP-extraction trend of Fig. 4); the controller design;
-the FAA takeoff (Fig. 12); the envelope study on the PWLM (Fig. 10, 11); the power split
+the FAA takeoff (Fig. 12); the detailed electrical model against the power flow on it
+(Fig. 13); the envelope study on the PWLM (Fig. 10, 11); the power split
 at cruise (Fig. 14); the 900 nmi mission (Fig. 15, 16). The front page puts our figure
 next to the paper's for every finding and lists what we assumed where the paper is
 silent; each study keeps its own page and data in a subfolder. The folder is written
@@ -34,7 +35,7 @@ from turboelectric.systems.operating import baseline_inputs
 from turboelectric.systems.parameters import HEALTH, GTFDesignInputs
 
 FT = 0.3048
-STAGES = ("steady", "controller", "takeoff", "envelope", "powersplit", "mission")
+STAGES = ("steady", "controller", "takeoff", "electrical", "envelope", "powersplit", "mission")
 EXTRACTION_SWEEP = {"alt_m": 35000 * FT, "mach": 0.78, "nfc_pct": 90.0}
 
 
@@ -172,15 +173,20 @@ ASSUMPTIONS = [
     ("envelope", "66 flight conditions, sea level to 40,000 ft, Mach 0 to 0.85, × 11 power settings 60-100 % Nfc "
                  "(the paper's Fig. 5 is not in its text)"),
     ("end of life", "health scalars of the order of C-MAPSS40k's end-of-life profile: compressors lose flow and "
-                    "efficiency (HPC 0.96 / 0.97), turbines lose efficiency and gain flow (HPT 1.02 / 0.975)"),
+                    "efficiency (HPC 0.96 / 0.97), turbines lose efficiency and gain flow (HPT 1.02 / 0.975); "
+                    "a worn compressor's surge line stays the new one's in corrected flow (T-MATS moves it with "
+                    "the flow scalar)"),
     ("tail fan", "BLI inlet recovery as a function of flight condition; motors 2.6 MW in all"),
-    ("electrical", "power flow with the paper's Table 2 efficiencies: machines 0.96, converters 0.98, cable 0.996"),
+    ("electrical", "power flow with the paper's Table 2 efficiencies: machines 0.96, converters 0.98, cable 0.996; "
+                   "the detailed model's machines, bridges, links and loop gains sized from the ratings by stated "
+                   "rules (electrical.machines, converters, drive_control, detailed)"),
     ("controller", "gains designed on the PWLM at 0.015 s; limits from the envelope (EGT raised 5 % after the "
                    "end-of-life takeoff, as the paper); VBV opened 10 % at idle; altitude idle raised where the "
                    "envelope's 60 % Nfc is not operable (LPC margin, EGT)"),
     ("cruise lever", "PLA 72° at cruise (about 89 % Nfc at 35,000 ft, M 0.78); the paper gives no cruise PLA"),
     ("mission", "the waypoint table data/mission_900nmi.csv (the paper's Fig. 15 is not in its text): taxi, "
-                "takeoff at 80°, climb at 77°, cruise at 72°, idle descent; flown on time, no aircraft drag model"),
+                "takeoff at 80°, climb at 77°, cruise at 72°, idle descent; flown on time, no aircraft drag model; "
+                "the deteriorated and optimized cases' levers trimmed to the nominal's steady thrust off the stops"),
 ]
 
 
@@ -201,6 +207,12 @@ def findings_rows(summary: dict) -> list[dict]:
             "few / 0")
         add("envelope (Fig. 11)", "minimum HPC SM below 10 %", f"{e['count_SM_HPC_below_10pct']} of {e['points']}",
             "about 5 of 726")
+    el = summary.get("electrical_compare")
+    if el:
+        for q, label in (("generator_power", "generator"), ("tailfan_required_power", "tail-fan required"),
+                         ("motor_power", "motor")):
+            add("electrical (Fig. 13)", f"{label} power, detailed vs power flow: max transient / steady [%]",
+                f"{el[q]['max_transient_diff_pct']:.2f} / {el[q]['steady_diff_pct']:+.2f}", "within 3 / 1")
     t = summary.get("takeoff")
     if t:
         m = t["cases"]["mixed"]
@@ -265,6 +277,7 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
     from turboelectric.api import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.writer import write_json  # noqa: PLC0415
+    from turboelectric.studies.electrical_compare import run_electrical_compare  # noqa: PLC0415
     from turboelectric.studies.envelope_response import run_envelope_study  # noqa: PLC0415
     from turboelectric.studies.mission import run_mission  # noqa: PLC0415
     from turboelectric.studies.powersplit import run_powersplit  # noqa: PLC0415
@@ -288,8 +301,10 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
             # Each stage compiles its own programs (hundreds of MB of code and embedded
             # tables each); held all at once they took a cold run to 7.1 GiB. A stage
             # hands on only small summaries, so dropping the compiled programs between
-            # stages costs only the few a later stage shares (the steady trim).
-            release_memory()
+            # stages costs only the few a later stage shares (the steady trim), except
+            # after the takeoff: the electrical comparison flies the same takeoff.
+            if not (name == "takeoff" and "electrical" in stages):
+                release_memory()
             timings[name] = time.perf_counter() - t0
             bar.update(task, advance=1)
             return result
@@ -299,20 +314,22 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
             summary["steady"], steady_sections = stage("steady", lambda: steady_stage(folder, health, say))
             summary["headline"] = summary["steady"]["headline"]
             sections += steady_sections
-        needs_ctrl = any(s in stages for s in ("takeoff", "envelope", "powersplit", "mission"))
+        needs_ctrl = any(s in stages for s in ("takeoff", "electrical", "envelope", "powersplit", "mission"))
         if system is None and needs_ctrl:
             system = default_system()
         if ctrl is None and needs_ctrl:
             ctrl = stage("controller", lambda: design_controller(system, egt_raise=EGT_RAISE, progress=say))
         studies = (("takeoff", "FAA takeoff transient (Fig. 12)",
                     lambda: run_takeoff(folder / "takeoff", system=system, ctrl=ctrl, progress=say)),
+                   ("electrical", "Detailed electrical model against the power flow (Fig. 13)",
+                    lambda: run_electrical_compare(folder / "electrical", system=system, ctrl=ctrl, progress=say)),
                    ("envelope", "Envelope study on the PWLM (Fig. 10, 11)",
                     lambda: run_envelope_study(folder / "envelope", system=system, ctrl=ctrl, progress=say)),
                    ("powersplit", "Power split at cruise (Fig. 14)",
                     lambda: run_powersplit(folder / "powersplit", system=system, ctrl=ctrl, progress=say)),
                    ("mission", "900 nmi mission (Fig. 15, 16)",
                     lambda: run_mission(folder / "mission", system=system, ctrl=ctrl, progress=say)))
-        keys = {"takeoff": "takeoff", "envelope": "envelope_response", "powersplit": "powersplit", "mission": "mission"}
+        keys = {"takeoff": "takeoff", "electrical": "electrical_compare", "envelope": "envelope_response", "powersplit": "powersplit", "mission": "mission"}
         for name, title, fn in studies:
             if name not in stages:
                 continue

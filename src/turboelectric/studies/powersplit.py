@@ -58,7 +58,7 @@ def case_setups(system):
     return {"nominal": (system, NEW_ENGINE), "end_of_life": (system, END_OF_LIFE), "machines_0.98": (better, NEW_ENGINE)}
 
 
-class _Point:
+class ScheduledPoint:
     """Solves STARC-ABL steady states at one flight condition on the schedules, warm-started."""
 
     def __init__(self, system, ctrl, alt_m, mach, health):
@@ -82,7 +82,7 @@ def _record(res, pla_tf, nc, nfc, gtf_pla):
             "thrust_ratio_tailfan": float(o.tailfan.Fn / o.Fn_total)}
 
 
-def thrust_matched(point: _Point, nc, Fn_target, nfc_guess):
+def thrust_matched(point: ScheduledPoint, nc, Fn_target, nfc_guess):
     """The GTF Nfc [%] at which the total net thrust is Fn_target with the tail fan at nc,
     by a secant from nfc_guess; returns the steady state, or None if it cannot be found."""
     a = nfc_guess
@@ -107,7 +107,7 @@ def sweep(system, ctrl, alt_m, mach, health, *, pla_deg=CRUISE_PLA_DEG, step_deg
     """The baseline record, the thrust-matched sweep (feasible points only) at one
     flight condition, and the baseline's Newton unknowns; the GTF lever of each point is
     the power management's inverse."""
-    point = _Point(system, ctrl, alt_m, mach, health)
+    point = ScheduledPoint(system, ctrl, alt_m, mach, health)
     nfc0 = float(gtf_nfc_command(ctrl.power, pla_deg, alt_m, mach))
     nc0 = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla_deg, alt_m, mach))
     base = point(nfc0, nc0)

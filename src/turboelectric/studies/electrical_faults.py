@@ -1,0 +1,201 @@
+"""Electrical faults on the detailed model at cruise demand (the paper's stated purpose for
+the detailed model, §V.B.2 and §VI).
+
+The operating point: 35,000 ft, M 0.78, PLA 72° (the mission's cruise) on the designed
+schedules, solved steady (studies.powersplit.ScheduledPoint); its low-spool speeds, the
+tail fan's speed and its absorbed torque hold the detailed model (electrical.detailed),
+which is settled there and then run through the event on string 1 at `at_s`:
+
+- generator-trip: GTF1's generator bridge is blocked (`gen_on` 0);
+- string-open: string 1's cable breaker opens (`connected` 0);
+- dc-short-limited: a short from string 1's rectifier link to ground through a current
+  limiter (SHORT_CURRENT_PU times the link's rated current at 1 kV), cleared after
+  CLEARING_S by opening the string's breaker and blocking its generator.
+
+The GTFs and the fan's inlet are held (open loop, as the comparison): this is the
+electrical system's response, the first seconds before the engines' controllers react.
+
+Reported: the healthy string's DC-link excursions (both ends, % of 1 kV), the motor torque
+dip (the least total motor torque after the event against before), the fan's power and
+speed after the event against before, the share of the motors' shaft power the healthy
+string carries, and the recovery time (after the event, the last time the fan's speed or
+the healthy link's voltage was more than RECOVERY_BAND away from its value at the end of
+the run, the new steady state: one string alone may not hold the fan's speed, and a
+derating drive holds its link a few percent under 1 kV).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from turboelectric.electrical.detailed import DetailedInputs, settle, simulate
+
+KINDS = ("generator-trip", "string-open", "dc-short-limited")
+SAMPLE_S = 1e-3
+AFTER_S = 6.0
+CLEARING_S = 5e-3
+SHORT_CURRENT_PU = 2.0
+RECOVERY_BAND = 0.01
+CRUISE = {"alt_ft": 35000.0, "mach": 0.78, "pla_deg": 72.0}
+
+
+def cruise_inputs(system, ctrl) -> DetailedInputs:
+    """The detailed model's drive at the cruise point (module notes), constant."""
+    from turboelectric.control.power_management import gtf_nfc_demand, tailfan_nc_command  # noqa: PLC0415
+    from turboelectric.studies.powersplit import ScheduledPoint  # noqa: PLC0415
+    from turboelectric.systems.envelope import FT  # noqa: PLC0415
+    from turboelectric.systems.parameters import NEW_ENGINE  # noqa: PLC0415
+
+    alt, mach, pla = CRUISE["alt_ft"] * FT, CRUISE["mach"], CRUISE["pla_deg"]
+    nfc = float(gtf_nfc_demand(ctrl.power, pla, alt, mach))
+    nc = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla, alt, mach))
+    o = ScheduledPoint(system, ctrl, alt, mach, NEW_ENGINE)(nfc, nc).outputs
+    N_tf = float(o.tailfan.N)
+    return DetailedInputs(omega_gen=jnp.asarray([float(o.gtf1.N_L), float(o.gtf2.N_L)]), omega_cmd=jnp.asarray(N_tf),
+                          omega_load=jnp.asarray(N_tf), T_load=jnp.asarray(float(o.tailfan.P_motors) / N_tf),
+                          gen_on=jnp.ones(2), connected=jnp.ones(2), fault_G=jnp.zeros(2))
+
+
+def fault_inputs(u: DetailedInputs, kind: str, at_s: float, dsys, duration_s: float):
+    """Time series of the drive on the SAMPLE_S grid with the event on string 1 at at_s."""
+    if kind not in KINDS:
+        raise ValueError(f"fault kind {kind!r} is not one of {', '.join(KINDS)}")
+    if not (0.0 < at_s < duration_s):
+        raise ValueError(f"fault time {at_s:g} s is not inside the run's 0..{duration_s:g} s")
+    t = np.arange(int(round(duration_s / SAMPLE_S)) + 1) * SAMPLE_S
+    n = t.size
+    series = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (n,) + jnp.shape(v)), u)
+    hit = t >= at_s - 1e-12
+    cleared = t >= at_s + CLEARING_S - 1e-12
+    gen_on = np.ones((n, 2))
+    connected = np.ones((n, 2))
+    fault_G = np.zeros((n, 2))
+    if kind == "generator-trip":
+        gen_on[hit, 0] = 0.0
+    elif kind == "string-open":
+        connected[hit, 0] = 0.0
+    else:
+        V = float(dsys.strings.voltage.V_ref[0])
+        I_rated = float(dsys.strings.motor.P_rated_W[0]) / V
+        fault_G[hit, 0] = SHORT_CURRENT_PU * I_rated / V
+        connected[cleared, 0] = 0.0
+        gen_on[cleared, 0] = 0.0
+    return t, DetailedInputs(omega_gen=series.omega_gen, omega_cmd=series.omega_cmd, omega_load=series.omega_load,
+                             T_load=series.T_load, gen_on=jnp.asarray(gen_on), connected=jnp.asarray(connected),
+                             fault_G=jnp.asarray(fault_G))
+
+
+@jax.jit
+def _run(dsys, u0, series):
+    x0 = settle(dsys, u0)
+    return simulate(dsys, x0, series, SAMPLE_S)
+
+
+def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration_s: float | None = None) -> dict:
+    """The event's response: (t, records, summary) with the summary of the module notes."""
+    from turboelectric.studies.electrical_compare import detailed_system  # noqa: PLC0415
+
+    dsys = detailed_system(system, ctrl) if dsys is None else dsys
+    duration_s = at_s + AFTER_S if duration_s is None else duration_s
+    u = cruise_inputs(system, ctrl)
+    t, series = fault_inputs(u, kind, at_s, dsys, duration_s)
+    _, rec = _run(dsys, u, series)
+    rec = {k: np.asarray(v) for k, v in rec.items()}
+    t = t[1:]
+    bad = [k for k, v in rec.items() if not np.all(np.isfinite(v))]
+    if bad:
+        raise FloatingPointError(f"fault {kind} at {at_s:g} s: the detailed model's {', '.join(bad)} went non-finite")
+    before = t < at_s
+    after = t >= at_s
+    tail = t >= t[-1] - 0.25
+    V_nom = float(dsys.strings.voltage.V_ref[1])
+    healthy_V = np.concatenate([rec["V_r"][after, 1], rec["V_i"][after, 1]])
+    T_total = rec["T_m"].sum(axis=1)
+    P_shaft = rec["P_motor_shaft"]
+    w_end = float(np.mean(rec["omega"][tail]))
+    V_end = float(np.mean(rec["V_i"][tail, 1]))
+    off = (np.abs(rec["omega"] - w_end) > RECOVERY_BAND * w_end) | (np.abs(rec["V_i"][:, 1] - V_end) > RECOVERY_BAND * V_end)
+    late = np.flatnonzero(off & after)
+    summary = {
+        "kind": kind, "at_s": at_s, "string": 1,
+        "healthy_bus_V_min": float(healthy_V.min()), "healthy_bus_V_max": float(healthy_V.max()),
+        "healthy_bus_excursion_pct": [100.0 * (float(healthy_V.min()) / V_nom - 1.0),
+                                      100.0 * (float(healthy_V.max()) / V_nom - 1.0)],
+        "motor_torque_dip_pct": 100.0 * (float(T_total[after].min()) / float(np.mean(T_total[before])) - 1.0),
+        "fan_power_kept_pct": 100.0 * float(np.mean(rec["P_fan"][tail])) / float(np.mean(rec["P_fan"][before])),
+        "fan_speed_kept_pct": 100.0 * w_end / float(np.mean(rec["omega"][before])),
+        "healthy_string_share_pct": 100.0 * float(np.mean(P_shaft[tail, 1])) / float(np.mean(P_shaft[tail].sum(axis=1))),
+        "recovery_s": float(t[late[-1]] - at_s + SAMPLE_S) if late.size else 0.0,
+        "fan_power_before_W": float(np.mean(rec["P_fan"][before])),
+        "healthy_bus_final_V": V_end,
+    }
+    return {"t": t, "records": rec, "summary": summary}
+
+
+def _figure(folder: Path, r: dict) -> str:
+    from turboelectric.report.figures import plt, save  # noqa: PLC0415
+
+    t, rec, s = r["t"], r["records"], r["summary"]
+    fig, axes = plt.subplots(4, 1, figsize=(8.0, 8.5), sharex=True)
+    for k, lab in ((0, "string 1"), (1, "string 2")):
+        axes[0].plot(t, rec["V_r"][:, k], label=f"{lab}, rectifier end")
+        axes[0].plot(t, rec["V_i"][:, k], "--", label=f"{lab}, inverter end")
+        axes[1].plot(t, rec["T_m"][:, k], label=f"motor {k + 1}")
+        axes[2].plot(t, rec["P_gen_shaft"][:, k] / 1e6, label=f"generator {k + 1}")
+    axes[0].set_ylabel("DC link [V]")
+    axes[1].set_ylabel("motor torque [N·m]")
+    axes[2].set_ylabel("generator power [MW]")
+    axes[3].plot(t, rec["P_fan"] / 1e6, "k-")
+    axes[3].set_ylabel("fan power [MW]")
+    for ax in axes:
+        ax.axvline(s["at_s"], color="tab:red", lw=0.7)
+        ax.grid(alpha=0.3)
+    for ax in axes[:3]:
+        ax.legend(fontsize=7)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"{s['kind']} on string 1 at {s['at_s']:g} s, cruise demand")
+    fig.tight_layout()
+    save(fig, folder / "fault.png")
+    return "fault.png"
+
+
+def run_fault_study(out: Path, kind: str, at_s: float = 0.5, *, system=None, ctrl=None, progress=None) -> dict:
+    """One event into `out` (atomically): figure, records (CSV), summary.json, index.html."""
+    import csv  # noqa: PLC0415
+
+    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.control.design import design_controller  # noqa: PLC0415
+    from turboelectric.report.html import write_report  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
+    from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
+
+    if kind not in KINDS:
+        raise ValueError(f"fault kind {kind!r} is not one of {', '.join(KINDS)}")
+    if not (0.0 < at_s <= 10.0):
+        raise ValueError(f"fault time {at_s:g} s is outside 0..10 s (the cruise point is settled first)")
+    say = progress or (lambda s: None)
+    system = default_system() if system is None else system
+    if ctrl is None:
+        ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
+    say(f"fault: {kind} at {at_s:g} s on the detailed model")
+    r = run_fault(system, ctrl, kind, at_s)
+    with atomic_folder(Path(out)) as tmp:
+        fig = _figure(tmp, r)
+        rec = r["records"]
+        with open(tmp / "fault.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            names = ["t_s"] + [f"{k}_{i + 1}" for k in ("V_r", "V_i", "T_m", "P_gen_shaft", "P_motor_shaft")
+                               for i in range(2)] + ["omega", "P_fan"]
+            w.writerow(names)
+            cols = [r["t"]] + [rec[k][:, i] for k in ("V_r", "V_i", "T_m", "P_gen_shaft", "P_motor_shaft")
+                               for i in range(2)] + [rec["omega"], rec["P_fan"]]
+            w.writerows(np.column_stack(cols).tolist())
+        rows = [{"quantity": k, "value": v} for k, v in r["summary"].items() if not isinstance(v, (list, dict))]
+        write_report(tmp, f"Electrical fault: {kind} (detailed model, cruise demand)",
+                     [{"title": "Response", "figures": [fig], "tables": [rows]}])
+        write_json(tmp / "summary.json", r["summary"])
+    return r["summary"]
