@@ -52,6 +52,15 @@ def test_steady_state_satisfies_the_voltage_equations_and_the_torque_formula(mac
         T_analytic = 1.5 * m.pole_pairs * (m.psi_pm * i_q + (m.L_d - m.L_q) * i_d * i_q)
         assert float(electromagnetic_torque(m, i_d, i_q)) == pytest.approx(T_analytic, rel=1e-12)
         assert T_made == pytest.approx(T, rel=1e-9)  # within base speed every demand is met
+        # power balance of the machine and of its bridge at this steady state
+        pb = {k: float(v) for k, v in power_balance(m, i_d, i_q, v_d, v_q, w).items()}
+        assert pb["P_elec"] == pytest.approx(pb["P_copper"] + pb["P_friction"] + pb["P_shaft"],
+                                             rel=1e-6, abs=1e-6 * m.P_rated_W)
+        b = size_bridge(m.I_max / 1.3)
+        P_cond, P_sw = (float(x) for x in bridge_losses(b, v_d, v_q, i_d, i_q, V_DC))
+        P_dc = float(dc_current(b, v_d, v_q, i_d, i_q, V_DC)) * V_DC
+        assert P_dc == pytest.approx(pb["P_elec"] + P_cond + P_sw, rel=1e-6, abs=1e-6 * m.P_rated_W)
+        assert P_cond > 0.0 and P_sw > 0.0
 
 
 def test_dynamic_model_settles_to_the_analytic_steady_state(machine):
