@@ -155,9 +155,12 @@ DIFFERENCES = (
     "The detailed model's efficiencies come from its losses, so they equal Table 2's constants only near rating: "
     "copper loss goes with the square of current, bridge losses with current, friction with speed. At idle the "
     "fixed losses weigh more and the detailed chain is less efficient than the power flow's; near full power it is "
-    "slightly more efficient (machines 0.960, bridges 0.982 at rating against 0.96 and 0.98). In the transient the "
-    "detailed model's power lags the power flow's by its loops: the tail fan's speed loop (a few tens of rad/s) "
-    "and the DC-link voltage loops.")
+    "slightly more efficient (machines 0.960, bridges 0.982 at rating against 0.96 and 0.98). The generator's "
+    "efficiency at a given power also rises with its speed (less current for the same power): its difference "
+    "peaks where the tail fan reaches its torque limit (2.2 s) with the low spool still at 5,100 rpm, and falls "
+    "to its steady value as the spool runs up to 7,300 rpm. The tail fan's required power agrees by construction: "
+    "the detailed shaft carries the transient's fan load and its speed loop tracks the transient's speed. The "
+    "loops' own lags (speed loop, DC-link voltage loops) cost under 0.6 %.")
 
 
 def run_electrical_compare(out: Path, *, system=None, ctrl=None, progress=None) -> dict:
