@@ -152,7 +152,7 @@ def test_detailed_electrical_model_agrees_with_the_power_flow_on_the_takeoff(pap
 def test_generator_trip_at_cruise_leaves_the_fan_over_half_its_power(system, ctrl):
     from turboelectric.studies.electrical_faults import run_fault
 
-    r = run_fault(system, ctrl, "generator-trip", 0.3, duration_s=1.5)
+    r = run_fault(system, ctrl, "generator-trip", 0.3, duration_s=3.0)
     s = r["summary"]
     assert s["fan_power_kept_pct"] >= 50.0
     lo, hi = s["healthy_bus_excursion_pct"]
@@ -164,3 +164,7 @@ def test_generator_trip_at_cruise_leaves_the_fan_over_half_its_power(system, ctr
     late = t > t[-1] - 0.2
     assert np.all(rec["P_gen_shaft"][late, 1] > rec["P_motor_shaft"][late, 1])
     assert all(np.all(np.isfinite(v)) for v in rec.values())
+    # a limited DC short, cleared by opening the string: the faulted link discharges to nothing
+    # (below the float range within 3 s) and everything stays finite; the healthy side as above
+    short = run_fault(system, ctrl, "dc-short-limited", 0.3, duration_s=3.0)["summary"]
+    assert short["fan_power_kept_pct"] >= 50.0 and short["healthy_bus_excursion_pct"][0] >= -10.0

@@ -110,4 +110,6 @@ def dc_current(b: BridgeParams, v_d, v_q, i_d, i_q, V_dc):
     """DC-side current [A] into the bridge (positive: the link feeds the AC side), from the
     power balance of the module notes."""
     P_cond, P_sw = bridge_losses(b, v_d, v_q, i_d, i_q, V_dc)
-    return (1.5 * (v_d * i_d + v_q * i_q) + P_cond + P_sw) / V_dc
+    # a discharged link (a short upstream) leaves the bridge nothing to switch: below 1 V the
+    # current is that of a 1 V link, so it stays finite where the caller blocks the bridge
+    return (1.5 * (v_d * i_d + v_q * i_q) + P_cond + P_sw) / jnp.maximum(V_dc, 1.0)

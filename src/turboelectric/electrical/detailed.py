@@ -233,7 +233,7 @@ def signals(sys: DetailedSystem, x: DetailedState, u: DetailedInputs) -> dict:
     vgq_cmd, dxg_q = _pi_voltage(s.gen_current.Kp_q, s.gen_current.Ki_q, iqg_ref - x.i_qg, x.xg_q, ffq_g)
     vgd, vgq, g_lim = limit_voltage(vgd_cmd, vgq_cmd, x.V_r)
     T_g = jax.vmap(electromagnetic_torque)(s.generator, x.i_dg, x.i_qg)
-    i_rect = -jax.vmap(dc_current)(s.gen_bridge, vgd, vgq, x.i_dg, x.i_qg, x.V_r) * u.gen_on
+    i_rect = jnp.where(u.gen_on > 0.5, -jax.vmap(dc_current)(s.gen_bridge, vgd, vgq, x.i_dg, x.i_qg, x.V_r), 0.0)
     fric_g = jax.vmap(friction_torque)(s.generator, u.omega_gen)
     fric_m = jax.vmap(friction_torque, in_axes=(0, None))(s.motor, x.omega)
     T_fan = fan_torque(u, x.omega)
