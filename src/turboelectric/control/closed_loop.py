@@ -27,7 +27,7 @@ from turboelectric.control.fadec import GTFLimits, GTFLoopGains, GTFSensed, Tail
 from turboelectric.control.gain_design import FADECTable, GainTable, scheduled_fadec, scheduled_tailfan_gains
 from turboelectric.gas.atmosphere import P0, isa
 from turboelectric.control.power_management import PowerManagement, gtf_nfc_command, gtf_nfc_demand  # noqa: F401
-from turboelectric.control.schedules import Schedules, schedule_at
+from turboelectric.control.schedules import Schedules, schedule_at, scheduled_starc_inputs
 from turboelectric.solvers.pwlm import PWLM
 from turboelectric.solvers.scan import packed_scan
 from turboelectric.solvers.transient import StepCarry, first_failure, initial_carry, make_step
@@ -256,7 +256,6 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
     PLA: (LoopState, base STARCInputs, the STARC steady state). Eager (runs the system
     Newton)."""
     from turboelectric.solvers.starc_steady import solve_starc_steady  # noqa: PLC0415 (solvers → control ok)
-    from turboelectric.systems.operating import baseline_starc_inputs  # noqa: PLC0415
 
     r = _row(profile, 0)
     alt, mach = r["alt_m"], r["mach"]
@@ -267,12 +266,8 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
     from turboelectric.solvers.starc_steady import STARCSteadyError  # noqa: PLC0415
 
     def solve(level, tf_nc, z0=None):
-        sc = schedule_at(ctrl.schedules, alt, mach, level)
-        base = baseline_starc_inputs(alt, mach, level, r["dT_isa"], health1=health[0], health2=health[1],
-                                     connected=r["connected"], tailfan_VAFN=sc.tailfan_VAFN,
-                                     P_LP_ext_guess=sc.P_LP_ext_W)
-        base = dataclasses.replace(base, gtf1=dataclasses.replace(base.gtf1, VBV=sc.VBV, VAFN=sc.VAFN),
-                                   gtf2=dataclasses.replace(base.gtf2, VBV=sc.VBV, VAFN=sc.VAFN))
+        base = scheduled_starc_inputs(ctrl.schedules, alt, mach, level, r["dT_isa"], health1=health[0],
+                                      health2=health[1], connected=r["connected"])
         return solve_starc_steady(system, base, gtf_nfc_pct=[float(level), float(level)], tf_nc_pct=float(tf_nc),
                                   z0=z0)
 

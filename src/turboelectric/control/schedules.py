@@ -81,6 +81,7 @@ corner_weights`), edges held; it is traceable (jit, vmap, grad).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tempfile
 import warnings
@@ -98,7 +99,7 @@ from turboelectric.solvers.steady import SteadyResult
 from turboelectric.solvers.tailfan_steady import TailFanSteady, solve_tailfan
 from turboelectric.systems.envelope import FT, corner_weights, envelope_points, grid_axes, to_grid
 from turboelectric.systems.gtf import GTFDesign
-from turboelectric.systems.operating import baseline_VBV
+from turboelectric.systems.operating import baseline_VBV, baseline_starc_inputs
 from turboelectric.systems.parameters import HP, NEW_ENGINE, RANKINE, RPM, VBV_MAX, GTFDesignInputs, GTFHealth
 from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs
 from turboelectric.systems.tailfan_parameters import VAFN_RANGE as TAILFAN_VAFN_RANGE
@@ -454,6 +455,18 @@ def schedule_at(sched: Schedules, alt_m, mach, nfc_pct) -> ScheduledValues:
     idx, w = corner_weights(sched.alt_m, sched.mach, sched.nfc_pct, alt_m, mach, nfc_pct)
     pick = lambda table: jnp.dot(w, table[idx[:, 0], idx[:, 1], idx[:, 2]])  # noqa: E731
     return ScheduledValues(**{name: pick(getattr(sched, name)) for name in TABLES})
+
+
+def scheduled_starc_inputs(sched: Schedules, alt_m, mach, nfc_pct, dT_isa=0.0, health1: GTFHealth = NEW_ENGINE,
+                           health2: GTFHealth = NEW_ENGINE, connected=(1.0, 1.0)):
+    """STARCInputs with both GTFs at nfc_pct [%] on the schedules: their VBV and VAFN, the
+    tail fan's nozzle, and the scheduled extraction as the network's first guess.
+    Traceable."""
+    sc = schedule_at(sched, alt_m, mach, nfc_pct)
+    base = baseline_starc_inputs(alt_m, mach, nfc_pct, dT_isa, health1=health1, health2=health2, connected=connected,
+                                 tailfan_VAFN=sc.tailfan_VAFN, P_LP_ext_guess=sc.P_LP_ext_W)
+    return dataclasses.replace(base, gtf1=dataclasses.replace(base.gtf1, VBV=sc.VBV, VAFN=sc.VAFN),
+                               gtf2=dataclasses.replace(base.gtf2, VBV=sc.VBV, VAFN=sc.VAFN))
 
 
 def schedule_table(sched: Schedules) -> list[dict]:

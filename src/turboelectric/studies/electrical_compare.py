@@ -23,6 +23,7 @@ the power flow's by the loops' dynamics (speed loop, DC-link voltage loop).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -56,12 +57,11 @@ def detailed_system(system, ctrl) -> DetailedSystem:
     motor_rpm = float(lim.P_max / lim.torque_max) / RPM
     J_motor = 0.5 * float(tf.inertia_motors)
     J_fan = float(tf.inertia) - float(tf.inertia_motors)
-    args = (GENERATOR_RATED_W, GTFDesignInputs().N_L_rpm, MOTOR_RATED_W, motor_rpm, J_fan)
-    probe = starc_abl_detailed(*args, 1.0, 1.0, motor_J=J_motor)
-    s = probe.strings
-    T_peak = float(jnp.sum(1.5 * s.motor.pole_pairs * s.motor.psi_pm * s.motor.I_max))
-    slope = T_peak / float(probe.J_shaft)
-    return starc_abl_detailed(*args, slope, slope, motor_J=J_motor)
+    d = starc_abl_detailed(GENERATOR_RATED_W, GTFDesignInputs().N_L_rpm, MOTOR_RATED_W, motor_rpm, J_fan, 1.0, 1.0,
+                           motor_J=J_motor)
+    m = d.strings.motor
+    slope = float(jnp.sum(1.5 * m.pole_pairs * m.psi_pm * m.I_max)) / float(d.J_shaft)
+    return dataclasses.replace(d, speed=dataclasses.replace(d.speed, accel_max=slope, decel_max=slope))
 
 
 def fan_torque_of(system, result) -> np.ndarray:
@@ -107,13 +107,13 @@ def compare(system, ctrl, result, dsys: DetailedSystem | None = None) -> dict:
     eta_motor = float(system.string.motor.eff)
     t = np.asarray(result.t)[1:]
     N_tf = tf[:, tcol["N"]]
-    flow = {"generator_power": g[:, 0, col["P_LP_ext"]], "tailfan_required_power": fan_torque_of(system, result)[1:] * N_tf,
+    flow = {"generator_power": g[:, 0, col["P_LP_ext"]], "tailfan_required_power": np.asarray(u.T_load)[1:] * N_tf,
             "motor_power": 0.5 * tf[:, tcol["P_motors"]] / eta_motor}
     detail = {"generator_power": np.asarray(rec["P_gen_shaft"])[:, 0], "tailfan_required_power": np.asarray(rec["P_fan"]),
               "motor_power": np.asarray(rec["P_motor_elec"])[:, 0]}
-    for k, v in {**{f"detailed_{q}": detail[q] for q in QUANTITIES}}.items():
+    for q, v in detail.items():
         if not np.all(np.isfinite(v)):
-            raise FloatingPointError(f"electrical comparison: the detailed model's {k} is not finite "
+            raise FloatingPointError(f"electrical comparison: the detailed model's {q} is not finite "
                                      f"(first at t = {t[~np.isfinite(v)][0]:.3f} s)")
     diff = {q: 100.0 * (detail[q] / flow[q] - 1.0) for q in QUANTITIES}
     after = t >= STEP_TIME_S

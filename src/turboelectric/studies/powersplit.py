@@ -36,13 +36,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command, tailfan_nc_command
-from turboelectric.control.schedules import schedule_at
+from turboelectric.control.schedules import scheduled_starc_inputs
 from turboelectric.electrical.network import StringParams
 from turboelectric.solvers.newton import NewtonStatus, newton_solve
 from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady, system_residual, unpack_unknowns
 from turboelectric.systems.starc_abl import evaluate_starc
 from turboelectric.systems.envelope import FT
-from turboelectric.systems.operating import baseline_starc_inputs
 from turboelectric.systems.parameters import END_OF_LIFE, HP, NEW_ENGINE
 
 CRUISE_PLA_DEG = 72.0
@@ -150,11 +149,7 @@ def optimum(baseline, rows):
 def _constrained_inputs(system, ctrl, alt_m, mach, health, nfc):
     """Both GTFs at Nfc on the schedules (VBV, VAFN, the tail-fan nozzle, the extraction
     as the network's first guess). Traceable."""
-    sc = schedule_at(ctrl.schedules, alt_m, mach, nfc)
-    base = baseline_starc_inputs(alt_m, mach, nfc, health1=health, health2=health, tailfan_VAFN=sc.tailfan_VAFN,
-                                 P_LP_ext_guess=sc.P_LP_ext_W)
-    return dataclasses.replace(base, gtf1=dataclasses.replace(base.gtf1, VBV=sc.VBV, VAFN=sc.VAFN),
-                               gtf2=dataclasses.replace(base.gtf2, VBV=sc.VBV, VAFN=sc.VAFN))
+    return scheduled_starc_inputs(ctrl.schedules, alt_m, mach, nfc, health1=health, health2=health)
 
 
 def _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, pla_tf):
