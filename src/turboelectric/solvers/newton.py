@@ -31,61 +31,79 @@ class NewtonStatus(IntEnum):
 @dataclass(frozen=True)
 class NewtonResult:
     """x solution [-]; residual at x [-]; residual_norm its 2-norm [-]; iterations used;
-    status a `NewtonStatus` code (0 converged)."""
+    status a `NewtonStatus` code (0 converged); aux what a has_aux residual returned
+    beside the residual at x (None otherwise)."""
 
     x: jax.Array
     residual: jax.Array
     residual_norm: jax.Array
     iterations: jax.Array
     status: jax.Array
+    aux: object = None
 
 
-def newton_solve(fn, x0, *, tol=1e-10, max_iter=60, max_step=0.25, max_backtracks=8) -> NewtonResult:
+def newton_solve(fn, x0, *, tol=1e-10, max_iter=60, max_step=0.25, max_backtracks=8, has_aux=False) -> NewtonResult:
     """Solve fn(x) = 0 for a square, scaled system (unknowns and residuals of order one).
 
     tol       converged when max |fn(x)| < tol
     max_step  largest change of any unknown in one step; Newton steps are shortened to it
     max_backtracks  step halvings allowed when the residual norm grows or turns non-finite
+    has_aux   fn returns (r, aux); the aux at the solution comes back in `result.aux`, so a
+              caller needs no extra model evaluation for its outputs
     """
     x0 = jnp.asarray(x0, dtype=float)
-    jac = jax.jacfwd(fn)
+    fn_aux = fn if has_aux else (lambda x: (fn(x), None))
+
+    def evaluate(x):
+        # The model has this one call site: value, aux and Jacobian come from one
+        # forward-mode pass, and full steps and backtracks alike go through it. Separate
+        # sites for the start, the Jacobian, the full step and the halvings put five copies
+        # of the model into the compiled program and tripled its compile time.
+        def value_twice(x):
+            r, aux = fn_aux(x)
+            return r, (r, aux)
+
+        J, (r, aux) = jax.jacfwd(value_twice, has_aux=True)(x)
+        return r, aux, J
 
     def norm(r):
         n = jnp.linalg.norm(r)
         return jnp.where(jnp.isfinite(n), n, jnp.inf)
 
-    def not_done(state):
-        x, r, k = state
-        return (jnp.max(jnp.abs(r)) >= tol) & (k < max_iter) & jnp.all(jnp.isfinite(r))
-
-    def iterate(state):
-        x, r, k = state
-        dx = jnp.linalg.solve(jac(x), -r)
+    def newton_step(r, J):
+        dx = jnp.linalg.solve(J, -r)
         dx = jnp.where(jnp.isfinite(dx), dx, 0.0)
-        dx = dx * jnp.minimum(1.0, max_step / (jnp.max(jnp.abs(dx)) + 1e-300))
-        r_norm = norm(r)
+        return dx * jnp.minimum(1.0, max_step / (jnp.max(jnp.abs(dx)) + 1e-300))
 
-        def shorter(s):
-            alpha, _, _, i = s
-            alpha = 0.5 * alpha
-            r_try = fn(x + alpha * dx)
-            return alpha, r_try, norm(r_try), i + 1
+    def not_done(s):
+        _, r, _, _, _, _, _, k, _, started = s
+        return ~started | ((jnp.max(jnp.abs(r)) >= tol) & (k < max_iter) & jnp.all(jnp.isfinite(r)))
 
-        def worse(s):
-            _, _, n_try, i = s
-            return (n_try >= r_norm) & (i < max_backtracks)
+    def trial(s):
+        # One evaluation per pass, at x + alpha·dx: a point that lowers the residual norm
+        # (or the last halving allowed, or the start) is accepted and sets the next Newton
+        # step; otherwise the step is halved and tried again.
+        x, r, aux, J, dx, alpha, r_norm, k, i, started = s
+        x_try = x + alpha * dx
+        r_try, aux_try, J_try = evaluate(x_try)
+        n_try = norm(r_try)
+        accept = (n_try < r_norm) | (i >= max_backtracks) | ~started
+        pick = lambda new, old: jnp.where(accept, new, old)  # noqa: E731
+        return (pick(x_try, x), pick(r_try, r), jax.tree_util.tree_map(pick, aux_try, aux), pick(J_try, J),
+                pick(newton_step(r_try, J_try), dx), jnp.where(accept, 1.0, 0.5 * alpha), pick(n_try, r_norm),
+                k + (accept & started).astype(k.dtype), jnp.where(accept, 0, i + 1), jnp.asarray(True))
 
-        r_full = fn(x + dx)
-        alpha, r_new, _, _ = jax.lax.while_loop(worse, shorter, (1.0, r_full, norm(r_full), 0))
-        return x + alpha * dx, r_new, k + 1
-
-    r0 = fn(x0)
-    x, r, k = jax.lax.while_loop(not_done, iterate, (x0, r0, jnp.asarray(0)))
+    r_shape, aux_shape = jax.eval_shape(fn_aux, x0)
+    zeros = lambda a: jnp.zeros(a.shape, a.dtype)  # noqa: E731
+    start = (x0, zeros(r_shape), jax.tree_util.tree_map(zeros, aux_shape),
+             jnp.zeros((r_shape.shape[0], x0.shape[0]), float), jnp.zeros_like(x0), jnp.asarray(1.0), jnp.asarray(jnp.inf),
+             jnp.asarray(0), jnp.asarray(0), jnp.asarray(False))
+    x, r, aux, *_, k, _, _ = jax.lax.while_loop(not_done, trial, start)
     converged = jnp.max(jnp.abs(r)) < tol
     finite = jnp.all(jnp.isfinite(r))
     status = jnp.where(converged, NewtonStatus.CONVERGED,
                        jnp.where(finite, NewtonStatus.MAX_ITERATIONS, NewtonStatus.NONFINITE))
-    return NewtonResult(x=x, residual=r, residual_norm=jnp.linalg.norm(r), iterations=k, status=status)
+    return NewtonResult(x=x, residual=r, residual_norm=jnp.linalg.norm(r), iterations=k, status=status, aux=aux)
 
 
 def failed_points(status, residual_norm, tol):

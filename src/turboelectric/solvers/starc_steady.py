@@ -73,6 +73,12 @@ def unpack_unknowns(design: STARCDesign, inputs: STARCInputs, z, gtf_target: boo
 def system_residual(design, inputs, z, gtf_nfc, tf_target, tf_value, share):
     """The system Newton's residual (module notes); traceable, for callers that add
     equations of their own (the power split's thrust constraint)."""
+    return system_residual_and_state(design, inputs, z, gtf_nfc, tf_target, tf_value, share)[0]
+
+
+def system_residual_and_state(design, inputs, z, gtf_nfc, tf_target, tf_value, share):
+    """The residual and, as an aux for the Newton, what a solution reports: (r, (inputs
+    with the solved fuel flows and torques, spool speeds [rad/s], STARCOutputs))."""
     inputs, x, s = unpack_unknowns(design, inputs, z, gtf_nfc is not None, tf_target, share)
     r, ds, out = evaluate_starc(design, inputs, x, s)
     g, t, I = design.gtf, design.tailfan, design.inertias
@@ -86,17 +92,16 @@ def system_residual(design, inputs, z, gtf_nfc, tf_target, tf_value, share):
         parts.append(jnp.atleast_1d((out.tailfan.P_motors - tf_value) / t.P_des))
     elif tf_target == "nc_pct":
         parts.append(jnp.atleast_1d((out.tailfan.Nc_pct - tf_value) / 100.0))
-    return jnp.concatenate(parts)
+    return jnp.concatenate(parts), (inputs, s, out)
 
 
 @partial(jax.jit, static_argnames=("gtf_target", "tf_target"))
 def _solve(design, inputs, z0, gtf_nfc, tf_value, share, *, gtf_target, tf_target):
     nfc = gtf_nfc if gtf_target else None
-    res = newton_solve(lambda z: system_residual(design, inputs, z, nfc, tf_target, tf_value, share), z0, tol=1e-10,
-                       max_iter=80)
-    used, x, s = unpack_unknowns(design, inputs, res.x, gtf_target, tf_target, share)
-    _, _, out = evaluate_starc(design, used, x, s)
-    return STARCSteady(newton=res, inputs=used, states=s, outputs=out)
+    res = newton_solve(lambda z: system_residual_and_state(design, inputs, z, nfc, tf_target, tf_value, share), z0,
+                       tol=1e-10, max_iter=80, has_aux=True)
+    used, s, out = res.aux
+    return STARCSteady(newton=dataclasses.replace(res, aux=None), inputs=used, states=s, outputs=out)
 
 
 def initial_guess(design: STARCDesign, inputs: STARCInputs, gtf_nfc=None, gtf_target=True, tf_target="power"):

@@ -52,7 +52,7 @@ def _residual(design, inputs, x, nfc_target):
     r = [r_flow, jnp.stack([torques[0] / design.torque_L_des, torques[1] / design.torque_H_des])]
     if nfc_target is not None:
         r.append(jnp.atleast_1d((out.Nfc_pct - nfc_target) / 100.0))
-    return jnp.concatenate(r)
+    return jnp.concatenate(r), (inputs, out)
 
 
 def initial_guess(design: GTFDesign, with_fuel: bool) -> jax.Array:
@@ -70,10 +70,10 @@ def solve_point(design: GTFDesign, inputs: GTFInputs, nfc_target=None, x0=None, 
     """
     if x0 is None:
         x0 = initial_guess(design, nfc_target is not None)
-    res = newton_solve(lambda x: _residual(design, inputs, x, nfc_target), x0, tol=tol, max_iter=max_iter)
-    used, x_flow, N_L, N_H = _physical(design, inputs, res.x, nfc_target)
-    _, _, out = evaluate(design, used, x_flow, N_L, N_H)
-    return SteadyResult(newton=res, inputs=used, outputs=out)
+    res = newton_solve(lambda x: _residual(design, inputs, x, nfc_target), x0, tol=tol, max_iter=max_iter,
+                       has_aux=True)
+    used, out = res.aux
+    return SteadyResult(newton=dataclasses.replace(res, aux=None), inputs=used, outputs=out)
 
 
 _solve_fuel = jax.jit(lambda d, i, x0: solve_point(d, i, None, x0))

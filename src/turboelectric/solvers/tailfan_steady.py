@@ -62,7 +62,7 @@ def _solve_point(design, inputs, target, x0, mode, tol, max_iter):
             r, _, out = evaluate_tailfan(design, inputs, x[:2], speed(x))
             # net torque with the motors delivering `target` watts at this speed
             torque = (target - out.P_fan) / speed(x)
-            return jnp.concatenate([r, jnp.atleast_1d(torque / design.torque_des)])
+            return jnp.concatenate([r, jnp.atleast_1d(torque / design.torque_des)]), out.P_fan
     else:
         N = target if mode == "speed" else target / 100.0 * design.Nc_des * jnp.sqrt(Tt2 / T_STD)
 
@@ -70,15 +70,17 @@ def _solve_point(design, inputs, target, x0, mode, tol, max_iter):
             return N
 
         def residual(x):
-            return evaluate_tailfan(design, inputs, x, N)[0]
+            r, _, out = evaluate_tailfan(design, inputs, x, N)
+            return r, out.P_fan
 
-    res = newton_solve(residual, x0, tol=tol, max_iter=max_iter)
+    res = newton_solve(residual, x0, tol=tol, max_iter=max_iter, has_aux=True)
     N = speed(res.x)
-    _, _, out = evaluate_tailfan(design, inputs, res.x[:2], N)
-    half = 0.5 * out.P_fan / N
+    # The motors' torques do not enter the flow residuals: the fan's power at the solution
+    # sets them, and one evaluation with them in place gives the outputs.
+    half = 0.5 * res.aux / N
     used = dataclasses.replace(inputs, tau_motor_1=half, tau_motor_2=half)
     _, _, out = evaluate_tailfan(design, used, res.x[:2], N)
-    return TailFanSteady(newton=res, inputs=used, outputs=out)
+    return TailFanSteady(newton=dataclasses.replace(res, aux=None), inputs=used, outputs=out)
 
 
 def _initial_guess(design, inputs, target, mode):

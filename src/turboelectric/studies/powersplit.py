@@ -39,8 +39,7 @@ from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gt
 from turboelectric.control.schedules import scheduled_starc_inputs
 from turboelectric.electrical.network import StringParams
 from turboelectric.solvers.newton import NewtonStatus, newton_solve
-from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady, system_residual, unpack_unknowns
-from turboelectric.systems.starc_abl import evaluate_starc
+from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady, system_residual_and_state
 from turboelectric.systems.envelope import FT
 from turboelectric.systems.parameters import END_OF_LIFE, HP, NEW_ENGINE
 
@@ -160,28 +159,29 @@ def _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, pla_tf)
     inputs = _constrained_inputs(system, ctrl, alt_m, mach, health, nfc)
     share = inputs.connected / jnp.sum(inputs.connected)
     z = w[:-1]
-    r = system_residual(system, inputs, z, jnp.stack([nfc, nfc]), "nc_pct", nc, share)
-    used, x, s = unpack_unknowns(system, inputs, z, True, "nc_pct", share)
-    out = evaluate_starc(system, used, x, s)[2]
+    r, (_, _, out) = system_residual_and_state(system, inputs, z, jnp.stack([nfc, nfc]), "nc_pct", nc, share)
     return jnp.concatenate([r, jnp.atleast_1d(out.Fn_total / Fn_target - 1.0)]), out
 
 
 @jax.jit
 def _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, w0, pla_tf):
-    def R(w, p):
-        return _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, p)[0]
-
-    res = newton_solve(lambda w: R(w, pla_tf), w0, tol=1e-11, max_iter=60)
+    res = newton_solve(lambda w: _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, pla_tf)[0], w0,
+                       tol=1e-11, max_iter=60)
     w = res.x
+    n = w.shape[0]
 
-    def tsfc(w, p):
-        return _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, p)[1].TSFC
+    def residual_and_tsfc(v):
+        r, out = _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, v[:n], v[n])
+        return jnp.concatenate([r, jnp.atleast_1d(out.TSFC)])
 
-    J = jax.jacfwd(R, argnums=0)(w, pla_tf)
-    dR_dp = jax.jacfwd(R, argnums=1)(w, pla_tf)
+    # Every sensitivity the implicit-function gradient needs (dR/dw, dR/dp, dTSFC/dw,
+    # dTSFC/dp) from one forward-mode pass over (w, p): one more copy of the model in the
+    # compiled program instead of two Jacobians and a reverse-mode gradient.
+    v = jnp.concatenate([w, jnp.atleast_1d(pla_tf)])
+    D, values = jax.jacfwd(lambda v: (lambda y: (y, y))(residual_and_tsfc(v)), has_aux=True)(v)
+    J, dR_dp = D[:n, :n], D[:n, n]
     dw_dp = -jnp.linalg.solve(J, dR_dp)
-    T, (dT_dw, dT_dp) = jax.value_and_grad(tsfc, argnums=(0, 1))(w, pla_tf)
-    return T, dT_dw @ dw_dp + dT_dp, w, res
+    return values[n], D[n, :n] @ dw_dp + D[n, n], w, res
 
 
 def gradient_optimum(system, ctrl, alt_m, mach, health, baseline, z_baseline, *, start_deg=None) -> dict:
