@@ -1,9 +1,12 @@
 """Benchmark: the whole `turboelectric paper` run from a cold start, as `make demo` runs it
-(a fresh process, the persistent compilation cache off so every program compiles), with
+on a fresh machine (a fresh process and an empty compilation cache folder, so every
+program compiles once; the run itself keeps what it compiled, so a program that a later
+stage asks for again after the stages' memory release is loaded, not recompiled), with
 the wall time of each stage from the report's summary.json and the peak memory of the
-run; then, optionally, a second run with the cache on (what a user's rerun costs).
+run; optionally the same with no cache at all (every repeat compiles again) and a rerun
+on the filled cache (what a user's second run costs).
 
-Run with `.venv/bin/python benchmarks/bench_paper.py [--out FILE] [--warm]`.
+Run with `.venv/bin/python benchmarks/bench_paper.py [--out FILE] [--no-cache] [--warm]`.
 """
 
 from __future__ import annotations
@@ -36,14 +39,16 @@ def _run(out: Path, cache: str) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/paper.json"))
-    ap.add_argument("--warm", action="store_true", help="also rerun with a persistent compilation cache")
+    ap.add_argument("--no-cache", action="store_true", help="also run with no compilation cache at all")
+    ap.add_argument("--warm", action="store_true", help="also rerun on the cache the cold run filled")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        result = {"cold": _run(Path(tmp) / "paper", cache="")}
+        cache = str(Path(tmp) / "jax-cache")
+        result = {"cold": _run(Path(tmp) / "paper", cache=cache)}
         if args.warm:
-            cache = str(Path(tmp) / "jax-cache")
-            _run(Path(tmp) / "paper", cache=cache)  # fills the cache
             result["cached"] = _run(Path(tmp) / "paper", cache=cache)
+        if args.no_cache:
+            result["no_cache"] = _run(Path(tmp) / "paper", cache="")
     result["goal"] = {"total_s": 300.0, "mission_three_cases_s": 60.0}
     # the children's peak, not this driver's
     result["peak_rss_MiB"] = max(r["peak_rss_MiB"] for r in result.values() if isinstance(r, dict) and "peak_rss_MiB" in r)

@@ -3,11 +3,28 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import os
+import shutil
+import tempfile
 
-# Tests compile from scratch: no persistent compilation cache shared with the user's runs.
-os.environ.setdefault("TURBOELECTRIC_JAX_CACHE", "")
+from turboelectric import use_compilation_cache
+
+# Tests compile from scratch: never the user's compilation cache, but one of this session
+# alone, empty at its start and shared by its workers (they inherit the folder from the
+# main process), so a program compiled once is loaded after a module's release_memory or
+# in the other worker instead of compiled again.
+_OWN_CACHE = None
+if "TURBOELECTRIC_TEST_JAX_CACHE" not in os.environ:
+    _OWN_CACHE = tempfile.mkdtemp(prefix="turboelectric-test-jax-")
+    os.environ["TURBOELECTRIC_TEST_JAX_CACHE"] = _OWN_CACHE
+os.environ["TURBOELECTRIC_JAX_CACHE"] = os.environ["TURBOELECTRIC_TEST_JAX_CACHE"]
+use_compilation_cache(os.environ["TURBOELECTRIC_JAX_CACHE"])
 
 import pytest  # noqa: E402
+
+
+def pytest_unconfigure(config):
+    if _OWN_CACHE is not None and not hasattr(config, "workerinput"):
+        shutil.rmtree(_OWN_CACHE, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

@@ -24,15 +24,15 @@ FT = 0.3048
 
 @app.callback()
 def _setup() -> None:
-    """Keep compiled programs between runs: a first solve compiles for tens of seconds."""
+    """Keep compiled programs between runs and between a run's stages: a first solve
+    compiles for tens of seconds. TURBOELECTRIC_JAX_CACHE names the folder (empty: none)."""
     import os
 
-    import jax
+    from turboelectric import use_compilation_cache
 
     cache = os.environ.get("TURBOELECTRIC_JAX_CACHE", os.path.expanduser("~/.cache/turboelectric/jax"))
     if cache:
-        jax.config.update("jax_compilation_cache_dir", cache)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        use_compilation_cache(cache)
 
 
 class Health(str, Enum):

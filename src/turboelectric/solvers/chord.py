@@ -61,35 +61,43 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
         return jnp.where(jnp.isfinite(n), n, jnp.inf)
 
     def not_done(s):
-        x, r, aux, J_inv, need, k, nj = s
-        return (norm(r) >= tol) & (k < max_iter)
+        x, r, aux, J_inv, need, k, nj, started = s
+        return ~started | ((norm(r) >= tol) & (k < max_iter))
 
     def iterate(s):
-        x, r, aux, J_inv, need, k, nj = s
+        # The first pass only evaluates the start (no step), so the residual has one call
+        # site in the loop instead of a second one before it: one copy of the model fewer
+        # in every compiled transient.
+        x, r, aux, J_inv, need, k, nj, started = s
+        refresh = need & started
         # The model's Jacobian has one call site, here: every refresh goes through it, so a
         # compiled transient holds one copy of the forward-mode program.
         if batch_axis is not None:
-            need = jax.lax.psum(need.astype(jnp.int32), batch_axis) > 0
-        J_inv = jax.lax.cond(need, lambda: jnp.linalg.inv(jac(x)), lambda: J_inv)
-        fresh = need
-        dx = -J_inv @ r
+            refresh = jax.lax.psum(refresh.astype(jnp.int32), batch_axis) > 0
+        J_inv = jax.lax.cond(refresh, lambda: jnp.linalg.inv(jac(x)), lambda: J_inv)
+        dx = jnp.where(started, -J_inv @ r, 0.0)
         dx = jnp.where(jnp.isfinite(dx), dx, 0.0)
         dx = dx * jnp.minimum(1.0, max_step / (jnp.max(jnp.abs(dx)) + 1e-300))
         x_new = x + dx
         r_new, aux_new = fn(x_new) if residual is None else (residual(x_new), aux)
-        good = (norm(r_new) <= refresh_ratio * norm(r)) | (norm(r_new) < tol)
+        good = (norm(r_new) <= refresh_ratio * norm(r)) | (norm(r_new) < tol) | ~started
         # A stale Jacobian that stops contracting: undo the step, retry with a fresh one.
         # A fresh Jacobian that contracts slowly (far from the root): keep going, refreshed.
-        retry = ~good & ~fresh
+        retry = ~good & ~refresh
         x_next = jnp.where(retry, x, x_new)
         r_next = jnp.where(retry, r, r_new)
         aux_next = jax.tree_util.tree_map(lambda a, b: jnp.where(retry, a, b), aux, aux_new)
-        return x_next, r_next, aux_next, J_inv, ~good, k + 1, nj + fresh.astype(int)
+        return (x_next, r_next, aux_next, J_inv, jnp.where(started, ~good, need), k + started.astype(k.dtype),
+                nj + refresh.astype(nj.dtype), jnp.asarray(True))
 
-    r0, aux0 = fn(x0) if residual is None else (residual(x0), None)
-    J_inv0 = jnp.zeros((x0.shape[0], r0.shape[0]), dtype=float) if J_inv0 is None else J_inv0
-    x, r, aux, J_inv, need, k, nj = jax.lax.while_loop(
-        not_done, iterate, (x0, r0, aux0, J_inv0, jnp.asarray(need_jacobian), jnp.asarray(0), jnp.asarray(0)))
+    x0 = jnp.asarray(x0, float)
+    zeros = lambda a: jnp.zeros(a.shape, a.dtype)  # noqa: E731
+    r_shape, aux_shape = jax.eval_shape(fn, x0) if residual is None else (jax.eval_shape(residual, x0), None)
+    aux0 = jax.tree_util.tree_map(zeros, aux_shape)
+    J_inv0 = jnp.zeros((x0.shape[0], r_shape.shape[0]), dtype=float) if J_inv0 is None else J_inv0
+    x, r, aux, J_inv, need, k, nj, _ = jax.lax.while_loop(
+        not_done, iterate, (x0, zeros(r_shape), aux0, J_inv0, jnp.asarray(need_jacobian), jnp.asarray(0),
+                            jnp.asarray(0), jnp.asarray(False)))
     if residual is not None:
         r, aux = fn(x)
     n = norm(r)

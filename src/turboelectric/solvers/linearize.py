@@ -40,11 +40,11 @@ def linearize(fn, x, s, u) -> LinearModel:
 
     def stacked(z):
         r, ds, y = fn(z[:nx], z[nx:nx + ns], z[nx + ns:])
-        return jnp.concatenate([r, ds, y])
+        return jnp.concatenate([r, ds, y]), y
 
+    # the outputs at the point ride along as the aux: one copy of the model in the program
     z = jnp.concatenate([x, s, u])
-    J = jax.jacfwd(stacked)(z)
-    _, ds0, y0 = fn(x, s, u)
+    J, y0 = jax.jacfwd(stacked, has_aux=True)(z)
     nr, nd = nx, ns
     Fx, Fs, Fu = J[:nr, :nx], J[:nr, nx:nx + ns], J[:nr, nx + ns:]
     Gx, Gs, Gu = J[nr:nr + nd, :nx], J[nr:nr + nd, nx:nx + ns], J[nr:nr + nd, nx + ns:]
