@@ -214,9 +214,10 @@ def _nearest_point(resp: EnvelopeResponse, alt_m, mach, nfc_pct):
 
 
 def nonlinear_comparison(system, ctrl: ControllerDesign, resp: EnvelopeResponse, sample=NONLINEAR_SAMPLE,
-                         step_time_s: float = 1.0, duration_s: float = 8.0, say=lambda s: None) -> list[dict]:
+                         step_time_s: float = 1.0, duration_s: float = 10.0, say=lambda s: None) -> list[dict]:
     """The same step on the nonlinear closed-loop STARC-ABL (both GTFs new) at a few points:
-    rise time and minimum HPC SM of GTF1 beside the PWLM's."""
+    rise time and minimum HPC SM of GTF1 beside the PWLM's. The default length is the
+    takeoff study's, so both fly one compiled closed loop (a run compiles it once)."""
     from turboelectric.control.closed_loop import RECORDED, constant_profile, simulate_closed_loop  # noqa: PLC0415
 
     col = {k: i for i, k in enumerate(RECORDED)}
