@@ -1,7 +1,8 @@
 """turboelectric: dynamic simulation and control design of turboelectric aircraft propulsion.
 
 Layers, lowest first (a layer imports only those above it in this list):
-gas → maps → components → electrical → systems → solvers → control → studies → report → cli.
+gas → maps → components → electrical → systems → solvers → control → studies (and validation,
+the independent truth model beside them) → report → cli.
 JAX runs in 64-bit: engine residuals need more than single precision to reach 1e-8.
 """
 

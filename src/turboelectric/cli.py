@@ -311,6 +311,54 @@ def fault(kind: FaultKind = typer.Option(..., "--kind", help="The event on strin
         typer.echo(f"written to {out}")
 
 
+class TruthModel(str, Enum):
+    pycycle = "pycycle"
+
+
+class PycycleThermo(str, Enum):
+    CEA = "CEA"
+    TABULAR = "TABULAR"
+
+
+@app.command()
+def validate(against: TruthModel = typer.Option(..., "--against", help="The independent steady-state model."),
+             points: int = typer.Option(12, "--points", help="Envelope points compared, spread over the 726 "
+                                                            "(plus the cruise point of Fig. A.1)."),
+             all_points: bool = typer.Option(False, "--all", help="Compare at all 726 points (hours with CEA)."),
+             health: Health = typer.Option(Health.new, "--health"),
+             thermo: PycycleThermo = typer.Option(PycycleThermo.CEA, "--thermo",
+                                                  help="pyCycle's gas: CEA equilibrium, or its faster tabular fit."),
+             tailfan_speeds: int = typer.Option(2, "--tailfan-speeds",
+                                                help="Tail fan (Table A.1) at every flight condition and this many "
+                                                     "corrected speeds, 100 % down to 70 %; 0 skips it."),
+             out: Path = typer.Option(Path("out/validate"), "--out", help="Result folder (replaced atomically)."),
+             as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """Our GTF and tail fan against NASA pyCycle (the paper's Table 1 and A.1 against NPSS): W, Pt, Tt at every station."""
+    from turboelectric.validation.compare import run_validation_study
+
+    if not all_points and points < 1:
+        _fail(f"--points {points} must be at least 1")
+    try:
+        summary = _run_study(run_validation_study, out, None if all_points else points, health.value, thermo.value,
+                             tailfan_speeds=tailfan_speeds)
+    except ImportError as err:  # the optional extra is not installed
+        _fail(str(err))
+    keep = {k: summary[k] for k in ("health", "thermo", "core", "bypass", "gas", "seconds_per_point")}
+    keep["failed_points"] = len(summary["failed_points"])
+    if "tailfan" in summary:
+        keep["tailfan"] = {k: summary["tailfan"][k] for k in ("W_pct", "Pt_pct", "Tt_pct", "seconds_per_point")}
+    if as_json:
+        _echo_json(keep)
+    else:
+        for path in ("core", "bypass"):
+            v = summary[path]
+            typer.echo(f"{path}: W {v['W_pct']:.3f} %, Pt {v['Pt_pct']:.3f} %, Tt {v['Tt_pct']:.3f} % (mean |difference|)")
+        if "tailfan" in keep:
+            v = keep["tailfan"]
+            typer.echo(f"tail fan: W {v['W_pct']:.3f} %, Pt {v['Pt_pct']:.3f} %, Tt {v['Tt_pct']:.3f} %")
+        typer.echo(f"written to {out}")
+
+
 @app.command()
 def paper(out: Path = typer.Option(Path("out/paper"), "--out", help="Report folder (replaced atomically)."),
           health: Health = typer.Option(Health.new, "--health")) -> None:
