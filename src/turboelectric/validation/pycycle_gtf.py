@@ -63,6 +63,13 @@ MODEL_DIFFERENCES = (
 
 
 def _require_pycycle():
+    # OpenMDAO writes each problem's reports and coloring files under the working folder
+    # (a <name>_out per problem): send them to a temporary one instead of the user's tree.
+    import os  # noqa: PLC0415
+    import tempfile  # noqa: PLC0415
+
+    os.environ.setdefault("OPENMDAO_WORKDIR", os.path.join(tempfile.gettempdir(), "turboelectric-openmdao"))
+    os.makedirs(os.environ["OPENMDAO_WORKDIR"], exist_ok=True)
     try:
         import openmdao.api as om  # noqa: PLC0415
         import pycycle.api as pyc  # noqa: PLC0415
@@ -78,6 +85,20 @@ def _thermo(pyc, method):
     if method == "TABULAR":
         return pyc.AIR_JETA_TAB_SPEC, "FAR"
     raise ValueError(f"pyCycle thermo {method!r} is not one of 'CEA', 'TABULAR'")
+
+
+def use_newton(om, cycle, *, atol, maxiter):
+    """The cycle's solver: Newton on its balances with the elements' own states (thermo,
+    map coordinates) sub-solved, bounds enforced on the line search, and no exception on
+    failure: `_check` judges the result and names the point."""
+    newton = cycle.nonlinear_solver = om.NewtonSolver()
+    for k, v in (("atol", atol), ("rtol", 1e-12), ("iprint", -1), ("maxiter", maxiter), ("solve_subsystems", True),
+                 ("max_sub_solves", 20), ("reraise_child_analysiserror", False), ("err_on_non_converge", False)):
+        newton.options[k] = v
+    newton.linesearch = om.BoundsEnforceLS()
+    newton.linesearch.options["bound_enforcement"] = "scalar"
+    newton.linesearch.options["iprint"] = -1
+    cycle.linear_solver = om.DirectSolver()
 
 
 def _gtf_cycle_class():
@@ -192,19 +213,7 @@ def _gtf_cycle_class():
                     self.connect(f"balance.{name}", name)
                     self.connect(f"{shaft}.pwr_net", f"balance.lhs:{name}")
 
-            newton = self.nonlinear_solver = om.NewtonSolver()
-            newton.options["atol"] = 1e-8
-            newton.options["rtol"] = 1e-12
-            newton.options["iprint"] = -1
-            newton.options["maxiter"] = 60
-            newton.options["solve_subsystems"] = True
-            newton.options["max_sub_solves"] = 20
-            newton.options["reraise_child_analysiserror"] = False
-            newton.options["err_on_non_converge"] = False
-            newton.linesearch = om.BoundsEnforceLS()
-            newton.linesearch.options["bound_enforcement"] = "scalar"
-            newton.linesearch.options["iprint"] = -1
-            self.linear_solver = om.DirectSolver()
+            use_newton(om, self, atol=1e-8, maxiter=60)
             super().setup()
 
     return GTFCycle

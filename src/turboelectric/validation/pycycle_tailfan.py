@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from turboelectric.validation.pycycle_gtf import FT, _check, _require_pycycle, _set_flight, _thermo
+from turboelectric.validation.pycycle_gtf import FT, _check, _require_pycycle, _set_flight, _thermo, use_newton
 
 # (pyCycle element, our station)
 TAILFAN_STATIONS = (("inlet", "2"), ("fan", "13"), ("duct", "18"))
@@ -42,14 +42,7 @@ def _tailfan_cycle_class():
                 bal.add_balance("W", val=300.0, units="lbm/s", lower=1.0, upper=5000.0, eq_units="inch**2")
                 self.connect("balance.W", "fc.W")
                 self.connect("nozz.Throat:stat:area", "balance.lhs:W")
-            newton = self.nonlinear_solver = om.NewtonSolver()
-            for k, v in (("atol", 1e-9), ("rtol", 1e-12), ("iprint", -1), ("maxiter", 50), ("solve_subsystems", True),
-                         ("max_sub_solves", 20), ("reraise_child_analysiserror", False), ("err_on_non_converge", False)):
-                newton.options[k] = v
-            newton.linesearch = om.BoundsEnforceLS()
-            newton.linesearch.options["bound_enforcement"] = "scalar"
-            newton.linesearch.options["iprint"] = -1
-            self.linear_solver = om.DirectSolver()
+            use_newton(om, self, atol=1e-9, maxiter=50)
             super().setup()
 
     return TailFanCycle
