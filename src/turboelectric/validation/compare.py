@@ -205,6 +205,12 @@ def _figure_a1(folder, result) -> str:
     return name
 
 
+EOL_NOTE = (" End of life: both models carry the same health scalars (pyCycle's design map scalars times "
+            "ours), so the worn engine is compared like the new one, and what changes is where the machines now run "
+            "on their maps: the core (turbine cooling treatment, the hot end's gas) more than the bypass. The "
+            "paper's 6.5 % core-flow difference came from a T-MATS engine deteriorated apart from NPSS's, which "
+            "is not the case here.")
+
 PAPER_TABLE_A1 = {"W_pct": 2.62, "Pt_pct": 0.67, "Tt_pct": 0.11}
 
 
@@ -243,8 +249,10 @@ def run_validation_study(out, points: int | None = 12, health: str = "new", ther
         gas = result["gas"]
         write_report(folder, f"turboelectric GTF against pyCycle, {health} engine", [
             {"title": "Average % difference on core and bypass stations (Table 1's layout)",
-             "text": f"{len(result['points'])} envelope points; pyCycle handed our fuel flow, VBV, VAFN, "
-                     "extraction and health scalars at each.", "tables": [table]},
+             "text": f"{len(result['points'])} envelope points ({len(result['failed_points'])} more pyCycle did not "
+                     "solve from our start, listed in validation.json); pyCycle handed our fuel flow, VBV, VAFN, "
+                     "extraction and health scalars at each." + (EOL_NOTE if health == "eol" else ""),
+             "tables": [table]},
             {"title": "Gas properties alone (ours against pyCycle's at the design point's stations)",
              "text": f"cp differs by {gas['cp_mean_abs_pct']:.3f} % and gamma by {gas['gamma_mean_abs_pct']:.3f} % "
                      f"on average; for the design T4 our burner needs {gas['fuel_for_design_T4_pct']:+.2f} % "
