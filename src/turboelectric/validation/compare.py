@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from turboelectric.gas.station import P_STD, T_STD
 from turboelectric.systems.parameters import GTFDesignInputs
 from turboelectric.validation.pycycle_gtf import (BYPASS_STATIONS, CORE_STATIONS, OffDesignPoint, PycycleError,
                                                   PycycleOffDesign, design_pycycle)
@@ -91,26 +92,24 @@ def cruise_index() -> int:
     return int(np.argmin(d))
 
 
-def gas_property_differences(design, pd) -> dict:
+def gas_property_differences(at_design, pd) -> dict:
     """Our polynomials against pyCycle's gas at the design point's stations, at pyCycle's
-    temperature and our FAR: {station: {cp_pct, gamma_pct}} and the means over the
-    stations (a difference here is a property difference, not a modeling one)."""
+    temperature and our FAR (`at_design`: our GTFOutputs at the design point): {station:
+    {cp_pct, gamma_pct}} and the means over the stations (a difference here is a property
+    difference, not a modeling one)."""
     import jax.numpy as jnp  # noqa: PLC0415
 
     from turboelectric.gas import thermo  # noqa: PLC0415
-    from turboelectric.solvers.steady import solve_steady  # noqa: PLC0415
-    from turboelectric.systems.gtf_design import design_inputs_as_operating_point  # noqa: PLC0415
 
-    res = solve_steady(design, design_inputs_as_operating_point(GTFDesignInputs(), design))
     rows = {}
     for st, (T, cp, gam) in pd.properties.items():
-        FAR = jnp.asarray(float(res.outputs.stations[st].FAR))
+        FAR = jnp.asarray(float(at_design.stations[st].FAR))
         rows[st] = {"Tt_K": T, "cp_pct": 100.0 * (float(thermo.cp(jnp.asarray(T), FAR)) / cp - 1.0),
                     "gamma_pct": 100.0 * (float(thermo.gamma(jnp.asarray(T), FAR)) / gam - 1.0)}
     return {"stations": rows,
             "cp_mean_abs_pct": float(np.mean([abs(r["cp_pct"]) for r in rows.values()])),
             "gamma_mean_abs_pct": float(np.mean([abs(r["gamma_pct"]) for r in rows.values()])),
-            "fuel_for_design_T4_pct": 100.0 * (float(design.Wf_des) / pd.Wf_kg_s - 1.0)}
+            "fuel_for_design_T4_pct": 100.0 * (float(at_design.Wf) / pd.Wf_kg_s - 1.0)}
 
 
 def run_validation(points: int | None = 12, health: str = "new", thermo: str = "CEA", progress=None, *,
@@ -132,7 +131,7 @@ def run_validation(points: int | None = 12, health: str = "new", thermo: str = "
     t0 = time.perf_counter()
     design, res = our_envelope(health)
     ours_s = time.perf_counter() - t0
-    W_des = float(design.Wc2_des) * float(design.Pt2_des) / 101325.0 / np.sqrt(float(design.Tt2_des) / 288.15)
+    W_des = float(design.Wc2_des) * float(design.Pt2_des) / P_STD / np.sqrt(float(design.Tt2_des) / T_STD)
     pd = design_pycycle(p, W_des, float(design.BPR_des), thermo)
     od = PycycleOffDesign(p, pd)
     fuel_scale = pd.Wf_kg_s / float(design.Wf_des) if fuel == "heat" else 1.0
@@ -166,7 +165,7 @@ def run_validation(points: int | None = 12, health: str = "new", thermo: str = "
     ours_design = {k: (float(v.W), float(v.Pt), float(v.Tt)) for k, v in at_design.stations.items()}
     return {"health": health, "thermo": thermo, "fuel": fuel, "fuel_scale": fuel_scale, "points": rows,
             "failed_points": failed, **summary,
-            "gas": gas_property_differences(design, pd), "cruise_index": cruise_index(),
+            "gas": gas_property_differences(at_design, pd), "cruise_index": cruise_index(),
             "design_stations": station_differences(ours_design, pd.stations),
             "design": {"pycycle_Wf_kg_s": pd.Wf_kg_s, "ours_Wf_kg_s": float(design.Wf_des),
                        "pycycle_Fn_N": pd.Fn_N, "pycycle_design_s": pd.seconds},

@@ -236,11 +236,16 @@ class PycycleDesign:
     properties: dict  # {our station: (Tt [K], cp [J/(kg·K)], gamma)} of pyCycle's gas
 
 
-def _stations(prob, prefix=""):
-    get = lambda name, units: float(prob.get_val(prefix + name, units=units)[0])  # noqa: E731
+def _port(elem):
+    """The pyCycle flow port of a compared element (the splitter's bypass leg by name)."""
+    return "splitter.Fl_O2" if elem == "splitter2" else f"{elem}.Fl_O"
+
+
+def _stations(prob):
+    get = lambda name, units: float(prob.get_val(name, units=units)[0])  # noqa: E731
     out = {}
     for elem, st in CORE_STATIONS + BYPASS_STATIONS + (("inlet", "2"),):
-        port = "splitter.Fl_O2" if elem == "splitter2" else f"{elem}.Fl_O"
+        port = _port(elem)
         W = get(f"{port}:stat:W", "kg/s")
         if elem == "hpc":  # our station 3 is the HPC exit before its bleeds leave
             W += sum(get(f"hpc.{b}:stat:W", "kg/s") for b in HPC_BLEEDS)
@@ -253,7 +258,7 @@ def station_properties(prob) -> dict:
     to set beside our polynomials at the same temperature and FAR."""
     out = {}
     for elem, st in CORE_STATIONS + BYPASS_STATIONS + (("inlet", "2"),):
-        port = "splitter.Fl_O2" if elem == "splitter2" else f"{elem}.Fl_O"
+        port = _port(elem)
         out[st] = tuple(float(prob.get_val(f"{port}:tot:{k}", units=u)[0])
                         for k, u in (("T", "K"), ("Cp", "J/(kg*K)"), ("gamma", None)))
     return out
