@@ -76,6 +76,7 @@ def test_gradient_is_the_derivative_of_the_thrust_matched_tsfc(system, ctrl, swe
     w0 = jnp.concatenate([jnp.asarray(e["baseline_z"]), jnp.atleast_1d(b["Nfc_gtf_pct"] / 100.0)])
     args = (system, ctrl, e["alt_m"], e["mach"], NEW_ENGINE, b["Fn_total_N"], w0)
     p, h = b["pla_tailfan_deg"] - 2.5, 1e-3  # between grid nodes of the schedules
-    T, g, _, _ = _tsfc_with_gradient(*args, p)
-    Tp, Tm = (float(_tsfc_with_gradient(*args, p + s * h)[0]) for s in (1.0, -1.0))
+    T0 = b["TSFC_kg_N_s"]
+    T, g, _, _ = _tsfc_with_gradient(*args, p, T0)
+    Tp, Tm = (float(_tsfc_with_gradient(*args, p + s * h, T0)[0]) for s in (1.0, -1.0))
     assert float(g) == pytest.approx((Tp - Tm) / (2 * h), rel=1e-4)

@@ -328,8 +328,14 @@ def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopSta
         x, s, cmd, row = a
         return _recorded(starc_plant(system, x, s, _apply(base, row, cmd))[2])
 
-    rec["gtf"], rec["tailfan"] = jax.lax.map(recorded, (rec.pop("x"), rec["t_states"], rec["commands"], rows),
-                                             batch_size=RECORD_CHUNK)
+    # Padded to whole chunks (the last step repeated): lax.map evaluates a remainder with
+    # a program of its own, which was a second copy of the whole plant to compile.
+    chunk = min(n, RECORD_CHUNK)
+    pad = -n % chunk
+    at_steps = jax.tree_util.tree_map(lambda v: jnp.concatenate([v, jnp.repeat(v[-1:], pad, axis=0)]),
+                                      (rec.pop("x"), rec["t_states"], rec["commands"], rows))
+    g, tf = jax.lax.map(recorded, at_steps, batch_size=chunk)
+    rec["gtf"], rec["tailfan"] = g[:n], tf[:n]
     bad = ~rec["converged"]
     k = jnp.argmax(bad)
     failed = jnp.any(bad)
@@ -339,7 +345,87 @@ def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopSta
                             fail_residual=jnp.where(failed, rec["worst_residual"][k], 0.0))
 
 
-_run = jax.jit(run_closed_loop, static_argnames=("dt", "method", "batch_axis"))
+# Every closed-loop run of the package (a takeoff, an envelope step, the mission) goes
+# through one compiled program: CASE_BATCH cases side by side, CHUNK_STEPS steps per call,
+# the carry handed from call to call. A run's length and its number of cases then never
+# ask for a new compilation (each had cost half a minute), and a long run is a few dozen
+# calls of it. Fewer cases are padded with copies of the last (the chord solver refreshes
+# the Jacobian for all cases together, so a copy changes nothing), a shorter run with
+# more steps on its last sample, whose records are dropped (not steps of zero length:
+# the FADEC differentiates the HP speed over the sample).
+CASE_BATCH = 3
+CHUNK_STEPS = 2048
+
+
+def _run_chunk(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, bases: STARCInputs, rows: dict,
+               method: str = "euler"):
+    def one(state0, base, r):
+        step = make_loop_step(system, ctrl, base, DT, method=method, batch_axis="case")
+        state, rec = packed_scan(step, state0, r)
+
+        def recorded(x, s, cmd, row):
+            return _recorded(starc_plant(system, x, s, _apply(base, row, cmd))[2])
+
+        # the recorded signals at each step's solved state (run_closed_loop's notes)
+        rec["gtf"], rec["tailfan"] = jax.vmap(recorded)(rec.pop("x"), rec["t_states"], rec["commands"], r)
+        return state, rec
+
+    return jax.vmap(one, axis_name="case")(states, bases, rows)
+
+
+_chunk = jax.jit(_run_chunk, static_argnames=("method",))
+
+
+def _stack(trees):
+    return jax.tree_util.tree_map(lambda *v: jnp.stack(v), *trees)
+
+
+def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases: list, profiles: list,
+              method: str = "euler", progress=None) -> list[ClosedLoopResult]:
+    """Fly each (trimmed state, base inputs, profile) in the compiled closed loop of
+    CASE_BATCH cases by CHUNK_STEPS steps (notes above); profiles of one call may differ
+    in length. Eager. progress(done, total) is told after every call. Returns a
+    ClosedLoopResult per case, records as numpy arrays."""
+    results = []
+    for g in range(0, len(profiles), CASE_BATCH):
+        group = list(range(g, min(g + CASE_BATCH, len(profiles))))
+        lanes = group + [group[-1]] * (CASE_BATCH - len(group))
+        lengths = [int(profiles[i].pla_deg.shape[0]) for i in group]
+        n_max = max(lengths)
+        n_pad = -(-n_max // CHUNK_STEPS) * CHUNK_STEPS
+
+        def padded_rows(p, n):
+            row = _row(p)
+            row["dt_s"] = jnp.full(n, DT) if p.dt_s is None else jnp.asarray(p.dt_s, float)
+            out = {}
+            for k, v in row.items():
+                v = jnp.asarray(v, float)
+                out[k] = jnp.concatenate([v, jnp.repeat(v[-1:], n_pad - n, axis=0)])
+            return out
+
+        rows = _stack([padded_rows(profiles[i], int(profiles[i].pla_deg.shape[0])) for i in lanes])
+        state = _stack([states0[i] for i in lanes])
+        base = _stack([bases[i] for i in lanes])
+        chunks = []
+        for k in range(0, n_pad, CHUNK_STEPS):
+            part = jax.tree_util.tree_map(lambda v, k=k: v[:, k:k + CHUNK_STEPS], rows)
+            state, rec = _chunk(system, ctrl, state, base, part, method=method)
+            chunks.append(jax.tree_util.tree_map(np.asarray, rec))
+            if progress is not None:
+                progress(g * n_pad + k + CHUNK_STEPS, -(-len(profiles) // CASE_BATCH) * CASE_BATCH * n_pad)
+        rec = jax.tree_util.tree_map(lambda *v: np.concatenate(v, axis=1), *chunks)
+        for j, i in enumerate(group):
+            n = lengths[j]
+            r = jax.tree_util.tree_map(lambda v, j=j, n=n: v[j, :n], rec)
+            h = np.asarray(rows["dt_s"][j, :n])
+            t = np.concatenate([[0.0], np.cumsum(h)])
+            bad = ~r["converged"].astype(bool)
+            failed = bool(bad.any())
+            k = int(np.argmax(bad))
+            results.append(ClosedLoopResult(t=t[:n], records=r, failed=np.asarray(failed),
+                                            fail_time=np.asarray(t[k] if failed else t[n]),
+                                            fail_residual=np.asarray(r["worst_residual"][k] if failed else 0.0)))
+    return results
 
 
 def check_closed_loop(result: ClosedLoopResult) -> None:
@@ -349,18 +435,32 @@ def check_closed_loop(result: ClosedLoopResult) -> None:
             f"(residual {float(result.fail_residual):.3e}); the operating point may have left the maps")
 
 
+def simulate_cases(system: STARCDesign, ctrl: ControllerDesign, profiles: list, healths: list,
+                   method: str = "euler", check: bool = True) -> list[ClosedLoopResult]:
+    """Trim each case at its first sample and fly them together (`run_cases`); health a
+    (GTF1, GTF2) pair per case. Inputs are checked eagerly."""
+    from turboelectric.control.power_management import check_pla  # noqa: PLC0415
+
+    for p in profiles:
+        check_pla(p.pla_deg)
+    trims = [trim(system, ctrl, p, h)[:2] for p, h in zip(profiles, healths, strict=True)]
+    results = run_cases(system, ctrl, [s for s, _ in trims], [b for _, b in trims], profiles, method=method)
+    if check:
+        for r in results:
+            check_closed_loop(r)
+    return results
+
+
 def simulate_closed_loop(system: STARCDesign, ctrl: ControllerDesign, profile: Profile,
                          health=(NEW_ENGINE, NEW_ENGINE), dt: float = DT, method: str = "euler",
                          check: bool = True) -> ClosedLoopResult:
-    """Trim at the first sample, then fly the profile. Inputs are checked eagerly."""
-    from turboelectric.control.power_management import check_pla  # noqa: PLC0415
-
-    check_pla(profile.pla_deg)
-    state0, base, _ = trim(system, ctrl, profile, health)
-    res = _run(system, ctrl, state0, base, profile, dt=dt, method=method)
-    if check:
-        check_closed_loop(res)
-    return res
+    """Trim at the first sample, then fly the profile (one case of `simulate_cases`).
+    Inputs are checked eagerly. dt is the controller's sample time DT (a profile with
+    its own dt_s sets the length of each sample)."""
+    if dt != DT:
+        raise ValueError(f"the closed loop runs at the controller's sample time {DT} s, not dt = {dt}; give the "
+                         "profile a dt_s to take other step lengths")
+    return simulate_cases(system, ctrl, [profile], [health], method=method, check=check)[0]
 
 
 LIMIT_TOLERANCE = 0.005  # the Min/Max regulators hold a limit by feedback: 0.5 % transient overshoot allowed

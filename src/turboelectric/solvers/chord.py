@@ -31,7 +31,7 @@ class ChordResult:
 
 
 def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, refresh_ratio=0.25,
-                max_step=0.25, residual=None, batch_axis=None) -> ChordResult:
+                max_step=0.25, batch_axis=None) -> ChordResult:
     """Solve r(x) = 0 from x0 using the inverse Jacobian J_inv0 until it stops contracting,
     then fresh Jacobians.
 
@@ -43,18 +43,13 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
     costs an iteration, never accuracy: convergence is judged on the residual.
     need_jacobian (traceable bool): J_inv0 is not usable (first solve of a run); the first
     iteration evaluates one. A start that already satisfies `tol` evaluates none.
-    residual: optional x -> r, the same residual without the aux. When given, the
-    iterations evaluate only it and fn runs once, at the solution: worth it when the aux
-    costs much that the residual does not need (a plant's stall margins and thrust, say),
-    since the compiler drops what the residual does not use.
     batch_axis: the vmap axis name when many systems are solved side by side (a batch of
     cases in one scan). Under vmap a cond on a batched flag becomes a select that runs
     both branches, so every iteration would pay for a Jacobian; with the axis named, the
     flag is reduced over the batch first and one refresh serves every member whenever any
     of them needs it.
     """
-    res_fn = (lambda x: fn(x)[0]) if residual is None else residual
-    jac = jax.jacfwd(res_fn)
+    jac = jax.jacfwd(lambda x: fn(x)[0])
 
     def norm(r):
         n = jnp.max(jnp.abs(r))
@@ -79,7 +74,7 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
         dx = jnp.where(jnp.isfinite(dx), dx, 0.0)
         dx = dx * jnp.minimum(1.0, max_step / (jnp.max(jnp.abs(dx)) + 1e-300))
         x_new = x + dx
-        r_new, aux_new = fn(x_new) if residual is None else (residual(x_new), aux)
+        r_new, aux_new = fn(x_new)
         good = (norm(r_new) <= refresh_ratio * norm(r)) | (norm(r_new) < tol) | ~started
         # A stale Jacobian that stops contracting: undo the step, retry with a fresh one.
         # A fresh Jacobian that contracts slowly (far from the root): keep going, refreshed.
@@ -92,14 +87,12 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
 
     x0 = jnp.asarray(x0, float)
     zeros = lambda a: jnp.zeros(a.shape, a.dtype)  # noqa: E731
-    r_shape, aux_shape = jax.eval_shape(fn, x0) if residual is None else (jax.eval_shape(residual, x0), None)
+    r_shape, aux_shape = jax.eval_shape(fn, x0)
     aux0 = jax.tree_util.tree_map(zeros, aux_shape)
     J_inv0 = jnp.zeros((x0.shape[0], r_shape.shape[0]), dtype=float) if J_inv0 is None else J_inv0
     x, r, aux, J_inv, need, k, nj, _ = jax.lax.while_loop(
         not_done, iterate, (x0, zeros(r_shape), aux0, J_inv0, jnp.asarray(need_jacobian), jnp.asarray(0),
                             jnp.asarray(0), jnp.asarray(False)))
-    if residual is not None:
-        r, aux = fn(x)
     n = norm(r)
     return ChordResult(x=x, aux=aux, J_inv=J_inv, jacobian_current=~need, residual_norm=n, iterations=k, jacobians=nj,
                        converged=n < tol)

@@ -32,7 +32,8 @@ class NewtonStatus(IntEnum):
 class NewtonResult:
     """x solution [-]; residual at x [-]; residual_norm its 2-norm [-]; iterations used;
     status a `NewtonStatus` code (0 converged); aux what a has_aux residual returned
-    beside the residual at x (None otherwise)."""
+    beside the residual at x (None otherwise); jacobian ∂fn/∂x at x, exact (what the
+    implicit function theorem needs for the sensitivities of the solution)."""
 
     x: jax.Array
     residual: jax.Array
@@ -40,6 +41,7 @@ class NewtonResult:
     iterations: jax.Array
     status: jax.Array
     aux: object = None
+    jacobian: jax.Array | None = None
 
 
 def newton_solve(fn, x0, *, tol=1e-10, max_iter=60, max_step=0.25, max_backtracks=8, has_aux=False) -> NewtonResult:
@@ -98,12 +100,13 @@ def newton_solve(fn, x0, *, tol=1e-10, max_iter=60, max_step=0.25, max_backtrack
     start = (x0, zeros(r_shape), jax.tree_util.tree_map(zeros, aux_shape),
              jnp.zeros((r_shape.shape[0], x0.shape[0]), float), jnp.zeros_like(x0), jnp.asarray(1.0), jnp.asarray(jnp.inf),
              jnp.asarray(0), jnp.asarray(0), jnp.asarray(False))
-    x, r, aux, *_, k, _, _ = jax.lax.while_loop(not_done, trial, start)
+    x, r, aux, J, *_, k, _, _ = jax.lax.while_loop(not_done, trial, start)
     converged = jnp.max(jnp.abs(r)) < tol
     finite = jnp.all(jnp.isfinite(r))
     status = jnp.where(converged, NewtonStatus.CONVERGED,
                        jnp.where(finite, NewtonStatus.MAX_ITERATIONS, NewtonStatus.NONFINITE))
-    return NewtonResult(x=x, residual=r, residual_norm=jnp.linalg.norm(r), iterations=k, status=status, aux=aux)
+    return NewtonResult(x=x, residual=r, residual_norm=jnp.linalg.norm(r), iterations=k, status=status, aux=aux,
+                        jacobian=J)
 
 
 def failed_points(status, residual_norm, tol):

@@ -114,11 +114,12 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
             r, ds, y = plant(params, x, s, u)
             return r, (ds, None if measure is None else measure(y))
 
-        # With a measurement (a closed loop's sensors: thrust, stall margins, EGT), the
-        # iterations evaluate the residual alone and the measured outputs once at the root.
-        residual = None if measure is None else (lambda x: plant(params, x, s, u)[0])
+        # The measurement rides with the residual in every pass: what a controller reads
+        # (speeds, Ps3, EGT) falls out of the flow balance for free, while a separate
+        # evaluation at the root cost one more plant per step and one more copy of the
+        # plant in every compiled closed loop.
         return chord_solve(fn, x, J_inv, need_jacobian=need, tol=tol, max_iter=max_iter, refresh_ratio=refresh_ratio,
-                           residual=residual, batch_axis=batch_axis)
+                           batch_axis=batch_axis)
 
     # Butcher weights of the explicit stages. The stages run in one scan so the plant and
     # its Newton are compiled once, not once per stage; the first stage solves at the

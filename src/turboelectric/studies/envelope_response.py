@@ -26,6 +26,7 @@ PWLM is from it.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import jax
@@ -216,23 +217,26 @@ def _nearest_point(resp: EnvelopeResponse, alt_m, mach, nfc_pct):
 def nonlinear_comparison(system, ctrl: ControllerDesign, resp: EnvelopeResponse, sample=NONLINEAR_SAMPLE,
                          step_time_s: float = 1.0, duration_s: float = 10.0, say=lambda s: None) -> list[dict]:
     """The same step on the nonlinear closed-loop STARC-ABL (both GTFs new) at a few points:
-    rise time and minimum HPC SM of GTF1 beside the PWLM's. The default length is the
-    takeoff study's, so both fly one compiled closed loop (a run compiles it once)."""
-    from turboelectric.control.closed_loop import RECORDED, constant_profile, simulate_closed_loop  # noqa: PLC0415
+    rise time and minimum HPC SM of GTF1 beside the PWLM's, the points flown side by side
+    in the package's one compiled closed loop (control.closed_loop.run_cases)."""
+    from turboelectric.control.closed_loop import RECORDED, constant_profile, simulate_cases  # noqa: PLC0415
+    from turboelectric.systems.parameters import NEW_ENGINE  # noqa: PLC0415
 
     col = {k: i for i, k in enumerate(RECORDED)}
     n = int(round(duration_s / DT))
     t = DT * np.arange(n)
-    rows = []
-    for alt, mach, nfc in sample:
-        i = _nearest_point(resp, alt, mach, nfc)
-        say(f"nonlinear step at {resp.alt_m[i]:.0f} m, Mach {resp.mach[i]:.2f}, Nfc {resp.nfc0_pct[i]:.0f} %")
+    after = t >= step_time_s
+    picked = [_nearest_point(resp, alt, mach, nfc) for alt, mach, nfc in sample]
+    profiles = []
+    for i in picked:
         p = constant_profile(n, alt_m=float(resp.alt_m[i]), mach=float(resp.mach[i]), pla_deg=float(resp.pla0_deg[i]))
-        p = p.__class__(**{**p.__dict__, "pla_deg": jnp.where(jnp.asarray(t) >= step_time_s,
-                                                               float(resp.pla1_deg[i]), float(resp.pla0_deg[i]))})
-        res = simulate_closed_loop(system, ctrl, p)
+        profiles.append(dataclasses.replace(p, pla_deg=jnp.where(jnp.asarray(t) >= step_time_s, float(resp.pla1_deg[i]),
+                                                                 float(resp.pla0_deg[i]))))
+    say(f"nonlinear steps at {len(picked)} points, side by side")
+    flown = simulate_cases(system, ctrl, profiles, [(NEW_ENGINE, NEW_ENGINE)] * len(picked))
+    rows = []
+    for i, res in zip(picked, flown, strict=True):
         g = np.asarray(res.records["gtf"])[:, 0]
-        after = t >= step_time_s
         nfc_nl = g[:, col["Nfc_pct"]]
         rt = rise_time(t[after] - step_time_s, nfc_nl[after], nfc_nl[0], float(resp.nfc_cmd_pct[i]))
         rows.append({"alt_m": float(resp.alt_m[i]), "mach": float(resp.mach[i]), "nfc0_pct": float(resp.nfc0_pct[i]),

@@ -14,10 +14,11 @@ The trims (`lever_trims`) are steady solves at the waypoints, interpolated in ti
 the table; they are made only where the table's lever is off its stops, so idle descents,
 taxi and the takeoff at maximum fly the lever as written (a worn engine at maximum gives
 less thrust, as it would). All three run on the controller designed with the EGT limit
-raised 5 % (the paper's handling after the end-of-life takeoff). The three share one
-scan: the cases are vmapped under one axis name, so the chord solver refreshes one
-Jacobian for all of them whenever any needs it (solvers.chord), and the mission costs
-about what one case costs.
+raised 5 % (the paper's handling after the end-of-life takeoff). The three fly side by
+side in the package's one compiled closed loop (control.closed_loop.run_cases, which the
+takeoff has already compiled in a paper run): the cases are vmapped under one axis name,
+so the chord solver refreshes one Jacobian for all of them whenever any needs it
+(solvers.chord), and the mission costs about what one case costs.
 
 The profile is a waypoint table (`data/mission_900nmi.csv`, or the user's with the same
 columns): time, altitude, Mach, PLA, the GTF and tail-fan lever offsets, the phase name;
@@ -69,12 +70,11 @@ import csv
 from dataclasses import dataclass
 from pathlib import Path
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, Profile, limit_violations
-from turboelectric.control.closed_loop import run_closed_loop, trim
+from turboelectric.control.closed_loop import run_cases, trim
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, check_pla, gtf_nfc_demand, tailfan_nc_command
 from turboelectric.gas.atmosphere import isa
 from turboelectric.report.writer import release_memory
@@ -306,17 +306,10 @@ def still_air_range_nmi(t, h, alt_m, mach) -> float:
     return float(np.sum(np.asarray(mach) * np.asarray(isa(jnp.asarray(alt_m)).a) * h) / NMI)
 
 
-def _fly(system, ctrl, states, bases, profiles):
-    one = lambda s0, b, p: run_closed_loop(system, ctrl, s0, b, p, batch_axis="case")  # noqa: E731
-    return jax.vmap(one, axis_name="case")(states, bases, profiles)
-
-
-_fly_jit = jax.jit(_fly)
-
-
-def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES)):
+def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES), progress=None):
     """Find each case's lever offsets (`lever_trims`), trim it at the table's first row and
-    fly them all in one batched scan. Returns (t, h, {case: ClosedLoopResult},
+    fly them side by side in the package's closed loop (control.closed_loop.run_cases;
+    progress(steps done, steps) after each call of it). Returns (t, h, {case: ClosedLoopResult},
     {case: lever_trims}); raises ClosedLoopError naming the case, the time and the
     residual if any case's flow balance fails."""
     from turboelectric.control.closed_loop import ClosedLoopError, check_closed_loop  # noqa: PLC0415
@@ -331,11 +324,8 @@ def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES)):
     # The trims' compiled steady solver is not needed again, and the loop's compilation is
     # the run's memory peak: 0.55 GB less with it dropped first (3.8 GB in all).
     release_memory()
-    stack = lambda *v: jnp.stack(v)  # noqa: E731
-    states = jax.tree_util.tree_map(stack, *[s for s, _ in trims])
-    bases = jax.tree_util.tree_map(stack, *[b for _, b in trims])
-    batched = _fly_jit(system, ctrl, states, bases, jax.tree_util.tree_map(stack, *profiles))
-    results = {c: jax.tree_util.tree_map(lambda v, i=i: v[i], batched) for i, c in enumerate(cases)}
+    flown = run_cases(system, ctrl, [s for s, _ in trims], [b for _, b in trims], profiles, progress=progress)
+    results = dict(zip(cases, flown, strict=True))
     for c, r in results.items():
         try:
             check_closed_loop(r)
@@ -538,9 +528,10 @@ def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ct
     system = default_system() if system is None else system
     if ctrl is None:
         ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
-    say("mission: three cases in one batched closed loop (compiles once, about a minute)")
+    say("mission: three cases side by side in the closed loop")
     t0 = time.perf_counter()
-    t, h, results, levers = fly_mission(system, ctrl, wp)
+    t, h, results, levers = fly_mission(system, ctrl, wp,
+                                        progress=lambda k, n: say(f"mission: {100 * k / n:.0f} % of the flight flown"))
     wall = time.perf_counter() - t0
     summary = summarize(wp, t, h, results, ctrl, levers)
     summary["profile"] = str(PROFILE_FILE.name if profile is None else profile)

@@ -6,8 +6,9 @@ PLA (`CRUISE_PLA_DEG`, *assumed*: the paper does not give its cruise lever; 72°
 about 89 % Nfc at 35,000 ft, Mach 0.78). The tail fan's lever then sweeps from flight idle
 to maximum (its Nc command from the power management, the extraction following from the
 network), and at each step the GTFs' corrected fan speed is re-trimmed until the total net
-thrust equals the baseline's again (a secant on Nfc, each iterate a full STARC-ABL steady
-state). TSFC = fuel of both GTFs / total net thrust.
+thrust equals the baseline's again: one Newton on the whole STARC-ABL steady state with
+the GTF Nfc an unknown and the thrust an equation, started from the neighbouring lever's
+solution. TSFC = fuel of both GTFs / total net thrust.
 
 Cases: nominal (new engines, Table 2 strings), end of life (both GTFs), and machine
 efficiencies 0.98 (generator and motor, the paper's better-machine case). Each case's
@@ -17,14 +18,14 @@ does not converge, is infeasible and left out.
 
 Beyond the paper, `gradient_optimum` finds each optimum with a gradient-based optimizer
 (L-BFGS-B on the tail-fan lever, bounded to the lever's travel) through the
-differentiable model: one Newton solves the whole system together with the thrust
-constraint (the GTF Nfc an unknown, total thrust = baseline an equation), and the
-implicit function theorem at that root gives the exact derivative of TSFC with respect to
-the lever, dTSFC/dPLA = ∂T/∂w · dw/dPLA with J·dw/dPLA = −∂R/∂PLA (one linear solve on
-the Newton Jacobian, no finite differences). The schedules and the power management
-interpolate linearly, so the derivative jumps at their grid nodes; the optimizer is
-handed the one-sided derivative the interpolation gives, and stops where the projected
-gradient vanishes or its step stalls.
+differentiable model. The sweep's Newton carries the lever and TSFC as two more unknowns
+(equations: lever = its setting, TSFC = the model's), so at its root the exact Jacobian J
+of the augmented system G(z; PLA) = 0 gives the derivative by the implicit function
+theorem: dz/dPLA = −J⁻¹ ∂G/∂PLA, one linear solve, no finite differences and no second
+pass of the model; the sweep and the optimizer share that one compiled solve. The
+schedules and the power management interpolate linearly, so the derivative jumps at their
+grid nodes; the optimizer is handed the one-sided derivative the interpolation gives, and
+stops where the projected gradient vanishes or its step stalls.
 """
 
 from __future__ import annotations
@@ -46,8 +47,6 @@ from turboelectric.systems.parameters import END_OF_LIFE, HP, NEW_ENGINE
 CRUISE_PLA_DEG = 72.0
 CRUISE_CONDITIONS = ((35000 * FT, 0.72), (35000 * FT, 0.75), (35000 * FT, 0.78), (35000 * FT, 0.80))
 SWEEP_STEP_DEG = 1.0
-THRUST_RTOL = 1e-7
-_SECANT_ITERATIONS = 12
 
 
 def case_setups(system):
@@ -71,8 +70,8 @@ class ScheduledPoint:
         return res
 
 
-def _record(res, pla_tf, nc, nfc, gtf_pla):
-    o = res.outputs
+def _record(o, pla_tf, nc, nfc, gtf_pla):
+    """One sweep row from a steady state's STARCOutputs."""
     return {"pla_tailfan_deg": float(pla_tf), "Nc_tailfan_pct": float(nc), "pla_gtf_deg": float(gtf_pla),
             "Nfc_gtf_pct": float(nfc), "Fn_total_N": float(o.Fn_total), "Wf_total_kg_s": float(o.Wf_total),
             "TSFC_kg_N_s": float(o.TSFC), "P_LP_ext_per_string_W": float(o.gtf1.P_LP_ext),
@@ -80,36 +79,16 @@ def _record(res, pla_tf, nc, nfc, gtf_pla):
             "thrust_ratio_tailfan": float(o.tailfan.Fn / o.Fn_total)}
 
 
-def thrust_matched(point: ScheduledPoint, nc, Fn_target, nfc_guess):
-    """The GTF Nfc [%] at which the total net thrust is Fn_target with the tail fan at nc,
-    by a secant from nfc_guess; returns the steady state, or None if it cannot be found."""
-    a = nfc_guess
-    try:
-        fa = float(point(a, nc).outputs.Fn_total) - Fn_target
-        b = a + (1.0 if fa < 0.0 else -1.0)
-        rb = point(b, nc)
-        fb = float(rb.outputs.Fn_total) - Fn_target
-        for _ in range(_SECANT_ITERATIONS):
-            if abs(fb) <= THRUST_RTOL * Fn_target:
-                return b, rb
-            c = b - fb * (b - a) / (fb - fa)
-            a, fa, b = b, fb, float(np.clip(c, 40.0, 110.0))
-            rb = point(b, nc)
-            fb = float(rb.outputs.Fn_total) - Fn_target
-    except STARCSteadyError:
-        return None
-    return (b, rb) if abs(fb) <= THRUST_RTOL * Fn_target else None
-
-
 def sweep(system, ctrl, alt_m, mach, health, *, pla_deg=CRUISE_PLA_DEG, step_deg=SWEEP_STEP_DEG):
     """The baseline record, the thrust-matched sweep (feasible points only) at one
     flight condition, and the baseline's Newton unknowns; the GTF lever of each point is
-    the power management's inverse."""
+    the power management's inverse. Each point is one solve of the thrust-constrained
+    system (`thrust_matched`), started from its neighbour's solution."""
     point = ScheduledPoint(system, ctrl, alt_m, mach, health)
     nfc0 = float(gtf_nfc_command(ctrl.power, pla_deg, alt_m, mach))
     nc0 = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla_deg, alt_m, mach))
     base = point(nfc0, nc0)
-    baseline = _record(base, pla_deg, nc0, nfc0, pla_deg)
+    baseline = _record(base.outputs, pla_deg, nc0, nfc0, pla_deg)
     idle = float(gtf_nfc_command(ctrl.power, PLA_IDLE_DEG, alt_m, mach))
     top = float(gtf_nfc_command(ctrl.power, PLA_MAX_DEG, alt_m, mach))
     rows = []
@@ -117,18 +96,19 @@ def sweep(system, ctrl, alt_m, mach, health, *, pla_deg=CRUISE_PLA_DEG, step_deg
     levers = np.arange(PLA_IDLE_DEG, PLA_MAX_DEG + 1e-9, step_deg)
     up, down = levers[levers >= pla_deg], levers[levers < pla_deg][::-1]
     for side in (up, down):
-        point.z, guess = base.newton.x, nfc0
+        w = jnp.concatenate([base.newton.x, jnp.atleast_1d(nfc0 / 100.0)])
+        tsfc = baseline["TSFC_kg_N_s"]
         for pla_tf in side:
-            nc = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla_tf, alt_m, mach))
-            found = thrust_matched(point, nc, baseline["Fn_total_N"], guess)
+            found = thrust_matched(system, ctrl, alt_m, mach, health, baseline["Fn_total_N"], w, float(pla_tf), tsfc)
             if found is None:
                 break
-            nfc, res = found
+            w, tsfc, out = found["w"], found["TSFC"], found["outputs"]
+            nfc = 100.0 * float(w[-1])
             if nfc > top + 1e-9:
                 break  # the GTFs would need more than their maximum
-            guess = nfc
             gtf_pla = PLA_IDLE_DEG + (nfc - idle) / (top - idle) * (PLA_MAX_DEG - PLA_IDLE_DEG)
-            rows.append(_record(res, pla_tf, nc, nfc, gtf_pla))
+            nc = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla_tf, alt_m, mach))
+            rows.append(_record(out, pla_tf, nc, nfc, gtf_pla))
     rows.sort(key=lambda r: r["pla_tailfan_deg"])
     return baseline, rows, base.newton.x
 
@@ -163,25 +143,44 @@ def _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, pla_tf)
     return jnp.concatenate([r, jnp.atleast_1d(out.Fn_total / Fn_target - 1.0)]), out
 
 
+# The augmented system's extra unknowns, scaled to order one like the rest: the tail-fan
+# lever [deg] / 100 and TSFC [kg/(N·s)] / 1e-5.
+_LEVER_SCALE = 100.0
+_TSFC_SCALE = 1e-5
+
+
+def _augmented(system, ctrl, alt_m, mach, health, Fn_target, pla_tf, z):
+    """The thrust-constrained system with the lever and TSFC as unknowns of their own,
+    z = [STARC unknowns, Nfc/100, lever/100, TSFC/1e-5], and the equations lever = pla_tf
+    and TSFC = the model's. Solved, its Jacobian gives the TSFC's derivative with respect
+    to pla_tf by one linear solve (module notes), so no second pass of the model is needed."""
+    w, q, t = z[:-2], z[-2], z[-1]
+    r, out = _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, _LEVER_SCALE * q)
+    return jnp.concatenate([r, jnp.stack([q - pla_tf / _LEVER_SCALE, t - out.TSFC / _TSFC_SCALE])]), out
+
+
 @jax.jit
-def _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, w0, pla_tf):
-    res = newton_solve(lambda w: _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, pla_tf)[0], w0,
-                       tol=1e-11, max_iter=60)
-    w = res.x
-    n = w.shape[0]
+def _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, w0, pla_tf, tsfc0):
+    """(TSFC [kg/(N·s)], dTSFC/dPLA_tailfan [kg/(N·s)/deg], w (STARC unknowns and Nfc/100),
+    the Newton result with the STARCOutputs as aux) of the thrust-matched steady state at
+    tail-fan lever pla_tf; w0 and tsfc0 the start."""
+    z0 = jnp.concatenate([w0, jnp.stack([pla_tf / _LEVER_SCALE, tsfc0 / _TSFC_SCALE])])
+    res = newton_solve(lambda z: _augmented(system, ctrl, alt_m, mach, health, Fn_target, pla_tf, z), z0,
+                       tol=1e-11, max_iter=60, has_aux=True)
+    # G(z; p) = 0 with ∂G/∂p = −e_lever / 100, so dz/dp = J⁻¹ e_lever / 100
+    e = jnp.zeros(z0.shape[0]).at[-2].set(1.0 / _LEVER_SCALE)
+    dz_dp = jnp.linalg.solve(res.jacobian, e)
+    return res.aux.TSFC, _TSFC_SCALE * dz_dp[-1], res.x[:-2], res
 
-    def residual_and_tsfc(v):
-        r, out = _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, v[:n], v[n])
-        return jnp.concatenate([r, jnp.atleast_1d(out.TSFC)])
 
-    # Every sensitivity the implicit-function gradient needs (dR/dw, dR/dp, dTSFC/dw,
-    # dTSFC/dp) from one forward-mode pass over (w, p): one more copy of the model in the
-    # compiled program instead of two Jacobians and a reverse-mode gradient.
-    v = jnp.concatenate([w, jnp.atleast_1d(pla_tf)])
-    D, values = jax.jacfwd(lambda v: (lambda y: (y, y))(residual_and_tsfc(v)), has_aux=True)(v)
-    J, dR_dp = D[:n, :n], D[:n, n]
-    dw_dp = -jnp.linalg.solve(J, dR_dp)
-    return values[n], D[n, :n] @ dw_dp + D[n, n], w, res
+def thrust_matched(system, ctrl, alt_m, mach, health, Fn_target, w0, pla_tf, tsfc0):
+    """The steady state with the tail fan at lever pla_tf [deg] and the GTF Nfc found so the
+    total net thrust is Fn_target [N], from w0 (STARC unknowns, Nfc/100) and tsfc0: {"w",
+    "TSFC", "dTSFC_dPLA", "outputs"}, or None when it does not converge."""
+    T, g, w, res = _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, w0, pla_tf, tsfc0)
+    if int(res.status) != NewtonStatus.CONVERGED:
+        return None
+    return {"w": w, "TSFC": float(T), "dTSFC_dPLA": float(g), "outputs": res.aux}
 
 
 def gradient_optimum(system, ctrl, alt_m, mach, health, baseline, z_baseline, *, start_deg=None) -> dict:
@@ -196,15 +195,16 @@ def gradient_optimum(system, ctrl, alt_m, mach, health, baseline, z_baseline, *,
     Fn_target = float(baseline["Fn_total_N"])
     T0 = float(baseline["TSFC_kg_N_s"])
     state = {"w": jnp.concatenate([jnp.asarray(z_baseline), jnp.atleast_1d(baseline["Nfc_gtf_pct"] / 100.0)]),
-             "evaluations": 0}
+             "TSFC": T0, "evaluations": 0}
 
     def f(p):
-        T, g, w, res = _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, state["w"], float(p[0]))
+        T, g, w, res = _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, state["w"], float(p[0]),
+                                           state["TSFC"])
         state["evaluations"] += 1
         if int(res.status) != NewtonStatus.CONVERGED:
             raise STARCSteadyError(f"thrust-constrained steady state at tail-fan PLA {float(p[0]):.3f}° did not "
                                    f"converge (residual {float(res.residual_norm):.3e})")
-        state["w"] = w
+        state["w"], state["TSFC"] = w, float(T)
         # relative TSFC so the optimizer's tolerances are of order one
         return float(T) / T0, np.array([float(g) / T0])
 
@@ -212,7 +212,8 @@ def gradient_optimum(system, ctrl, alt_m, mach, health, baseline, z_baseline, *,
     top = float(gtf_nfc_command(ctrl.power, PLA_MAX_DEG, alt_m, mach))
     r = minimize(f, np.array([x0]), jac=True, method="L-BFGS-B", bounds=[(PLA_IDLE_DEG, PLA_MAX_DEG)],
                  options={"ftol": 1e-12, "gtol": 1e-9, "maxiter": 50})
-    T, g, w, _ = _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, state["w"], float(r.x[0]))
+    T, g, w, _ = _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, state["w"], float(r.x[0]),
+                                     state["TSFC"])
     nfc = 100.0 * float(w[-1])
     return {"pla_tailfan_deg": float(r.x[0]), "tailfan_offset_deg": float(r.x[0]) - baseline["pla_tailfan_deg"],
             "Nfc_gtf_pct": nfc, "TSFC_change_pct": 100.0 * (float(T) / T0 - 1.0),

@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, TAILFAN_ACTIVE_NAMES, constant_profile
-from turboelectric.control.closed_loop import simulate_closed_loop
+from turboelectric.control.closed_loop import simulate_cases, simulate_closed_loop
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.report.writer import jsonable, write_json  # noqa: F401  (the studies' JSON writers)
 from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
@@ -262,11 +262,10 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     rated = rated_thrust(system, ctrl)
     summary = {"cases": {}, "step_time_s": STEP_TIME_S, "pla_deg": [PLA_IDLE_DEG, PLA_MAX_DEG],
                "egt_raise": egt_raise}
-    results = {}
-    for c in cases:
-        say(f"takeoff case {c}")
-        res = simulate_closed_loop(system, ctrl, takeoff_profile(), health=CASES[c])
-        results[c] = res
+    say(f"takeoff cases {', '.join(cases)}, side by side")
+    flown = simulate_cases(system, ctrl, [takeoff_profile()] * len(cases), [CASES[c] for c in cases])
+    results = dict(zip(cases, flown, strict=True))
+    for c, res in results.items():
         summary["cases"][c] = summarize(res, *rated_args(rated))
     extra = {}
     if with_findings:
