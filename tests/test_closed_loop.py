@@ -150,3 +150,45 @@ def test_set_point_takes_over_from_a_limit_without_overshoot(system, ctrl):
     # coming down: no dip through the command by more than 2 % of it
     assert nfc.min() >= cmd - 0.02 * cmd
     assert active[-1, 0] == ACTIVE_NAMES.index("Nfc")
+
+
+@pytest.mark.slow
+def test_the_chunked_loop_equals_one_uninterrupted_scan(system, ctrl):
+    # run_cases hands the loop's carry from one compiled call of CHUNK_STEPS steps to the
+    # next: a PLA step whose transient crosses that boundary must come out as one scan
+    # over the whole profile gives it (run_closed_loop, traced as a single lax.scan)
+    import jax  # noqa: PLC0415
+
+    from turboelectric.control.closed_loop import CHUNK_STEPS, constant_profile, run_cases, run_closed_loop, trim
+
+    n = CHUNK_STEPS + 300
+    k_step = CHUNK_STEPS - 150
+    prof = constant_profile(n, alt_m=3000.0, mach=0.4, pla_deg=62.0)
+    prof = dataclasses.replace(prof, pla_deg=jnp.where(jnp.arange(n) >= k_step, 74.0, 62.0))
+    state0, base, _ = trim(system, ctrl, prof)
+    chunked = run_cases(system, ctrl, [state0], [base], [prof])[0]
+    whole = jax.jit(run_closed_loop)(system, ctrl, state0, base, prof)
+    g_c, g_w = np.asarray(chunked.records["gtf"]), np.asarray(whole.records["gtf"])
+    assert g_c.shape == g_w.shape == (n, 2, len(RECORDED))
+    nfc = g_c[:, 0, COL["Nfc_pct"]]
+    assert nfc[CHUNK_STEPS] - nfc[k_step] > 1.0  # still spooling up at the boundary
+    # the two differ only by the chord iterations' stopping points (flow balance 1e-9)
+    np.testing.assert_allclose(g_c[:, :, COL["Nfc_pct"]], g_w[:, :, COL["Nfc_pct"]], rtol=1e-7)
+    np.testing.assert_allclose(g_c[:, :, COL["SM_HPC"]], g_w[:, :, COL["SM_HPC"]], atol=1e-5)
+    np.testing.assert_allclose(chunked.t, np.asarray(whole.t), rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_cases_flown_side_by_side_each_fly_as_alone(system, ctrl):
+    # the batch shares the chord solver's Jacobian refreshes, nothing else: each case's
+    # response is its own, to the flow balance's tolerance
+    from turboelectric.control.closed_loop import simulate_cases
+
+    prof = takeoff_profile()
+    together = simulate_cases(system, ctrl, [prof, prof], [CASES["new"], CASES["eol"]])
+    for case, res in zip(("new", "eol"), together, strict=True):
+        alone = simulate_closed_loop(system, ctrl, prof, health=CASES[case])
+        np.testing.assert_allclose(np.asarray(res.records["gtf"])[:, :, COL["Fn"]],
+                                   np.asarray(alone.records["gtf"])[:, :, COL["Fn"]], rtol=1e-6)
+    fn_new, fn_eol = (np.asarray(r.records["gtf"])[-1, 0, COL["Fn"]] for r in together)
+    assert fn_eol < fn_new  # and the two lanes really carried different engines

@@ -29,6 +29,7 @@ from turboelectric.gas.atmosphere import P0, isa
 from turboelectric.control.power_management import PowerManagement, gtf_nfc_command, gtf_nfc_demand  # noqa: F401
 from turboelectric.control.schedules import Schedules, schedule_at, scheduled_starc_inputs
 from turboelectric.solvers.pwlm import PWLM
+from turboelectric.solvers.kept import kept
 from turboelectric.solvers.scan import packed_scan
 from turboelectric.solvers.transient import StepCarry, first_failure, initial_carry, make_step
 from turboelectric.systems.gtf import GTFInputs
@@ -373,7 +374,7 @@ def _run_chunk(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, b
     return jax.vmap(one, axis_name="case")(states, bases, rows)
 
 
-_chunk = jax.jit(_run_chunk, static_argnames=("method",))
+_chunk = kept(jax.jit(_run_chunk, static_argnames=("method",)))
 
 
 def _stack(trees):

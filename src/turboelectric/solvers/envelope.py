@@ -11,6 +11,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from turboelectric.solvers.kept import kept
 from turboelectric.solvers.steady import SteadyResult, check_converged, initial_guess, solve_point
 from turboelectric.systems.envelope import POWER_SETTINGS_NFC_PCT, envelope_points
 from turboelectric.systems.gtf import GTFDesign, GTFInputs, check_gtf_inputs
@@ -29,6 +30,7 @@ def _walk(design: GTFDesign, inputs: GTFInputs, nfc, x0):
     return results
 
 
+@kept
 @jax.jit
 def _solve_grid(design, inputs, nfc):
     x0 = initial_guess(design, True)

@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.solvers.kept import kept
 from turboelectric.solvers.newton import NewtonResult, NewtonStatus, newton_solve
 from turboelectric.solvers.steady import solve_steady
 from turboelectric.systems.gtf import inlet_state as gtf_inlet_state
@@ -95,6 +96,7 @@ def system_residual_and_state(design, inputs, z, gtf_nfc, tf_target, tf_value, s
     return jnp.concatenate(parts), (inputs, s, out)
 
 
+@kept
 @partial(jax.jit, static_argnames=("gtf_target", "tf_target"))
 def _solve(design, inputs, z0, gtf_nfc, tf_value, share, *, gtf_target, tf_target):
     nfc = gtf_nfc if gtf_target else None
@@ -149,8 +151,11 @@ def solve_starc_steady(design: STARCDesign, inputs: STARCInputs, *, gtf_nfc_pct=
     tf_value = jnp.asarray(tf_power_W if tf_power_W is not None else (tf_nc_pct if tf_nc_pct is not None else 0.0), float)
     gtf_target = gtf_nfc_pct is not None
     nfc = jnp.asarray(gtf_nfc_pct if gtf_target else [0.0, 0.0], float)
+    # strong float64 leaves: a weakly typed Python float would make a program of its own
+    inputs = jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), inputs)
     if z0 is None:
         z0 = initial_guess(design, inputs, gtf_nfc_pct, gtf_target, tf_target)
+    z0 = jnp.asarray(z0, float)
     if motor_share is None:
         conn = jnp.asarray(inputs.connected, float)
         share = conn / jnp.maximum(jnp.sum(conn), 1e-12)

@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.solvers.kept import kept
 from turboelectric.solvers.newton import NewtonResult, first_failure, newton_solve
 from turboelectric.systems.gtf import (FLOW_INDEPENDENTS, FLOW_RESIDUALS, GTFDesign, GTFInputs,
                                        GTFOutputs, check_gtf_inputs, evaluate, inlet_state)
@@ -77,7 +78,7 @@ def solve_point(design: GTFDesign, inputs: GTFInputs, nfc_target=None, x0=None, 
 
 
 _solve_fuel = jax.jit(lambda d, i, x0: solve_point(d, i, None, x0))
-_solve_nfc = jax.jit(lambda d, i, n, x0: solve_point(d, i, n, x0))
+_solve_nfc = kept(jax.jit(lambda d, i, n, x0: solve_point(d, i, n, x0)))
 _solve_fuel_batch = jax.jit(jax.vmap(lambda d, i, x0: solve_point(d, i, None, x0), in_axes=(None, 0, 0)))
 _solve_nfc_batch = jax.jit(jax.vmap(lambda d, i, n, x0: solve_point(d, i, n, x0), in_axes=(None, 0, 0, 0)))
 
@@ -100,6 +101,9 @@ def solve_steady(design: GTFDesign, inputs: GTFInputs, nfc_target=None, x0=None,
             x0 = jnp.broadcast_to(x0, (jnp.shape(inputs.alt_m)[0],) + x0.shape)
     if batched:
         inputs = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, jnp.shape(inputs.alt_m)), inputs)
+    # strong float64 leaves: a weakly typed Python float would make a program of its own
+    inputs = jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), inputs)
+    x0 = jnp.asarray(x0, float)
     if with_fuel:
         nfc = jnp.asarray(nfc_target, float)
         res = (_solve_nfc_batch if batched else _solve_nfc)(design, inputs, nfc, x0)

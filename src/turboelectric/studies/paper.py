@@ -50,12 +50,19 @@ def envelope_study(health: str):
 
 def extraction_sweep(n=9):
     """LP extraction from 0 to 1.48 MW (the design value) at fixed corrected fan speed at
-    cruise (Fig. 4 trend)."""
+    cruise (Fig. 4 trend). Point by point, each from the last: the single-point solve is
+    compiled for the trims anyway, and a batch of nine would be a program of its own."""
     c = EXTRACTION_SWEEP
     p_ext = np.linspace(0.0, GTFDesignInputs().LP_extraction_W, n)
-    inputs = baseline_inputs(np.full(n, c["alt_m"]), np.full(n, c["mach"]), np.full(n, c["nfc_pct"]))
-    inputs = dataclasses.replace(inputs, P_LP_ext=jnp.asarray(p_ext), LP_ext_max_fraction=jnp.ones(n))
-    return p_ext, solve_steady(default_design(), inputs, nfc_target=np.full(n, c["nfc_pct"]))
+    base = baseline_inputs(jnp.asarray(c["alt_m"], float), jnp.asarray(c["mach"], float),
+                           jnp.asarray(c["nfc_pct"], float))
+    design, x, points = default_design(), None, []
+    for p in p_ext:
+        inputs = dataclasses.replace(base, P_LP_ext=jnp.asarray(p, float), LP_ext_max_fraction=jnp.asarray(1.0))
+        res = solve_steady(design, inputs, nfc_target=float(c["nfc_pct"]), x0=x)
+        x = res.newton.x
+        points.append(res)
+    return p_ext, jax.tree_util.tree_map(lambda *v: jnp.stack(v), *points)
 
 
 def _envelope_rows(res, pts) -> list[dict]:

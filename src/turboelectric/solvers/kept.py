@@ -1,0 +1,48 @@
+"""Compiled programs that several stages of a run share, kept across memory releases.
+
+A long run drops JAX's caches between its stages (`report.writer.release_memory`) so
+that each stage's programs do not pile up. The few programs every stage calls (the
+closed loop, the STARC-ABL steady solve, the GTF point solve) would then be traced,
+lowered and loaded again by each stage: 3 to 10 s apiece every time, even with the
+compilation cache on disk. `kept` holds their compiled executables itself, keyed by the
+arguments' shapes, dtypes and tree structure, so a later stage calls the program
+directly: no tracing, no lowering, no loading.
+"""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+
+
+def _signature(args, static):
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    # weak types are part of a compiled program's signature (a Python float is weakly typed)
+    return tree, tuple(sorted(static.items())), tuple(
+        (np.shape(v), str(getattr(v, "dtype", type(v).__name__)), bool(getattr(v, "weak_type", not hasattr(v, "dtype"))))
+        for v in leaves)
+
+
+class kept:  # noqa: N801 (used like a decorator, as jax.jit is)
+    """Wrap a jitted function: calls with the same signature reuse one compiled program,
+    which outlives `jax.clear_caches`. Static arguments are passed by keyword."""
+
+    def __init__(self, jitted):
+        self._jitted = jitted
+        self._programs = {}
+        self.__wrapped__ = jitted
+        self.__doc__ = getattr(jitted, "__doc__", None)
+
+    def __call__(self, *args, **static):
+        key = _signature(args, static)
+        program = self._programs.get(key)
+        if program is None:
+            program = self._programs[key] = self._jitted.lower(*args, **static).compile()
+        return program(*args)
+
+    def lower(self, *args, **static):
+        return self._jitted.lower(*args, **static)
+
+    def release(self) -> None:
+        """Drop the kept programs (a caller done with them for good)."""
+        self._programs.clear()
