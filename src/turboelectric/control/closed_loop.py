@@ -381,6 +381,16 @@ def _stack(trees):
     return jax.tree_util.tree_map(lambda *v: jnp.stack(v), *trees)
 
 
+def _lane_rows(profile: Profile, n_pad: int) -> dict:
+    """A case's profile rows as the compiled loop takes them: strong float64, every sample's
+    length given, n_pad long (the last row repeated)."""
+    row = _row(profile)
+    n = int(profile.pla_deg.shape[0])
+    row["dt_s"] = jnp.full(n, DT) if profile.dt_s is None else profile.dt_s
+    return {k: jnp.concatenate([v, jnp.repeat(v[-1:], n_pad - n, axis=0)])
+            for k, v in ((k, jnp.asarray(v, float)) for k, v in row.items())}
+
+
 def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases: list, profiles: list,
               method: str = "euler", progress=None) -> list[ClosedLoopResult]:
     """Fly each (trimmed state, base inputs, profile) in the compiled closed loop of
@@ -395,16 +405,7 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
         n_max = max(lengths)
         n_pad = -(-n_max // CHUNK_STEPS) * CHUNK_STEPS
 
-        def padded_rows(p, n):
-            row = _row(p)
-            row["dt_s"] = jnp.full(n, DT) if p.dt_s is None else jnp.asarray(p.dt_s, float)
-            out = {}
-            for k, v in row.items():
-                v = jnp.asarray(v, float)
-                out[k] = jnp.concatenate([v, jnp.repeat(v[-1:], n_pad - n, axis=0)])
-            return out
-
-        rows = _stack([padded_rows(profiles[i], int(profiles[i].pla_deg.shape[0])) for i in lanes])
+        rows = _stack([_lane_rows(profiles[i], n_pad) for i in lanes])
         state = _stack([states0[i] for i in lanes])
         base = _stack([bases[i] for i in lanes])
         chunks = []
