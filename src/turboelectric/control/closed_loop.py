@@ -1,5 +1,5 @@
 """The controlled STARC-ABL system: power lever → schedules → FADECs and tail-fan
-controller → plant, stepped at the controller's sample time in one `lax.scan`.
+controller → plant, stepped at the controller's sample time in `lax.scan`.
 
 Data flow of one step (paper Fig. 3, 6): the pilot's PLA (with the user's offsets for the
 GTFs and the tail fan) gives each GTF's Nfc command and the tail fan's Nc command on
@@ -11,6 +11,11 @@ T-MATS scheme of solvers.transient) and its sensors are read for the next sample
 
 Profiles (PLA, altitude, Mach, ISA deviation, offsets, string states) are time series at
 the sample time; health is per GTF and fixed for a run.
+
+Runs: `run_closed_loop` is the whole profile as one traceable scan (to jit, vmap or
+differentiate); `run_cases` / `simulate_cases` / `simulate_closed_loop`, what the studies
+use, fly every run of the package through one compiled program of CASE_BATCH cases by
+CHUNK_STEPS steps (notes at CASE_BATCH).
 """
 
 from __future__ import annotations
