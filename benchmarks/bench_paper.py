@@ -3,8 +3,10 @@ on a fresh machine (a fresh process and an empty compilation cache folder, so ev
 program compiles once; the run itself keeps what it compiled, so a program that a later
 stage asks for again after the stages' memory release is loaded, not recompiled), with
 the wall time of each stage from the report's summary.json and the peak memory of the
-run; optionally the same with no cache at all (every repeat compiles again) and a rerun
-on the filled cache (what a user's second run costs).
+run, and a fixed workload timed before and after it (`machine_speed`: this shared
+machine's speed drifts, so runs made at different times compare only through it);
+optionally the same with no cache at all (every repeat compiles again) and a rerun on the
+filled cache (what a user's second run costs).
 
 Run with `.venv/bin/python benchmarks/bench_paper.py [--out FILE] [--no-cache] [--warm]`.
 """
@@ -36,12 +38,36 @@ def _run(out: Path, cache: str) -> dict:
             "mission_wall_s": summary["mission"]["wall_s"]}
 
 
+def _machine_speed() -> dict:
+    """A fixed workload timed beside the run: this shared machine's speed drifts by a third
+    from hour to hour, so runs made at different times compare only through it (the
+    same code took 310 s and 425 s)."""
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+
+    t = time.perf_counter()
+    s = 0
+    for i in range(3_000_000):
+        s += i * i
+    python_s = time.perf_counter() - t
+
+    def chain(x):
+        for i in range(400):
+            x = jnp.sin(x * (1.0 + 1e-3 * i)) + jnp.cos(x) ** 2
+        return x
+
+    t = time.perf_counter()
+    jax.jit(chain).lower(jnp.ones(64)).compile()
+    return {"python_loop_s": python_s, "xla_compile_s": time.perf_counter() - t}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/paper.json"))
     ap.add_argument("--no-cache", action="store_true", help="also run with no compilation cache at all")
     ap.add_argument("--warm", action="store_true", help="also rerun on the cache the cold run filled")
     args = ap.parse_args()
+    before = _machine_speed()
     with tempfile.TemporaryDirectory() as tmp:
         cache = str(Path(tmp) / "jax-cache")
         result = {"cold": _run(Path(tmp) / "paper", cache=cache)}
@@ -49,6 +75,8 @@ def main() -> None:
             result["cached"] = _run(Path(tmp) / "paper", cache=cache)
         if args.no_cache:
             result["no_cache"] = _run(Path(tmp) / "paper", cache="")
+    after = _machine_speed()
+    result["machine_speed"] = {"before": before, "after": after}
     result["goal"] = {"total_s": 300.0, "mission_three_cases_s": 60.0}
     # the children's peak, not this driver's
     result["peak_rss_MiB"] = max(r["peak_rss_MiB"] for r in result.values() if isinstance(r, dict) and "peak_rss_MiB" in r)
