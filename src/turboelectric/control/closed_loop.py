@@ -313,6 +313,16 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
     return state, ss.inputs, ss
 
 
+def _recorded_at(system: STARCDesign, base: STARCInputs, x, s, cmd, row):
+    """The RECORDED and TAILFAN_RECORDED signals of one step from its solved state."""
+    return _recorded(starc_plant(system, x, s, _apply(base, row, cmd))[2])
+
+
+def _pad_last(v, n_pad: int):
+    """v (leading axis of steps) lengthened to n_pad by repeating its last step."""
+    return jnp.concatenate([v, jnp.repeat(v[-1:], n_pad - v.shape[0], axis=0)])
+
+
 def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopState, base: STARCInputs,
                     profile: Profile, dt: float = DT, method: str = "euler", batch_axis=None) -> ClosedLoopResult:
     """Traceable: the closed loop over the whole profile in one scan (jit with method
@@ -330,17 +340,12 @@ def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopSta
     rows = _row(profile)
     _, rec = packed_scan(step, state0, rows)
 
-    def recorded(a):
-        x, s, cmd, row = a
-        return _recorded(starc_plant(system, x, s, _apply(base, row, cmd))[2])
-
     # Padded to whole chunks (the last step repeated): lax.map evaluates a remainder with
     # a program of its own, which was a second copy of the whole plant to compile.
     chunk = min(n, RECORD_CHUNK)
-    pad = -n % chunk
-    at_steps = jax.tree_util.tree_map(lambda v: jnp.concatenate([v, jnp.repeat(v[-1:], pad, axis=0)]),
+    at_steps = jax.tree_util.tree_map(lambda v: _pad_last(v, n + -n % chunk),
                                       (rec.pop("x"), rec["t_states"], rec["commands"], rows))
-    g, tf = jax.lax.map(recorded, at_steps, batch_size=chunk)
+    g, tf = jax.lax.map(lambda a: _recorded_at(system, base, *a), at_steps, batch_size=chunk)
     rec["gtf"], rec["tailfan"] = g[:n], tf[:n]
     bad = ~rec["converged"]
     k = jnp.argmax(bad)
@@ -368,12 +373,9 @@ def _run_chunk(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, b
     def one(state0, base, r):
         step = make_loop_step(system, ctrl, base, DT, method=method, batch_axis="case")
         state, rec = packed_scan(step, state0, r)
-
-        def recorded(x, s, cmd, row):
-            return _recorded(starc_plant(system, x, s, _apply(base, row, cmd))[2])
-
         # the recorded signals at each step's solved state (run_closed_loop's notes)
-        rec["gtf"], rec["tailfan"] = jax.vmap(recorded)(rec.pop("x"), rec["t_states"], rec["commands"], r)
+        rec["gtf"], rec["tailfan"] = jax.vmap(lambda x, s, cmd, row: _recorded_at(system, base, x, s, cmd, row))(
+            rec.pop("x"), rec["t_states"], rec["commands"], r)
         return state, rec
 
     return jax.vmap(one, axis_name="case")(states, bases, rows)
@@ -392,8 +394,7 @@ def _lane_rows(profile: Profile, n_pad: int) -> dict:
     row = _row(profile)
     n = int(profile.pla_deg.shape[0])
     row["dt_s"] = jnp.full(n, DT) if profile.dt_s is None else profile.dt_s
-    return {k: jnp.concatenate([v, jnp.repeat(v[-1:], n_pad - n, axis=0)])
-            for k, v in ((k, jnp.asarray(v, float)) for k, v in row.items())}
+    return {k: _pad_last(jnp.asarray(v, float), n_pad) for k, v in row.items()}
 
 
 def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases: list, profiles: list,

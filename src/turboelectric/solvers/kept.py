@@ -39,10 +39,3 @@ class kept:  # noqa: N801 (used like a decorator, as jax.jit is)
         if program is None:
             program = self._programs[key] = self._jitted.lower(*args, **static).compile()
         return program(*args)
-
-    def lower(self, *args, **static):
-        return self._jitted.lower(*args, **static)
-
-    def release(self) -> None:
-        """Drop the kept programs (a caller done with them for good)."""
-        self._programs.clear()
