@@ -5,10 +5,11 @@ stage asks for again after the stages' memory release is loaded, not recompiled)
 the wall time of each stage from the report's summary.json and the peak memory of the
 run, and a fixed workload timed before and after it (`machine_speed`: this shared
 machine's speed drifts, so runs made at different times compare only through it);
-optionally the same with no cache at all (every repeat compiles again) and a rerun on the
-filled cache (what a user's second run costs).
+optionally the same with no cache at all (every repeat compiles again), a rerun on the
+filled cache (what a user's second run costs) and a cold run with XLA's own CPU flags
+(the anchor of the flag the package sets, turboelectric/__init__.py).
 
-Run with `.venv/bin/python benchmarks/bench_paper.py [--out FILE] [--no-cache] [--warm]`.
+Run with `.venv/bin/python benchmarks/bench_paper.py [--out FILE] [--no-cache] [--warm] [--xla-defaults]`.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -26,15 +26,20 @@ from pathlib import Path
 from _common import finish
 
 
-def _run(out: Path, cache: str) -> dict:
+def _run(out: Path, cache: str, xla_defaults: bool = False) -> dict:
     env = {**os.environ, "TURBOELECTRIC_JAX_CACHE": cache}
+    env.pop("XLA_FLAGS", None)
+    if xla_defaults:
+        env["TURBOELECTRIC_XLA_DEFAULTS"] = "1"  # XLA as it comes (turboelectric/__init__.py)
     exe = Path(sys.executable).with_name("turboelectric")
     t = time.perf_counter()
-    subprocess.run([str(exe), "paper", "--out", str(out)], check=True, env=env, stdout=subprocess.DEVNULL)
+    child = subprocess.Popen([str(exe), "paper", "--out", str(out)], env=env, stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(child.pid, 0)  # this child's own peak memory
     wall = time.perf_counter() - t
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"turboelectric paper failed with exit status {os.waitstatus_to_exitcode(status)}")
     summary = json.loads((out / "summary.json").read_text())
-    return {"wall_s": wall, "stage_wall_s": summary["stage_wall_s"],
-            "peak_rss_MiB": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0,
+    return {"wall_s": wall, "stage_wall_s": summary["stage_wall_s"], "peak_rss_MiB": usage.ru_maxrss / 1024.0,
             "mission_wall_s": summary["mission"]["wall_s"]}
 
 
@@ -66,6 +71,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/paper.json"))
     ap.add_argument("--no-cache", action="store_true", help="also run with no compilation cache at all")
     ap.add_argument("--warm", action="store_true", help="also rerun on the cache the cold run filled")
+    ap.add_argument("--xla-defaults", action="store_true",
+                    help="also a cold run with XLA's own CPU flags (the anchor of the package's flag choice)")
     args = ap.parse_args()
     before = _machine_speed()
     with tempfile.TemporaryDirectory() as tmp:
@@ -75,6 +82,9 @@ def main() -> None:
             result["cached"] = _run(Path(tmp) / "paper", cache=cache)
         if args.no_cache:
             result["no_cache"] = _run(Path(tmp) / "paper", cache="")
+        if args.xla_defaults:
+            result["cold_xla_defaults"] = _run(Path(tmp) / "paper_xla", cache=str(Path(tmp) / "jax-cache-xla"),
+                                               xla_defaults=True)
     after = _machine_speed()
     result["machine_speed"] = {"before": before, "after": after}
     result["goal"] = {"total_s": 300.0, "mission_three_cases_s": 60.0}

@@ -176,6 +176,13 @@ def test_the_chunked_loop_equals_one_uninterrupted_scan(system, ctrl):
     np.testing.assert_allclose(g_c[:, :, COL["Nfc_pct"]], g_w[:, :, COL["Nfc_pct"]], rtol=1e-7)
     np.testing.assert_allclose(g_c[:, :, COL["SM_HPC"]], g_w[:, :, COL["SM_HPC"]], atol=1e-5)
     np.testing.assert_allclose(chunked.t, np.asarray(whole.t), rtol=1e-12)
+    # The chunked loop holds the steps of a settled state (closed_loop.QUIET_RTOL): most of
+    # the trimmed stretch before the lever moves is held, none of the spool-up, and the
+    # comparison above covers both.
+    s = np.asarray(chunked.records["t_states"])
+    held = np.all(s[1:] == s[:-1], axis=1)
+    assert held[:k_step - 1].mean() > 0.5
+    assert not held[k_step:k_step + 300].any()
 
 
 @pytest.mark.slow

@@ -218,3 +218,21 @@ def test_sizing_rule_reproduces_the_n3_fan_and_sets_the_tail_fan_geometry(p, des
     assert abs(tip / (p.reference_N_rpm * RPM * 0.5 * D_ref) - 1.0) < 1e-12
     assert abs(float(design.inertia_fan) / (p.reference_inertia_kg_m2 * (float(design.diameter) / D_ref) ** 5)
                - 1.0) < 1e-12
+
+
+def test_speed_power_and_corrected_targets_are_one_system(design, speed_sweep):
+    # the three kinds of target solve one system (the speed is the third unknown either
+    # way) in one compiled program: the power the speed sweep needed, given back as the
+    # target, returns that speed; the corrected speed it ran at, given back, returns it too
+    from turboelectric.solvers.tailfan_steady import _solve_batch  # noqa: PLC0415
+
+    programs = _solve_batch._cache_size()
+    o = speed_sweep.outputs
+    k = int(np.sum(np.asarray(o.P_fan) <= float(design.P_des)))  # the speeds the motors can hold
+    assert k >= 3
+    by_power = solve_tailfan(design, _batch(n=k, **TOC), P_shaft=o.P_fan[:k]).outputs
+    by_corrected = solve_tailfan(design, _batch(n=3, **TOC), Nc_pct=o.Nc_pct[:3]).outputs
+    np.testing.assert_allclose(np.asarray(by_power.N), np.asarray(o.N)[:k], rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(by_power.PR_fan), np.asarray(o.PR_fan)[:k], rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(by_corrected.N), np.asarray(o.N)[:3], rtol=1e-9)
+    assert _solve_batch._cache_size() == max(programs, 1)  # no program of its own for either

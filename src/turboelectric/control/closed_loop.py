@@ -263,7 +263,7 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
     Newton)."""
     from turboelectric.solvers.starc_steady import solve_starc_steady  # noqa: PLC0415 (solvers → control ok)
 
-    r = _row(profile, 0)
+    r = jax.tree_util.tree_map(lambda v: np.asarray(v)[0], _row(profile))
     alt, mach = r["alt_m"], r["mach"]
     nfc = gtf_nfc_demand(ctrl.power, r["pla_deg"] + r["pla_offset_gtf_deg"], alt, mach)
     # the loop's tail-fan command in steady state (make_loop_step)
@@ -319,8 +319,10 @@ def _recorded_at(system: STARCDesign, base: STARCInputs, x, s, cmd, row):
 
 
 def _pad_last(v, n_pad: int):
-    """v (leading axis of steps) lengthened to n_pad by repeating its last step."""
-    return jnp.concatenate([v, jnp.repeat(v[-1:], n_pad - v.shape[0], axis=0)])
+    """v (leading axis of steps) lengthened to n_pad by repeating its last step (in numpy
+    when v is: eager JAX operations on a run's inputs would each compile)."""
+    xp = np if isinstance(v, np.ndarray) else jnp
+    return xp.concatenate([v, xp.repeat(v[-1:], n_pad - v.shape[0], axis=0)])
 
 
 def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopState, base: STARCInputs,
@@ -368,11 +370,57 @@ CASE_BATCH = 3
 CHUNK_STEPS = 2048
 
 
+# A step whose inputs equal the last step's, taken from a state that the last step did not
+# move (every controller and plant state within QUIET_RTOL of itself), would only
+# reproduce that state: it is held instead (state and records repeated, no plant
+# evaluated). Taxi, cruise and every settled stretch of a run are such steps; in the
+# mission, about half of the flight. A state that still creeps (slower than QUIET_RTOL
+# per step) is stepped until it stops.
+QUIET_RTOL = 1e-9
+QUIET_ATOL = 1e-9
+
+
+def _settled(old: LoopState, new: LoopState):
+    pick = lambda st: jax.tree_util.tree_leaves(  # noqa: E731
+        (st.plant.s, st.plant.x, st.fadecs, st.tailfan, st.measured_gtf, st.measured_tailfan))
+    return jnp.all(jnp.stack([jnp.all(jnp.abs(jnp.asarray(b, float) - jnp.asarray(a, float))
+                                      <= QUIET_RTOL * jnp.abs(jnp.asarray(a, float)) + QUIET_ATOL)
+                              for a, b in zip(pick(old), pick(new), strict=True)]))
+
+
+def _holding_quiet_steps(step, state0: LoopState, row0: dict, batch_axis=None):
+    """step(state, row) -> (state, out) made to hold quiet steps (notes above); returns the
+    held step over the carry (state, last row, last out, settled) and that carry's start.
+    With cases side by side (batch_axis), a step is held only when every case holds, so
+    the branch is taken for all of them or none (a branch on a batched flag would run
+    both)."""
+    out_shape = jax.eval_shape(step, state0, row0)[1]
+    out0 = jax.tree_util.tree_map(lambda v: jnp.zeros(v.shape, v.dtype), out_shape)
+
+    def held_step(carry, row):
+        state, last_row, last_out, settled = carry
+        same = jnp.all(jnp.stack([jnp.all(a == b) for a, b in zip(jax.tree_util.tree_leaves(row),
+                                                                  jax.tree_util.tree_leaves(last_row), strict=True)]))
+        hold = settled & same
+        if batch_axis is not None:
+            hold = jax.lax.psum(hold.astype(jnp.int32), batch_axis) == jax.lax.psum(1, batch_axis)
+
+        def skip():
+            return state, {**last_out, "iterations": jnp.zeros_like(last_out["iterations"]),
+                           "jacobians": jnp.zeros_like(last_out["jacobians"])}
+
+        new, out = jax.lax.cond(hold, skip, lambda: step(state, row))
+        return (new, row, out, hold | _settled(state, new)), out
+
+    return held_step, (state0, row0, out0, jnp.asarray(False))
+
+
 def _run_chunk(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, bases: STARCInputs, rows: dict,
                method: str = "euler"):
     def one(state0, base, r):
         step = make_loop_step(system, ctrl, base, DT, method=method, batch_axis="case")
-        state, rec = packed_scan(step, state0, r)
+        held, carry0 = _holding_quiet_steps(step, state0, jax.tree_util.tree_map(lambda v: v[0], r), "case")
+        (state, *_), rec = packed_scan(held, carry0, r)
         # the recorded signals at each step's solved state (run_closed_loop's notes)
         rec["gtf"], rec["tailfan"] = jax.vmap(lambda x, s, cmd, row: _recorded_at(system, base, x, s, cmd, row))(
             rec.pop("x"), rec["t_states"], rec["commands"], r)
@@ -385,7 +433,8 @@ _chunk = kept(jax.jit(_run_chunk, static_argnames=("method",)))
 
 
 def _stack(trees):
-    return jax.tree_util.tree_map(lambda *v: jnp.stack(v), *trees)
+    # numpy: the compiled loop takes host arrays as they are, and eager stacks would compile
+    return jax.tree_util.tree_map(lambda *v: np.stack([np.asarray(a) for a in v]), *trees)
 
 
 def _lane_rows(profile: Profile, n_pad: int) -> dict:
@@ -393,8 +442,8 @@ def _lane_rows(profile: Profile, n_pad: int) -> dict:
     length given, n_pad long (the last row repeated)."""
     row = _row(profile)
     n = int(profile.pla_deg.shape[0])
-    row["dt_s"] = jnp.full(n, DT) if profile.dt_s is None else profile.dt_s
-    return {k: _pad_last(jnp.asarray(v, float), n_pad) for k, v in row.items()}
+    row["dt_s"] = np.full(n, DT) if profile.dt_s is None else profile.dt_s
+    return {k: _pad_last(np.asarray(v, float), n_pad) for k, v in row.items()}
 
 
 def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases: list, profiles: list,

@@ -119,12 +119,14 @@ def build_power_management(sched: Schedules, gtf_nfc_idle_pct=None, gtf_nfc_max_
             jnp.asarray(gtf_nfc_floor_pct, float), shape))
 
 
+@jax.jit
 def lever_fraction(pla_deg):
     """Fraction of the lever travel from flight idle [-], the PLA clipped to 51..80°."""
     pla = jnp.clip(jnp.asarray(pla_deg, float), PLA_IDLE_DEG, PLA_MAX_DEG)
     return (pla - PLA_IDLE_DEG) / (PLA_MAX_DEG - PLA_IDLE_DEG)
 
 
+@jax.jit
 def gtf_nfc_command(pm: PowerManagement, pla_deg, alt_m, mach):
     """GTF corrected-fan-speed command [% of design Nfc] at PLA [deg] (clipped to 51..80°),
     altitude [m], Mach [-]. Traceable; vmap it for many points."""
@@ -134,6 +136,7 @@ def gtf_nfc_command(pm: PowerManagement, pla_deg, alt_m, mach):
     return idle + lever_fraction(pla_deg) * (top - idle)
 
 
+@jax.jit
 def gtf_nfc_demand(pm: PowerManagement, pla_deg, alt_m, mach):
     """What the closed loop commands: the lever's Nfc (`gtf_nfc_command`), never below the
     altitude idle at (alt, Mach) (module notes). Traceable."""
@@ -142,6 +145,7 @@ def gtf_nfc_demand(pm: PowerManagement, pla_deg, alt_m, mach):
     return jnp.maximum(gtf_nfc_command(pm, pla_deg, alt_m, mach), floor)
 
 
+@jax.jit
 def tailfan_nc_command(pm: PowerManagement, sched: Schedules, pla_deg, alt_m, mach):
     """Tail-fan corrected-speed command [% of design Nc] at PLA [deg] (clipped to 51..80°):
     the scheduled tail-fan Nc at the GTF level this PLA commands. Traceable."""

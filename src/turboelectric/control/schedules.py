@@ -449,6 +449,7 @@ def build_schedules(design_gtf: GTFDesign, design_tailfan: TailFanDesign, health
                                                        **kwargs))
 
 
+@jax.jit
 def schedule_at(sched: Schedules, alt_m, mach, nfc_pct) -> ScheduledValues:
     """Every schedule at one operating point (alt_m [m], mach [-], nfc_pct [% Nfc]),
     interpolated on the grid with its edges held. Traceable; vmap it for many points."""
@@ -457,6 +458,7 @@ def schedule_at(sched: Schedules, alt_m, mach, nfc_pct) -> ScheduledValues:
     return ScheduledValues(**{name: pick(getattr(sched, name)) for name in TABLES})
 
 
+@jax.jit
 def scheduled_starc_inputs(sched: Schedules, alt_m, mach, nfc_pct, dT_isa=0.0, health1: GTFHealth = NEW_ENGINE,
                            health2: GTFHealth = NEW_ENGINE, connected=(1.0, 1.0)):
     """STARCInputs with both GTFs at nfc_pct [%] on the schedules: their VBV and VAFN, the

@@ -137,6 +137,7 @@ def geopotential_to_geometric(alt_m):
     return EARTH_RADIUS * alt_m / (EARTH_RADIUS - alt_m)
 
 
+@jax.jit
 def isa(alt_m, dT_isa=0.0) -> Atmosphere:
     """ISA atmosphere at a geopotential altitude, optionally on a non-standard day.
 
@@ -265,6 +266,7 @@ def check_flight_condition(alt_m, mach, dT_isa=0.0) -> None:
         )
 
 
+@jax.jit
 def flight_totals(alt_m, mach, dT_isa=0.0) -> FreeStream:
     """Free-stream static and total conditions at a flight condition.
 

@@ -173,8 +173,6 @@ def _np_mix(evaluate, tables, T, FAR):
 _H_SPEC, _S_SPEC = _species_tables()
 _H_MIX_NP = _mix_tables(_H_SPEC)
 _S_MIX_NP = _mix_tables(_S_SPEC)
-H_AIR, H_DELTA = (jnp.asarray(t) for t in _H_MIX_NP)
-S_AIR, S_DELTA = (jnp.asarray(t) for t in _S_MIX_NP)
 _INV_T_REF = 1.0 / T_REF  # XLA keeps x/const as a true division
 
 
@@ -186,16 +184,23 @@ def _x(FAR):
     return FAR / (1.0 + FAR)
 
 
-def _coeffs(air, delta, T, FAR):
-    """Mixture coefficients at the polynomial range of each T."""
-    hi = T >= _T_MID
-    x = _x(FAR)
-    return [jnp.where(hi, air[1, k], air[0, k]) + x * jnp.where(hi, delta[1, k], delta[0, k])
-            for k in range(air.shape[1])]
+def _coeffs(tables, T, FAR):
+    """Mixture coefficients at the polynomial range of each T, from the numpy tables.
+
+    One select over the eight coefficients together: indexing a JAX table coefficient by
+    coefficient put two selects and four slices per coefficient into every compiled
+    plant (about 70 thermodynamic evaluations per GTF residual), which the compiler then
+    had to fold away again.
+    """
+    air, delta = tables
+    hi = (T >= _T_MID)[..., None]
+    x = _x(FAR)[..., None]
+    c = jnp.where(hi, air[1] + x * delta[1], air[0] + x * delta[0])
+    return [c[..., k] for k in range(air.shape[1])]
 
 
 def _h_cp(T, FAR):
-    c = _coeffs(H_AIR, H_DELTA, T, FAR)
+    c = _coeffs(_H_MIX_NP, T, FAR)
     inv_T = 1.0 / T
     d = T - T_REF
     poly = d * (c[2] + d * (c[3] + d * (c[4] + d * (c[5] + d * c[6]))))
@@ -213,7 +218,7 @@ def _s_of(c, T, inv_T, ln_T):
 def _s_cp(T, FAR, ln_T=None):
     # cp from the s table: same NASA numbers as the h table, without the re-expansion.
     # ln_T may be passed in: the f64 logarithm costs more than the rest together on CPU.
-    c = _coeffs(S_AIR, S_DELTA, T, FAR)
+    c = _coeffs(_S_MIX_NP, T, FAR)
     inv_T = 1.0 / T
     if ln_T is None:
         ln_T = jnp.log(T)
@@ -344,14 +349,13 @@ _GUESS_S = _fit_guess(_u_s, np.log)
 
 def _guess(table, u, FAR):
     coef, split = table
-    hi = u >= split
-    x = _x(FAR)
-    out = 0.0
-    for j in (2, 1, 0):
-        acc = 0.0
-        for i in range(_GUESS_DEG, -1, -1):
-            acc = acc * u + jnp.where(hi, coef[1, j, i], coef[0, j, i])
-        out = out * x + acc
+    hi = (u >= split)[..., None]
+    x = _x(FAR)[..., None]
+    # the quadratic in x first, all five powers of u at once (one select, few slices)
+    b = jnp.where(hi, coef[1, 0] + x * (coef[1, 1] + x * coef[1, 2]), coef[0, 0] + x * (coef[0, 1] + x * coef[0, 2]))
+    out = b[..., _GUESS_DEG]
+    for i in range(_GUESS_DEG - 1, -1, -1):
+        out = out * u + b[..., i]
     return out
 
 

@@ -9,18 +9,20 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from turboelectric.maps.lookup import compressor_lookup, stall_line  # noqa: E402
+from turboelectric.maps.lookup import stall_line  # noqa: E402
 
 
 def compressor_map_with_points(cmap, scalars, Wc_points, PR_points, color, color_label, title):
     """Scaled map (speed lines, surge line) with operating points coloured by `color`."""
     fig, ax = plt.subplots(figsize=(6.0, 4.5))
-    rl = np.linspace(float(cmap.Rline[0]), float(cmap.Rline[-1]), 40)
     s_Wc, s_PR = float(scalars.s_Wc), float(scalars.s_PR)
-    for nc in np.asarray(cmap.Nc):
-        wc, pr, _ = compressor_lookup(cmap, np.full_like(rl, nc), rl)
-        ax.plot(np.asarray(wc) * s_Wc, (np.asarray(pr) - 1) * s_PR + 1, color="0.7", lw=0.8)
-    wc_s, pr_s = stall_line(cmap)
+    # The speed lines as tabulated (a map lookup here compiled a program per map, about
+    # a second each); the surge line too when its R-line is a tabulated one.
+    Wc, PR, Rline = np.asarray(cmap.Wc), np.asarray(cmap.PR), np.asarray(cmap.Rline)
+    for wc, pr in zip(Wc, PR, strict=True):
+        ax.plot(wc * s_Wc, (pr - 1) * s_PR + 1, color="0.7", lw=0.8)
+    on_node = np.flatnonzero(Rline == float(cmap.Rline_stall))
+    wc_s, pr_s = (Wc[:, on_node[0]], PR[:, on_node[0]]) if on_node.size else stall_line(cmap)
     ax.plot(np.asarray(wc_s) * s_Wc, (np.asarray(pr_s) - 1) * s_PR + 1, color="tab:red", lw=1.5, label="surge line")
     sc = ax.scatter(Wc_points, PR_points, c=color, s=9, cmap="viridis", zorder=3)
     fig.colorbar(sc, ax=ax, label=color_label)

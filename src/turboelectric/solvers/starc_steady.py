@@ -118,16 +118,17 @@ def initial_guess(design: STARCDesign, inputs: STARCInputs, gtf_nfc=None, gtf_ta
         else:
             res = solve_steady(design.gtf, u, check=False)
         ok = int(res.newton.status) == NewtonStatus.CONVERGED
-        xg = res.newton.x if ok else jnp.concatenate([gtf_design_guess(design.gtf), jnp.ones(1)])
+        # assembled in numpy: eager JAX operations would each compile
+        xg = np.asarray(res.newton.x) if ok else np.concatenate([np.asarray(gtf_design_guess(design.gtf)), np.ones(1)])
         parts.append(xg[:7])
         speeds.extend([xg[7], xg[8]])
-        fuel.append(xg[9] if (ok and gtf_nfc is not None) else jnp.ones(()))
-    z = [*parts, tf_design_guess(design.tailfan), jnp.ones(2), jnp.stack(speeds[:2] + speeds[2:] + [jnp.ones(())])]
+        fuel.append(xg[9] if (ok and gtf_nfc is not None) else 1.0)
+    z = [*parts, np.asarray(tf_design_guess(design.tailfan)), np.ones(2), np.stack(speeds[:2] + speeds[2:] + [1.0])]
     if gtf_target:
-        z.append(jnp.stack(fuel))
+        z.append(np.stack(fuel))
     if tf_target is not None:
-        z.append(jnp.ones(1))
-    return jnp.concatenate([jnp.atleast_1d(v) for v in z])
+        z.append(np.ones(1))
+    return np.concatenate([np.atleast_1d(v) for v in z])
 
 
 def solve_starc_steady(design: STARCDesign, inputs: STARCInputs, *, gtf_nfc_pct=None, tf_power_W=None,

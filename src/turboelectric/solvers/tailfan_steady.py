@@ -1,9 +1,14 @@
 """Steady state of the tail fan: its two flow residuals driven to zero at a given shaft speed
 or corrected speed or, for a given shaft power, with the net shaft torque as a third residual.
 
-Unknowns (scaled): the flow independents of `systems.tailfan` (Wc2/Wc2_des, R-line), then,
-for a power target, the shaft speed as a fraction of its design value corrected to the
-fan-face temperature.
+Unknowns (scaled): the flow independents of `systems.tailfan` (Wc2/Wc2_des, R-line), then
+the shaft speed as a fraction of its design value corrected to the fan-face temperature.
+A speed or corrected-speed target makes the third equation the speed itself (linear: the
+first Newton step meets it), so the three targets are one system and one compiled
+program, the kind of target a traced number: the controller design solves the fan by
+speed (66 points), by power (660) and the schedules by power (726), and each was a
+program of its own (4 to 7 s of compilation apiece). Batches are padded to whole
+multiples of BATCH_BUCKET points for the same reason.
 """
 
 from __future__ import annotations
@@ -51,27 +56,32 @@ def _speed_guess(design, inputs, P_shaft):
     return jnp.cbrt(jnp.maximum(corrected, 1e-6))
 
 
+_MODES = ("power", "speed", "corrected")
+BATCH_BUCKET = 768  # points; a batch is padded up to a multiple of it (module notes)
+
+
+def _target_ratio(design, Tt2, target, mode):
+    """The speed ratio N/(N_des·θ) a speed (mode 1) or corrected-speed (mode 2) target
+    means; any value for a power target (mode 0), whose third equation is the torque."""
+    theta = _theta_ratio(design, Tt2)
+    N = jnp.where(mode == 1, target, target / 100.0 * design.Nc_des * jnp.sqrt(Tt2 / T_STD))
+    return N / (design.N_des * theta)
+
+
 def _solve_point(design, inputs, target, x0, mode, tol, max_iter):
     _, Tt2, _ = inlet_state(design, inputs)
     theta = _theta_ratio(design, Tt2)
-    if mode == "power":
-        def speed(x):
-            return x[2] * design.N_des * theta
+    power = mode == 0
+    ratio = _target_ratio(design, Tt2, target, mode)
 
-        def residual(x):
-            r, _, out = evaluate_tailfan(design, inputs, x[:2], speed(x))
-            # net torque with the motors delivering `target` watts at this speed
-            torque = (target - out.P_fan) / speed(x)
-            return jnp.concatenate([r, jnp.atleast_1d(torque / design.torque_des)]), out.P_fan
-    else:
-        N = target if mode == "speed" else target / 100.0 * design.Nc_des * jnp.sqrt(Tt2 / T_STD)
+    def speed(x):
+        return x[2] * design.N_des * theta
 
-        def speed(x):
-            return N
-
-        def residual(x):
-            r, _, out = evaluate_tailfan(design, inputs, x, N)
-            return r, out.P_fan
+    def residual(x):
+        r, _, out = evaluate_tailfan(design, inputs, x[:2], speed(x))
+        # net torque with the motors delivering `target` watts at this speed
+        torque = (target - out.P_fan) / speed(x)
+        return jnp.concatenate([r, jnp.atleast_1d(jnp.where(power, torque / design.torque_des, x[2] - ratio))]), out.P_fan
 
     res = newton_solve(residual, x0, tol=tol, max_iter=max_iter, has_aux=True)
     N = speed(res.x)
@@ -85,27 +95,21 @@ def _solve_point(design, inputs, target, x0, mode, tol, max_iter):
 
 def _initial_guess(design, inputs, target, mode):
     _, Tt2, _ = inlet_state(design, inputs)
-    if mode == "power":
-        ratio = _speed_guess(design, inputs, target)
-    elif mode == "speed":
-        ratio = target / (design.N_des * _theta_ratio(design, Tt2))
-    else:
-        ratio = target / 100.0
+    ratio = jnp.where(mode == 0, _speed_guess(design, inputs, target), _target_ratio(design, Tt2, target, mode))
     # Corrected flow follows corrected speed on a fan's operating line.
-    x = jnp.stack([ratio, design.Rline_des + 0.0 * ratio])
-    return jnp.concatenate([x, jnp.atleast_1d(ratio)]) if mode == "power" else x
+    return jnp.stack([ratio, design.Rline_des + 0.0 * ratio, ratio])
 
 
 def _solve(design, inputs, target, x0, mode, tol, max_iter):
-    if x0 is None:
-        x0 = _initial_guess(design, inputs, target, mode)
+    # x0 all NaN: no start given (one program whether or not a caller gives one)
+    x0 = jnp.where(jnp.isnan(x0), _initial_guess(design, inputs, target, mode), x0)
     return _solve_point(design, inputs, target, x0, mode, tol, max_iter)
 
 
-_solve_jit = jax.jit(_solve, static_argnums=(4, 6))
+_solve_jit = jax.jit(_solve, static_argnums=(6,))
 
 
-@partial(jax.jit, static_argnums=(4, 6))
+@partial(jax.jit, static_argnums=(6,))
 def _solve_batch(design, inputs, target, x0, mode, tol, max_iter):
     return jax.vmap(lambda u, t, x: _solve(design, u, t, x, mode, tol, max_iter))(inputs, target, x0)
 
@@ -131,17 +135,23 @@ def solve_tailfan(design: TailFanDesign, inputs: TailFanInputs, N=None, P_shaft=
     (mode, target), = given.items()
     check_tailfan_inputs(inputs, design, torques_given=False)
     _check_target(design, mode, target)
-    batched = jnp.ndim(inputs.alt_m) > 0
-    target = jnp.asarray(target, float)
-    if batched:
-        n = jnp.shape(inputs.alt_m)[0]
-        inputs = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(jnp.asarray(v, float), (n,)), inputs)
-        target = jnp.broadcast_to(target, (n,))
-        if x0 is not None:
-            x0 = jnp.broadcast_to(x0, (n,) + jnp.shape(x0)[-1:])
-        res = _solve_batch(design, inputs, target, x0, mode, tol, max_iter)
+    code = np.asarray(_MODES.index(mode))
+    tol = np.asarray(tol, float)
+    # The batch is prepared in numpy: eager JAX operations here would each compile.
+    inputs = jax.tree_util.tree_map(lambda v: np.asarray(v, float), inputs)
+    target = np.asarray(target, float)
+    x0 = np.full(3, np.nan) if x0 is None else np.asarray(x0, float)
+    if np.ndim(inputs.alt_m) > 0:
+        n = np.shape(inputs.alt_m)[0]
+        padded = -(-n // BATCH_BUCKET) * BATCH_BUCKET
+        # padded with copies of the last point, cut off again below
+        pad = lambda v, tail=(): np.concatenate([np.broadcast_to(v, (n,) + tail), np.broadcast_to(  # noqa: E731
+            np.broadcast_to(v, (n,) + tail)[-1:], (padded - n,) + tail)])
+        inputs = jax.tree_util.tree_map(pad, inputs)
+        res = _solve_batch(design, inputs, pad(target), pad(x0, x0.shape[-1:]), code, tol, max_iter)
+        res = jax.tree_util.tree_map(lambda v: np.asarray(v)[:n], res)
     else:
-        res = _solve_jit(design, inputs, target, x0, mode, tol, max_iter)
+        res = _solve_jit(design, inputs, target, x0, code, tol, max_iter)
     if check:
         check_tailfan_converged(res)
     return res

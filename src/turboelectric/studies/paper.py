@@ -62,7 +62,7 @@ def extraction_sweep(n=9):
         res = solve_steady(design, inputs, nfc_target=float(c["nfc_pct"]), x0=x)
         x = res.newton.x
         points.append(res)
-    return p_ext, jax.tree_util.tree_map(lambda *v: jnp.stack(v), *points)
+    return p_ext, jax.tree_util.tree_map(lambda *v: np.stack([np.asarray(a) for a in v]), *points)
 
 
 def _envelope_rows(res, pts) -> list[dict]:

@@ -15,6 +15,7 @@ them (eight grid points, weights summing to one; at a grid node one weight is ex
 outside the grid the nearest edge is held, never extrapolated.
 """
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -78,6 +79,7 @@ def from_grid(v):
     return jnp.reshape(jnp.asarray(v)[:, :, ::-1], (-1,) + shape[3:])
 
 
+@jax.jit
 def bracket(grid, q):
     """Index i of the cell [grid[i], grid[i+1]] around q and the weight of grid[i+1] [-],
     clipped so that a query outside the grid holds the edge value."""
@@ -88,6 +90,7 @@ def bracket(grid, q):
     return i, w
 
 
+@jax.jit
 def flight_condition_weights(alt_grid, mach_grid, alt_m, mach):
     """The four (alt row, Mach) grid indices around a flight condition, shape (4, 2), and
     their weights (4,); edges held (see the module notes)."""
@@ -101,6 +104,7 @@ def flight_condition_weights(alt_grid, mach_grid, alt_m, mach):
     return jnp.stack(idx), jnp.stack(wts)
 
 
+@jax.jit
 def corner_weights(alt_grid, mach_grid, power_grid, alt_m, mach, power_pct):
     """The eight (alt row, Mach, power) grid indices around a query, shape (8, 3), and their
     weights (8,); edges held (see the module notes)."""

@@ -16,6 +16,7 @@ paper's or SPEC's where one exists:
 """
 
 import dataclasses
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -42,6 +43,7 @@ def baseline_VAFN(mach):
     return 1.0 + (VAFN_AT_MACH_0 - 1.0) * jnp.clip(1.0 - mach / 0.8, 0.0, 1.0)
 
 
+@partial(jax.jit, static_argnames=("p",))
 def baseline_inputs(alt_m, mach, nfc_pct, dT_isa=0.0, health: GTFHealth = NEW_ENGINE,
                     p: GTFDesignInputs = GTFDesignInputs()) -> GTFInputs:
     """GTFInputs of the baseline rules at (alt_m [m], mach [-], nfc_pct [%]); Wf is left at
@@ -55,6 +57,7 @@ def baseline_inputs(alt_m, mach, nfc_pct, dT_isa=0.0, health: GTFHealth = NEW_EN
                      health=jax.tree_util.tree_map(lambda v: v + z, health))
 
 
+@jax.jit
 def baseline_starc_inputs(alt_m, mach, nfc_pct, dT_isa=0.0, health1: GTFHealth = NEW_ENGINE,
                           health2: GTFHealth = NEW_ENGINE, connected=(1.0, 1.0), tailfan_VAFN=1.0,
                           P_LP_ext_guess=None):
