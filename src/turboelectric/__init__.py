@@ -9,12 +9,14 @@ JAX runs in 64-bit: engine residuals need more than single precision to reach 1e
 import os
 
 # XLA:CPU's older loop emitters, not its new fusion emitters, for the programs here (the
-# plant's long elementwise chains): measured on the 2-core machine, the closed loop runs
-# 27 % faster per step (0.352 -> 0.257 s per 2048-step call) and the whole `paper` run
-# took 225 s against 257 s, its peak memory 1.6 GiB against 2.2 GiB. XLA reads the
-# flags when its CPU backend starts, so this has to be set before the first computation;
-# a user's own setting of the flag wins, and TURBOELECTRIC_XLA_DEFAULTS=1 leaves XLA as
-# it comes (jax is pinned, so the flag is known to this XLA).
+# plant's long elementwise chains): they compile faster and hold less memory. Measured on
+# the 2-core machine (benchmarks/bench_paper.py --xla-defaults, back to back): the whole
+# `paper` run 222 s against 241 s, peak memory 1.6 GiB against 2.3 GiB; the steady,
+# controller and takeoff stages, which compile most, 121 s against 149 s, while the
+# mission's stepping is 5 s slower. XLA reads the flags when its CPU backend starts, so
+# this has to be set before the first computation; a user's own setting of the flag
+# wins, and TURBOELECTRIC_XLA_DEFAULTS=1 leaves XLA as it comes (jax is pinned, so the
+# flag is known to this XLA).
 if "xla_cpu_use_fusion_emitters" not in os.environ.get("XLA_FLAGS", "") and os.environ.get(
         "TURBOELECTRIC_XLA_DEFAULTS") != "1":
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_use_fusion_emitters=false").strip()
