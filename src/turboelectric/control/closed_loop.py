@@ -21,6 +21,7 @@ CHUNK_STEPS steps (notes at CASE_BATCH).
 from __future__ import annotations
 
 import dataclasses
+from functools import partial
 from dataclasses import dataclass, field
 
 import jax
@@ -34,6 +35,7 @@ from turboelectric.gas.atmosphere import P0, isa
 from turboelectric.control.power_management import PowerManagement, gtf_nfc_command, gtf_nfc_demand  # noqa: F401
 from turboelectric.control.schedules import Schedules, schedule_at, scheduled_starc_inputs
 from turboelectric.solvers.pwlm import PWLM
+from turboelectric.solvers.batches import pad_last, stack
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.scan import packed_scan
 from turboelectric.solvers.transient import StepCarry, first_failure, initial_carry, make_step
@@ -252,9 +254,8 @@ class ClosedLoopError(RuntimeError):
     """The closed-loop run stopped: a step's flow balance did not converge."""
 
 
-def _row(profile: Profile, k=None):
-    d = {f.name: getattr(profile, f.name) for f in dataclasses.fields(profile)}
-    return d if k is None else jax.tree_util.tree_map(lambda v: v[k], d)
+def _row(profile: Profile):
+    return {f.name: getattr(profile, f.name) for f in dataclasses.fields(profile)}
 
 
 def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(NEW_ENGINE, NEW_ENGINE)):
@@ -318,13 +319,6 @@ def _recorded_at(system: STARCDesign, base: STARCInputs, x, s, cmd, row):
     return _recorded(starc_plant(system, x, s, _apply(base, row, cmd))[2])
 
 
-def _pad_last(v, n_pad: int):
-    """v (leading axis of steps) lengthened to n_pad by repeating its last step (in numpy
-    when v is: eager JAX operations on a run's inputs would each compile)."""
-    xp = np if isinstance(v, np.ndarray) else jnp
-    return xp.concatenate([v, xp.repeat(v[-1:], n_pad - v.shape[0], axis=0)])
-
-
 def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopState, base: STARCInputs,
                     profile: Profile, dt: float = DT, method: str = "euler", batch_axis=None) -> ClosedLoopResult:
     """Traceable: the closed loop over the whole profile in one scan (jit with method
@@ -345,7 +339,7 @@ def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopSta
     # Padded to whole chunks (the last step repeated): lax.map evaluates a remainder with
     # a program of its own, which was a second copy of the whole plant to compile.
     chunk = min(n, RECORD_CHUNK)
-    at_steps = jax.tree_util.tree_map(lambda v: _pad_last(v, n + -n % chunk),
+    at_steps = jax.tree_util.tree_map(lambda v: pad_last(v, n + -n % chunk),
                                       (rec.pop("x"), rec["t_states"], rec["commands"], rows))
     g, tf = jax.lax.map(lambda a: _recorded_at(system, base, *a), at_steps, batch_size=chunk)
     rec["gtf"], rec["tailfan"] = g[:n], tf[:n]
@@ -383,9 +377,11 @@ QUIET_ATOL = 1e-9
 def _settled(old: LoopState, new: LoopState):
     pick = lambda st: jax.tree_util.tree_leaves(  # noqa: E731
         (st.plant.s, st.plant.x, st.fadecs, st.tailfan, st.measured_gtf, st.measured_tailfan))
-    return jnp.all(jnp.stack([jnp.all(jnp.abs(jnp.asarray(b, float) - jnp.asarray(a, float))
-                                      <= QUIET_RTOL * jnp.abs(jnp.asarray(a, float)) + QUIET_ATOL)
-                              for a, b in zip(pick(old), pick(new), strict=True)]))
+    def still(a, b):
+        a, b = jnp.asarray(a, float), jnp.asarray(b, float)
+        return jnp.all(jnp.abs(b - a) <= QUIET_RTOL * jnp.abs(a) + QUIET_ATOL)
+
+    return jnp.all(jnp.stack([still(a, b) for a, b in zip(pick(old), pick(new), strict=True)]))
 
 
 def _holding_quiet_steps(step, state0: LoopState, row0: dict, batch_axis=None):
@@ -422,7 +418,7 @@ def _run_chunk(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, b
         held, carry0 = _holding_quiet_steps(step, state0, jax.tree_util.tree_map(lambda v: v[0], r), "case")
         (state, *_), rec = packed_scan(held, carry0, r)
         # the recorded signals at each step's solved state (run_closed_loop's notes)
-        rec["gtf"], rec["tailfan"] = jax.vmap(lambda x, s, cmd, row: _recorded_at(system, base, x, s, cmd, row))(
+        rec["gtf"], rec["tailfan"] = jax.vmap(partial(_recorded_at, system, base))(
             rec.pop("x"), rec["t_states"], rec["commands"], r)
         return state, rec
 
@@ -432,18 +428,13 @@ def _run_chunk(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, b
 _chunk = kept(jax.jit(_run_chunk, static_argnames=("method",)))
 
 
-def _stack(trees):
-    # numpy: the compiled loop takes host arrays as they are, and eager stacks would compile
-    return jax.tree_util.tree_map(lambda *v: np.stack([np.asarray(a) for a in v]), *trees)
-
-
 def _lane_rows(profile: Profile, n_pad: int) -> dict:
     """A case's profile rows as the compiled loop takes them: strong float64, every sample's
     length given, n_pad long (the last row repeated)."""
     row = _row(profile)
     n = int(profile.pla_deg.shape[0])
     row["dt_s"] = np.full(n, DT) if profile.dt_s is None else profile.dt_s
-    return {k: _pad_last(np.asarray(v, float), n_pad) for k, v in row.items()}
+    return {k: pad_last(np.asarray(v, float), n_pad) for k, v in row.items()}
 
 
 def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases: list, profiles: list,
@@ -460,9 +451,9 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
         n_max = max(lengths)
         n_pad = -(-n_max // CHUNK_STEPS) * CHUNK_STEPS
 
-        rows = _stack([_lane_rows(profiles[i], n_pad) for i in lanes])
-        state = _stack([states0[i] for i in lanes])
-        base = _stack([bases[i] for i in lanes])
+        rows = stack([_lane_rows(profiles[i], n_pad) for i in lanes])
+        state = stack([states0[i] for i in lanes])
+        base = stack([bases[i] for i in lanes])
         chunks = []
         for k in range(0, n_pad, CHUNK_STEPS):
             part = jax.tree_util.tree_map(lambda v, k=k: v[:, k:k + CHUNK_STEPS], rows)

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.gas.station import T_STD
+from turboelectric.solvers.batches import pad_last
 from turboelectric.solvers.newton import NewtonResult, first_failure, newton_solve
 from turboelectric.systems.input_checks import finite_in
 from turboelectric.systems.tailfan import (TailFanDesign, TailFanInputs, TailFanOutputs,
@@ -144,9 +145,8 @@ def solve_tailfan(design: TailFanDesign, inputs: TailFanInputs, N=None, P_shaft=
     if np.ndim(inputs.alt_m) > 0:
         n = np.shape(inputs.alt_m)[0]
         padded = -(-n // BATCH_BUCKET) * BATCH_BUCKET
-        # padded with copies of the last point, cut off again below
-        pad = lambda v, tail=(): np.concatenate([np.broadcast_to(v, (n,) + tail), np.broadcast_to(  # noqa: E731
-            np.broadcast_to(v, (n,) + tail)[-1:], (padded - n,) + tail)])
+        # every leaf n long, then padded with copies of the last point (cut off again below)
+        pad = lambda v, tail=(): pad_last(np.broadcast_to(v, (n,) + tail), padded)  # noqa: E731
         inputs = jax.tree_util.tree_map(pad, inputs)
         res = _solve_batch(design, inputs, pad(target), pad(x0, x0.shape[-1:]), code, tol, max_iter)
         res = jax.tree_util.tree_map(lambda v: np.asarray(v)[:n], res)

@@ -28,6 +28,7 @@ from turboelectric.report import figures
 from turboelectric.report.html import write_report
 from turboelectric.report.records import gtf_point_record
 from turboelectric.report.writer import atomic_folder, release_memory
+from turboelectric.solvers.batches import stack
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.steady import solve_steady
 from turboelectric.systems.envelope import envelope_points
@@ -62,7 +63,7 @@ def extraction_sweep(n=9):
         res = solve_steady(design, inputs, nfc_target=float(c["nfc_pct"]), x0=x)
         x = res.newton.x
         points.append(res)
-    return p_ext, jax.tree_util.tree_map(lambda *v: np.stack([np.asarray(a) for a in v]), *points)
+    return p_ext, stack(points)
 
 
 def _envelope_rows(res, pts) -> list[dict]:
