@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/turboelectric paper --out $(OUT)
+	$(BIN)/turboelectric paper --out $(OUT) --force  # replaces only a previous report of its own
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile

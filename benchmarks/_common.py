@@ -1,13 +1,33 @@
 """What every benchmark ends with: the peak memory and the backend next to its timings,
-written to its JSON file and echoed."""
+written to its JSON file and echoed. And each script's --smoke mode (`add_smoke`,
+`start_smoke`): a shortened run of the same code, which the test suite runs
+(tests/test_benchmarks.py) so that no script rots between benchmark runs."""
 
 from __future__ import annotations
 
 import json
+import os
 import resource
 import statistics
 import time
 from pathlib import Path
+
+SMOKE_HELP = ("a shortened run of the same code that checks the script works: its figures are not benchmarks "
+              "(it uses the compilation cache TURBOELECTRIC_JAX_CACHE names, if any)")
+
+
+def add_smoke(ap) -> None:
+    ap.add_argument("--smoke", action="store_true", help=SMOKE_HELP)
+
+
+def start_smoke(smoke: bool) -> None:
+    """A smoke run loads what the test session compiled before it instead of compiling it
+    again (a benchmark proper never does: its first calls time the compilation)."""
+    cache = os.environ.get("TURBOELECTRIC_JAX_CACHE")
+    if smoke and cache:
+        from turboelectric import use_compilation_cache  # noqa: PLC0415
+
+        use_compilation_cache(cache)
 
 
 def peak_rss_mib() -> float:
@@ -26,11 +46,13 @@ def median_wall_s(fn, repeats: int = 3) -> float:
     return statistics.median(times)
 
 
-def finish(result: dict, out: Path) -> None:
+def finish(result: dict, out: Path, smoke: bool = False) -> None:
     import jax  # noqa: PLC0415
 
     result.setdefault("peak_rss_MiB", peak_rss_mib())
     result["jax_backend"] = jax.default_backend()
+    if smoke:
+        result["smoke"] = True  # a shortened run: not a benchmark's figures
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
     print(json.dumps(result, indent=2))

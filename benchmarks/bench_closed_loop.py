@@ -5,7 +5,9 @@ Run with `.venv/bin/python benchmarks/bench_closed_loop.py [--out FILE]`. Report
 time of each design stage (first call, with compilation), the closed-loop real-time factor
 at the 0.015 s sample time after compilation (Euler and RK4 plant steps) with the chord
 iterations and Jacobians per step, the same loop holding idle (its floor: no iterations),
-three cases side by side with vmap, and peak resident memory.
+three cases side by side with vmap, and peak resident memory. --smoke: 0.6 s of the
+takeoff (the lever moved at 0.15 s) and the Euler loop alone (RK4 runs the same code with
+another Butcher table).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import turboelectric  # noqa: F401  (x64)
-from _common import finish, median_wall_s
+from _common import add_smoke, finish, median_wall_s, start_smoke
 from turboelectric.api import default_system
 from turboelectric.control.closed_loop import run_closed_loop, trim
 from turboelectric.control.design import design_controller
@@ -29,7 +31,10 @@ from turboelectric.studies.takeoff import CASES, DT, takeoff_profile
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("out/bench/closed_loop.json"))
+    add_smoke(ap)
     args = ap.parse_args(argv)
+    start_smoke(args.smoke)
+    short = {"duration_s": 0.6, "step_time_s": 0.15} if args.smoke else {}
     system = default_system()
     stages = {}
     t_last = [time.perf_counter()]
@@ -43,13 +48,14 @@ def main(argv=None) -> None:
     t0 = time.perf_counter()
     ctrl = design_controller(system, progress=lambda s: mark(next(names, "other")) if s != "schedules on the envelope"
                              else None)
+    mark(next(names))  # the tail fan's stage ends with the design (limits and power management are quick)
     stages["design_total_s"] = time.perf_counter() - t0
-    prof = takeoff_profile()
+    prof = takeoff_profile(**short)
     n = prof.pla_deg.shape[0]
     result = {"dt_s": DT, "steps": n, "simulated_s": n * DT, "design": stages}
     state0, base, _ = trim(system, ctrl, prof, CASES["mixed"])
     runs = {}
-    for method in ("euler", "rk4"):
+    for method in ("euler",) if args.smoke else ("euler", "rk4"):
         run = runs[method] = jax.jit(lambda s0, p, m=method: run_closed_loop(system, ctrl, s0, base, p, DT, method=m))
         t = time.perf_counter()
         res = jax.block_until_ready(run(state0, prof))
@@ -62,7 +68,7 @@ def main(argv=None) -> None:
                                            "jacobians_per_step": float(jac.mean())}
     # the floor: the same loop holding flight idle (no chord iteration needed)
     # (same shapes: the compiled Euler loop serves it)
-    hold = takeoff_profile(pla_to=51.0)
+    hold = takeoff_profile(pla_to=51.0, **short)
     wall = median_wall_s(lambda: jax.block_until_ready(runs["euler"](state0, hold)))
     result["closed_loop_euler_idle_hold"] = {"wall_s": wall, "real_time_factor": n * DT / wall,
                                              "us_per_step": wall / n * 1e6}
@@ -76,7 +82,7 @@ def main(argv=None) -> None:
     wall = time.perf_counter() - t
     result["closed_loop_euler_3_cases_vmap"] = {"wall_s": wall, "real_time_factor_each": n * DT / wall,
                                                 "real_time_factor_aggregate": 3 * n * DT / wall}
-    finish(result, args.out)
+    finish(result, args.out, args.smoke)
 
 
 if __name__ == "__main__":

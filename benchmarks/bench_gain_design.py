@@ -6,7 +6,7 @@ compilation: the design of all 726 GTF loops (one batched call), the same with a
 target out of reach (the bisection path), python-control margins and closed-loop poles of
 every loop and step_info on a sample; the tail fan's operating-point solve and
 linearization, and its design; and what the designs achieved (crossover, margins, rise
-times).
+times). --smoke: one repeat of each call and step_info on three nodes.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import jax
 import numpy as np
 
 import turboelectric  # noqa: F401  (x64)
-from _common import finish
+from _common import add_smoke, finish, start_smoke
 from turboelectric.control.gain_design import (GTF_LOOP, TAILFAN_LOOP, build_tailfan_plant, design_gains,
                                                design_tailfan_gains, loop_report)
 from turboelectric.solvers.pwlm import build_pwlm
@@ -53,15 +53,15 @@ def _achieved(table, report):
             "Ki": [float(a(table.Ki).min()), float(a(table.Ki).max())]}
 
 
-def _verify(table, plant, spec, result, key):
+def _verify(table, plant, spec, result, key, step_sample=STEP_SAMPLE):
     t0 = time.perf_counter()
     rep = loop_report(table, plant, spec)
     result[f"{key}_python_control_margins_all_s"] = time.perf_counter() - t0
     rng = np.random.default_rng(0)
-    nodes = [np.unravel_index(j, table.Kp.shape) for j in rng.choice(table.Kp.size, STEP_SAMPLE, replace=False)]
+    nodes = [np.unravel_index(j, table.Kp.shape) for j in rng.choice(table.Kp.size, step_sample, replace=False)]
     t0 = time.perf_counter()
     steps = loop_report(table, plant, spec, nodes, step=True)
-    result[f"{key}_python_control_step_info_per_node_s"] = (time.perf_counter() - t0) / STEP_SAMPLE
+    result[f"{key}_python_control_step_info_per_node_s"] = (time.perf_counter() - t0) / step_sample
     result[f"{key}_achieved"] = _achieved(table, rep) | {
         "python_control_max_overshoot_pct_sample": float(steps.overshoot_pct.max()),
         "python_control_rise_time_s_sample": [float(steps.rise_time_s.min()), float(steps.rise_time_s.max())]}
@@ -70,17 +70,20 @@ def _verify(table, plant, spec, result, key):
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("out/bench/gain_design.json"))
+    add_smoke(ap)
     args = ap.parse_args(argv)
+    start_smoke(args.smoke)
+    repeats, step_sample = (1, 3) if args.smoke else (3, STEP_SAMPLE)
     result = {}
     t0 = time.perf_counter()
     pwlm = jax.block_until_ready(build_pwlm(design_gtf()))
     result["gtf_pwlm_build_s_with_compilation"] = time.perf_counter() - t0
-    first, t, table = _time(design_gains, pwlm)
+    first, t, table = _time(design_gains, pwlm, repeats=repeats)
     result["gtf_design_726_first_call_s"] = first
     result["gtf_design_726_s"] = t
-    _verify(table, pwlm, GTF_LOOP, result, "gtf")
+    _verify(table, pwlm, GTF_LOOP, result, "gtf", step_sample)
     fast = dataclasses.replace(GTF_LOOP, wc_target=20.0)
-    first, t, fast_table = _time(design_gains, pwlm, fast)
+    first, t, fast_table = _time(design_gains, pwlm, fast, repeats=repeats)
     result["gtf_design_726_bisection_first_call_s"] = first
     result["gtf_design_726_bisection_s"] = t
     result["gtf_bisection_wc_rad_s"] = [float(np.min(fast_table.wc)), float(np.max(fast_table.wc))]
@@ -89,11 +92,11 @@ def main(argv=None) -> None:
     t0 = time.perf_counter()
     tf_plant = jax.block_until_ready(build_tailfan_plant(tf))
     result["tailfan_plant_build_s_with_compilation"] = time.perf_counter() - t0
-    first, t, tf_table = _time(design_tailfan_gains, tf_plant)
+    first, t, tf_table = _time(design_tailfan_gains, tf_plant, repeats=repeats)
     result["tailfan_design_first_call_s"] = first
     result["tailfan_design_s"] = t
-    _verify(tf_table.gains, tf_plant.plant, TAILFAN_LOOP, result, "tailfan")
-    finish(result, args.out)
+    _verify(tf_table.gains, tf_plant.plant, TAILFAN_LOOP, result, "tailfan", step_sample)
+    finish(result, args.out, args.smoke)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,9 @@
 Run with `make bench` (or `.venv/bin/python benchmarks/bench_steady.py [--out FILE]`).
 Reports compile time, batched solve time (median of repeats, after compilation), seconds
 per operating point, peak resident memory, and pyCycle's seconds per off-design point
-(CEA and tabular thermo) measured in the same process, with the ratio.
+(CEA and tabular thermo) measured in the same process, with the ratio. --smoke: two
+repeats (the new and the end-of-life engine) and one pyCycle point on tabular thermo (CEA
+makes the same calls on its slower gas).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import turboelectric  # noqa: E402,F401  (enables x64)
 from turboelectric.solvers.envelope import solve_envelope  # noqa: E402
 from turboelectric.systems.gtf_design import design_gtf  # noqa: E402
 from turboelectric.systems.parameters import END_OF_LIFE  # noqa: E402
-from _common import finish, peak_rss_mib  # noqa: E402
+from _common import add_smoke, finish, peak_rss_mib, start_smoke  # noqa: E402
 
 
 def bench_turboelectric(repeats: int) -> dict:
@@ -47,13 +49,13 @@ def bench_turboelectric(repeats: int) -> dict:
             "peak_rss_MiB_after": peak_rss_mib(), "jax_backend": jax.default_backend()}
 
 
-def bench_pycycle(points: int) -> dict:
+def bench_pycycle(points: int, methods=("CEA", "TABULAR")) -> dict:
     try:
         import pycycle_reference  # noqa: PLC0415
     except ImportError as err:  # the validate extra is not installed
         return {"error": f"pyCycle not available: {err}"}
     out = {}
-    for method in ("CEA", "TABULAR"):
+    for method in methods:
         r = pycycle_reference.time_offdesign(n_points=points, thermo_method=method)
         out[method] = {"s_per_offdesign_point": r["mean_od_solve_s_per_od_point"],
                        "run_model_s_per_point": r["mean_run_model_s_per_od_point"],
@@ -68,15 +70,19 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=6)
     ap.add_argument("--pycycle-points", type=int, default=3)
     ap.add_argument("--out", type=Path, default=Path("out/bench/steady.json"))
+    add_smoke(ap)
     args = ap.parse_args(argv)
+    start_smoke(args.smoke)
+    if args.smoke:
+        args.repeats, args.pycycle_points = 2, 1
     ours = bench_turboelectric(args.repeats)
-    theirs = bench_pycycle(args.pycycle_points)
+    theirs = bench_pycycle(args.pycycle_points, ("TABULAR",) if args.smoke else ("CEA", "TABULAR"))
     result = {"turboelectric": ours, "pycycle": theirs}
     for method, r in theirs.items() if isinstance(theirs, dict) else ():
         if isinstance(r, dict) and "s_per_offdesign_point" in r:
             result[f"speedup_per_point_vs_pycycle_{method}"] = r["s_per_offdesign_point"] / ours["s_per_point"]
     result["peak_rss_MiB"] = peak_rss_mib()
-    finish(result, args.out)
+    finish(result, args.out, args.smoke)
 
 
 if __name__ == "__main__":

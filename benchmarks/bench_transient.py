@@ -6,7 +6,8 @@ compilation: steps per second and the real-time factor at the 0.015 s step for R
 Euler, on a held steady state (one residual evaluation per stage) and through a 3 % fuel
 step (chord Newton iterations); the cost of recording every output; eight cases run side by
 side with vmap; the single-GTF transient for comparison; the batched linearization of the
-726 points; and peak resident memory.
+726 points; and peak resident memory. --smoke: 0.3 s simulated, the Euler step alone
+(RK4 runs the same code with another Butcher table), two cases side by side.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import turboelectric  # noqa: F401  (x64)
-from _common import finish
+from _common import add_smoke, finish, start_smoke
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.pwlm import build_pwlm
 from turboelectric.solvers.starc_steady import solve_starc_steady
@@ -54,8 +55,11 @@ def _time(fn, *args, repeats=3):
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("out/bench/transient.json"))
+    add_smoke(ap)
     args = ap.parse_args(argv)
-    n = int(SECONDS / DT)
+    start_smoke(args.smoke)
+    seconds = 0.3 if args.smoke else SECONDS
+    n = int(seconds / DT)
     gtf = design_gtf()
     system = build_starc_design(gtf, design_tailfan())
     inp = baseline_starc_inputs(10668.0, 0.78, 90.0, P_LP_ext_guess=2.0e6 / 2 / 0.88)
@@ -63,45 +67,45 @@ def main(argv=None) -> None:
     u, s0, x0 = ss.inputs, ss.states, ss.newton.x[:18]
     stepped = dataclasses.replace(u, gtf1=dataclasses.replace(u.gtf1, Wf=u.gtf1.Wf * 1.03),
                                   gtf2=dataclasses.replace(u.gtf2, Wf=u.gtf2.Wf * 1.03))
-    result = {"dt_s": DT, "simulated_s": SECONDS, "steps": n}
-    for method in ("rk4", "euler"):
+    result = {"dt_s": DT, "simulated_s": seconds, "steps": n}
+    for method in ("euler",) if args.smoke else ("rk4", "euler"):
         run = jax.jit(lambda s0, x0, U, m=method: simulate(starc_plant, system, s0, x0, U, DT, method=m,
                                                            outputs=False))
         for case, U in (("hold", _series(u, n)), ("fuel_step", _series(stepped, n))):
             t, res = _time(run, s0, x0, U)
             check_transient(res)
             result[f"starc_{method}_{case}"] = {
-                "wall_s": t, "steps_per_s": n / t, "real_time_factor": SECONDS / t,
+                "wall_s": t, "steps_per_s": n / t, "real_time_factor": seconds / t,
                 "newton_iterations_per_step": float(np.mean(np.asarray(res.iterations))),
                 "jacobians": int(np.sum(np.asarray(res.jacobians)))}
     # the same run recording every output of every instant (the post-pass)
     run = jax.jit(lambda s0, x0, U: simulate(starc_plant, system, s0, x0, U, DT, method="euler"))
     t, res = _time(run, s0, x0, _series(stepped, n))
-    result["starc_euler_fuel_step_all_outputs"] = {"wall_s": t, "real_time_factor": SECONDS / t,
+    result["starc_euler_fuel_step_all_outputs"] = {"wall_s": t, "real_time_factor": seconds / t,
                                                    "output_leaves": len(jax.tree_util.tree_leaves(res.outputs))}
     # independent cases side by side (vmap): the per-step cost is dominated by launching
     # XLA kernels, not by arithmetic, so a batch costs little more than one case
-    cases = 8
+    cases = 2 if args.smoke else 8
     scale = jnp.linspace(1.0, 1.03, cases)
     batch = jax.vmap(lambda k: dataclasses.replace(stepped, gtf1=dataclasses.replace(stepped.gtf1, Wf=u.gtf1.Wf * k),
                                                    gtf2=dataclasses.replace(stepped.gtf2, Wf=u.gtf2.Wf * k)))(scale)
     Ub = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v[:, None], (cases, n) + v.shape[1:]), batch)
     run = jax.jit(jax.vmap(lambda U: simulate(starc_plant, system, s0, x0, U, DT, method="euler", outputs=False)))
     t, res = _time(run, Ub)
-    result["starc_euler_fuel_step_batch"] = {"cases": cases, "wall_s": t, "real_time_factor_each": SECONDS / t,
-                                             "real_time_factor_aggregate": cases * SECONDS / t}
+    result["starc_euler_fuel_step_batch"] = {"cases": cases, "wall_s": t, "real_time_factor_each": seconds / t,
+                                             "real_time_factor_aggregate": cases * seconds / t}
     # one GTF alone, for scale
     plant = GTFPlant(gtf, scaled_inertias(gtf))
     g = solve_steady(gtf, baseline_inputs(10668.0, 0.78, 90.0), nfc_target=90.0)
     gu = dataclasses.replace(g.inputs, P_LP_ext=g.outputs.P_LP_ext, LP_ext_max_fraction=jnp.asarray(1.0))
     run = jax.jit(lambda s0, x0, U: simulate(gtf_plant, plant, s0, x0, U, DT, outputs=False))
     t, _ = _time(run, jnp.stack([g.outputs.N_L, g.outputs.N_H]), g.newton.x[:7], _series(gu, n))
-    result["gtf_alone_rk4_hold"] = {"wall_s": t, "real_time_factor": SECONDS / t}
+    result["gtf_alone_rk4_hold"] = {"wall_s": t, "real_time_factor": seconds / t}
     env = solve_envelope(gtf)
     t, pw = _time(lambda: build_pwlm(gtf, envelope=env))
     result["linearize_726_points_s"] = t
     result["linearize_s_per_point"] = t / 726
-    finish(result, args.out)
+    finish(result, args.out, args.smoke)
 
 
 if __name__ == "__main__":

@@ -6,7 +6,8 @@ Ours: the same points solved one at a time (warm, jitted, the interactive case) 
 our solution (what `turboelectric validate` does), CEA and tabular thermo.
 
 Run with `.venv/bin/python benchmarks/bench_validation.py [--points N] [--out FILE]`.
-Needs the optional extra turboelectric[validate].
+Needs the optional extra turboelectric[validate]. --smoke: one point, pyCycle on tabular
+thermo alone (CEA makes the same calls on its slower gas).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import turboelectric  # noqa: E402,F401  (enables x64)
-from _common import finish  # noqa: E402
+from _common import add_smoke, finish, start_smoke  # noqa: E402
 
 
 def ours(points: np.ndarray) -> dict:
@@ -51,20 +52,25 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--points", type=int, default=8)
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/validation.json"))
+    add_smoke(ap)
     args = ap.parse_args()
+    start_smoke(args.smoke)
+    if args.smoke:
+        args.points = 1
     pts = sample_points(args.points)
     result = {"points": int(pts.size), "turboelectric": ours(pts)}
-    for thermo in ("CEA", "TABULAR"):
+    thermos = ("TABULAR",) if args.smoke else ("CEA", "TABULAR")
+    for thermo in thermos:
         r = run_validation(args.points, "new", thermo)
         result[f"pycycle_{thermo}"] = {"per_point_s": r["seconds_per_point"]["pycycle"],
                                        "design_s": r["design"]["pycycle_design_s"],
                                        "failed": len(r["failed_points"])}
     t = result["turboelectric"]
-    for thermo in ("CEA", "TABULAR"):
+    for thermo in thermos:
         p = result[f"pycycle_{thermo}"]["per_point_s"]
         result[f"ratio_pycycle_{thermo}_over_ours_single"] = p / t["single_point_s"]
         result[f"ratio_pycycle_{thermo}_over_ours_batched"] = p / t["batched_per_point_s"]
-    finish(result, args.out)
+    finish(result, args.out, args.smoke)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ STEADY_KEYS = DESIGN_KEYS | {"Wf_kg_s", "SM_fan_pct", "SM_LPC_pct", "SM_HPC_pct"
 def test_design_json_reproduces_the_design_inputs():
     r = runner.invoke(app, ["design", "--json"])
     assert r.exit_code == 0, r.output
-    rec = json.loads(r.output)
+    rec = json.loads(r.stdout)
     assert DESIGN_KEYS <= rec.keys()
     assert abs(rec["T4_K"] - 3150 * 5 / 9) < 1e-6
     assert abs(rec["N_fan_rpm"] - 2184.5) < 1e-6 and abs(rec["N_H_rpm"] - 20871.0) < 1e-5
@@ -29,7 +29,7 @@ def test_design_json_reproduces_the_design_inputs():
 def test_steady_json_has_every_key_and_the_station_table():
     r = runner.invoke(app, ["steady", "--alt-ft", "35000", "--mach", "0.78", "--nfc-pct", "90", "--json"])
     assert r.exit_code == 0, r.output
-    rec = json.loads(r.output)
+    rec = json.loads(r.stdout)
     assert STEADY_KEYS <= rec.keys()
     assert abs(rec["Nfc_pct"] - 90.0) < 1e-7
     for name in ("2", "21", "13", "25", "3", "4", "41", "45", "5", "7", "17"):
@@ -41,16 +41,17 @@ def test_steady_json_has_every_key_and_the_station_table():
 
 def test_steady_with_health_and_extraction_override():
     base = ["steady", "--alt-ft", "0", "--mach", "0", "--nfc-pct", "95", "--lp-extraction-w", "1.0e6", "--json"]
-    new = json.loads(runner.invoke(app, base).output)
-    eol = json.loads(runner.invoke(app, base + ["--health", "eol"]).output)
+    new = json.loads(runner.invoke(app, base).stdout)
+    eol = json.loads(runner.invoke(app, base + ["--health", "eol"]).stdout)
     assert abs(new["LP_extraction_W"] - 1.0e6) < 1e-3
     # a deteriorated engine burns more fuel and runs hotter for the same fan speed
     assert eol["Wf_kg_s"] > new["Wf_kg_s"] and eol["T4_K"] > new["T4_K"]
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--alt-ft", "70000", "--mach", "0.8", "--nfc-pct", "90"], "above the atmosphere model's 20000 m ceiling"),
-    (["--alt-ft", "0", "--mach", "-0.2", "--nfc-pct", "90"], "Mach -0.2 must be >= 0"),
+    (["--alt-ft", "70000", "--mach", "0.8", "--nfc-pct", "90"],
+     "--alt-ft 70000 ft is above the atmosphere model's 65,617 ft ceiling"),
+    (["--alt-ft", "0", "--mach", "-0.2", "--nfc-pct", "90"], "--mach -0.2 must be >= 0"),
     (["--alt-ft", "0", "--mach", "0", "--wf-kg-s", "-0.5"], "fuel flow Wf = -0.5 kg/s must be > 0"),
     (["--alt-ft", "0", "--mach", "0", "--nfc-pct", "130"], "corrected fan speed target = 130 %"),
     (["--alt-ft", "0", "--mach", "0"], "give exactly one of"),
@@ -75,8 +76,9 @@ def test_failed_report_leaves_the_previous_one(tmp_path):
     with atomic_folder(target) as f:
         (f / "index.html").write_text("first")
     with pytest.raises(RuntimeError):
-        with atomic_folder(target) as f:
+        with atomic_folder(target, force=True) as f:
             (f / "index.html").write_text("half")
             raise RuntimeError("a study failed")
     assert (target / "index.html").read_text() == "first"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]
+    assert sorted(p.name for p in target.iterdir()) == [".turboelectric-output.json", "index.html"]

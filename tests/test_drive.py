@@ -170,7 +170,7 @@ def test_fault_command_rejects_a_bad_time_and_kind_before_designing():
     from turboelectric.cli import app
 
     res = CliRunner().invoke(app, ["fault", "--kind", "generator-trip", "--at", "20"])
-    assert res.exit_code == 2 and "--at 20 s is outside 0..10 s" in res.output
+    assert res.exit_code == 2 and "--at 20 s is outside 0.01..10 s" in res.output
     res = CliRunner().invoke(app, ["fault", "--kind", "rotor-burst"])
     assert res.exit_code == 2 and "rotor-burst" in res.output
 
@@ -193,3 +193,81 @@ def test_fault_series_put_the_event_on_string_one_at_its_time():
         fault_inputs(u, "x", 0.1, d, 0.2)
     with pytest.raises(ValueError, match="fault time 0.5 s is not inside the run's 0..0.2 s"):
         fault_inputs(u, "string-open", 0.5, d, 0.2)
+
+
+def test_tailfan_shaft_speed_comes_from_the_fan_map_and_the_drive(system):
+    # The detailed shaft loaded by the tail fan's map (a table from its steady solve at sea-level
+    # static, the takeoff's nozzle area): on a command both motors can hold, the speed loop holds it
+    # and the motors carry the fan's torque at that speed; with one string open and a command one
+    # motor cannot hold, the speed falls to where that motor's torque limit meets the fan's torque,
+    # found here by root-finding on the fan's own steady solve (not on the table).
+    from scipy.optimize import brentq
+
+    from turboelectric.control.schedules import TAILFAN_VAFN_STATIC
+    from turboelectric.electrical.detailed import DetailedInputs, derivatives, settle, signals, starc_abl_detailed
+    from turboelectric.electrical.network import MOTOR_RATED_W
+    from turboelectric.solvers.tailfan_steady import solve_tailfan
+    from turboelectric.systems.parameters import GTFDesignInputs
+    from turboelectric.systems.tailfan import TailFanInputs
+
+    def fan_torque(N):
+        N = np.atleast_1d(np.asarray(N, float))
+        k = N.size
+        inputs = TailFanInputs(alt_m=np.zeros(k), mach=np.zeros(k), VAFN=np.full(k, TAILFAN_VAFN_STATIC))
+        return np.asarray(solve_tailfan(system.tailfan, inputs, N=N).outputs.P_fan) / N
+
+    grid = np.linspace(150.0, 300.0, 129)
+    Q = fan_torque(grid)
+    # a light shaft settles within the run; the balance it settles to does not depend on its inertia
+    d = starc_abl_detailed(1.44e6, GTFDesignInputs().N_L_rpm, MOTOR_RATED_W, 2433.0, 1.0, 1e3, 1e3, motor_J=1.0)
+    m = jax.tree_util.tree_map(lambda v: float(v[0]), d.strings.motor)
+    w_gen = GTFDesignInputs().N_L_rpm * np.pi / 30.0
+
+    def inputs(cmd, connected):
+        return DetailedInputs(omega_gen=jnp.full(2, w_gen), omega_cmd=jnp.asarray(cmd), omega_load=jnp.asarray(cmd),
+                              T_load=jnp.asarray(0.0), gen_on=jnp.ones(2), connected=jnp.asarray(connected, float),
+                              fault_G=jnp.zeros(2), fan_N=jnp.asarray(grid), fan_Q=jnp.asarray(Q))
+
+    @jax.jit
+    def steady(u):
+        x = settle(d, u, seconds=1.0)
+        q = signals(d, x, u)
+        return x.omega, q["T_m"], q["fric_m"], derivatives(d, x, u).omega
+
+    # both strings, 230 rad/s: held, and the motors carry the fan
+    w, T_m, fric, dw = (np.asarray(v) for v in steady(inputs(230.0, [1.0, 1.0])))
+    assert float(w) == pytest.approx(230.0, rel=1e-9)
+    assert float(np.sum(T_m - fric)) == pytest.approx(float(fan_torque(230.0)[0]), rel=1e-4)
+    # one string, 240 rad/s: motor 1 at its torque limit (the magnet torque at the current limit,
+    # which MTPA makes within the current limit below base speed) against the fan and both rotors'
+    # friction
+    T_limit = 1.5 * m.pole_pairs * m.psi_pm * m.I_max
+    w_balance = brentq(lambda N: T_limit - 2.0 * (m.B * N + m.T_coulomb) - float(fan_torque(N)[0]), 180.0, 240.0,
+                       xtol=1e-9)
+    assert w_balance < 0.97 * 240.0 < m.omega_rated  # short of the command, below base speed
+    w, T_m, fric, dw = (np.asarray(v) for v in steady(inputs(240.0, [1.0, 0.0])))
+    assert abs(float(dw)) * 1.0 < 1e-6 * T_limit  # settled: J dω/dt is nothing next to the torques
+    assert float(T_m[1]) == pytest.approx(0.0, abs=1e-6 * T_limit)  # the open string's drive is off
+    assert float(w) == pytest.approx(w_balance, rel=2e-5)
+
+
+def test_comparison_puts_the_speed_loop_on_the_transient_or_the_controllers_command():
+    # the controller's command is a corrected speed: at a fan-face temperature θ·T_STD the shaft speed is
+    # Nc/100 · Nc_des · √θ, which the record's own speed over corrected speed must reproduce
+    from types import SimpleNamespace
+
+    from turboelectric.control.closed_loop import TAILFAN_RECORDED
+    from turboelectric.studies.electrical_compare import speed_command_of
+
+    Nc_des, theta = 3.6e3 / np.pi, np.array([1.0, 1.0, 0.93, 0.93])
+    N = np.array([212.0, 230.0, 240.0, 241.0])
+    tf = np.zeros((4, len(TAILFAN_RECORDED)))
+    tf[:, TAILFAN_RECORDED.index("N")] = N
+    tf[:, TAILFAN_RECORDED.index("Nc_pct")] = 100.0 * N / (Nc_des * np.sqrt(theta))
+    Nc_cmd = np.array([57.0, 61.0, 69.0, 69.0])
+    result = SimpleNamespace(records={"tailfan": tf, "Nc_cmd": Nc_cmd})
+    np.testing.assert_array_equal(speed_command_of(result, "transient"), N)
+    np.testing.assert_allclose(speed_command_of(result, "controller"), Nc_cmd / 100.0 * Nc_des * np.sqrt(theta),
+                               rtol=1e-14)
+    with pytest.raises(ValueError, match="speed command 'x' is not one of transient, controller"):
+        speed_command_of(result, "x")

@@ -11,7 +11,7 @@ from turboelectric.control.closed_loop import DT
 from turboelectric.studies.mission import (DT_COARSE, FINE_WINDOW_S, PROFILE_FILE, ProfileError, read_waypoints,
                                            sample_times)
 
-HEADER = "t_s,alt_ft,mach,pla_deg,pla_offset_gtf_deg,pla_offset_tailfan_deg,phase"
+HEADER = "t_s,alt_ft,mach,PLA_deg,GTF_PLA_offset_deg,tailfan_PLA_offset_deg,phase"
 
 
 def test_default_mission_is_900_nmi_in_still_air():
@@ -51,13 +51,13 @@ GOOD = ["0,0,0.0,51,0,0,taxi", "100,0,0.0,80,0,0,takeoff", "200,5000,0.3,75,0,0,
 
 
 @pytest.mark.parametrize("edit, message", [
-    (lambda r: [r[0], r[1].replace("80", "8O"), r[2]], "row 2, column pla_deg: '8O' is not a number"),
-    (lambda r: [r[0], r[1], "200,45000,0.8,75,0,0,climb"], "row 3, column alt_ft: 45000 ft is outside the envelope"),
-    (lambda r: [r[0], r[1], "200,5000,0.9,75,0,0,climb"], "row 3, column mach: 0.9 is outside"),
-    (lambda r: [r[0], r[1], "200,5000,0.3,75,0,6,climb"], "row 3, column pla_offset_tailfan_deg"),
-    (lambda r: [r[0], "0,0,0.0,80,0,0,takeoff", r[2]], "row 2, column t_s: 0 does not increase"),
-    (lambda r: [r[0], r[1], "200,5000,0.3,50,0,0,climb"], "row 3, column pla_deg: 50 deg is outside the power lever"),
-    (lambda r: [r[0], r[1], "200,5000,0.3,75,0,climb"], "row 3: 6 fields, the header has 7"),
+    (lambda r: [r[0], r[1].replace("80", "8O"), r[2]], "line 4, column PLA_deg: '8O' is not a number"),
+    (lambda r: [r[0], r[1], "200,45000,0.8,75,0,0,climb"], "line 5, column alt_ft: 45000 ft is outside the envelope"),
+    (lambda r: [r[0], r[1], "200,5000,0.9,75,0,0,climb"], "line 5, column mach: 0.9 is outside"),
+    (lambda r: [r[0], r[1], "200,5000,0.3,75,0,6,climb"], "line 5, column tailfan_PLA_offset_deg"),
+    (lambda r: [r[0], "0,0,0.0,80,0,0,takeoff", r[2]], "line 4, column t_s: 0 does not increase"),
+    (lambda r: [r[0], r[1], "200,5000,0.3,50,0,0,climb"], "line 5, column PLA_deg: 50 deg is outside the power lever"),
+    (lambda r: [r[0], r[1], "200,5000,0.3,75,0,climb"], "line 5: 6 fields, the header has 7"),
 ])
 def test_bad_tables_name_row_and_column(tmp_path, edit, message):
     with pytest.raises(ProfileError, match=message.replace("(", r"\(").replace(")", r"\)")):
@@ -67,7 +67,7 @@ def test_bad_tables_name_row_and_column(tmp_path, edit, message):
 def test_bad_header_and_first_time(tmp_path):
     with pytest.raises(ProfileError, match="missing phase"):
         read_waypoints(_table(tmp_path, [r.rsplit(",", 1)[0] for r in GOOD], header=HEADER.rsplit(",", 1)[0]))
-    with pytest.raises(ProfileError, match="row 1, column t_s: 5 must be 0"):
+    with pytest.raises(ProfileError, match="line 3, column t_s: 5 must be 0"):
         read_waypoints(_table(tmp_path, ["5" + GOOD[0][1:], *GOOD[1:]]))
     assert len(read_waypoints(_table(tmp_path, GOOD)).phase) == 3
     assert read_waypoints(PROFILE_FILE).t_s[-1] > 8000
@@ -77,6 +77,6 @@ def test_cli_rejects_a_bad_table_before_designing(tmp_path):
     bad = _table(tmp_path, [GOOD[0], GOOD[1].replace("80", "85"), GOOD[2]])
     res = CliRunner().invoke(app, ["mission", "--profile", str(bad), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
-    assert "row 2, column pla_deg: 85 deg is outside the power lever" in res.output
+    assert "line 4, column PLA_deg: 85 deg is outside the power lever" in res.output
     assert not (tmp_path / "o").exists()
 

@@ -23,7 +23,7 @@ def test_paper_report_is_complete(paper_report):
     assert set(on_disk["stage_wall_s"]) >= set(STAGES) - {"controller"}  # the tests hand it a designed one
     for health in ("new", "eol"):
         env = on_disk["steady"]["envelope"][health]
-        assert env["converged"] == env["points"] == 726
+        assert env["converged_count"] == env["points"] == 726
         assert env["max_residual_norm"] < 1e-8
     assert sum(1 for _ in (out / "envelope_new.csv").open()) == 727
     # the Fig. 4 trend in the report's own data: HPC margin falls, LPC margin rises with extraction
@@ -89,7 +89,7 @@ def test_three_cases_fly_the_mission_within_limits(paper_report):
 
     with (out / "mission" / "mission_timeseries.csv").open() as f:
         rows = list(csv.DictReader(f))
-    burned = sum(float(r["nominal_Wf_kg_s"]) for r in rows)  # 1 s grid
+    burned = sum(float(r["nominal_Wf_total_kg_s"]) for r in rows)  # 1 s grid
     assert burned == pytest.approx(nominal["fuel_burned_kg"], rel=5e-3)
 
 
@@ -99,7 +99,7 @@ def test_deteriorated_case_has_less_hpc_margin_and_more_extraction(paper_report)
     d = m["deteriorated"]
     assert d["SM_HPC_mean_change_pct"] < 0.0 and d["power_extracted_mean_change_pct"] > 0.0
     # both come with the thrust the aircraft needs: the autothrottle holds the cruise thrust
-    assert abs(d["cruise_Fn_change_pct"]) < 0.5 and d["cruise_gtf_lever_offset_deg"] > 0.0
+    assert abs(d["cruise_Fn_change_pct"]) < 0.5 and d["GTF_lever_offset_cruise_deg"] > 0.0
     assert abs(m["optimized"]["cruise_Fn_change_pct"]) < 0.5
 
 
@@ -146,6 +146,11 @@ def test_detailed_electrical_model_agrees_with_the_power_flow_on_the_takeoff(pap
     # the detailed model's own DC link stays regulated through the lever slam
     lo, hi = el["DC_link_V_range"]
     assert 950.0 < lo and hi < 1050.0
+    # the detailed tail-fan shaft runs on the fan's map at its own speed: the map (the tail fan's steady
+    # solve) and the power flow's shaft balance agree once the shaft is steady, and the detailed drive
+    # makes the transient's speed against that map
+    assert abs(el["fan_map_vs_powerflow_torque"]["steady_diff_pct"]) < 0.01
+    assert el["tailfan_speed"]["max_transient_diff_pct"] < 0.1 and abs(el["tailfan_speed"]["steady_diff_pct"]) < 1e-3
 
 
 @pytest.mark.slow
@@ -168,3 +173,26 @@ def test_generator_trip_at_cruise_leaves_the_fan_over_half_its_power(system, ctr
     # (below the float range within 3 s) and everything stays finite; the healthy side as above
     short = run_fault(system, ctrl, "dc-short-limited", 0.3, duration_s=3.0)["summary"]
     assert short["fan_power_kept_pct"] >= 50.0 and short["healthy_bus_excursion_pct"][0] >= -10.0
+
+
+def _csv_header(path):
+    import csv
+
+    with path.open(newline="", encoding="utf-8-sig") as f:
+        for row in csv.reader(f):
+            if row and not row[0].lstrip().startswith("#"):
+                return [c.strip() for c in row]
+    return []
+
+
+def test_every_column_and_key_of_the_main_report_keeps_the_naming_scheme(paper_report):
+    """Issue 17 item 9 over every study's CSV and JSON (report.names)."""
+    from turboelectric.report.names import json_problems, name_problem
+
+    folder, _ = paper_report
+    problems = []
+    for path in sorted(folder.rglob("*.csv")):
+        problems += [f"{path.relative_to(folder)}: {p}" for c in _csv_header(path) if (p := name_problem(c))]
+    for path in sorted(folder.rglob("*.json")):
+        problems += [f"{path.relative_to(folder)}: {p}" for p in json_problems(json.loads(path.read_text()))]
+    assert problems == []

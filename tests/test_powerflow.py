@@ -1,4 +1,5 @@
-"""AC power flow against pandapower (the oracle) on the IEEE 9-, 14- and 30-bus cases.
+"""AC power flow against pandapower (the oracle) on the IEEE 9-, 14-, 30-, 118- and 300-bus
+cases.
 
 pandapower is test-only: its internal MATPOWER-style case (ppci, after runpp) is turned into
 this package's inputs here, with MATPOWER's column layout.
@@ -14,6 +15,7 @@ import pytest
 import turboelectric  # noqa: F401  (float64)
 from turboelectric.electrical.powerflow import (BusType, PowerFlowProblem, PowerFlowStatus,
                                                 build_ybus, check_converged, make_branches,
+                                                power_flow_jacobian, power_flow_residual,
                                                 solve_power_flow)
 
 pp = pytest.importorskip("pandapower")
@@ -25,7 +27,8 @@ pytestmark = pytest.mark.filterwarnings("ignore:tap_dependency_table:Deprecation
 # MATPOWER column indices (bus, branch, gen matrices).
 BUS_TYPE, PD, QD, GS, BS, VA = 1, 2, 3, 4, 5, 8
 F_BUS, T_BUS, BR_R, BR_X, BR_B, TAP, SHIFT, BR_STATUS = 0, 1, 2, 3, 4, 8, 9, 10
-BR_EXTRA = slice(21, 26)  # pandapower's asymmetric-impedance and branch-conductance columns
+BR_G = 23  # pandapower's branch shunt conductance, total, half at each end
+BR_ASYM = [21, 22, 24, 25]  # pandapower's asymmetric series impedance and shunt (to − from)
 GEN_BUS, PG, QG, VG, GEN_STATUS = 0, 1, 2, 5, 7
 
 solve = jax.jit(solve_power_flow)
@@ -46,7 +49,22 @@ def case14_shifted():
     return net
 
 
-CASES = {"case9": pn.case9, "case14": pn.case14, "case30": pn.case30, "case14_shifted": case14_shifted}
+def case14_lossy():
+    """case14 with shunt conductance on every branch: line leakage (g_us_per_km, a tenth of
+    the charging susceptance, far above real lines so that it moves the solution) and
+    transformer iron loss (pfe_kw, with the magnetizing current it needs)."""
+    net = pn.case14()
+    net.line["g_us_per_km"] = 0.1 * 2 * np.pi * net.f_hz * net.line.c_nf_per_km * 1e-3
+    net.trafo["pfe_kw"] = 500.0
+    net.trafo["i0_percent"] = 0.02
+    return net
+
+
+CASES = {"case9": pn.case9, "case14": pn.case14, "case30": pn.case30,
+         "case14_shifted": case14_shifted, "case14_lossy": case14_lossy}
+# Both have branch conductance (pandapower's transformer model turns their transformers'
+# charging and resistance into some); seconds per case, so the pandapower comparison only.
+LARGE_CASES = {"case118": pn.case118, "case300": pn.case300}
 
 
 @dataclasses.dataclass
@@ -68,13 +86,13 @@ def convert(net) -> Case:
     # The internal case keeps the ppc numbering here (no isolated buses dropped), so the
     # pandapower → ppc bus lookup also indexes our arrays; the tests rely on that.
     assert n == net._ppc["bus"].shape[0] and np.array_equal(bus[:, 0], np.arange(n))
-    # Branch shunt conductance (complex BR_B) and asymmetric impedances are not in the
-    # MATPOWER pi model; these cases have none.
-    assert np.all(branch[:, BR_B].imag == 0) and np.all(branch[:, BR_EXTRA] == 0)
+    # Asymmetric branches (a different pi on each side) are not in our model; these cases
+    # have none.
+    assert np.all(np.imag(branch) == 0) and np.all(branch[:, BR_ASYM] == 0)
     br = branch.real
     branches = make_branches(br[:, F_BUS].astype(int), br[:, T_BUS].astype(int), br[:, BR_R],
                              br[:, BR_X], br[:, BR_B], br[:, TAP], np.deg2rad(br[:, SHIFT]),
-                             br[:, BR_STATUS])
+                             br[:, BR_STATUS], g=br[:, BR_G])
     ybus = build_ybus(n, branches, (bus[:, GS] + 1j * bus[:, BS]) / base)
     btype = bus[:, BUS_TYPE].astype(int)
     on = gen[:, GEN_STATUS] > 0
@@ -97,6 +115,11 @@ def case(request):
     return convert(_run(CASES[request.param]()))
 
 
+@pytest.fixture(scope="module", params=list(LARGE_CASES))
+def large_case(request):
+    return convert(_run(LARGE_CASES[request.param]()))
+
+
 @pytest.fixture(scope="module")
 def case14():
     return convert(_run(pn.case14()))
@@ -116,19 +139,21 @@ def voltage_errors(net, res):
     return dv.max(), da.max()
 
 
-def test_ybus_matches_pandapower(case):
+def assert_ybus_matches(case):
     y = np.asarray(case.problem.ybus)
     assert y.shape == case.ybus_ref.shape
     np.testing.assert_allclose(y, case.ybus_ref, rtol=0, atol=1e-10 * np.abs(case.ybus_ref).max())
 
 
-def test_voltages_match_pandapower(case):
+def assert_voltages_match(case):
+    """To 1e-8 pu and 1e-6 degrees: both solves end far below their mismatch tolerances
+    (Newton's last step is quadratic), so any gap larger is a difference of model."""
     res = solve(case.problem)
     assert int(res.status) == PowerFlowStatus.CONVERGED
     assert float(res.mismatch_norm) < 1e-10
     dv, da = voltage_errors(case.net, res)
-    assert dv < 1e-6, dv
-    assert da < 1e-4, da
+    assert dv < 1e-8, dv
+    assert da < 1e-6, da
     # Injections the solve returns agree with pandapower's slack and PV results. Ours are
     # what flows into the network through Y, bus shunts included in Y; pandapower's bus
     # result is the consumption of all bus elements, shunts among them.
@@ -139,6 +164,39 @@ def test_voltages_match_pandapower(case):
     q_mvar = -np.asarray(res.q) * float(case.net._ppc["baseMVA"]) - bus[:, BS] * v2
     np.testing.assert_allclose(p_mw[lookup], case.net.res_bus.p_mw.values, rtol=0, atol=1e-6)
     np.testing.assert_allclose(q_mvar[lookup], case.net.res_bus.q_mvar.values, rtol=0, atol=1e-6)
+
+
+def test_ybus_matches_pandapower(case):
+    assert_ybus_matches(case)
+
+
+def test_voltages_match_pandapower(case):
+    assert_voltages_match(case)
+
+
+def test_large_cases_match_pandapower(large_case):
+    """case118 and case300: Y (branch conductance included) and every bus's voltage."""
+    assert_ybus_matches(large_case)
+    assert_voltages_match(large_case)
+
+
+def test_jacobian_matches_autodiff():
+    """The closed-form Newton Jacobian against forward-mode autodiff of the residual, on a
+    case with every bus type, phase shifters and branch conductance (no symmetry in Y to
+    hide a transposed term), away from the flat start so that no angle difference is zero."""
+    net = case14_shifted()
+    lossy = case14_lossy()
+    net.line["g_us_per_km"] = lossy.line.g_us_per_km
+    net.trafo[["pfe_kw", "i0_percent"]] = lossy.trafo[["pfe_kw", "i0_percent"]]
+    case = convert(_run(net))
+    n = case.problem.bus_type.shape[0]
+    rng = np.random.default_rng(0)
+    v = jnp.asarray(1.0 + 0.05 * rng.standard_normal(n))
+    delta = jnp.asarray(0.2 * rng.standard_normal(n))
+    x = jnp.concatenate([delta, v])
+    ad = jax.jacfwd(lambda x: power_flow_residual(case.problem, x[n:], x[:n]))(x)
+    closed = power_flow_jacobian(case.problem, v, delta)
+    np.testing.assert_allclose(closed, ad, rtol=0, atol=1e-12 * np.abs(ad).max())
 
 
 def test_batch_of_load_scalings_converges(case14):
@@ -206,11 +264,12 @@ def test_nonfinite_input_is_flagged(case14):
 
 
 def test_two_port_follows_the_matpower_pi_model():
-    """One branch, each entry of its two-port by hand: tap on the from side, complex ratio."""
-    r, x, b, tap, shift = 0.01, 0.1, 0.04, 0.95, np.deg2rad(7.0)
-    y = np.asarray(build_ybus(2, make_branches([0], [1], [r], [x], [b], [tap], [shift])))
-    ys, t = 1 / (r + 1j * x), tap * np.exp(1j * shift)
-    expected = np.array([[(ys + 0.5j * b) / tap**2, -ys / np.conj(t)], [-ys / t, ys + 0.5j * b]])
+    """One branch, each entry of its two-port by hand: tap on the from side, complex ratio,
+    half the shunt admittance g + jb at each end."""
+    r, x, b, g, tap, shift = 0.01, 0.1, 0.04, 0.003, 0.95, np.deg2rad(7.0)
+    y = np.asarray(build_ybus(2, make_branches([0], [1], [r], [x], [b], [tap], [shift], g=[g])))
+    ys, t, ysh = 1 / (r + 1j * x), tap * np.exp(1j * shift), 0.5 * (g + 1j * b)
+    expected = np.array([[(ys + ysh) / tap**2, -ys / np.conj(t)], [-ys / t, ys + ysh]])
     np.testing.assert_allclose(y, expected, rtol=1e-14)
     # tap 0 is MATPOWER's mark for a line: ratio 1.
     y0 = np.asarray(build_ybus(2, make_branches([0], [1], [r], [x], [b], [0.0])))

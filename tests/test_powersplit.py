@@ -32,8 +32,8 @@ def test_sweep_holds_the_baseline_thrust_and_has_an_interior_optimum(sweeps):
 @pytest.mark.slow
 def test_extraction_trends_are_the_papers(sweeps):
     for key, e in sweeps["nominal"].items():
-        rows = sorted(e["rows"], key=lambda r: r["P_LP_ext_per_string_W"])
-        p = np.array([r["P_LP_ext_per_string_W"] for r in rows])
+        rows = sorted(e["rows"], key=lambda r: r["GTF_P_LP_ext_W"])
+        p = np.array([r["GTF_P_LP_ext_W"] for r in rows])
 
         def trend(k):
             # Spearman's rank correlation with the extraction: the trends are monotonic,
@@ -41,7 +41,7 @@ def test_extraction_trends_are_the_papers(sweeps):
             v = np.array([r[k] for r in rows])
             return np.corrcoef(np.argsort(np.argsort(p)), np.argsort(np.argsort(v)))[0, 1]
 
-        assert trend("SM_HPC_pct") < -0.95 and trend("T40_K") > 0.95 and trend("SM_LPC_pct") > 0.95, key
+        assert trend("GTF_SM_HPC_pct") < -0.95 and trend("GTF_T4_K") > 0.95 and trend("GTF_SM_LPC_pct") > 0.95, key
 
 
 @pytest.mark.slow
@@ -60,7 +60,7 @@ def test_gradient_optimum_agrees_with_the_sweep(sweeps):
             g, o = e["gradient_optimum"], e["optimum"]
             assert abs(g["offset_vs_sweep_deg"]) <= 1.0, (case, key, g)
             assert g["TSFC_change_pct"] <= o["TSFC_change_pct"] + 1e-6, (case, key, g, o)
-            assert g["within_gtf_max"], (case, key)
+            assert g["GTF_within_max"], (case, key)
 
 
 @pytest.mark.slow
@@ -73,10 +73,10 @@ def test_gradient_is_the_derivative_of_the_thrust_matched_tsfc(system, ctrl, swe
     b = e["baseline"]
     import jax.numpy as jnp
 
-    w0 = jnp.concatenate([jnp.asarray(e["baseline_z"]), jnp.atleast_1d(b["Nfc_gtf_pct"] / 100.0)])
+    w0 = jnp.concatenate([jnp.asarray(e["baseline_z"]), jnp.atleast_1d(b["GTF_Nfc_pct"] / 100.0)])
     args = (system, ctrl, e["alt_m"], e["mach"], NEW_ENGINE, b["Fn_total_N"], w0)
-    p, h = b["pla_tailfan_deg"] - 2.5, 1e-3  # between grid nodes of the schedules
-    T0 = b["TSFC_kg_N_s"]
+    p, h = b["tailfan_PLA_deg"] - 2.5, 1e-3  # between grid nodes of the schedules
+    T0 = b["TSFC_kg_per_N_s"]
     T, g, _, _ = _tsfc_with_gradient(*args, p, T0)
     Tp, Tm = (float(_tsfc_with_gradient(*args, p + s * h, T0)[0]) for s in (1.0, -1.0))
     assert float(g) == pytest.approx((Tp - Tm) / (2 * h), rel=1e-4)

@@ -98,7 +98,7 @@ def test_validate_command_refuses_zero_points():
 
     result = CliRunner().invoke(app, ["validate", "--against", "pycycle", "--points", "0", "--out", "/tmp/x"])
     assert result.exit_code == 2
-    assert "--points 0 must be at least 1" in result.output
+    assert "--points 0 is outside 1..726" in result.output
 
 
 @pytest.mark.slow

@@ -65,6 +65,55 @@ def steady_point(alt_m, mach, *, nfc_pct=None, Wf=None, health="new", P_LP_ext=N
     return rec
 
 
+@lru_cache(maxsize=4)
+def _egt_limit_K(p: GTFDesignInputs = GTFDesignInputs()) -> float:
+    """The FADEC's EGT limit by its rule (control.limits.egt_limit): the new engine's EGT at
+    sea-level static, maximum power. One point of the speed-target solve steady compiles anyway."""
+    from turboelectric.control.limits import egt_limit  # noqa: PLC0415
+
+    return float(egt_limit(steady_point(0.0, 0.0, nfc_pct=100.0, p=p)["EGT_K"]))
+
+
+def operability_warnings(alt_m, mach, nfc_pct=None, *, gtfs=(), tailfan=None,
+                         p: GTFDesignInputs = GTFDesignInputs()) -> list[str]:
+    """What is wrong with a solved steady point for an engine to run there, one line each:
+    a stall margin below zero or below the controller's floor (control.limits.SM_FLOOR_PCT),
+    T4 above the schedules' ceiling (control.schedules.T4_MAX_K), EGT above the FADEC's
+    limit, negative net thrust, a flight condition or power setting outside the 726-point
+    envelope. `gtfs`: (name, record) pairs of GTF records (report.records.gtf_point_record);
+    `tailfan`: the tail fan's record (SM_fan_pct, Fn_N). Empty when nothing is wrong."""
+    from turboelectric.control.limits import SM_FLOOR_PCT  # noqa: PLC0415
+    from turboelectric.control.schedules import T4_MAX_K  # noqa: PLC0415
+    from turboelectric.systems.envelope import outside_envelope  # noqa: PLC0415
+
+    notes = []
+    where = outside_envelope(float(alt_m), float(mach), None if nfc_pct is None else float(nfc_pct))
+    if where is not None:
+        notes.append(f"outside the 726-point envelope the controller is designed on: {where}")
+
+    def margins(name, rec, keys):
+        for key, label in keys:
+            sm = rec[key]
+            if sm < 0.0:
+                notes.append(f"{name} {label} stall margin {sm:.1f} % is below zero: the compressor is past its surge line")
+            elif sm < SM_FLOOR_PCT:
+                notes.append(f"{name} {label} stall margin {sm:.1f} % is below the controller's {SM_FLOOR_PCT:g} % floor")
+        if rec["Fn_N"] < 0.0:
+            notes.append(f"{name} net thrust {rec['Fn_N']:,.0f} N is negative: it drags more than it pushes")
+
+    egt_max = None
+    for name, rec in gtfs:
+        margins(name, rec, (("SM_fan_pct", "fan"), ("SM_LPC_pct", "LPC"), ("SM_HPC_pct", "HPC")))
+        if rec["T4_K"] > T4_MAX_K:
+            notes.append(f"{name} T4 {rec['T4_K']:,.0f} K is above the schedules' ceiling {T4_MAX_K:,.0f} K")
+        egt_max = _egt_limit_K(p) if egt_max is None else egt_max
+        if rec["EGT_K"] > egt_max:
+            notes.append(f"{name} EGT {rec['EGT_K']:,.0f} K is above the FADEC's limit {egt_max:,.0f} K")
+    if tailfan is not None:
+        margins("tail fan", tailfan, (("SM_fan_pct", "fan"),))
+    return notes
+
+
 @lru_cache(maxsize=2)
 def default_system():
     """The designed STARC-ABL system (cached)."""
@@ -112,17 +161,17 @@ def starc_steady_point(alt_m, mach, nfc_pct, *, tailfan_power_W=None, tailfan_nc
     o = res.outputs
     tf = o.tailfan
     return {
-        "alt_m": float(alt_m), "mach": float(mach), "nfc_pct": float(nfc_pct), "health": [health1, health2],
+        "alt_m": float(alt_m), "mach": float(mach), "Nfc_pct": float(nfc_pct), "health": [health1, health2],
         "connected": connected, "Fn_total_N": float(o.Fn_total), "Wf_total_kg_s": float(o.Wf_total),
         "TSFC_kg_per_N_s": float(o.TSFC), "residual_norm": float(res.newton.residual_norm),
-        "gtf1": {**gtf_point_record(o.gtf1, stations=False), "VBV": float(res.inputs.gtf1.VBV),
+        "GTF1": {**gtf_point_record(o.gtf1, stations=False), "VBV": float(res.inputs.gtf1.VBV),
                  "VAFN": float(res.inputs.gtf1.VAFN)},
-        "gtf2": {**gtf_point_record(o.gtf2, stations=False), "VBV": float(res.inputs.gtf2.VBV),
+        "GTF2": {**gtf_point_record(o.gtf2, stations=False), "VBV": float(res.inputs.gtf2.VBV),
                  "VAFN": float(res.inputs.gtf2.VAFN)},
         "tailfan": {"Fn_N": float(tf.Fn), "P_shaft_W": float(tf.P_motors), "N_rpm": float(tf.N) * 60 / (2 * np.pi),
                     "Nc_pct": float(tf.Nc_pct), "PR_fan": float(tf.PR_fan), "SM_fan_pct": float(tf.SM_fan),
                     "W_kg_s": float(tf.W), "recovery": float(tf.recovery),
-                    "tau_motor1_Nm": float(res.inputs.tailfan.tau_motor_1),
-                    "tau_motor2_Nm": float(res.inputs.tailfan.tau_motor_2)},
+                    "motor1_torque_Nm": float(res.inputs.tailfan.tau_motor_1),
+                    "motor2_torque_Nm": float(res.inputs.tailfan.tau_motor_2)},
         "network": {"string1": _string_record(o.string1), "string2": _string_record(o.string2)},
     }

@@ -1,12 +1,19 @@
 """The `turboelectric` command line: a thin shell over the Python API.
 
-Every command maps to one or two API calls; a bad argument or a failed solve prints a
-one-line `error: ...` on stderr and exits with status 2.
+Every command maps to one or two API calls. What a user can get wrong is said in their
+terms: a bad argument, an output folder that would replace what turboelectric did not
+write, or a failed solve prints one `error: ...` line on stderr naming the option as given
+(in its unit) and exits with status 2, before any long computation where it can be
+known then. A run stopped by SIGINT or SIGTERM leaves nothing half-written and says so in
+one line (exit 130 / 143). Long commands report each stage on stderr: a spinner on a
+terminal, a line with the elapsed time anywhere else (a CI log, nohup).
 """
 
 from __future__ import annotations
 
 import json
+import math
+import signal
 import sys
 from enum import Enum
 from pathlib import Path
@@ -14,18 +21,33 @@ from typing import Optional
 
 import typer
 
+from turboelectric import __version__
 from turboelectric.report import writer
+from turboelectric.report.progress import StageLog, collect_notes
+from turboelectric.units import FT
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+# Plain help text: Rich's markup would eat every unit written in brackets ([ft], [kg/s]).
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Dynamic simulation and control design of turboelectric propulsion (NASA STARC-ABL).")
 
-FT = 0.3048
+# What the commands catch and turn into their error line: bad input, a failed solve, a
+# model that went non-finite.
+USER_ERRORS = (ValueError, RuntimeError, ArithmeticError)
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        typer.echo(f"turboelectric {__version__}")
+        raise typer.Exit()
 
 
 @app.callback()
-def _setup() -> None:
-    """Keep compiled programs between runs and between a run's stages: a first solve
-    compiles for tens of seconds. TURBOELECTRIC_JAX_CACHE names the folder (empty: none)."""
+def _setup(version: bool = typer.Option(False, "--version", callback=_show_version, is_eager=True,
+                                        help="Print the version and exit.")) -> None:
+    """Dynamic simulation and control design of turboelectric propulsion (NASA STARC-ABL).
+
+    Compiled programs are kept between runs and between a run's stages (a first solve
+    compiles for tens of seconds): TURBOELECTRIC_JAX_CACHE names the folder (empty: none)."""
     import os
 
     from turboelectric import use_compilation_cache
@@ -40,6 +62,9 @@ class Health(str, Enum):
     eol = "eol"
 
 
+HEALTH_HELP = "new: a new engine; eol: end of life (every turbomachine's flow and efficiency scalars worn)."
+
+
 class System(str, Enum):
     gtf = "gtf"
     starc_abl = "starc-abl"
@@ -48,6 +73,67 @@ class System(str, Enum):
 def _fail(message: str) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code=2)
+
+
+def _finite(**options) -> None:
+    """Refuse a float option given as nan or inf, naming it as typed (--nfc-pct)."""
+    for name, value in options.items():
+        if value is not None and not math.isfinite(value):
+            _fail(f"--{name.replace('_', '-')} {value} is not a finite number")
+
+
+def _flight_condition(alt_ft: float, mach: float) -> None:
+    """The atmosphere's range in the units the user gave (ft), before any solve."""
+    from turboelectric.gas.atmosphere import ALT_MAX, ALT_MIN
+
+    _finite(alt_ft=alt_ft, mach=mach)
+    if alt_ft * FT > ALT_MAX:
+        _fail(f"--alt-ft {alt_ft:g} ft is above the atmosphere model's {ALT_MAX / FT:,.0f} ft ceiling "
+              f"({ALT_MAX:.0f} m)")
+    if alt_ft * FT < ALT_MIN:
+        _fail(f"--alt-ft {alt_ft:g} ft is below the atmosphere model's {ALT_MIN / FT:,.0f} ft floor (sea level)")
+    if mach < 0.0:
+        _fail(f"--mach {mach:g} must be >= 0")
+    if mach > 1.0:
+        _fail(f"--mach {mach:g} is above 1 (the models are subsonic)")
+
+
+def _output(out: Path, force: bool) -> Path:
+    """Check --out before any computation (report.writer.check_output)."""
+    try:
+        return writer.check_output(out, force=force, label="--out")
+    except writer.OutputFolderError as err:
+        _fail(str(err))
+
+
+OUT_HELP = "Output folder: new or empty (written atomically when the run has finished)."
+FORCE_HELP = "Replace --out if it holds a previous turboelectric output (nothing else is ever replaced)."
+
+
+class Interrupted(BaseException):
+    """A run stopped by a signal; a BaseException, like KeyboardInterrupt, so that only the
+    cleanup of half-written folders (report.writer.atomic_folder) sees it on its way out."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _interrupt(signum, frame) -> None:
+    raise Interrupted(signum)
+
+
+def main() -> None:
+    """The console entry point: the app, with SIGINT and SIGTERM turned into a clean stop
+    (a folder being written is removed on the way out) and a one-line message."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _interrupt)
+    try:
+        app()
+    except Interrupted as stop:
+        name = signal.Signals(stop.signum).name
+        print(f"error: stopped by {name}; nothing was written (no partial output is left)", file=sys.stderr)
+        sys.exit(128 + stop.signum)
 
 
 def _emit(record: dict, as_json: bool) -> None:
@@ -78,65 +164,139 @@ def design(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) ->
     _emit(design_point(), as_json)
 
 
+def _steady_ranges(nfc_pct, wf_kg_s, lp_extraction_w, vbv, vafn) -> None:
+    """The model's input ranges (solvers.steady, systems.gtf) checked as the options were
+    given, before the first solve compiles."""
+    from turboelectric.solvers.steady import NFC_TARGET_RANGE
+    from turboelectric.systems.parameters import VAFN_RANGE, VBV_MAX
+
+    if nfc_pct is not None and not NFC_TARGET_RANGE[0] <= nfc_pct <= NFC_TARGET_RANGE[1]:
+        _fail(f"--nfc-pct {nfc_pct:g} %: the corrected fan speed target = {nfc_pct:g} % is outside "
+              f"{NFC_TARGET_RANGE[0]:g}..{NFC_TARGET_RANGE[1]:g} % of design")
+    if wf_kg_s is not None and not wf_kg_s > 0:
+        _fail(f"--wf-kg-s {wf_kg_s:g} kg/s: the fuel flow Wf = {wf_kg_s:g} kg/s must be > 0")
+    for option, what, value, (lo, hi), unit in (
+            ("--lp-extraction-w", "LP extraction", lp_extraction_w, (0.0, 5.0e6), " W"),
+            ("--vbv", "VBV bleed fraction", vbv, (0.0, VBV_MAX), ""),
+            ("--vafn", "VAFN area ratio", vafn, VAFN_RANGE, "")):
+        if value is not None and not lo <= value <= hi:
+            _fail(f"{option} {value:g}{unit}: the {what} = {value:g}{unit} is outside {lo:g}..{hi:g}{unit}")
+
+
 @app.command()
 def steady(
     alt_ft: float = typer.Option(..., "--alt-ft", help="Pressure altitude [ft]."),
     mach: float = typer.Option(..., "--mach", help="Flight Mach number [-]."),
     nfc_pct: Optional[float] = typer.Option(None, "--nfc-pct", help="Corrected fan speed target [% of design]."),
-    wf_kg_s: Optional[float] = typer.Option(None, "--wf-kg-s", help="Fuel flow [kg/s] instead of a speed target."),
-    health: Health = typer.Option(Health.new, "--health", help="Engine health."),
-    lp_extraction_w: Optional[float] = typer.Option(None, "--lp-extraction-w", help="LP generator power [W] (default: baseline rule)."),
+    wf_kg_s: Optional[float] = typer.Option(None, "--wf-kg-s", help="Fuel flow [kg/s] instead of a speed target (gtf)."),
+    health: Health = typer.Option(Health.new, "--health", help="Engine health (GTF1 with --system starc-abl). "
+                                                                  + HEALTH_HELP),
+    lp_extraction_w: Optional[float] = typer.Option(None, "--lp-extraction-w",
+                                                    help="LP generator power [W] (gtf; default: baseline rule)."),
     dt_isa: float = typer.Option(0.0, "--dt-isa", help="ISA temperature deviation [K]."),
-    vbv: Optional[float] = typer.Option(None, "--vbv", help="VBV bleed fraction [-] (default: baseline rule)."),
-    vafn: Optional[float] = typer.Option(None, "--vafn", help="VAFN area ratio [-] (default: baseline rule)."),
-    system: System = typer.Option(System.gtf, "--system", help="One GTF, or the whole STARC-ABL system."),
-    health2: Health = typer.Option(Health.new, "--health2", help="Health of GTF2 (--system starc-abl)."),
+    vbv: Optional[float] = typer.Option(None, "--vbv", help="VBV bleed fraction [-] (gtf; default: baseline rule)."),
+    vafn: Optional[float] = typer.Option(None, "--vafn", help="VAFN area ratio [-] (gtf; default: baseline rule)."),
+    system: System = typer.Option(System.gtf, "--system", help="gtf: one GTF; starc-abl: the whole STARC-ABL "
+                                                                "system (two GTFs, two strings, the tail fan)."),
+    health2: Optional[Health] = typer.Option(None, "--health2", help="Health of GTF2 (starc-abl; default new). "
+                                                                      + HEALTH_HELP),
     tailfan_power_w: Optional[float] = typer.Option(None, "--tailfan-power-w", help="Tail-fan motor shaft power [W] (starc-abl; default: baseline rule)."),
     tailfan_nc_pct: Optional[float] = typer.Option(None, "--tailfan-nc-pct", help="Tail-fan corrected speed [%] (starc-abl)."),
     string_open: Optional[int] = typer.Option(None, "--string-open", help="Open string 1 or 2 (starc-abl fault)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
-    """Solve one steady operating point of the GTF or of the STARC-ABL system."""
-    from turboelectric.api import starc_steady_point, steady_point
+    """Solve one steady operating point of the GTF or of the STARC-ABL system.
 
-    if system is System.starc_abl:
-        if nfc_pct is None:
-            _fail("--system starc-abl needs --nfc-pct (both GTFs' corrected fan speed target)")
-        try:
-            record = starc_steady_point(alt_ft * FT, mach, nfc_pct, tailfan_power_W=tailfan_power_w,
-                                        tailfan_nc_pct=tailfan_nc_pct, health1=health.value, health2=health2.value,
-                                        string_open=string_open, dT_isa=dt_isa)
-        except (ValueError, RuntimeError) as err:
-            _fail(str(err))
-        _emit(record, True) if as_json else _emit_nested(record)
-        return
-    if (nfc_pct is None) == (wf_kg_s is None):
-        _fail("give exactly one of --nfc-pct (corrected fan speed target) or --wf-kg-s (fuel flow)")
-    try:
-        record = steady_point(alt_m=alt_ft * FT, mach=mach, nfc_pct=nfc_pct, Wf=wf_kg_s, health=health.value,
-                              P_LP_ext=lp_extraction_w, dT_isa=dt_isa, VBV=vbv, VAFN=vafn)
-    except (ValueError, RuntimeError) as err:
-        _fail(str(err))
-    _emit(record, as_json)
+    The point is solved wherever it is asked for; what makes it a point an engine cannot
+    run at (a stall margin below zero or below the controller's 10 % floor, T4 or EGT
+    above their limits, negative thrust, a point outside the 726-point envelope) is listed
+    under "warnings" and printed on stderr, one line each."""
+    from turboelectric.api import operability_warnings, starc_steady_point, steady_point
+
+    _finite(nfc_pct=nfc_pct, wf_kg_s=wf_kg_s, lp_extraction_w=lp_extraction_w, dt_isa=dt_isa, vbv=vbv, vafn=vafn,
+            tailfan_power_w=tailfan_power_w, tailfan_nc_pct=tailfan_nc_pct)
+    _flight_condition(alt_ft, mach)
+    only_for = {System.starc_abl: {"--health2": health2, "--tailfan-power-w": tailfan_power_w,
+                                   "--tailfan-nc-pct": tailfan_nc_pct, "--string-open": string_open},
+                System.gtf: {"--wf-kg-s": wf_kg_s, "--lp-extraction-w": lp_extraction_w, "--vbv": vbv,
+                             "--vafn": vafn}}
+    for owner, options in only_for.items():
+        given = [name for name, value in options.items() if value is not None]
+        if owner is not system and given:
+            _fail(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} only to --system {owner.value}, "
+                  f"not to --system {system.value}")
+    if tailfan_power_w is not None and tailfan_power_w < 0:
+        _fail(f"--tailfan-power-w {tailfan_power_w:g} W must be >= 0")
+    _steady_ranges(nfc_pct, wf_kg_s, lp_extraction_w, vbv, vafn)
+    with StageLog("turboelectric steady") as log:
+        log(f"solving {system.value} at {alt_ft:,.0f} ft, Mach {mach:g}")
+        if system is System.starc_abl:
+            if nfc_pct is None:
+                _fail("--system starc-abl needs --nfc-pct (both GTFs' corrected fan speed target)")
+            try:
+                record = starc_steady_point(alt_ft * FT, mach, nfc_pct, tailfan_power_W=tailfan_power_w,
+                                            tailfan_nc_pct=tailfan_nc_pct, health1=health.value,
+                                            health2=(health2 or Health.new).value, string_open=string_open,
+                                            dT_isa=dt_isa)
+                record["warnings"] = operability_warnings(alt_ft * FT, mach, nfc_pct,
+                                                          gtfs=(("GTF1", record["GTF1"]), ("GTF2", record["GTF2"])),
+                                                          tailfan=record["tailfan"])
+            except USER_ERRORS as err:
+                _fail(str(err))
+        else:
+            if (nfc_pct is None) == (wf_kg_s is None):
+                _fail("give exactly one of --nfc-pct (corrected fan speed target) or --wf-kg-s (fuel flow)")
+            try:
+                record = steady_point(alt_m=alt_ft * FT, mach=mach, nfc_pct=nfc_pct, Wf=wf_kg_s, health=health.value,
+                                      P_LP_ext=lp_extraction_w, dT_isa=dt_isa, VBV=vbv, VAFN=vafn)
+                record["warnings"] = operability_warnings(alt_ft * FT, mach, record["Nfc_pct"],
+                                                          gtfs=(("GTF", record),))
+            except USER_ERRORS as err:
+                _fail(str(err))
+    for line in record["warnings"]:
+        typer.echo(f"warning: {line}", err=True)
+    if as_json:
+        _emit(record, True)
+    elif system is System.starc_abl:
+        _emit_nested({k: v for k, v in record.items() if k != "warnings"})
+    else:
+        _emit({k: v for k, v in record.items() if k != "warnings"}, False)
 
 
-@app.command()
+def _simulate_help() -> str:
+    from turboelectric.studies.simulate import COLUMNS
+
+    cols = "\n".join(f"  {name}: {what}" + ("" if default is None else f" (default {default:g})")
+                      for name, (default, what) in COLUMNS.items())
+    return ("Open-loop transient of the STARC-ABL system from a table of inputs.\n\n"
+            "The table is CSV (UTF-8, a byte-order mark and spaces after commas are fine, lines starting with # "
+            "are comments) with a time column t_s [s], increasing, and any of these columns (a missing one holds "
+            "its default):\n\n" + cols + "\n\nInputs are interpolated linearly onto the fixed step; the run "
+            "starts from the steady state of the first row. Written: OUT/timeseries.csv.")
+
+
+@app.command(help=_simulate_help())
 def simulate(
-    inputs_csv: Path = typer.Argument(..., help="Input table: t_s plus input columns (see studies/simulate.py)."),
-    out: Path = typer.Option(..., "--out", help="Output folder (written atomically)."),
-    dt: float = typer.Option(0.015, "--dt", help="Fixed step [s]."),
+    inputs_csv: Path = typer.Argument(..., help="Input table (CSV): t_s plus input columns (listed above)."),
+    out: Path = typer.Option(..., "--out", help="Output folder (new or empty; written atomically)."),
+    dt: float = typer.Option(0.015, "--dt", help="Fixed step [s], 1e-4..0.1."),
+    force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ) -> None:
-    """Open-loop transient of the STARC-ABL system from a table of inputs."""
     from turboelectric.api import default_system
-    from turboelectric.studies.simulate import simulate_to_folder
+    from turboelectric.studies.simulate import read_inputs, simulate_to_folder
 
+    _finite(dt=dt)
     if not inputs_csv.is_file():
         _fail(f"input table {inputs_csv} does not exist")
     if not 1e-4 <= dt <= 0.1:
-        _fail(f"step --dt {dt:g} s is outside 1e-4..0.1 s")
+        _fail(f"--dt {dt:g} s is outside 1e-4..0.1 s")
+    out = _output(out, force)
     try:
-        path = simulate_to_folder(default_system(), inputs_csv, out, dt)
-    except (ValueError, RuntimeError) as err:
+        read_inputs(inputs_csv, default_system())  # a bad table fails before the compile
+        with StageLog("turboelectric simulate") as log:
+            log("steady start and open-loop transient")
+            path = simulate_to_folder(default_system(), inputs_csv, out, dt, force=force)
+    except USER_ERRORS as err:
         _fail(str(err))
     typer.echo(f"time series written to {path}")
 
@@ -148,19 +308,20 @@ class TakeoffCase(str, Enum):
     eol = "eol"
 
 
-def _run_study(study, *args, **kwargs) -> dict:
-    """Run a study function that designs the controller and reports its stages through
-    `progress`, behind a spinner; a ValueError or RuntimeError ends the command with its
-    message."""
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
-    try:
-        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                      transient=True) as bar:
-            task = bar.add_task("designing the controller", total=None)
-            return study(*args, progress=lambda s: bar.update(task, description=s), **kwargs)
-    except (ValueError, RuntimeError) as err:
-        _fail(str(err))
+def _run_study(name: str, study, *args, **kwargs) -> dict:
+    """Run a study function that reports its stages through `progress` (a StageLog on
+    stderr); a bad input or a failed solve ends the command with its message. The model's
+    notes met on the way (report.progress.collect_notes) are printed one line each and
+    returned as summary["notes"]."""
+    with StageLog(f"turboelectric {name}") as log, collect_notes() as notes:
+        try:
+            summary = study(*args, progress=log, **kwargs)
+        except USER_ERRORS as err:
+            _fail(str(err))
+    summary["notes"] = list(dict.fromkeys([*summary.get("notes", []), *notes.lines()]))
+    for line in summary["notes"]:
+        typer.echo(f"note: {line}", err=True)
+    return summary
 
 
 def _echo_json(summary: dict) -> None:
@@ -168,21 +329,25 @@ def _echo_json(summary: dict) -> None:
 
 
 @app.command()
-def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help="Result folder (replaced atomically)."),
+def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help=OUT_HELP),
+            force: bool = typer.Option(False, "--force", help=FORCE_HELP),
             health: TakeoffCase = typer.Option(TakeoffCase.all, "--health",
                                                help="mixed: GTF1 new, GTF2 end of life (paper Fig. 12); "
                                                     "new; eol; all three."),
             egt_raise: float = typer.Option(0.05, "--egt-raise",
-                                            help="Raise the EGT limit by this fraction (the paper's 5 % after "
-                                                 "the end-of-life takeoff; the findings rerun without it)."),
+                                            help="Raise the EGT limit by this fraction [-], 0..0.2 (the paper's "
+                                                 "5 % after the end-of-life takeoff; the findings rerun without "
+                                                 "it)."),
             as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """FAA takeoff transient: sea-level static, PLA 51 -> 80 deg at t = 1 s, closed loop."""
     from turboelectric.studies.takeoff import run_takeoff
 
     cases = ("mixed", "new", "eol") if health == TakeoffCase.all else (health.value,)
+    _finite(egt_raise=egt_raise)
     if not 0.0 <= egt_raise <= 0.2:
         _fail(f"--egt-raise {egt_raise:g} is outside 0..0.2")
-    summary = _run_study(run_takeoff, out, cases, egt_raise=egt_raise)
+    out = _output(out, force)
+    summary = _run_study("takeoff", run_takeoff, out, cases, egt_raise=egt_raise, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -194,14 +359,16 @@ def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help="Result 
 
 
 @app.command()
-def envelope(out: Path = typer.Option(Path("out/envelope"), "--out", help="Result folder (replaced atomically)."),
+def envelope(out: Path = typer.Option(Path("out/envelope"), "--out", help=OUT_HELP),
+             force: bool = typer.Option(False, "--force", help=FORCE_HELP),
              nonlinear: bool = typer.Option(True, "--nonlinear/--no-nonlinear",
                                             help="Rerun a sample of points on the nonlinear closed loop."),
              as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Envelope study: a 10 % PLA step at all 726 points on the PWLM with the designed FADEC."""
     from turboelectric.studies.envelope_response import run_envelope_study
 
-    summary = _run_study(run_envelope_study, out, nonlinear=nonlinear)
+    out = _output(out, force)
+    summary = _run_study("envelope", run_envelope_study, out, nonlinear=nonlinear, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -213,12 +380,14 @@ def envelope(out: Path = typer.Option(Path("out/envelope"), "--out", help="Resul
 
 
 @app.command()
-def powersplit(out: Path = typer.Option(Path("out/powersplit"), "--out", help="Result folder (replaced atomically)."),
+def powersplit(out: Path = typer.Option(Path("out/powersplit"), "--out", help=OUT_HELP),
+               force: bool = typer.Option(False, "--force", help=FORCE_HELP),
                as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Power split at cruise: sweep the tail-fan PLA with the total thrust held, TSFC of each split."""
     from turboelectric.studies.powersplit import run_powersplit
 
-    summary = _run_study(run_powersplit, out)
+    out = _output(out, force)
+    summary = _run_study("powersplit", run_powersplit, out, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -226,7 +395,7 @@ def powersplit(out: Path = typer.Option(Path("out/powersplit"), "--out", help="R
             for key, v in by.items():
                 o = v["optimum"]
                 typer.echo(f"{case}, {key}: optimum tail-fan {o['tailfan_offset_deg']:+.0f} deg, GTF "
-                           f"{o['gtf_offset_deg']:+.1f} deg, TSFC {o['TSFC_change_pct']:+.2f} %, extraction "
+                           f"{o['GTF_offset_deg']:+.1f} deg, TSFC {o['TSFC_change_pct']:+.2f} %, extraction "
                            f"{o['extraction_change_per_string_hp']:+.0f} hp per string; baseline vs nominal "
                            f"{v['baseline_TSFC_vs_nominal_pct']:+.2f} %"
                            + (f"; gradient optimum {v['gradient_optimum']['tailfan_offset_deg']:+.2f} deg, "
@@ -236,19 +405,22 @@ def powersplit(out: Path = typer.Option(Path("out/powersplit"), "--out", help="R
 
 @app.command()
 def mission(profile: Path = typer.Option(None, "--profile",
-                                         help="Waypoint table (CSV: t_s, alt_ft, mach, pla_deg, pla_offset_gtf_deg, "
-                                              "pla_offset_tailfan_deg, phase); default the embedded 900 nmi mission."),
-            out: Path = typer.Option(Path("out/mission"), "--out", help="Result folder (replaced atomically)."),
+                                         help="Waypoint table (CSV: t_s [s], alt_ft [ft], mach [-], PLA_deg [deg], "
+                                              "GTF_PLA_offset_deg [deg], tailfan_PLA_offset_deg [deg], phase); "
+                                              "default the embedded 900 nmi mission."),
+            out: Path = typer.Option(Path("out/mission"), "--out", help=OUT_HELP),
+            force: bool = typer.Option(False, "--force", help=FORCE_HELP),
             as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """900 nmi mission, closed loop: nominal, deteriorated and optimized power split, flown side by side."""
     from turboelectric.studies.mission import read_waypoints, run_mission
 
+    out = _output(out, force)
     if profile is not None:
         try:
             read_waypoints(profile)  # a bad table fails before minutes of controller design
         except ValueError as err:
             _fail(str(err))
-    summary = _run_study(run_mission, out, profile)
+    summary = _run_study("mission", run_mission, out, profile, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -265,12 +437,14 @@ def mission(profile: Path = typer.Option(None, "--profile",
 
 @app.command("electrical-compare")
 def electrical_compare(out: Path = typer.Option(Path("out/electrical-compare"), "--out",
-                                                help="Result folder (replaced atomically)."),
+                                                help=OUT_HELP),
+                       force: bool = typer.Option(False, "--force", help=FORCE_HELP),
                        as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """FAA takeoff through both electrical models (power flow and detailed): Fig. 13's differences."""
     from turboelectric.studies.electrical_compare import QUANTITIES, run_electrical_compare
 
-    summary = _run_study(run_electrical_compare, out)
+    out = _output(out, force)
+    summary = _run_study("electrical-compare", run_electrical_compare, out, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -278,7 +452,7 @@ def electrical_compare(out: Path = typer.Option(Path("out/electrical-compare"), 
             typer.echo(f"{q}: transient {summary[q]['max_transient_diff_pct']:.2f} %, steady "
                        f"{summary[q]['steady_diff_pct']:+.2f} % (paper: within 3 % / 1 %)")
         typer.echo(f"detailed model: {summary['simulated_s']:.1f} s simulated in "
-                   f"{summary['detailed_wall_s_with_compile']:.1f} s (compile included)")
+                   f"{summary['detailed_wall_with_compile_s']:.1f} s (compile included)")
         typer.echo(f"written to {out}")
 
 
@@ -290,16 +464,21 @@ class FaultKind(str, Enum):
 
 @app.command()
 def fault(kind: FaultKind = typer.Option(..., "--kind", help="The event on string 1."),
-          at: float = typer.Option(0.5, "--at",
-                                   help="Time of the event in seconds, 0..10 (the cruise point is settled first)."),
-          out: Path = typer.Option(Path("out/fault"), "--out", help="Result folder (replaced atomically)."),
+          at: float = typer.Option(0.5, "--at", help="Time of the event [s], 0.01..10 (the settled cruise before it is the reference)."),
+          out: Path = typer.Option(Path("out/fault"), "--out", help=OUT_HELP),
+          force: bool = typer.Option(False, "--force", help=FORCE_HELP),
           as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """An electrical fault at cruise demand on the detailed model: bus excursion, torque dip, recovery."""
     from turboelectric.studies.electrical_faults import run_fault_study
 
-    if not (0.0 < at <= 10.0):
-        _fail(f"--at {at:g} s is outside 0..10 s")
-    summary = _run_study(run_fault_study, out, kind.value, at)
+    from turboelectric.studies.electrical_faults import AT_S_MAX, AT_S_MIN
+
+    _finite(at=at)
+    if not AT_S_MIN <= at <= AT_S_MAX:
+        _fail(f"--at {at:g} s is outside {AT_S_MIN:g}..{AT_S_MAX:g} s: the response is measured against the "
+              f"settled cruise before the event, so the event needs at least {AT_S_MIN * 1e3:g} ms of it before")
+    out = _output(out, force)
+    summary = _run_study("fault", run_fault_study, out, kind.value, at, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -322,25 +501,33 @@ class PycycleThermo(str, Enum):
 
 @app.command()
 def validate(against: TruthModel = typer.Option(..., "--against", help="The independent steady-state model."),
-             points: int = typer.Option(12, "--points", help="Envelope points compared, spread over the 726 "
-                                                            "(plus the cruise point of Fig. A.1)."),
+             points: int = typer.Option(12, "--points", help="Envelope points compared, 1..726, spread over the "
+                                                            "726 (plus the cruise point of Fig. A.1)."),
              all_points: bool = typer.Option(False, "--all", help="Compare at all 726 points (hours with CEA)."),
-             health: Health = typer.Option(Health.new, "--health"),
+             health: Health = typer.Option(Health.new, "--health", help=HEALTH_HELP),
              thermo: PycycleThermo = typer.Option(PycycleThermo.CEA, "--thermo",
                                                   help="pyCycle's gas: CEA equilibrium, or its faster tabular fit."),
              tailfan_speeds: int = typer.Option(2, "--tailfan-speeds",
                                                 help="Tail fan (Table A.1) at every flight condition and this many "
                                                      "corrected speeds, 100 % down to 70 %; 0 skips it."),
-             out: Path = typer.Option(Path("out/validate"), "--out", help="Result folder (replaced atomically)."),
+             out: Path = typer.Option(Path("out/validate"), "--out", help=OUT_HELP),
+             force: bool = typer.Option(False, "--force", help=FORCE_HELP),
              as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Our GTF and tail fan against NASA pyCycle (the paper's Table 1 and A.1 against NPSS): W, Pt, Tt at every station."""
     from turboelectric.validation.compare import run_validation_study
 
-    if not all_points and points < 1:
-        _fail(f"--points {points} must be at least 1")
+    from turboelectric.systems.envelope import envelope_points
+
+    n_envelope = envelope_points()["alt_m"].size
+    if not all_points and not 1 <= points <= n_envelope:
+        _fail(f"--points {points} is outside 1..{n_envelope} (the envelope has {n_envelope} points; --all takes "
+              "every one)")
+    if tailfan_speeds < 0:
+        _fail(f"--tailfan-speeds {tailfan_speeds} must be >= 0 (0 skips the tail fan)")
+    out = _output(out, force)
     try:
-        summary = _run_study(run_validation_study, out, None if all_points else points, health.value, thermo.value,
-                             tailfan_speeds=tailfan_speeds)
+        summary = _run_study("validate", run_validation_study, out, None if all_points else points, health.value,
+                             thermo.value, tailfan_speeds=tailfan_speeds, force=force)
     except ImportError as err:  # the optional extra is not installed
         _fail(str(err))
     keep = {k: summary[k] for k in ("health", "thermo", "core", "bypass", "gas", "seconds_per_point")}
@@ -360,21 +547,17 @@ def validate(against: TruthModel = typer.Option(..., "--against", help="The inde
 
 
 @app.command()
-def paper(out: Path = typer.Option(Path("out/paper"), "--out", help="Report folder (replaced atomically)."),
-          health: Health = typer.Option(Health.new, "--health")) -> None:
+def paper(out: Path = typer.Option(Path("out/paper"), "--out", help=OUT_HELP),
+          force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+          health: Health = typer.Option(Health.new, "--health", help="Health of the steady envelope's engine. "
+                                                                      + HEALTH_HELP)) -> None:
     """The main job: the paper's studies on the embedded STARC-ABL, written as one report."""
     from turboelectric.studies.paper import run_paper
 
-    try:
-        summary = run_paper(out, health=health.value)
-    except (ValueError, RuntimeError) as err:
-        _fail(str(err))
+    out = _output(out, force)
+    summary = _run_study("paper", run_paper, out, health=health.value, force=force)
     typer.echo(f"report written to {out}/index.html")
     typer.echo(json.dumps(summary["headline"], indent=2))
-
-
-def main() -> None:  # pragma: no cover - console entry point
-    app()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -322,7 +322,10 @@ def _recorded_at(system: STARCDesign, base: STARCInputs, x, s, cmd, row):
 def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopState, base: STARCInputs,
                     profile: Profile, dt: float = DT, method: str = "euler", batch_axis=None) -> ClosedLoopResult:
     """Traceable: the closed loop over the whole profile in one scan (jit with method
-    static). Use `simulate_closed_loop` for the eager entry with trim and checks.
+    static; the system and the controller may be closed over as constants). Use
+    `simulate_closed_loop` for the eager entry with trim and checks. Derivatives through
+    it are forward-mode ones (jax.jvp, jax.jacfwd): each step's chord solve is a
+    while_loop, which has no reverse-mode rule.
 
     Inside the loop the plant computes only what the controllers measure; the recorded
     signals (thrust, stall margins, T4, ...) come afterwards from one batched evaluation

@@ -449,7 +449,8 @@ def scheduled_fadec(table: FADECTable, alt_m, mach, power_pct):
     """FADEC_COLUMNS values (8,) at (alt_m [m], mach [-], power_pct [% Nfc]), interpolated
     as the PWLM is; traceable, one gather for the lot."""
     idx, w = envelope_corner_weights(table.alt_m, table.mach, table.power_pct, alt_m, mach, power_pct)
-    return jnp.tensordot(w, table.values[idx[:, 0], idx[:, 1], idx[:, 2]], axes=1)
+    # jnp: the indices are traced in the closed loop (scheduled_tailfan_gains' note)
+    return jnp.tensordot(w, jnp.asarray(table.values)[idx[:, 0], idx[:, 1], idx[:, 2]], axes=1)
 
 
 # ---------------------------------------------------------------- python-control analysis
@@ -569,8 +570,10 @@ def build_tailfan_plant(design: TailFanDesign, levels_pct=TAILFAN_POWER_LEVELS_P
                  mach=jnp.asarray(mach.reshape(n_alt, -1)), power_pct=jnp.asarray(levels))
     _, Tt2, _ = inlet_state(design, pts)
     dNc_dN = 100.0 / (design.Nc_des * jnp.sqrt(Tt2 / T_STD))
-    return TailFanPlant(plant=plant, nc_pct=grid(steady.outputs.Nc_pct), dNc_dN=grid(dNc_dN),
-                        P_shaft=grid(steady.outputs.P_motors))
+    # the steady solve's outputs come back as numpy; the plant's leaves are jax arrays,
+    # as its lookups under jit need (scheduled_tailfan_gains)
+    return TailFanPlant(plant=plant, nc_pct=jnp.asarray(grid(steady.outputs.Nc_pct)), dNc_dN=grid(dNc_dN),
+                        P_shaft=jnp.asarray(grid(steady.outputs.P_motors)))
 
 
 @jax.tree_util.register_dataclass
@@ -593,14 +596,18 @@ def scheduled_tailfan_gains(table: TailFanGainTable, alt_m, mach, nc_pct):
     altitude between rows, in Mach within a row and, at each of those four flight
     conditions, in Nc along that condition's own power levels (held at the edges)."""
     p = table.plant
-    grid = p.plant
-    ia, wa = _bracket(grid.alt_m, alt_m)
+    # The indices below are traced inside a closed loop, and a numpy array cannot be
+    # indexed by a tracer: a table that holds numpy leaves (one built from eager solves,
+    # or loaded from a file) is read as jax arrays, which under jit are the same constants.
+    alt_grid, mach_grid, nc_grid = (jnp.asarray(v) for v in (p.plant.alt_m, p.plant.mach, p.nc_pct))
+    tables = tuple(jnp.asarray(v) for v in (table.gains.Kp, table.gains.Ki, p.dNc_dN))
+    ia, wa = _bracket(alt_grid, alt_m)
     total = [jnp.zeros(()), jnp.zeros(()), jnp.zeros(())]
     for da, fa in ((0, 1.0 - wa), (1, wa)):
-        im, wm = _bracket(grid.mach[ia + da], mach)
+        im, wm = _bracket(mach_grid[ia + da], mach)
         for dm, fm in ((0, 1.0 - wm), (1, wm)):
             a, m = ia + da, im + dm
-            ip, wp = _bracket(p.nc_pct[a, m], nc_pct)
-            for j, v in enumerate((table.gains.Kp, table.gains.Ki, p.dNc_dN)):
+            ip, wp = _bracket(nc_grid[a, m], nc_pct)
+            for j, v in enumerate(tables):
                 total[j] = total[j] + fa * fm * ((1.0 - wp) * v[a, m, ip] + wp * v[a, m, ip + 1])
     return tuple(total)

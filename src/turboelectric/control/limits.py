@@ -29,8 +29,16 @@ from turboelectric.control.fadec import GTFLimits, TailFanLimits
 from turboelectric.electrical.network import TAIL_FAN_RATED_W
 from turboelectric.systems.envelope import POWER_SETTINGS_NFC_PCT
 
+SM_FLOOR_PCT = 10.0  # the stall-margin floor the controller is designed to keep [P §V.B.1]
+EGT_MARGIN = 0.03
 
-def gtf_limits(envelope, *, speed_margin=0.03, Ps3_margin=0.05, EGT_margin=0.03, egt_raise=0.0, t_accel=2.0,
+
+def egt_limit(EGT_sls_max_K, *, EGT_margin=EGT_MARGIN, egt_raise=0.0):
+    """EGT_max [K] from the new engine's EGT at sea-level static and maximum power (module notes)."""
+    return EGT_sls_max_K * (1 + EGT_margin) * (1 + egt_raise)
+
+
+def gtf_limits(envelope, *, speed_margin=0.03, Ps3_margin=0.05, EGT_margin=EGT_MARGIN, egt_raise=0.0, t_accel=2.0,
                t_decel=3.0, ru_band=(0.5, 1.6)) -> GTFLimits:
     """GTFLimits from a solved 726-point envelope of the new engine (solvers.envelope)."""
     o = envelope.outputs
@@ -45,7 +53,7 @@ def gtf_limits(envelope, *, speed_margin=0.03, Ps3_margin=0.05, EGT_margin=0.03,
     return GTFLimits(
         N_L_max=f(NL.max() * (1 + speed_margin)), N_H_max=f(NH.max() * (1 + speed_margin)),
         Ps3_max=f(Ps3.max() * (1 + Ps3_margin)), Ps3_min=f(0.6 * Ps3.min()),
-        EGT_max=f(EGT[0] * (1 + EGT_margin) * (1 + egt_raise)),
+        EGT_max=f(egt_limit(EGT[0], EGT_margin=EGT_margin, egt_raise=egt_raise)),
         RU_max=f(ru_band[1] * ru.max()), RU_min=f(ru_band[0] * ru.min()),
         Ndot_max=f(span / t_accel), Ndot_min=f(-span / t_decel),
         Wf_min=f(0.2 * Wf.min()), Wf_max=f(1.5 * Wf.max()))

@@ -13,9 +13,14 @@ their PI integrators, the voltage PI integrator, both link voltages, the cable c
 the shaft: tail-fan speed, the rate-limited speed reference, the filtered speed feedback,
 the speed PI integrator.
 
-The tail fan's load: its absorbed torque at the transient's speed, scaled with the square
-of the speed ratio when the shaft runs off the transient's speed (a fan's torque at a
-fixed inlet condition goes with N²).
+The tail fan's load, one of two:
+- its map: a table of the fan's absorbed torque against shaft speed at the instant's flight
+  condition and nozzle area (from the tail fan's steady solve: the comparison study's
+  `fan_map_table`), linear in speed between its points and with N² beyond its ends (a
+  fan's torque at a fixed inlet condition goes with N²); the shaft's speed is then the
+  model's own;
+- one torque at one speed, scaled with the square of the speed ratio when the shaft runs
+  off that speed (a fan's N² law about a known point; the fault study's cruise point).
 
 Protection: a motor drive whose link falls below UNDERVOLTAGE_FRACTION of the reference is
 switched off (its currents die away with TRIP_TAU_S and it draws nothing; the bridge's
@@ -178,7 +183,9 @@ class DetailedInputs:
     """What drives the model at one instant: omega_gen (2,) generator (low-spool) speeds,
     omega_cmd the tail-fan speed command and omega_load the speed at which T_load, the fan's
     absorbed torque, was taken [rad/s, N·m]; gen_on, connected (2,) 1 healthy, 0 tripped /
-    open; fault_G (2,) short-circuit conductance on the rectifier links [S]."""
+    open; fault_G (2,) short-circuit conductance on the rectifier links [S]. fan_N, fan_Q
+    (K,), when given, are the fan's map as a table of torque [N·m] against increasing
+    shaft speed [rad/s] (module notes), and omega_load, T_load are then not used."""
 
     omega_gen: jax.Array
     omega_cmd: jax.Array
@@ -187,6 +194,8 @@ class DetailedInputs:
     gen_on: jax.Array
     connected: jax.Array
     fault_G: jax.Array
+    fan_N: jax.Array | None = None
+    fan_Q: jax.Array | None = None
 
 
 def _pi_voltage(gains_Kp, gains_Ki, err, x, ff):
@@ -195,7 +204,12 @@ def _pi_voltage(gains_Kp, gains_Ki, err, x, ff):
 
 def fan_torque(u: DetailedInputs, omega):
     """The fan's absorbed torque at shaft speed omega [N·m] (module notes)."""
-    return u.T_load * (omega / jnp.maximum(u.omega_load, 1e-6)) ** 2
+    if u.fan_Q is None:
+        return u.T_load * (omega / jnp.maximum(u.omega_load, 1e-6)) ** 2
+    N, Q = u.fan_N, u.fan_Q
+    below = Q[0] * (omega / N[0]) ** 2
+    above = Q[-1] * (omega / N[-1]) ** 2
+    return jnp.where(omega < N[0], below, jnp.where(omega > N[-1], above, jnp.interp(omega, N, Q)))
 
 
 def _motor_shares(sys: DetailedSystem, x: DetailedState):
@@ -296,12 +310,12 @@ def rk4_step(sys: DetailedSystem, x: DetailedState, u0: DetailedInputs, u1: Deta
 
 
 def initial_state(sys: DetailedSystem, u: DetailedInputs) -> DetailedState:
-    """A first guess at the steady state of inputs u: the fan at its load speed, the motors
-    sharing its torque, every link at its reference, the integrators at what the steady
-    state needs. `settle` then removes what the guess leaves out (losses, limits)."""
+    """A first guess at the steady state of inputs u: the fan at its commanded speed, the
+    motors sharing its torque, every link at its reference, the integrators at what the
+    steady state needs. `settle` then removes what the guess leaves out (losses, limits)."""
     s = sys.strings
     V = s.voltage.V_ref
-    w = u.omega_load
+    w = u.omega_cmd
     share = u.connected / jnp.maximum(jnp.sum(u.connected), 1.0)
     T_m = share * (fan_torque(u, w) + jax.vmap(friction_torque, in_axes=(0, None))(s.motor, w))
     idm, iqm, _ = jax.vmap(current_references, in_axes=(0, 0, None, 0))(s.motor, T_m, w, V)
@@ -330,13 +344,15 @@ def settle(sys: DetailedSystem, u: DetailedInputs, seconds: float = 0.3, dt: flo
     return jax.lax.scan(body, initial_state(sys, u), None, length=n)[0]
 
 
-RECORD = ("P_gen_shaft", "P_motor_elec", "P_motor_shaft", "P_fan", "V_r", "V_i", "omega", "T_m", "i_c")
+RECORD = ("P_gen_shaft", "P_motor_elec", "P_motor_shaft", "P_fan", "V_r", "V_i", "omega", "T_m", "i_c", "i_dm",
+          "i_qm", "T_fan", "omega_ref")
 
 
 def _record(sys, x, u):
     q = signals(sys, x, u)
     return {"P_gen_shaft": q["P_gen_shaft"], "P_motor_elec": q["P_motor_elec"], "P_motor_shaft": q["P_motor_shaft"],
-            "P_fan": q["P_fan"], "V_r": x.V_r, "V_i": x.V_i, "omega": x.omega, "T_m": q["T_m"], "i_c": x.i_c}
+            "P_fan": q["P_fan"], "V_r": x.V_r, "V_i": x.V_i, "omega": x.omega, "T_m": q["T_m"], "i_c": x.i_c,
+            "i_dm": x.i_dm, "i_qm": x.i_qm, "T_fan": q["T_fan"], "omega_ref": x.omega_ref}
 
 
 def simulate(sys: DetailedSystem, x0: DetailedState, inputs: DetailedInputs, sample_dt: float, dt: float = DT_S):

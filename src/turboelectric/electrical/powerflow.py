@@ -59,7 +59,10 @@ class Branches:
 
     from_bus, to_bus  bus indices, 0-based (integer arrays)
     r, x              series resistance and reactance [pu]
-    b                 total line-charging susceptance, half at each end [pu]
+    b                 total shunt susceptance (line charging, a transformer's magnetizing
+                      susceptance), half at each end [pu]
+    g                 total shunt conductance (line leakage, a transformer's iron loss), half
+                      at each end [pu]; MATPOWER has no such column, pandapower has (BR_G)
     tap               off-nominal turns ratio on the from side [-]; 0 means 1 (a line), as in
                       MATPOWER
     shift             phase shift of the from-side ideal transformer [rad]
@@ -71,19 +74,23 @@ class Branches:
     r: jax.Array
     x: jax.Array
     b: jax.Array
+    g: jax.Array
     tap: jax.Array
     shift: jax.Array
     status: jax.Array
 
 
-def make_branches(from_bus, to_bus, r, x, b=None, tap=None, shift=None, status=None) -> Branches:
-    """Branches from array-likes, filling lines' defaults: b 0, tap 1, shift 0 [rad], status 1."""
+def make_branches(from_bus, to_bus, r, x, b=None, tap=None, shift=None, status=None, *,
+                  g=None) -> Branches:
+    """Branches from array-likes, filling lines' defaults: b 0, g 0, tap 1, shift 0 [rad],
+    status 1. g is keyword-only so that MATPOWER's column order stays the positional one."""
     r = jnp.asarray(r, dtype=float)
     zeros, ones = jnp.zeros_like(r), jnp.ones_like(r)
     return Branches(
         from_bus=jnp.asarray(from_bus, dtype=jnp.int32), to_bus=jnp.asarray(to_bus, dtype=jnp.int32),
         r=r, x=jnp.asarray(x, dtype=float),
         b=zeros if b is None else jnp.asarray(b, dtype=float),
+        g=zeros if g is None else jnp.asarray(g, dtype=float),
         tap=ones if tap is None else jnp.asarray(tap, dtype=float),
         shift=zeros if shift is None else jnp.asarray(shift, dtype=float),
         status=ones if status is None else jnp.asarray(status, dtype=float),
@@ -93,18 +100,18 @@ def make_branches(from_bus, to_bus, r, x, b=None, tap=None, shift=None, status=N
 def build_ybus(n_bus: int, branches: Branches, bus_shunts=None) -> jax.Array:
     """Bus admittance matrix [pu], complex (n_bus, n_bus).
 
-    Each branch is a pi section (series y_s = 1/(r + jx), j b/2 at each end) behind an ideal
-    transformer of complex ratio t = tap·exp(j·shift) on the from side, which gives the
-    two-port (MATPOWER's convention):
-        Y_ff = (y_s + j b/2) / |t|²   Y_ft = -y_s / conj(t)
-        Y_tf = -y_s / t               Y_tt =  y_s + j b/2
+    Each branch is a pi section (series y_s = 1/(r + jx), y_sh = (g + j b)/2 at each end)
+    behind an ideal transformer of complex ratio t = tap·exp(j·shift) on the from side, which
+    gives the two-port (MATPOWER's convention, with pandapower's shunt conductance):
+        Y_ff = (y_s + y_sh) / |t|²   Y_ft = -y_s / conj(t)
+        Y_tf = -y_s / t              Y_tt =  y_s + y_sh
     bus_shunts: complex shunt admittance G + jB at each bus [pu] (MATPOWER (Gs + j Bs)/baseMVA,
     i.e. the injection at V = 1 pu); None for none. n_bus must be static under jit.
     """
     tap = jnp.where(branches.tap == 0.0, 1.0, branches.tap)
     t = tap * jnp.exp(1j * branches.shift)
     y_s = branches.status / (branches.r + 1j * branches.x)
-    y_end = y_s + 0.5j * branches.b * branches.status
+    y_end = y_s + 0.5 * (branches.g + 1j * branches.b) * branches.status
     f, k = branches.from_bus, branches.to_bus
     y = jnp.zeros((n_bus, n_bus), dtype=complex)
     y = y.at[f, f].add(y_end / (tap * tap))
@@ -116,19 +123,21 @@ def build_ybus(n_bus: int, branches: Branches, bus_shunts=None) -> jax.Array:
     return y
 
 
-def bus_injections(ybus, v, delta):
-    """Net injections (P, Q) [pu] at every bus from magnitudes v [pu] and angles delta [rad].
-
-    Eq. 2-3 with |Y| cos g = G and |Y| sin g = B expanded: the same sums, but differentiable
-    with respect to Y where an entry is zero (no angle of a zero admittance is taken).
-    """
+def _coupling(ybus, delta):
+    # A_ij = G cos + B sin and C_ij = G sin - B cos of d_i - d_j, so that P = v·(A v) and
+    # Q = v·(C v): Eq. 2-3 with |Y| cos g = G and |Y| sin g = B expanded, differentiable
+    # with respect to Y where an entry is zero (no angle of a zero admittance is taken).
     g, b = jnp.real(ybus), jnp.imag(ybus)
     d = delta[:, None] - delta[None, :]
     c, s = jnp.cos(d), jnp.sin(d)
-    vv = v[:, None] * v[None, :]
-    p = jnp.sum(vv * (g * c + b * s), axis=1)
-    q = jnp.sum(vv * (g * s - b * c), axis=1)
-    return p, q
+    return g * c + b * s, g * s - b * c
+
+
+def bus_injections(ybus, v, delta):
+    """Net injections (P, Q) [pu] at every bus from magnitudes v [pu] and angles delta [rad]
+    (Eq. 2-3)."""
+    a, c = _coupling(ybus, delta)
+    return v * (a @ v), v * (c @ v)
 
 
 @jax.tree_util.register_dataclass
@@ -180,6 +189,33 @@ def power_flow_residual(problem: PowerFlowProblem, v, delta):
     return jnp.concatenate([r_p, r_q])
 
 
+def power_flow_jacobian(problem: PowerFlowProblem, v, delta):
+    """d(`power_flow_residual`)/d(delta, v), (2n, 2n), in closed form.
+
+    Forward-mode autodiff of the residual gives the same matrix but pushes 2n tangents
+    through the n x n sums, O(n³) work and memory per Newton step; the closed form is O(n²).
+    From P = v·(A v), Q = v·(C v) (see `_coupling`), with dA/dd_j = C and dC/dd_j = -A
+    column j off the diagonal:
+        dP/dd = diag(v) C diag(v) - diag(Q)    dP/dv = diag(v) A + diag(A v)
+        dQ/dd = diag(P) - diag(v) A diag(v)    dQ/dv = diag(v) C + diag(C v)
+    Set-point rows (slack angle, slack and PV magnitude) are rows of the identity.
+    """
+    n = v.shape[0]
+    a, c = _coupling(problem.ybus, delta)
+    av, cv = a @ v, c @ v
+    p, q = v * av, v * cv
+    vv = v[:, None] * v[None, :]
+    eye = jnp.eye(n)
+    j_p = jnp.concatenate([vv * c - jnp.diag(q), v[:, None] * a + jnp.diag(av)], axis=1)
+    j_q = jnp.concatenate([jnp.diag(p) - vv * a, v[:, None] * c + jnp.diag(cv)], axis=1)
+    slack = problem.bus_type == BusType.SLACK
+    pq = problem.bus_type == BusType.PQ
+    zeros = jnp.zeros((n, n))
+    j_p = jnp.where(slack[:, None], jnp.concatenate([eye, zeros], axis=1), j_p)
+    j_q = jnp.where(pq[:, None], j_q, jnp.concatenate([zeros, eye], axis=1))
+    return jnp.concatenate([j_p, j_q], axis=0)
+
+
 def flat_start(problem: PowerFlowProblem):
     """(v, delta): set points where given, 1 pu and the slack angle elsewhere."""
     slack = problem.bus_type == BusType.SLACK
@@ -223,7 +259,9 @@ def solve_power_flow(problem: PowerFlowProblem, v0=None, delta0=None, *, tol=1e-
     def fn(x):
         return power_flow_residual(problem, x[n:], x[:n])
 
-    jac = jax.jacfwd(fn)
+    def jac(x):
+        return power_flow_jacobian(problem, x[n:], x[:n])
+
     armijo = 1e-4
 
     def not_done(state):

@@ -1,38 +1,139 @@
-"""Atomic report folders: a failed run leaves the previous report, never half a new one."""
+"""Report folders written atomically, and never over what the package did not write.
+
+A run writes into a hidden temporary folder beside its target and renames it into place
+when it has finished, so a failed or interrupted run leaves the previous report, never
+half a new one. Every folder written this way carries a manifest (MANIFEST) listing the
+files it holds; only such a folder, holding nothing but those files, may be replaced, and
+only when the caller asks for it (`force`). Anything else at the target — a file, a
+non-empty folder of the user's, a previous output a user has added files to — is refused
+before any computation starts (`check_output`).
+"""
 
 from __future__ import annotations
 
 import contextlib
+import datetime
+import errno
 import json
 import math
+import os
 import shutil
 import tempfile
 from pathlib import Path
 
+MANIFEST = ".turboelectric-output.json"
+
+
+class OutputFolderError(ValueError):
+    """The output folder cannot be written, or would replace what this package did not write."""
+
+
+def _ours(target: Path) -> str | None:
+    """None when `target` (an existing, non-empty folder) is a previous output of this
+    package holding only the files its manifest lists; else why it is not."""
+    try:
+        manifest = json.loads((target / MANIFEST).read_text())
+        listed = set(manifest["files"])
+        if manifest.get("written_by") != "turboelectric":
+            raise ValueError
+    except (OSError, ValueError, KeyError, TypeError):
+        return "it was not written by turboelectric (it has no valid " + MANIFEST + ")"
+    for path in sorted(target.rglob("*")):
+        rel = path.relative_to(target).as_posix()
+        if path.is_dir() and not path.is_symlink():
+            continue
+        if rel != MANIFEST and rel not in listed:
+            return f"it holds {rel}, which turboelectric did not write"
+    return None
+
+
+def _nearest_existing(path: Path) -> Path:
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def check_output(target, *, force: bool = False, label: str = "output folder") -> Path:
+    """Refuse an output path before any work is done; returns it resolved.
+
+    Accepted: a path that does not exist yet (its nearest existing parent must be a folder
+    this process can create folders in), an empty folder, and — with `force` — a previous
+    output of this package that holds only what it wrote. `label` names the path in the
+    messages (the command line passes its option, --out)."""
+    shown = f"{label} {target}"  # as the user wrote it
+    target = Path(target).expanduser().absolute()
+    if target.is_symlink() or (target.exists() and not target.is_dir()):
+        raise OutputFolderError(f"{shown} is a file, not a folder; give a new or empty folder")
+    if target.is_dir():
+        if next(target.iterdir(), None) is not None:
+            if not force:
+                raise OutputFolderError(f"{shown} is not empty; pass --force to replace a previous turboelectric "
+                                        "output")
+            why = _ours(target)
+            if why is not None:
+                raise OutputFolderError(f"{shown} cannot be replaced: {why}; give a new or empty folder")
+        probe_in = target.parent
+    else:
+        probe_in = _nearest_existing(target.parent)
+        if not probe_in.is_dir():
+            raise OutputFolderError(f"{shown} cannot be created: {probe_in} is a file, not a folder")
+    # Permission bits do not tell (root ignores them; a read-only mount or /proc refuses
+    # anyway): try what the run will do at the end, create a folder there.
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".turboelectric-probe-", dir=probe_in))
+    except OSError as err:
+        raise OutputFolderError(f"{shown} cannot be written: {err.strerror or err} in {probe_in}") from None
+    return target
+
+
+def _write_manifest(folder: Path) -> None:
+    from turboelectric import __version__  # noqa: PLC0415  (the package root imports jax; keep writer light)
+
+    files = sorted(rel for rel in (p.relative_to(folder).as_posix() for p in folder.rglob("*") if not p.is_dir())
+                   if rel != MANIFEST)
+    record = {"written_by": "turboelectric", "version": __version__,
+              "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+              "files": files}
+    (folder / MANIFEST).write_text(json.dumps(record, indent=1))
+
 
 @contextlib.contextmanager
-def atomic_folder(target: Path):
-    """Yield a temporary folder beside `target`; on success it replaces `target` whole.
+def atomic_folder(target, *, force: bool = False):
+    """Yield a temporary folder beside `target`; on success it becomes `target`.
 
-    The temporary folder sits in the same parent so the final rename stays on one file
-    system (and is atomic there). On an exception it is deleted and `target` is untouched.
-    """
-    target = Path(target).resolve()
+    `target` is checked first (`check_output`): absent, empty, or — with `force` — a
+    previous output of this package. The temporary folder sits in the same parent so the
+    final rename stays on one file system (and is atomic there). On an exception or an
+    interruption it is deleted and `target` is untouched."""
+    target = check_output(target, force=force)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
     try:
         yield tmp
+        _write_manifest(tmp)
+        # checked again: the folder may have changed during a run of minutes
+        target = check_output(target, force=force)
+        tmp.chmod(0o755)  # mkdtemp makes it private; a report is for reading
+        old = None
+        if target.is_dir() and next(target.iterdir(), None) is not None:
+            old = target.parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
+            target.rename(old)
+        try:
+            tmp.rename(target)  # an empty folder is replaced by the rename itself
+        except OSError as err:
+            if old is not None:
+                old.rename(target)
+            if err.errno not in (errno.EBUSY, errno.EXDEV) or not target.is_dir():
+                raise
+            # an empty folder that cannot be renamed over (a mount point): fill it instead
+            for entry in tmp.iterdir():
+                entry.rename(target / entry.name)
+            tmp.rmdir()
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = None
-    if target.exists():
-        old = target.parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
-        target.rename(old)
-    tmp.chmod(0o755)  # mkdtemp makes it private; a report is for reading
-    tmp.rename(target)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def jsonable(data):

@@ -72,7 +72,9 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
         J_inv = jax.lax.cond(refresh, lambda: jnp.linalg.inv(jac(x)), lambda: J_inv)
         dx = jnp.where(started, -J_inv @ r, 0.0)
         dx = jnp.where(jnp.isfinite(dx), dx, 0.0)
-        dx = dx * jnp.minimum(1.0, max_step / (jnp.max(jnp.abs(dx)) + 1e-300))
+        # the same numbers as min(1, max_step / max|dx|), with a finite tangent at dx = 0
+        # (forward-mode derivatives through the loop: 0 * inf would be nan)
+        dx = dx * (max_step / jnp.maximum(jnp.max(jnp.abs(dx)), max_step))
         x_new = x + dx
         r_new, aux_new = fn(x_new)
         good = (norm(r_new) <= refresh_ratio * norm(r)) | (norm(r_new) < tol) | ~started

@@ -75,7 +75,8 @@ def newton_solve(fn, x0, *, tol=1e-10, max_iter=60, max_step=0.25, max_backtrack
     def newton_step(r, J):
         dx = jnp.linalg.solve(J, -r)
         dx = jnp.where(jnp.isfinite(dx), dx, 0.0)
-        return dx * jnp.minimum(1.0, max_step / (jnp.max(jnp.abs(dx)) + 1e-300))
+        # min(1, max_step / max|dx|), with a finite tangent at dx = 0 (0 * inf would be nan)
+        return dx * (max_step / jnp.maximum(jnp.max(jnp.abs(dx)), max_step))
 
     def not_done(s):
         _, r, _, _, _, _, _, k, _, started = s

@@ -36,6 +36,15 @@ from turboelectric.electrical.detailed import DetailedInputs, settle, simulate
 
 KINDS = ("generator-trip", "string-open", "dc-short-limited")
 SAMPLE_S = 1e-3
+# the event's time: the summary compares the response with the settled cruise before it,
+# so a few samples of that must come first
+AT_S_MIN = 10 * SAMPLE_S
+AT_S_MAX = 10.0
+# fault.csv: the detailed model's records per string, then the tail-fan shaft
+_PER_STRING = (("V_r", "string{}_V_rectifier_V"), ("V_i", "string{}_V_inverter_V"), ("T_m", "motor{}_torque_Nm"),
+               ("P_gen_shaft", "generator{}_P_shaft_W"), ("P_motor_shaft", "motor{}_P_shaft_W"))
+CSV_COLUMNS = (["t_s"] + [name.format(i + 1) for _, name in _PER_STRING for i in range(2)]
+               + ["tailfan_N_rpm", "tailfan_P_shaft_W"])
 AFTER_S = 6.0
 CLEARING_S = 5e-3
 SHORT_CURRENT_PU = 2.0
@@ -163,36 +172,37 @@ def _figure(folder: Path, r: dict) -> str:
     return "fault.png"
 
 
-def run_fault_study(out: Path, kind: str, at_s: float = 0.5, *, system=None, ctrl=None, progress=None) -> dict:
+def run_fault_study(out: Path, kind: str, at_s: float = 0.5, *, system=None, ctrl=None, progress=None,
+                    force: bool = False) -> dict:
     """One event into `out` (atomically): figure, records (CSV), summary.json, index.html."""
     import csv  # noqa: PLC0415
 
     from turboelectric.api import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
     from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
 
+    out = check_output(out, force=force)
     if kind not in KINDS:
         raise ValueError(f"fault kind {kind!r} is not one of {', '.join(KINDS)}")
-    if not (0.0 < at_s <= 10.0):
-        raise ValueError(f"fault time {at_s:g} s is outside 0..10 s (the cruise point is settled first)")
+    if not AT_S_MIN <= at_s <= AT_S_MAX:
+        raise ValueError(f"fault time {at_s:g} s is outside {AT_S_MIN:g}..{AT_S_MAX:g} s (the response is measured "
+                         "against the settled cruise before the event)")
     say = progress or (lambda s: None)
     system = default_system() if system is None else system
     if ctrl is None:
         ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
     say(f"fault: {kind} at {at_s:g} s on the detailed model")
     r = run_fault(system, ctrl, kind, at_s)
-    with atomic_folder(Path(out)) as tmp:
+    with atomic_folder(out, force=force) as tmp:
         fig = _figure(tmp, r)
         rec = r["records"]
         with open(tmp / "fault.csv", "w", newline="") as f:
             w = csv.writer(f)
-            names = ["t_s"] + [f"{k}_{i + 1}" for k in ("V_r", "V_i", "T_m", "P_gen_shaft", "P_motor_shaft")
-                               for i in range(2)] + ["omega", "P_fan"]
-            w.writerow(names)
-            cols = [r["t"]] + [rec[k][:, i] for k in ("V_r", "V_i", "T_m", "P_gen_shaft", "P_motor_shaft")
-                               for i in range(2)] + [rec["omega"], rec["P_fan"]]
+            w.writerow(CSV_COLUMNS)
+            cols = ([r["t"]] + [rec[k][:, i] for k, _ in _PER_STRING for i in range(2)]
+                    + [rec["omega"] * 60.0 / (2.0 * np.pi), rec["P_fan"]])
             w.writerows(np.column_stack(cols).tolist())
         rows = [{"quantity": k, "value": v} for k, v in r["summary"].items() if not isinstance(v, (list, dict))]
         write_report(tmp, f"Electrical fault: {kind} (detailed model, cruise demand)",

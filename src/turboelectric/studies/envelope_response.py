@@ -291,7 +291,7 @@ def _figures(folder, resp: EnvelopeResponse, tailfan_rise_s):
     return names
 
 
-def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=None) -> dict:
+def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=None, force: bool = False) -> dict:
     """The study into `out` (atomically): figures, per-point CSV, summary.json, index.html."""
     import csv  # noqa: PLC0415
     from pathlib import Path  # noqa: PLC0415
@@ -299,9 +299,10 @@ def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=
     from turboelectric.api import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, check_output  # noqa: PLC0415
     from turboelectric.report.writer import write_json  # noqa: PLC0415
 
+    out = check_output(out, force=force)
     say = progress or (lambda s: None)
     system = default_system() if system is None else system
     if ctrl is None:
@@ -313,18 +314,20 @@ def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=
     summary["tailfan_rise_time_s"] = {"median": float(np.median(tf_rise)), "p95": float(np.percentile(tf_rise, 95)),
                                       "max": float(np.max(tf_rise)), "nodes": int(tf_rise.size)}
     summary["paper"] = {"rise_time": "most <= 3 s, all <= 5 s, longest at high altitude",
-                        "count_SM_HPC_below_10pct": "about 5 of 726", "tail_fan": "shorter than the GTFs'"}
+                        "count_SM_HPC_below_10pct": "about 5 of 726", "tailfan": "shorter than the GTFs'"}
     if nonlinear:
         summary["nonlinear_comparison"] = nonlinear_comparison(system, ctrl, resp, say=say)
-    with atomic_folder(Path(out)) as tmp:
+    with atomic_folder(out, force=force) as tmp:
         figs = _figures(tmp, resp, tf_rise)
-        fields = ("alt_m", "mach", "nfc0_pct", "pla0_deg", "pla1_deg", "nfc_cmd_pct", "rise_time_s",
-                  "SM_HPC_min_pct", "SM_LPC_min_pct", "overshoot_pct", "limiter_active")
+        fields = {"alt_m": "alt_m", "mach": "mach", "Nfc_start_pct": "nfc0_pct", "PLA_start_deg": "pla0_deg",
+                  "PLA_end_deg": "pla1_deg", "Nfc_cmd_pct": "nfc_cmd_pct", "rise_time_s": "rise_time_s",
+                  "SM_HPC_min_pct": "SM_HPC_min_pct", "SM_LPC_min_pct": "SM_LPC_min_pct",
+                  "overshoot_pct": "overshoot_pct", "limiter_active": "limiter_active"}
         with open(tmp / "envelope_steps.csv", "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(fields)
+            w.writerow(list(fields))
             for i in range(resp.rise_time_s.size):
-                w.writerow([getattr(resp, k)[i] for k in fields])
+                w.writerow([getattr(resp, k)[i] for k in fields.values()])
         r = summary["rise_time_s"]
         rows = [{"finding": "rise time median / p95 / max [s]", "ours": f"{r['median']:.2f} / {r['p95']:.2f} / {r['max']:.2f}",
                  "paper": "most <= 3 s, all <= 5 s"},

@@ -79,11 +79,12 @@ from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, ch
 from turboelectric.gas.atmosphere import isa
 from turboelectric.report.writer import release_memory
 from turboelectric.studies.powersplit import ScheduledPoint
+from turboelectric.studies.tables import TableError, read_table
 from turboelectric.systems.envelope import FT, flight_conditions
 from turboelectric.systems.parameters import HEALTH, NEW_ENGINE
 
 PROFILE_FILE = Path(__file__).parent / "data" / "mission_900nmi.csv"
-COLUMNS = ("t_s", "alt_ft", "mach", "pla_deg", "pla_offset_gtf_deg", "pla_offset_tailfan_deg", "phase")
+COLUMNS = ("t_s", "alt_ft", "mach", "PLA_deg", "GTF_PLA_offset_deg", "tailfan_PLA_offset_deg", "phase")
 DT_COARSE = 0.05
 FINE_WINDOW_S = 30.0
 FAST_LEVER_DEG_S = 1.0
@@ -130,42 +131,33 @@ class ProfileError(ValueError):
 def read_waypoints(path: Path | str = PROFILE_FILE) -> Waypoints:
     """Read and check a mission table (CSV; lines starting with '#' are comments).
 
-    Checked, each error naming the file, the row (1-based, counting data rows) and the
-    column: the header holds exactly COLUMNS; numbers parse and are finite; times start at
+    Read as studies.tables reads (a byte-order mark and spaces after commas are fine).
+    Checked, each error naming the file, the line in it, the column and the text written
+    there: the header holds exactly COLUMNS; numbers parse and are finite; times start at
     0 and increase strictly; altitude within 0..40,000 ft and Mach within 0..0.85 (the
     envelope the controller is scheduled on); PLA and PLA + offset within the lever's
     51..80°."""
-    path = Path(path)
     try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    except OSError as e:
-        raise ProfileError(f"mission profile {path}: cannot be read ({e.strerror})") from e
-    if not lines:
-        raise ProfileError(f"mission profile {path}: no header and no rows")
-    rows = list(csv.reader(lines))
-    header = [h.strip() for h in rows[0]]
-    missing = [c for c in COLUMNS if c not in header]
-    extra = [c for c in header if c not in COLUMNS]
+        table = read_table(path, "mission profile")
+    except TableError as err:
+        raise ProfileError(str(err)) from None
+    path = table.path
+    missing = [c for c in COLUMNS if c not in table.columns]
+    extra = [c for c in table.columns if c not in COLUMNS]
     if missing or extra:
         raise ProfileError(f"mission profile {path}: header must be {','.join(COLUMNS)}"
                            + (f"; missing {', '.join(missing)}" if missing else "")
                            + (f"; unknown {', '.join(extra)}" if extra else ""))
     data = {c: [] for c in COLUMNS}
-    for r, row in enumerate(rows[1:], start=1):
-        if len(row) != len(header):
-            raise ProfileError(f"mission profile {path}, row {r}: {len(row)} fields, the header has {len(header)}")
-        for c, v in zip(header, row):
-            v = v.strip()
+    for row in table.rows:
+        for c in COLUMNS:
             if c == "phase":
-                data[c].append(v)
+                data[c].append(row.fields[c])
                 continue
             try:
-                x = float(v)
-            except ValueError:
-                raise ProfileError(f"mission profile {path}, row {r}, column {c}: {v!r} is not a number") from None
-            if not np.isfinite(x):
-                raise ProfileError(f"mission profile {path}, row {r}, column {c}: {v!r} is not finite")
-            data[c].append(x)
+                data[c].append(table.number(row, c))
+            except TableError as err:
+                raise ProfileError(f"mission profile {err}") from None
     if len(data["t_s"]) < 2:
         raise ProfileError(f"mission profile {path}: needs at least two rows, has {len(data['t_s'])}")
     a = {c: np.asarray(v, float) for c, v in data.items() if c != "phase"}
@@ -174,9 +166,8 @@ def read_waypoints(path: Path | str = PROFILE_FILE) -> Waypoints:
 
     def bad(column, mask, limit):
         if mask.any():
-            r = int(np.flatnonzero(mask)[0])
-            raise ProfileError(f"mission profile {path}, row {r + 1}, column {column}: {a[column][r]:g} {limit}"
-                               if column in a else f"mission profile {path}, row {r + 1}: {limit}")
+            row = table.rows[int(np.flatnonzero(mask)[0])]
+            raise ProfileError(f"mission profile {table.where(row, column)}: {row.fields[column]} {limit}")
 
     bad("t_s", (np.arange(a["t_s"].size) == 0) & (a["t_s"][0] != 0.0), "must be 0 (the mission starts at its first row)")
     bad("t_s", np.concatenate([[False], np.diff(a["t_s"]) <= 0.0]), "does not increase on the row before")
@@ -184,13 +175,13 @@ def read_waypoints(path: Path | str = PROFILE_FILE) -> Waypoints:
         f"ft is outside the envelope's 0..{alt_max_ft:,.0f} ft")
     bad("mach", (a["mach"] < 0.0) | (a["mach"] > mach_max), f"is outside the envelope's Mach 0..{mach_max:g}")
     lever = f"deg is outside the power lever's {PLA_IDLE_DEG:g}..{PLA_MAX_DEG:g}°"
-    bad("pla_deg", (a["pla_deg"] < PLA_IDLE_DEG) | (a["pla_deg"] > PLA_MAX_DEG), lever)
-    for off in ("pla_offset_gtf_deg", "pla_offset_tailfan_deg"):
-        total = a["pla_deg"] + a[off]
+    bad("PLA_deg", (a["PLA_deg"] < PLA_IDLE_DEG) | (a["PLA_deg"] > PLA_MAX_DEG), lever)
+    for off in ("GTF_PLA_offset_deg", "tailfan_PLA_offset_deg"):
+        total = a["PLA_deg"] + a[off]
         bad(off, (total < PLA_IDLE_DEG - 1e-9) | (total > PLA_MAX_DEG + 1e-9),
             f"deg puts PLA + offset outside the power lever's {PLA_IDLE_DEG:g}..{PLA_MAX_DEG:g}°")
-    return Waypoints(t_s=a["t_s"], alt_m=a["alt_ft"] * FT, mach=a["mach"], pla_deg=a["pla_deg"],
-                     offset_gtf_deg=a["pla_offset_gtf_deg"], offset_tailfan_deg=a["pla_offset_tailfan_deg"],
+    return Waypoints(t_s=a["t_s"], alt_m=a["alt_ft"] * FT, mach=a["mach"], pla_deg=a["PLA_deg"],
+                     offset_gtf_deg=a["GTF_PLA_offset_deg"], offset_tailfan_deg=a["tailfan_PLA_offset_deg"],
                      phase=tuple(data["phase"]))
 
 
@@ -393,9 +384,9 @@ def summarize(wp: Waypoints, t, h, results: dict, ctrl, levers: dict | None = No
             on = (wp.t_s >= t[win][0]) & (wp.t_s <= t[win][-1] + h[win][-1]) if win.any() else np.zeros(wp.t_s.size, bool)
             largest = lambda v: float(v[on][np.argmax(np.abs(v[on]))]) if on.any() else 0.0  # noqa: E731
             rec.update({
-                "cruise_gtf_lever_offset_deg": largest(lv["gtf_deg"]),
-                "cruise_tailfan_lever_offset_deg": largest(lv["tailfan_deg"]),
-                "lever_offsets_deg": {"t_s": wp.t_s.tolist(), "gtf": lv["gtf_deg"].tolist(),
+                "GTF_lever_offset_cruise_deg": largest(lv["gtf_deg"]),
+                "tailfan_lever_offset_cruise_deg": largest(lv["tailfan_deg"]),
+                "lever_offsets_deg": {"t_s": wp.t_s.tolist(), "GTF": lv["gtf_deg"].tolist(),
                                       "tailfan": lv["tailfan_deg"].tolist()},
                 "thrust_shortfall_max_pct": float(np.max(lv["thrust_shortfall_pct"])),
             })
@@ -423,7 +414,7 @@ def _resampled(t, v, grid):
     return np.stack([np.interp(grid, t, v[:, i]) for i in range(v.shape[1])], axis=1)
 
 
-def _figures(folder: Path, wp: Waypoints, t, results) -> list[str]:
+def _figures(folder: Path, wp: Waypoints, t, results, paper_profile: bool = True) -> list[str]:
     from turboelectric.report.figures import plt, save  # noqa: PLC0415
 
     grid = np.arange(0.0, t[-1], PLOT_STEP_S)
@@ -441,7 +432,7 @@ def _figures(folder: Path, wp: Waypoints, t, results) -> list[str]:
                      label="optimized: tail-fan lever")
         axes[2].legend(fontsize=8)
     axes[-1].set_xlabel("time [min]")
-    fig.suptitle(f"Mission profile (Fig. 15), still-air range "
+    fig.suptitle(f"Mission profile{' (Fig. 15)' if paper_profile else ''}, still-air range "
                  f"{still_air_range_nmi(grid, np.full(grid.size, PLOT_STEP_S), np.interp(grid, wp.t_s, wp.alt_m), np.interp(grid, wp.t_s, wp.mach)):.0f} nmi")
     fig.tight_layout()
     save(fig, folder / "mission_profile.png")
@@ -481,15 +472,16 @@ def _figures(folder: Path, wp: Waypoints, t, results) -> list[str]:
 def _write_timeseries(folder: Path, wp: Waypoints, t, results) -> None:
     grid = np.arange(0.0, t[-1], PLOT_STEP_S)
     cols = {"t_s": grid, "alt_ft": np.interp(grid, wp.t_s, wp.alt_m) / FT, "mach": np.interp(grid, wp.t_s, wp.mach),
-            "pla_deg": np.interp(grid, wp.t_s, wp.pla_deg)}
+            "PLA_deg": np.interp(grid, wp.t_s, wp.pla_deg)}
     for c, r in results.items():
         s = _signals(r)
         for k in ("SM_HPC_pct", "SM_LPC_pct", "EGT_K", "Nfc_pct"):
             v = _resampled(t, s[k], grid)
-            cols[f"{c}_{k.replace('_pct', '_GTF1_pct').replace('_K', '_GTF1_K')}"] = v[:, 0]
-            cols[f"{c}_{k.replace('_pct', '_GTF2_pct').replace('_K', '_GTF2_K')}"] = v[:, 1]
-        for k in ("P_LP_ext_W", "Wf_kg_s", "Fn_N", "TSFC_kg_per_N_s", "tailfan_P_W"):
-            cols[f"{c}_{k}"] = _resampled(t, s[k], grid)
+            cols[f"{c}_GTF1_{k}"] = v[:, 0]
+            cols[f"{c}_GTF2_{k}"] = v[:, 1]
+        for k, name in (("P_LP_ext_W", "P_LP_ext_total_W"), ("Wf_kg_s", "Wf_total_kg_s"), ("Fn_N", "Fn_total_N"),
+                        ("TSFC_kg_per_N_s", "TSFC_kg_per_N_s"), ("tailfan_P_W", "tailfan_P_shaft_W")):
+            cols[f"{c}_{name}"] = _resampled(t, s[k], grid)
     with open(folder / "mission_timeseries.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(list(cols))
@@ -511,7 +503,8 @@ def report_rows(summary: dict) -> list[dict]:
     return rows
 
 
-def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ctrl=None, progress=None) -> dict:
+def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ctrl=None, progress=None,
+                force: bool = False) -> dict:
     """The study into `out` (atomically): both figures, the 1 s time series of every case,
     summary.json, index.html. `ctrl`, a controller designed with the EGT limit raised 5 %,
     skips the design."""
@@ -520,9 +513,10 @@ def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ct
     from turboelectric.api import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
     from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
 
+    out = check_output(out, force=force)
     say = progress or (lambda s: None)
     wp = read_waypoints(PROFILE_FILE if profile is None else profile)
     system = default_system() if system is None else system
@@ -539,13 +533,16 @@ def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ct
     summary["paper"] = PAPER
     summary["differences"] = DIFFERENCES
     say("mission: figures and report")
-    with atomic_folder(Path(out)) as tmp:
-        figs = _figures(tmp, wp, t, results)
+    with atomic_folder(out, force=force) as tmp:
+        figs = _figures(tmp, wp, t, results, paper_profile=profile is None)
         _write_timeseries(tmp, wp, t, results)
         (tmp / "mission_profile.csv").write_text((PROFILE_FILE if profile is None else Path(profile)).read_text())
         cases = [{"case": c, **{k: v for k, v in s.items() if not isinstance(v, (list, dict))},
                   "limit violations": len(s["limit_violations"])} for c, s in summary["cases"].items()]
-        write_report(tmp, "900 nmi mission (paper Fig. 15, 16)", [
+        title = ("900 nmi mission (paper Fig. 15, 16)" if profile is None else
+                 f"Mission {Path(profile).name}: {summary['range_nmi']:.0f} nmi still-air range, "
+                 f"{summary['duration_s'] / 60:.0f} min")
+        write_report(tmp, title, [
             {"title": "Profile", "figures": figs[:1]},
             {"title": "Operability of the three cases", "text": DIFFERENCES, "figures": figs[1:],
              "tables": [report_rows(summary), cases]}])

@@ -21,13 +21,13 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-from rich.progress import Progress
 
 from turboelectric.api import default_design, design_point
 from turboelectric.report import figures
 from turboelectric.report.html import write_report
 from turboelectric.report.records import gtf_point_record
-from turboelectric.report.writer import atomic_folder, release_memory
+from turboelectric.report.progress import collect_notes
+from turboelectric.report.writer import atomic_folder, check_output, release_memory
 from turboelectric.solvers.batches import stack
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.steady import solve_steady
@@ -37,7 +37,7 @@ from turboelectric.systems.parameters import HEALTH, GTFDesignInputs
 
 FT = 0.3048
 STAGES = ("steady", "controller", "takeoff", "electrical", "envelope", "powersplit", "mission")
-EXTRACTION_SWEEP = {"alt_m": 35000 * FT, "mach": 0.78, "nfc_pct": 90.0}
+EXTRACTION_SWEEP = {"alt_m": 35000 * FT, "mach": 0.78, "Nfc_pct": 90.0}
 
 
 def envelope_study(health: str):
@@ -56,11 +56,11 @@ def extraction_sweep(n=9):
     c = EXTRACTION_SWEEP
     p_ext = np.linspace(0.0, GTFDesignInputs().LP_extraction_W, n)
     base = baseline_inputs(jnp.asarray(c["alt_m"], float), jnp.asarray(c["mach"], float),
-                           jnp.asarray(c["nfc_pct"], float))
+                           jnp.asarray(c["Nfc_pct"], float))
     design, x, points = default_design(), None, []
     for p in p_ext:
         inputs = dataclasses.replace(base, P_LP_ext=jnp.asarray(p, float), LP_ext_max_fraction=jnp.asarray(1.0))
-        res = solve_steady(design, inputs, nfc_target=float(c["nfc_pct"]), x0=x)
+        res = solve_steady(design, inputs, nfc_target=float(c["Nfc_pct"]), x0=x)
         x = res.newton.x
         points.append(res)
     return p_ext, stack(points)
@@ -87,9 +87,9 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 
 def _envelope_summary(res, seconds) -> dict:
     o = res.outputs
-    return {"points": int(np.size(res.newton.status)), "converged": int(np.sum(np.asarray(res.newton.status) == 0)),
+    return {"points": int(np.size(res.newton.status)), "converged_count": int(np.sum(np.asarray(res.newton.status) == 0)),
             "max_residual_norm": float(np.max(np.asarray(res.newton.residual_norm))),
-            "solve_s": seconds, "s_per_point": seconds / np.size(res.newton.status),
+            "solve_s": seconds, "solve_per_point_s": seconds / np.size(res.newton.status),
             "SM_LPC_min_pct": float(np.min(np.asarray(o.SM_LPC))), "SM_HPC_min_pct": float(np.min(np.asarray(o.SM_HPC))),
             "SM_fan_min_pct": float(np.min(np.asarray(o.SM_fan))), "T4_max_K": float(np.max(np.asarray(o.T4))),
             "EGT_max_K": float(np.max(np.asarray(o.EGT))), "Fn_max_N": float(np.max(np.asarray(o.Fn)))}
@@ -153,7 +153,7 @@ def steady_stage(folder: Path, health: str, say) -> tuple[dict, list[dict]]:
     summary["headline"] = {
         "design_Fn_N": dp["Fn_N"], "design_TSFC_kg_per_N_s": dp["TSFC_kg_per_N_s"], "design_BPR": dp["BPR"],
         "design_LP_extraction_W": dp["LP_extraction_W"],
-        "envelope_points_converged": f"{summary['envelope']['new']['converged']}/{summary['envelope']['new']['points']}",
+        "envelope_points_converged": f"{summary['envelope']['new']['converged_count']}/{summary['envelope']['new']['points']}",
         "envelope_solve_s": t_new,
     }
     design_rows = [{"quantity": k, "value": v} for k, v in dp.items() if not isinstance(v, dict)]
@@ -199,75 +199,135 @@ ASSUMPTIONS = [
 
 
 def findings_rows(summary: dict) -> list[dict]:
-    """Our figure next to the paper's for each finding the report reproduces."""
+    """Our figure next to the paper's for each finding the report reproduces, with a verdict.
+
+    Each row: study, finding, ours, paper, criterion (the test of ours against the paper's
+    figure), verdict ("agrees" where ours meets the criterion, "differs" where not) and, for
+    a difference, verdict_href: the section of the study's own page whose text explains it
+    (report.html makes the verdict that link). Ours agrees with a figure the paper gives as
+    "about", "approximately" or "nearly" within ±50 % of it (`about`), with one it quotes to
+    two digits within ±25 % (`quoted`), both with the same sign. A value the study never
+    reached (inf in the summary, null in its JSON) meets no bound."""
+    from turboelectric.report.html import anchor  # noqa: PLC0415
+    from turboelectric.units import HP  # noqa: PLC0415
+
+    about, quoted = 0.5, 0.25
+    # where each study's page explains its differences: (subfolder, that section's title)
+    why = {"envelope": ("envelope", "10 % PLA step at every envelope point (paper Fig. 10, 11)"),
+           "electrical": ("electrical", "FAA takeoff"),
+           "takeoff": ("takeoff", "The paper's two findings (Fig. 12 case)"),
+           "power split": ("powersplit", "Thrust-matched sweep of the tail-fan lever"),
+           "mission": ("mission", "Operability of the three cases")}
     rows = []
 
-    def add(study, finding, ours, paper):
-        rows.append({"study": study, "finding": finding, "ours": ours, "paper": paper})
+    def finite(x):
+        return x is not None and bool(np.isfinite(x))
+
+    def near(ours, paper, rel):
+        return finite(ours) and ours * paper > 0 and abs(ours - paper) <= rel * abs(paper)
+
+    def add(study, finding, ours, paper, criterion, ok):
+        row = {"study": study, "finding": finding, "ours": ours, "paper": paper, "criterion": criterion,
+               "verdict": "agrees" if ok else "differs"}
+        if not ok:
+            sub, title = why[study.split(" (")[0]]
+            row["verdict_href"] = f"{sub}/index.html#{anchor(title)}"
+        rows.append(row)
 
     e = summary.get("envelope_response")
     if e:
-        r = e["rise_time_s"]
+        r, n = e["rise_time_s"], e["points"]
+        over3, over5, never, low_hpc = (e["count_rise_over_3s"], e["count_rise_over_5s"], e["count_never_rising"],
+                                        e["count_SM_HPC_below_10pct"])
         add("envelope (Fig. 10)", "rise time median / p95 / max [s]", f"{r['median']:.2f} / {r['p95']:.2f} / "
-            + (f"{r['max']:.2f}" if r["max"] is not None and r["max"] < float("inf")
-               else f"never for {e['count_never_rising']} points"), "most <= 3 s, all <= 5 s")
-        add("envelope (Fig. 10)", "responses over 3 s / over 5 s", f"{e['count_rise_over_3s']} / {e['count_rise_over_5s']}",
-            "few / 0")
-        add("envelope (Fig. 11)", "minimum HPC SM below 10 %", f"{e['count_SM_HPC_below_10pct']} of {e['points']}",
-            "about 5 of 726")
+            + (f"{r['max']:.2f}" if finite(r["max"]) else f"never for {never} points"), "most <= 3 s, all <= 5 s",
+            "median <= 3 s and max <= 5 s", r["median"] <= 3.0 and finite(r["max"]) and r["max"] <= 5.0)
+        add("envelope (Fig. 10)", "responses over 3 s / over 5 s", f"{over3} / {over5}", "few / 0",
+            "none over 5 s", over5 == 0)
+        paper_low = 5.0 * n / 726
+        add("envelope (Fig. 11)", "minimum HPC SM below 10 %", f"{low_hpc} of {n}", "about 5 of 726",
+            f"within ±{100 * about:.0f} % of 5 per 726 points", near(low_hpc, paper_low, about))
     el = summary.get("electrical_compare")
     if el:
+        lim_t, lim_s = el["paper"]["max_transient_diff_pct"], el["paper"]["steady_diff_pct"]
         for q, label in (("generator_power", "generator"), ("tailfan_required_power", "tail-fan required"),
                          ("motor_power", "motor")):
+            d_t, d_s = el[q]["max_transient_diff_pct"], el[q]["steady_diff_pct"]
             add("electrical (Fig. 13)", f"{label} power, detailed vs power flow: max transient / steady [%]",
-                f"{el[q]['max_transient_diff_pct']:.2f} / {el[q]['steady_diff_pct']:+.2f}", "within 3 / 1")
+                f"{d_t:.2f} / {d_s:+.2f}", f"within {lim_t:g} / {lim_s:g}",
+                f"max transient <= {lim_t:g} % and |steady| <= {lim_s:g} %",
+                finite(d_t) and d_t <= lim_t and finite(d_s) and abs(d_s) <= lim_s)
     t = summary.get("takeoff")
     if t:
         m = t["cases"]["mixed"]
-        add("takeoff (Fig. 12)", "t95 new GTF1 / end-of-life GTF2 [s]",
-            f"{m['t95_s']['GTF1']:.2f} / {m['t95_s']['GTF2']:.2f}", "< 3 (rule: 5)")
-        add("takeoff (Fig. 12)", "minimum LPC SM, new / end of life [%]",
-            f"{m['SM_LPC_min_pct']['GTF1']:.1f} / {m['SM_LPC_min_pct']['GTF2']:.1f}",
-            "below 10 at first; held after the 10 % idle VBV opening")
-        f = t.get("findings", {}).get("EGT_designed_limit")
-        if f:
-            t95 = f["t95_s"]["GTF2"]
+        t95, lpc = m["t95_s"], m["SM_LPC_min_pct"]
+        f = t.get("findings", {})
+        egt, vbv = f.get("EGT_designed_limit"), f.get("VBV_baseline_rule")
+        add("takeoff (Fig. 12)", "t95 new GTF1 / end-of-life GTF2 [s]", f"{t95['GTF1']:.2f} / {t95['GTF2']:.2f}",
+            "< 3 (rule: 5)", "both < 3 s", all(finite(t95[g]) and t95[g] < 3.0 for g in ("GTF1", "GTF2")))
+        add("takeoff (Fig. 12)", "minimum LPC SM after the step, VBV as scheduled, new / end of life [%]",
+            f"{lpc['GTF1']:.1f} / {lpc['GTF2']:.1f}", "held after the 10 % idle VBV opening",
+            "both >= 10 %", min(lpc["GTF1"], lpc["GTF2"]) >= 10.0)
+        if vbv:
+            base = vbv["SM_LPC_min_pct"]
+            add("takeoff (Fig. 12)", "minimum LPC SM after the step, VBV on the baseline rule, new / end of life [%]",
+                f"{base['GTF1']:.1f} / {base['GTF2']:.1f}", "below 10 at first", "either < 10 %",
+                min(base["GTF1"], base["GTF2"]) < 10.0)
+        if egt:
+            slow, in_control = egt["t95_s"]["GTF2"], egt["EGT_regulator_in_control"]["GTF2"]
             add("takeoff (Fig. 12)", "end-of-life t95 on the designed EGT limit [s]",
-                "never: held by the EGT regulator" if t95 is None or t95 == float("inf") else t95,
-                "slowed by the EGT limiter: limit raised 5 %")
+                slow if finite(slow) else "never: held by the EGT regulator",
+                "slowed by the EGT limiter: limit raised 5 %",
+                "EGT regulator in control of GTF2 and t95 longer than on the raised limit",
+                bool(in_control) and (not finite(slow) or slow > t95["GTF2"]))
     p = summary.get("powersplit")
     if p:
-        for case, paper in (("nominal", "about -0.5 % with about 200 hp less per string"),
-                            ("machines_0.98", "about 2 % better"), ("end_of_life", "about 5 % worse")):
+        paper_of = {"nominal": ("about -0.5 % with about 200 hp less per string",
+                                f"optimum TSFC change and extraction change each within ±{100 * about:.0f} % "
+                                "of -0.5 % and -200 hp"),
+                    "machines_0.98": ("about 2 % better",
+                                      f"baseline TSFC vs nominal within ±{100 * about:.0f} % of -2 %"),
+                    "end_of_life": ("about 5 % worse",
+                                    f"baseline TSFC vs nominal within ±{100 * about:.0f} % of +5 %")}
+        for case, (paper, criterion) in paper_of.items():
             for key, v in p["cases"].get(case, {}).items():
                 if not key.endswith(("0.75", "0.80")):
                     continue
-                o = v["optimum"]
-                g = v.get("gradient_optimum")
+                o, g, vs_nominal = v["optimum"], v.get("gradient_optimum"), v["baseline_TSFC_vs_nominal_pct"]
+                hp = o["extraction_change_per_string_hp"]
                 ours = (f"optimum {o['TSFC_change_pct']:+.2f} % at tail fan {o['tailfan_offset_deg']:+.0f}°, "
-                        f"{o['extraction_change_per_string_hp']:+.0f} hp per string; baseline vs nominal "
-                        f"{v['baseline_TSFC_vs_nominal_pct']:+.2f} %")
+                        f"{hp:+.0f} hp ({hp * HP / 1e3:+.0f} kW) per string; baseline vs nominal {vs_nominal:+.2f} %")
                 if g:
                     ours += f"; gradient optimum at {g['tailfan_offset_deg']:+.2f}° ({g['TSFC_change_pct']:+.2f} %)"
-                add("power split (Fig. 14)", f"{case}, {key}", ours, paper)
+                ok = {"nominal": near(o["TSFC_change_pct"], -0.5, about) and near(hp, -200.0, about),
+                      "machines_0.98": near(vs_nominal, -2.0, about),
+                      "end_of_life": near(vs_nominal, 5.0, about)}[case]
+                add("power split (Fig. 14)", f"{case}, {key}", ours, paper, criterion, ok)
     mi = summary.get("mission")
     if mi:
-        c = mi["cases"]
-        add("mission (Fig. 16)", "optimized: cruise TSFC change [%]", c["optimized"]["cruise_TSFC_change_pct"], -0.58)
-        add("mission (Fig. 16)", "optimized: cruise extraction change [%]",
-            c["optimized"]["power_extracted_cruise_change_pct"], -8.5)
-        add("mission (Fig. 16)", "deteriorated: mean HPC SM change [%]", c["deteriorated"]["SM_HPC_mean_change_pct"], -8.2)
-        add("mission (Fig. 16)", "deteriorated: mean extraction change [%]",
-            c["deteriorated"]["power_extracted_mean_change_pct"], 2.6)
+        c, paper = mi["cases"], mi["paper"]
+        for case, key, finding in (("optimized", "cruise_TSFC_change_pct", "optimized: cruise TSFC change [%]"),
+                                   ("optimized", "power_extracted_cruise_change_pct",
+                                    "optimized: cruise extraction change [%]"),
+                                   ("deteriorated", "SM_HPC_mean_change_pct", "deteriorated: mean HPC SM change [%]"),
+                                   ("deteriorated", "power_extracted_mean_change_pct",
+                                    "deteriorated: mean extraction change [%]")):
+            ours, theirs = c[case][key], paper[case][key]
+            add("mission (Fig. 16)", finding, ours, theirs, f"within ±{100 * quoted:.0f} % of {theirs:g}",
+                near(ours, theirs, quoted))
+        violations = [len(c[k]["limit_violations"]) for k in ("nominal", "deteriorated", "optimized")]
         add("mission (Fig. 16)", "limit violations (nominal / deteriorated / optimized)",
-            " / ".join(str(len(c[k]["limit_violations"])) for k in ("nominal", "deteriorated", "optimized")), "none")
+            " / ".join(str(k) for k in violations), "none", "0 in every case", sum(violations) == 0)
+        tight = min(c, key=lambda k: c[k]["SM_LPC_min_pct"])
+        idle = ("taxi-out", "taxi-in", "descent", "landing")
         add("mission (Fig. 16)", "tightest LPC SM [%] (case, phase)",
-            f"{min(v['SM_LPC_min_pct'] for v in c.values()):.1f} "
-            f"({min(c, key=lambda k: c[k]['SM_LPC_min_pct'])}, "
-            f"{c[min(c, key=lambda k: c[k]['SM_LPC_min_pct'])]['SM_LPC_min_phase']})", "near idle")
+            f"{c[tight]['SM_LPC_min_pct']:.1f} ({tight}, {c[tight]['SM_LPC_min_phase']})", "near idle",
+            f"in an idle phase ({', '.join(idle)})", c[tight]["SM_LPC_min_phase"] in idle)
+        d = c["deteriorated"]
         add("mission (Fig. 16)", "deteriorated: peak EGT / limit [K] (phase)",
-            f"{c['deteriorated']['EGT_max_K']:.0f} / {c['deteriorated']['EGT_limit_K']:.0f} "
-            f"({c['deteriorated']['EGT_max_phase']})", "nearly reached in the takeoff acceleration")
+            f"{d['EGT_max_K']:.0f} / {d['EGT_limit_K']:.0f} ({d['EGT_max_phase']})",
+            "nearly reached in the takeoff acceleration", "peak within 3 % of the limit, in the takeoff phase",
+            abs(d["EGT_max_K"] / d["EGT_limit_K"] - 1.0) <= 0.03 and d["EGT_max_phase"] == "takeoff")
     return rows
 
 
@@ -275,13 +335,17 @@ def _study_figures(folder: Path, sub: str) -> list[str]:
     return sorted(f"{sub}/{p.name}" for p in (folder / sub).glob("*.png"))
 
 
-def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=None, progress: bool = True) -> dict:
+def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=None, progress=None,
+              force: bool = False) -> dict:
     """Every study of the paper, in order, into one report folder `out`, written
     atomically: index.html (figures inline, our findings next to the paper's, the
     assumptions), one subfolder per study with its data (CSV) and its own page, and
     summary.json (each study's summary and the wall time of each stage).
     `system`/`ctrl`: reuse a built system and a controller designed with the EGT limit
-    raised 5 % (tests do); `stages`: a subset of STAGES (default all)."""
+    raised 5 % (tests do); `stages`: a subset of STAGES (default all); `progress(str)` is
+    told each stage (e.g. a report.progress.StageLog); `force` replaces a previous report
+    (report.writer.check_output). The model's notes met on the way (report.progress.
+    collect_notes) are summary["notes"] and a section of the front page."""
     from turboelectric.api import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.writer import write_json  # noqa: PLC0415
@@ -295,12 +359,11 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
     unknown = [s for s in stages if s not in STAGES]
     if unknown:
         raise ValueError(f"paper stages {', '.join(unknown)} are not among {', '.join(STAGES)}")
-    out = Path(out)
+    out = check_output(out, force=force)
     timings = {}
     summary = {}
-    with Progress(transient=True, disable=not progress) as bar, atomic_folder(out) as folder:
-        task = bar.add_task("", total=len(stages) + 1)
-        say = lambda s: bar.update(task, description=s)  # noqa: E731
+    say = progress or (lambda s: None)
+    with atomic_folder(out, force=force) as folder, collect_notes() as notes:
 
         def stage(name, fn):
             say(name)
@@ -314,7 +377,6 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
             if not (name == "takeoff" and "electrical" in stages):
                 release_memory()
             timings[name] = time.perf_counter() - t0
-            bar.update(task, advance=1)
             return result
 
         sections = []
@@ -342,17 +404,31 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
             if name not in stages:
                 continue
             summary[keys[name]] = stage(name, fn)
-            sections.append({"title": title, "text": f"Data, tables and the study's own page: {name}/index.html.",
+            sections.append({"title": title, "links": [("the study's own page, with its tables and data",
+                                                         f"{name}/index.html")],
                              "figures": _study_figures(folder, name)})
         say("report")
         t0 = time.perf_counter()
         summary["findings"] = findings_rows(summary)
         summary["assumptions"] = [{"what": k, "assumed": v} for k, v in ASSUMPTIONS]
-        front = [{"title": "Our figures next to the paper's", "tables": [summary["findings"]]}] if summary["findings"] else []
+        summary["notes"] = list(notes)
+        agree = sum(r["verdict"] == "agrees" for r in summary["findings"])
+        front = [{"title": "Our figures next to the paper's", "id": "findings",
+                  "text": f"{agree} of {len(summary['findings'])} findings agree with the paper. A finding agrees "
+                          "where ours meets the criterion beside it and differs where not; each difference links "
+                          "to the paragraph of the study's page that explains it.",
+                  "tables": [summary["findings"]]}] if summary["findings"] else []
         front.append({"title": "Assumptions (where the paper is silent)", "tables": [summary["assumptions"]]})
-        write_report(folder, "turboelectric: the STARC-ABL studies of Chapman et al.", front + sections)
+        if notes:
+            front.append({"title": "Model notes (limitations met in this run)",
+                          "tables": [[{"note": n} for n in notes]]})
+        index = write_report(folder, "turboelectric: the STARC-ABL studies of Chapman et al.", front + sections)
+        from turboelectric.report.html import broken_links  # noqa: PLC0415
+
+        broken = broken_links(index)
+        if broken:
+            raise ValueError(f"the front page links to what the study pages lack: {', '.join(broken)}")
         timings["report"] = time.perf_counter() - t0
         summary["stage_wall_s"] = timings
         write_json(folder / "summary.json", summary)
-        bar.update(task, advance=1)
     return summary

@@ -72,11 +72,11 @@ class ScheduledPoint:
 
 def _record(o, pla_tf, nc, nfc, gtf_pla):
     """One sweep row from a steady state's STARCOutputs."""
-    return {"pla_tailfan_deg": float(pla_tf), "Nc_tailfan_pct": float(nc), "pla_gtf_deg": float(gtf_pla),
-            "Nfc_gtf_pct": float(nfc), "Fn_total_N": float(o.Fn_total), "Wf_total_kg_s": float(o.Wf_total),
-            "TSFC_kg_N_s": float(o.TSFC), "P_LP_ext_per_string_W": float(o.gtf1.P_LP_ext),
-            "SM_HPC_pct": float(o.gtf1.SM_HPC), "SM_LPC_pct": float(o.gtf1.SM_LPC), "T40_K": float(o.gtf1.T4),
-            "thrust_ratio_tailfan": float(o.tailfan.Fn / o.Fn_total)}
+    return {"tailfan_PLA_deg": float(pla_tf), "tailfan_Nc_pct": float(nc), "GTF_PLA_deg": float(gtf_pla),
+            "GTF_Nfc_pct": float(nfc), "Fn_total_N": float(o.Fn_total), "Wf_total_kg_s": float(o.Wf_total),
+            "TSFC_kg_per_N_s": float(o.TSFC), "GTF_P_LP_ext_W": float(o.gtf1.P_LP_ext),
+            "GTF_SM_HPC_pct": float(o.gtf1.SM_HPC), "GTF_SM_LPC_pct": float(o.gtf1.SM_LPC), "GTF_T4_K": float(o.gtf1.T4),
+            "tailfan_thrust_fraction": float(o.tailfan.Fn / o.Fn_total)}
 
 
 def sweep(system, ctrl, alt_m, mach, health, *, pla_deg=CRUISE_PLA_DEG, step_deg=SWEEP_STEP_DEG):
@@ -97,7 +97,7 @@ def sweep(system, ctrl, alt_m, mach, health, *, pla_deg=CRUISE_PLA_DEG, step_deg
     up, down = levers[levers >= pla_deg], levers[levers < pla_deg][::-1]
     for side in (up, down):
         w = jnp.concatenate([base.newton.x, jnp.atleast_1d(nfc0 / 100.0)])
-        tsfc = baseline["TSFC_kg_N_s"]
+        tsfc = baseline["TSFC_kg_per_N_s"]
         for pla_tf in side:
             found = thrust_matched(system, ctrl, alt_m, mach, health, baseline["Fn_total_N"], w, float(pla_tf), tsfc)
             if found is None:
@@ -109,20 +109,20 @@ def sweep(system, ctrl, alt_m, mach, health, *, pla_deg=CRUISE_PLA_DEG, step_deg
             gtf_pla = PLA_IDLE_DEG + (nfc - idle) / (top - idle) * (PLA_MAX_DEG - PLA_IDLE_DEG)
             nc = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla_tf, alt_m, mach))
             rows.append(_record(out, pla_tf, nc, nfc, gtf_pla))
-    rows.sort(key=lambda r: r["pla_tailfan_deg"])
+    rows.sort(key=lambda r: r["tailfan_PLA_deg"])
     return baseline, rows, base.newton.x
 
 
 def optimum(baseline, rows):
     """The lowest-TSFC sweep point and what it changes against the baseline."""
-    best = min(rows, key=lambda r: r["TSFC_kg_N_s"])
-    levers = [r["pla_tailfan_deg"] for r in rows]
-    return {"pla_tailfan_deg": best["pla_tailfan_deg"], "pla_gtf_deg": best["pla_gtf_deg"],
-            "tailfan_offset_deg": best["pla_tailfan_deg"] - baseline["pla_tailfan_deg"],
-            "gtf_offset_deg": best["pla_gtf_deg"] - baseline["pla_gtf_deg"],
-            "TSFC_change_pct": 100.0 * (best["TSFC_kg_N_s"] / baseline["TSFC_kg_N_s"] - 1.0),
-            "extraction_change_per_string_hp": (best["P_LP_ext_per_string_W"] - baseline["P_LP_ext_per_string_W"]) / HP,
-            "interior": bool(min(levers) < best["pla_tailfan_deg"] < max(levers))}
+    best = min(rows, key=lambda r: r["TSFC_kg_per_N_s"])
+    levers = [r["tailfan_PLA_deg"] for r in rows]
+    return {"tailfan_PLA_deg": best["tailfan_PLA_deg"], "GTF_PLA_deg": best["GTF_PLA_deg"],
+            "tailfan_offset_deg": best["tailfan_PLA_deg"] - baseline["tailfan_PLA_deg"],
+            "GTF_offset_deg": best["GTF_PLA_deg"] - baseline["GTF_PLA_deg"],
+            "TSFC_change_pct": 100.0 * (best["TSFC_kg_per_N_s"] / baseline["TSFC_kg_per_N_s"] - 1.0),
+            "extraction_change_per_string_hp": (best["GTF_P_LP_ext_W"] - baseline["GTF_P_LP_ext_W"]) / HP,
+            "interior": bool(min(levers) < best["tailfan_PLA_deg"] < max(levers))}
 
 
 def _constrained_inputs(system, ctrl, alt_m, mach, health, nfc):
@@ -193,8 +193,8 @@ def gradient_optimum(system, ctrl, alt_m, mach, health, baseline, z_baseline, *,
 
     alt_m, mach = float(alt_m), float(mach)
     Fn_target = float(baseline["Fn_total_N"])
-    T0 = float(baseline["TSFC_kg_N_s"])
-    state = {"w": jnp.concatenate([jnp.asarray(z_baseline), jnp.atleast_1d(baseline["Nfc_gtf_pct"] / 100.0)]),
+    T0 = float(baseline["TSFC_kg_per_N_s"])
+    state = {"w": jnp.concatenate([jnp.asarray(z_baseline), jnp.atleast_1d(baseline["GTF_Nfc_pct"] / 100.0)]),
              "TSFC": T0, "evaluations": 0}
 
     def f(p):
@@ -208,17 +208,17 @@ def gradient_optimum(system, ctrl, alt_m, mach, health, baseline, z_baseline, *,
         # relative TSFC so the optimizer's tolerances are of order one
         return float(T) / T0, np.array([float(g) / T0])
 
-    x0 = baseline["pla_tailfan_deg"] if start_deg is None else start_deg
+    x0 = baseline["tailfan_PLA_deg"] if start_deg is None else start_deg
     top = float(gtf_nfc_command(ctrl.power, PLA_MAX_DEG, alt_m, mach))
     r = minimize(f, np.array([x0]), jac=True, method="L-BFGS-B", bounds=[(PLA_IDLE_DEG, PLA_MAX_DEG)],
                  options={"ftol": 1e-12, "gtol": 1e-9, "maxiter": 50})
     T, g, w, _ = _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, state["w"], float(r.x[0]),
                                      state["TSFC"])
     nfc = 100.0 * float(w[-1])
-    return {"pla_tailfan_deg": float(r.x[0]), "tailfan_offset_deg": float(r.x[0]) - baseline["pla_tailfan_deg"],
-            "Nfc_gtf_pct": nfc, "TSFC_change_pct": 100.0 * (float(T) / T0 - 1.0),
+    return {"tailfan_PLA_deg": float(r.x[0]), "tailfan_offset_deg": float(r.x[0]) - baseline["tailfan_PLA_deg"],
+            "GTF_Nfc_pct": nfc, "TSFC_change_pct": 100.0 * (float(T) / T0 - 1.0),
             "gradient_per_deg": float(g) / T0, "iterations": int(r.nit), "evaluations": state["evaluations"],
-            "optimizer_message": str(r.message), "within_gtf_max": bool(nfc <= top + 1e-9)}
+            "optimizer_message": str(r.message), "GTF_within_max": bool(nfc <= top + 1e-9)}
 
 
 def run_sweeps(system, ctrl, conditions=CRUISE_CONDITIONS, cases=None, say=lambda s: None, gradient=True) -> dict:
@@ -236,14 +236,14 @@ def run_sweeps(system, ctrl, conditions=CRUISE_CONDITIONS, cases=None, say=lambd
             say(f"power split, {case}, {key}")
             baseline, rows, z = sweep(sysc, ctrl, alt, mach, health)
             if case == "nominal":
-                nominal_tsfc[key] = baseline["TSFC_kg_N_s"]
+                nominal_tsfc[key] = baseline["TSFC_kg_per_N_s"]
             entry = {"alt_m": alt, "mach": mach, "baseline": baseline, "baseline_z": np.asarray(z), "rows": rows,
                      "optimum": optimum(baseline, rows),
-                     "baseline_TSFC_vs_nominal_pct": 100.0 * (baseline["TSFC_kg_N_s"] / nominal_tsfc[key] - 1.0)}
+                     "baseline_TSFC_vs_nominal_pct": 100.0 * (baseline["TSFC_kg_per_N_s"] / nominal_tsfc[key] - 1.0)}
             if gradient:
                 say(f"power split, {case}, {key}: gradient optimum")
                 g = gradient_optimum(sysc, ctrl, alt, mach, health, baseline, z)
-                g["offset_vs_sweep_deg"] = g["pla_tailfan_deg"] - entry["optimum"]["pla_tailfan_deg"]
+                g["offset_vs_sweep_deg"] = g["tailfan_PLA_deg"] - entry["optimum"]["tailfan_PLA_deg"]
                 entry["gradient_optimum"] = g
             out[case][key] = entry
     return {c: out[c] for c in cases}
@@ -258,8 +258,8 @@ def _figures(folder, results):
         for key, e in by_cond.items():
             if not key.endswith(("0.75", "0.80")):
                 continue
-            x = [r["pla_tailfan_deg"] - e["baseline"]["pla_tailfan_deg"] for r in e["rows"]]
-            y = [100.0 * (r["TSFC_kg_N_s"] / e["baseline"]["TSFC_kg_N_s"] - 1.0) for r in e["rows"]]
+            x = [r["tailfan_PLA_deg"] - e["baseline"]["tailfan_PLA_deg"] for r in e["rows"]]
+            y = [100.0 * (r["TSFC_kg_per_N_s"] / e["baseline"]["TSFC_kg_per_N_s"] - 1.0) for r in e["rows"]]
             ax = axes[0] if key.endswith("0.75") else axes[1]
             ax.plot(x, y, marker=".", label=case)
     for ax, m in zip(axes, ("0.75", "0.80"), strict=True):
@@ -276,10 +276,10 @@ def _figures(folder, results):
     key = next((k for k in nominal if k.endswith("0.80")), None)
     if key is not None:
         e = nominal[key]
-        x = [r["pla_tailfan_deg"] - e["baseline"]["pla_tailfan_deg"] for r in e["rows"]]
+        x = [r["tailfan_PLA_deg"] - e["baseline"]["tailfan_PLA_deg"] for r in e["rows"]]
         fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.4), sharex=True)
-        for ax, (k, label) in zip(axes.flat, (("SM_HPC_pct", "HPC SM [%]"), ("SM_LPC_pct", "LPC SM [%]"),
-                                              ("T40_K", "T40 [K]"), ("thrust_ratio_tailfan", "tail-fan thrust share [-]")),
+        for ax, (k, label) in zip(axes.flat, (("GTF_SM_HPC_pct", "HPC SM [%]"), ("GTF_SM_LPC_pct", "LPC SM [%]"),
+                                              ("GTF_T4_K", "T40 [K]"), ("tailfan_thrust_fraction", "tail-fan thrust share [-]")),
                                   strict=True):
             ax.plot(x, [r[k] for r in e["rows"]], marker=".")
             ax.set_ylabel(label)
@@ -293,7 +293,8 @@ def _figures(folder, results):
     return names
 
 
-def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS, cases=None, progress=None) -> dict:
+def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS, cases=None, progress=None,
+                   force: bool = False) -> dict:
     """The study into `out` (atomically): figures, the sweeps as CSV, summary.json, index.html."""
     import csv  # noqa: PLC0415
     from pathlib import Path  # noqa: PLC0415
@@ -301,8 +302,9 @@ def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS,
     from turboelectric.api import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
 
+    out = check_output(out, force=force)
     say = progress or (lambda s: None)
     system = default_system() if system is None else system
     if ctrl is None:
@@ -315,7 +317,7 @@ def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS,
                              for k, e in by.items()} for c, by in results.items()},
                "paper": {"optimum": "about -0.5 % TSFC with about 200 hp less per string",
                          "machines_0.98": "about 2 % better", "end_of_life": "about 5 % worse"}}
-    with atomic_folder(Path(out)) as tmp:
+    with atomic_folder(out, force=force) as tmp:
         figs = _figures(tmp, results)
         with open(tmp / "powersplit_sweeps.csv", "w", newline="") as f:
             w = None
@@ -335,6 +337,15 @@ def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS,
                   "gradient optimum TSFC change [%]": v.get("gradient_optimum", {}).get("TSFC_change_pct")}
                  for c, by in summary["cases"].items() for k, v in by.items()]
         write_report(tmp, "Power split at cruise (paper Fig. 14)", [
-            {"title": "Thrust-matched sweep of the tail-fan lever", "figures": figs, "tables": [table]}])
+            {"title": "Thrust-matched sweep of the tail-fan lever",
+             "text": "Where ours can differ from the paper's Fig. 14, and why. The baseline is our schedule (the "
+                     "extraction schedule fitted to our cycle and the assumed cruise lever of 72°), not the NPSS "
+                     "design schedule the paper starts from, so how far the baseline sits from the optimum (the "
+                     "TSFC gained there and the extraction given up) is a property of our schedules; the sweep "
+                     "moves in whole degrees of tail-fan lever, the gradient optimum between them. The end-of-life "
+                     "penalty follows from our assumed health scalars, which the paper does not publish. The better "
+                     "machines change only the strings' losses (0.98 for generator and motor instead of 0.96), so "
+                     "the gain is the fuel of the power no longer lost on its way to the tail fan.",
+             "figures": figs, "tables": [table]}])
         write_json(tmp / "summary.json", summary)
     return summary

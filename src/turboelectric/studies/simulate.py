@@ -15,9 +15,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.report.writer import atomic_folder
+from turboelectric.report.writer import atomic_folder, check_output
 from turboelectric.solvers.starc_steady import solve_starc_steady
 from turboelectric.solvers.transient import check_transient, simulate
+from turboelectric.studies.tables import read_table
 from turboelectric.systems.operating import baseline_starc_inputs
 from turboelectric.systems.starc_abl import STARCDesign, starc_plant
 
@@ -26,51 +27,89 @@ COLUMNS = {  # name: (default, what it is)
     "alt_ft": (0.0, "pressure altitude [ft]"),
     "mach": (0.0, "flight Mach number [-]"),
     "dT_isa_K": (0.0, "ISA deviation [K]"),
-    "Wf1_kg_s": (None, "GTF1 fuel flow [kg/s] (required)"),
-    "Wf2_kg_s": (None, "GTF2 fuel flow [kg/s] (required)"),
-    "VBV1": (0.0, "GTF1 VBV bleed fraction [-]"),
-    "VBV2": (0.0, "GTF2 VBV bleed fraction [-]"),
-    "VAFN1": (1.0, "GTF1 bypass nozzle area ratio [-]"),
-    "VAFN2": (1.0, "GTF2 bypass nozzle area ratio [-]"),
-    "VAFN_tail": (1.0, "tail-fan nozzle area ratio [-]"),
-    "tau_motor1_Nm": (None, "tail-fan motor 1 torque [N·m] (required)"),
-    "tau_motor2_Nm": (None, "tail-fan motor 2 torque [N·m] (required)"),
-    "connected1": (1.0, "string 1 state: 1 healthy, 0 open"),
-    "connected2": (1.0, "string 2 state: 1 healthy, 0 open"),
+    "GTF1_Wf_kg_s": (None, "GTF1 fuel flow [kg/s] (required)"),
+    "GTF2_Wf_kg_s": (None, "GTF2 fuel flow [kg/s] (required)"),
+    "GTF1_VBV": (0.0, "GTF1 VBV bleed fraction [-]"),
+    "GTF2_VBV": (0.0, "GTF2 VBV bleed fraction [-]"),
+    "GTF1_VAFN": (1.0, "GTF1 bypass nozzle area ratio [-]"),
+    "GTF2_VAFN": (1.0, "GTF2 bypass nozzle area ratio [-]"),
+    "tailfan_VAFN": (1.0, "tail-fan nozzle area ratio [-]"),
+    "motor1_torque_Nm": (None, "tail-fan motor 1 torque [N·m] (required)"),
+    "motor2_torque_Nm": (None, "tail-fan motor 2 torque [N·m] (required)"),
+    "string1_connected": (1.0, "string 1 state: 1 healthy, 0 open"),
+    "string2_connected": (1.0, "string 2 state: 1 healthy, 0 open"),
 }
 
 
-def read_inputs(path: Path) -> dict[str, np.ndarray]:
-    """The input table as arrays; a missing required column, a non-number or a time column
-    that does not increase is an error naming the file, the row and the column."""
-    path = Path(path)
-    with path.open(newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        raise ValueError(f"{path}: no rows")
-    header = set(rows[0])
+def _column_limits() -> dict:
+    """Each column's accepted range (lo, hi, unit, why) in the table's own units, from the
+    models' own input checks, so a bad value is named on its line before any solve; a
+    None bound is open, and fuel flow must be above its 0."""
+    from turboelectric.gas.atmosphere import ALT_MAX, ALT_MIN  # noqa: PLC0415
+    from turboelectric.systems import tailfan_parameters  # noqa: PLC0415
+    from turboelectric.systems.parameters import VAFN_RANGE, VBV_MAX  # noqa: PLC0415
+
+    fuel = (0.0, None, " kg/s", " (a burning engine)")
+    return {"alt_ft": (ALT_MIN / FT, ALT_MAX / FT, " ft", " (the atmosphere model)"),
+            "mach": (0.0, 1.0, "", " (the models are subsonic)"), "dT_isa_K": (-40.0, 40.0, " K", ""),
+            "GTF1_Wf_kg_s": fuel, "GTF2_Wf_kg_s": fuel, "GTF1_VBV": (0.0, VBV_MAX, "", ""), "GTF2_VBV": (0.0, VBV_MAX, "", ""),
+            "GTF1_VAFN": (*VAFN_RANGE, "", ""), "GTF2_VAFN": (*VAFN_RANGE, "", ""),
+            "tailfan_VAFN": (*tailfan_parameters.VAFN_RANGE, "", " (the tail-fan nozzle actuator range)"),
+            "string1_connected": (0.0, 1.0, "", " (1 healthy, 0 open)"), "string2_connected": (0.0, 1.0, "", " (1 healthy, 0 open)")}
+
+
+def _check_value(table, row, name, x, limits) -> None:
+    lo, hi, unit, why = limits
+    if hi is None:
+        if not x > lo:
+            raise ValueError(f"{table.where(row, name)}: {row.fields[name]}{unit} must be > {lo:g}{why}")
+    elif not lo <= x <= hi:
+        raise ValueError(f"{table.where(row, name)}: {row.fields[name]}{unit} is outside {lo:,.6g}..{hi:,.6g}{unit}"
+                         f"{why}")
+
+
+def read_inputs(path: Path, design: STARCDesign | None = None) -> dict[str, np.ndarray]:
+    """The input table as arrays (studies.tables: UTF-8 with or without a byte-order mark,
+    spaces after commas, '#' comments). A missing required column, an unknown one, a
+    non-number, a value outside what the model accepts (with `design`, also the motors'
+    torque limit) or a time column that does not increase is an error naming the file,
+    the line and the value written there."""
+    table = read_table(path, "input table")
+    header = set(table.columns)
     unknown = header - set(COLUMNS) - {"t_s"}
     if unknown:
-        raise ValueError(f"{path}: unknown column(s) {sorted(unknown)}; known: t_s, {', '.join(COLUMNS)}")
+        raise ValueError(f"input table {table.path}: unknown column(s) {sorted(unknown)}; known: t_s, "
+                         f"{', '.join(COLUMNS)}")
     if "t_s" not in header:
-        raise ValueError(f"{path}: the time column t_s is missing")
+        raise ValueError(f"input table {table.path}: the time column t_s is missing")
+    if not table.rows:
+        raise ValueError(f"input table {table.path}: no rows")
+    limits = _column_limits()
+    if design is not None:
+        tau = float(design.tailfan.torque_motor_max)
+        for k in (1, 2):
+            limits[f"motor{k}_torque_Nm"] = (-tau, tau, " N·m", " (the motor's torque limit)")
     out = {}
     for name in ["t_s", *COLUMNS]:
         default = COLUMNS.get(name, (None,))[0]
         if name not in header:
             if default is None:
-                raise ValueError(f"{path}: required column {name} ({COLUMNS[name][1]}) is missing")
-            out[name] = np.full(len(rows), default)
+                raise ValueError(f"input table {table.path}: required column {name} ({COLUMNS[name][1]}) is missing")
+            out[name] = np.full(len(table.rows), default)
             continue
         vals = []
-        for k, row in enumerate(rows, start=2):
-            try:
-                vals.append(float(row[name]))
-            except (TypeError, ValueError):
-                raise ValueError(f"{path}:{k}: column {name} is not a number: {row[name]!r}") from None
+        for row in table.rows:
+            x = table.number(row, name)
+            if name in limits:
+                _check_value(table, row, name, x, limits[name])
+            vals.append(x)
         out[name] = np.asarray(vals)
-    if np.any(np.diff(out["t_s"]) <= 0):
-        raise ValueError(f"{path}: t_s must increase row by row")
+    t = out["t_s"]
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        row = table.rows[int(back[0]) + 1]
+        raise ValueError(f"{table.where(row, 't_s')}: {row.fields['t_s']} s does not increase on the line before "
+                         f"({table.rows[int(back[0])].fields['t_s']} s)")
     return out
 
 
@@ -79,13 +118,13 @@ def _inputs_at(table: dict[str, np.ndarray], t: np.ndarray):
     base = baseline_starc_inputs(v["alt_ft"] * FT, v["mach"], np.full(t.shape, 100.0), v["dT_isa_K"])
 
     def gtf(u, i):
-        return dataclasses.replace(u, Wf=jnp.asarray(v[f"Wf{i}_kg_s"]), VBV=jnp.asarray(v[f"VBV{i}"]),
-                                   VAFN=jnp.asarray(v[f"VAFN{i}"]))
+        return dataclasses.replace(u, Wf=jnp.asarray(v[f"GTF{i}_Wf_kg_s"]), VBV=jnp.asarray(v[f"GTF{i}_VBV"]),
+                                   VAFN=jnp.asarray(v[f"GTF{i}_VAFN"]))
 
-    tf = dataclasses.replace(base.tailfan, VAFN=jnp.asarray(v["VAFN_tail"]),
-                             tau_motor_1=jnp.asarray(v["tau_motor1_Nm"]), tau_motor_2=jnp.asarray(v["tau_motor2_Nm"]))
+    tf = dataclasses.replace(base.tailfan, VAFN=jnp.asarray(v["tailfan_VAFN"]),
+                             tau_motor_1=jnp.asarray(v["motor1_torque_Nm"]), tau_motor_2=jnp.asarray(v["motor2_torque_Nm"]))
     u = dataclasses.replace(base, gtf1=gtf(base.gtf1, 1), gtf2=gtf(base.gtf2, 2), tailfan=tf,
-                            connected=jnp.stack([jnp.asarray(v["connected1"]), jnp.asarray(v["connected2"])], -1))
+                            connected=jnp.stack([jnp.asarray(v["string1_connected"]), jnp.asarray(v["string2_connected"])], -1))
     # scan needs every leaf on the time axis, constants (health scalars) included
     return jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, t.shape) if jnp.ndim(a) == 0 else jnp.asarray(a), u)
 
@@ -113,30 +152,33 @@ def run_simulation(design: STARCDesign, table: dict[str, np.ndarray], dt: float 
 def timeseries_rows(t, res) -> list[dict]:
     o = res.outputs
     to_rpm = 60.0 / (2.0 * np.pi)
-    cols = {"t_s": t, "N_L1_rpm": res.states[:, 0] * to_rpm, "N_H1_rpm": res.states[:, 1] * to_rpm,
-            "N_L2_rpm": res.states[:, 2] * to_rpm, "N_H2_rpm": res.states[:, 3] * to_rpm,
-            "N_tail_rpm": res.states[:, 4] * to_rpm, "Fn_total_N": o.Fn_total, "Fn_gtf1_N": o.gtf1.Fn,
-            "Fn_gtf2_N": o.gtf2.Fn, "Fn_tail_N": o.tailfan.Fn, "Wf_total_kg_s": o.Wf_total, "TSFC_kg_per_N_s": o.TSFC,
-            "Nfc1_pct": o.gtf1.Nfc_pct, "Nfc2_pct": o.gtf2.Nfc_pct, "Nc_tail_pct": o.tailfan.Nc_pct,
-            "SM_LPC1_pct": o.gtf1.SM_LPC, "SM_HPC1_pct": o.gtf1.SM_HPC, "SM_LPC2_pct": o.gtf2.SM_LPC,
-            "SM_HPC2_pct": o.gtf2.SM_HPC, "SM_tail_pct": o.tailfan.SM_fan, "EGT1_K": o.gtf1.EGT, "EGT2_K": o.gtf2.EGT,
-            "T4_1_K": o.gtf1.T4, "T4_2_K": o.gtf2.T4, "Ps3_1_Pa": o.gtf1.Ps3, "Ps3_2_Pa": o.gtf2.Ps3,
-            "P_generator1_W": o.string1.P_generator_shaft, "P_generator2_W": o.string2.P_generator_shaft,
-            "P_motor1_W": o.string1.P_motor_shaft, "P_motor2_W": o.string2.P_motor_shaft,
-            "P_loss1_W": o.string1.P_loss_total, "P_loss2_W": o.string2.P_loss_total,
-            "V_bus1_V": o.string1.V_recv, "V_bus2_V": o.string2.V_recv, "residual_norm": res.residual_norm}
+    cols = {"t_s": t, "GTF1_N_L_rpm": res.states[:, 0] * to_rpm, "GTF1_N_H_rpm": res.states[:, 1] * to_rpm,
+            "GTF2_N_L_rpm": res.states[:, 2] * to_rpm, "GTF2_N_H_rpm": res.states[:, 3] * to_rpm,
+            "tailfan_N_rpm": res.states[:, 4] * to_rpm, "Fn_total_N": o.Fn_total, "GTF1_Fn_N": o.gtf1.Fn,
+            "GTF2_Fn_N": o.gtf2.Fn, "tailfan_Fn_N": o.tailfan.Fn, "Wf_total_kg_s": o.Wf_total,
+            "TSFC_kg_per_N_s": o.TSFC, "GTF1_Nfc_pct": o.gtf1.Nfc_pct, "GTF2_Nfc_pct": o.gtf2.Nfc_pct,
+            "tailfan_Nc_pct": o.tailfan.Nc_pct, "GTF1_SM_LPC_pct": o.gtf1.SM_LPC, "GTF1_SM_HPC_pct": o.gtf1.SM_HPC,
+            "GTF2_SM_LPC_pct": o.gtf2.SM_LPC, "GTF2_SM_HPC_pct": o.gtf2.SM_HPC, "tailfan_SM_fan_pct": o.tailfan.SM_fan,
+            "GTF1_EGT_K": o.gtf1.EGT, "GTF2_EGT_K": o.gtf2.EGT, "GTF1_T4_K": o.gtf1.T4, "GTF2_T4_K": o.gtf2.T4,
+            "GTF1_Ps3_Pa": o.gtf1.Ps3, "GTF2_Ps3_Pa": o.gtf2.Ps3,
+            "string1_P_generator_W": o.string1.P_generator_shaft, "string2_P_generator_W": o.string2.P_generator_shaft,
+            "string1_P_motor_W": o.string1.P_motor_shaft, "string2_P_motor_W": o.string2.P_motor_shaft,
+            "string1_P_loss_W": o.string1.P_loss_total, "string2_P_loss_W": o.string2.P_loss_total,
+            "string1_V_bus_V": o.string1.V_recv, "string2_V_bus_V": o.string2.V_recv, "residual_norm": res.residual_norm}
     arrays = {k: np.asarray(v, float) for k, v in cols.items()}
     return [{k: float(a[i]) for k, a in arrays.items()} for i in range(len(t))]
 
 
-def simulate_to_folder(design: STARCDesign, inputs_csv: Path, out: Path, dt: float = 0.015) -> Path:
+def simulate_to_folder(design: STARCDesign, inputs_csv: Path, out: Path, dt: float = 0.015, *,
+                       force: bool = False) -> Path:
     """Run the table and write out/timeseries.csv atomically; returns the CSV path."""
-    table = read_inputs(inputs_csv)
+    out = check_output(out, force=force)
+    table = read_inputs(inputs_csv, design)
     t, res = run_simulation(design, table, dt)
     rows = timeseries_rows(t, res)
-    with atomic_folder(Path(out)) as folder:
+    with atomic_folder(out, force=force) as folder:
         with (folder / "timeseries.csv").open("w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(rows[0]))
             w.writeheader()
             w.writerows(rows)
-    return Path(out) / "timeseries.csv"
+    return out / "timeseries.csv"

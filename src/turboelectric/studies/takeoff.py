@@ -35,8 +35,10 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, TAILFAN_ACTIVE_NAMES, constant_profile
+from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, TAILFAN_ACTIVE_NAMES, TAILFAN_RECORDED
+from turboelectric.control.closed_loop import constant_profile
 from turboelectric.control.closed_loop import simulate_cases, simulate_closed_loop
+from turboelectric.report.names import GTF_SIGNALS, TAILFAN_SIGNALS
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.report.writer import jsonable, write_json  # noqa: F401  (the studies' JSON writers)
 from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
@@ -90,14 +92,14 @@ def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=S
     out = {
         "t95_s": {"GTF1": time_to_fraction(t, Fn[:, 0], 0.95 * rated_gtf_N, step_time_s),
                   "GTF2": time_to_fraction(t, Fn[:, 1], 0.95 * rated_gtf_N, step_time_s),
-                  "tail_fan": time_to_fraction(t, Fn_tf, 0.95 * rated_tailfan_N, step_time_s),
+                  "tailfan": time_to_fraction(t, Fn_tf, 0.95 * rated_tailfan_N, step_time_s),
                   "total": time_to_fraction(t, total, 0.95 * rated_total_N, step_time_s)},
         "SM_LPC_min_pct": {f"GTF{i + 1}": float(gtf[after, i, col["SM_LPC"]].min()) for i in range(2)},
         "SM_HPC_min_pct": {f"GTF{i + 1}": float(gtf[after, i, col["SM_HPC"]].min()) for i in range(2)},
         "EGT_max_K": {f"GTF{i + 1}": float(gtf[:, i, col["EGT"]].max()) for i in range(2)},
         "limits_active": {f"GTF{i + 1}": active_spans(t, rec["active"][:, i], ACTIVE_NAMES) for i in range(2)},
         "tailfan_limits_active": active_spans(t, rec["tailfan_active"], TAILFAN_ACTIVE_NAMES),
-        "rated_thrust_N": {"GTF": rated_gtf_N, "tail_fan": rated_tailfan_N, "total": rated_total_N},
+        "rated_thrust_N": {"GTF": rated_gtf_N, "tailfan": rated_tailfan_N, "total": rated_total_N},
     }
     return out
 
@@ -229,19 +231,22 @@ def _timeseries_rows(result):
     rec = {k: np.asarray(v) for k, v in result.records.items()}
     rows = []
     for k in range(t.size):
-        row = {"t_s": float(t[k]), "Nfc_cmd_pct": float(rec["Nfc_cmd"][k]), "Nc_cmd_tailfan_pct": float(rec["Nc_cmd"][k])}
+        row = {"t_s": float(t[k]), "GTF_Nfc_cmd_pct": float(rec["Nfc_cmd"][k]),
+               "tailfan_Nc_cmd_pct": float(rec["Nc_cmd"][k])}
         for i in range(2):
             for j, name in enumerate(RECORDED):
-                row[f"GTF{i + 1}_{name}"] = float(rec["gtf"][k, i, j])
+                out_name, scale = GTF_SIGNALS[name]
+                row[f"GTF{i + 1}_{out_name}"] = float(rec["gtf"][k, i, j]) * scale
             row[f"GTF{i + 1}_regulator"] = ACTIVE_NAMES[int(rec["active"][k, i])]
-        for j, name in enumerate(("Nc_pct", "N_rad_s", "P_motors_W", "SM_fan", "Fn_N")):
-            row[f"tailfan_{name}"] = float(rec["tailfan"][k, j])
+        for j, name in enumerate(TAILFAN_RECORDED):
+            out_name, scale = TAILFAN_SIGNALS[name]
+            row[f"tailfan_{out_name}"] = float(rec["tailfan"][k, j]) * scale
         rows.append(row)
     return rows
 
 
 def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=None, egt_raise=EGT_RAISE,
-                with_findings=True, progress=None) -> dict:
+                with_findings=True, progress=None, force: bool = False) -> dict:
     """Run the takeoff cases (and the paper's two findings) and write figures, time series
     and summary.json into `out` (atomically). Returns the summary. `ctrl`, a controller
     designed with the same `egt_raise`, skips the design."""
@@ -250,8 +255,9 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     from turboelectric.api import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, check_output  # noqa: PLC0415
 
+    out = check_output(out, force=force)
     say = progress or (lambda s: None)
     for c in cases:
         if c not in CASES:
@@ -275,7 +281,7 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
         else:
             reference = simulate_closed_loop(system, ctrl, takeoff_profile(), health=CASES["mixed"])
             ref = summarize(reference, *rated_args(rated))
-    with atomic_folder(out) as tmp:
+    with atomic_folder(out, force=force) as tmp:
         sections = []
         if with_findings:
             f = summary["findings"]
@@ -291,7 +297,29 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
                      for g in ("GTF1", "GTF2")]
             rows += [{"finding": f"min LPC SM {g}, VBV as scheduled [%]",
                       "value": ref["SM_LPC_min_pct"][g]} for g in ("GTF1", "GTF2")]
-            sections.append({"title": "The paper's two findings (Fig. 12 case)",
+            slow = e["t95_s"]["GTF2"]
+            held = "; ".join(f"{g}: " + (", ".join(f"{sp['regulator']} {sp['t_start_s']:.2f}-{sp['t_end_s']:.2f} s"
+                                                   for sp in ref["limits_active"][g]) or "the Nfc loop throughout")
+                             for g in ("GTF1", "GTF2"))
+            pace = (f"Thrust: 95 % of rated thrust in {ref['t95_s']['GTF1']:.2f} s (new GTF1) and "
+                    f"{ref['t95_s']['GTF2']:.2f} s (end-of-life GTF2) after the step, against the paper's under 3 s "
+                    "and the FAA rule's 5 s. The regulators that took the fuel from the Nfc loop on the way up ("
+                    f"{held}) set the pace: where it is the acceleration limiter (accel), t95 follows from our "
+                    "assumed HP-spool acceleration limit (control.limits; the paper publishes no acceleration "
+                    "schedule), not from the set-point gains.")
+            text = ("EGT: with the limit as designed the end-of-life GTF2 "
+                    + (f"reaches 95 % of rated thrust {slow:.2f} s after the step" if np.isfinite(slow)
+                       else "never reaches 95 % of rated thrust: its EGT regulator holds it below")
+                    + f", against {ref['t95_s']['GTF2']:.2f} s on the limit raised 5 % (the paper's handling, "
+                    "which every other case here flies). LPC stall margin: on the VBV's baseline rule the margin of "
+                    "this model does not dip right after the step as the paper's does; it rises at first and falls "
+                    "as the engine nears full power, where the baseline rule has the valve shut, to "
+                    f"{v['SM_LPC_min_pct']['GTF1']:.1f} % (new) and {v['SM_LPC_min_pct']['GTF2']:.1f} % (end of "
+                    "life). What holds it above 10 % as scheduled "
+                    f"({ref['SM_LPC_min_pct']['GTF1']:.1f} / {ref['SM_LPC_min_pct']['GTF2']:.1f} %) is the "
+                    "schedule's stall-margin floor (control.schedules) more than the paper's 10 % idle opening, "
+                    "which raises the margin at idle.")
+            sections.append({"title": "The paper's two findings (Fig. 12 case)", "text": [pace, text],
                              "figures": _findings_figure(tmp, extra, reference, rated), "tables": [rows]})
         for c, res in results.items():
             figs = _figures(tmp, c, res, rated)

@@ -116,3 +116,20 @@ def corner_weights(alt_grid, mach_grid, power_grid, alt_m, mach, power_pct):
             idx.append(jnp.concatenate([fc_idx[k], jnp.atleast_1d(ip + dp)]))
             wts.append(fc_w[k] * fp)
     return jnp.stack(idx), jnp.stack(wts)
+
+
+def outside_envelope(alt_m: float, mach: float, nfc_pct: float | None = None) -> str | None:
+    """Why a point lies outside the 726-point envelope (None when it is inside): above or
+    below its altitudes, outside the Mach range flown at its altitude (interpolated
+    between the altitude rows), or a power setting outside its corrected-fan-speed range.
+    Eager, for messages at the API edge."""
+    alts, machs, nfc = grid_axes()
+    alt_ft = alt_m / FT
+    if not alts[0] <= alt_m <= alts[-1]:
+        return f"altitude {alt_ft:,.0f} ft is outside the envelope's {alts[0] / FT:,.0f}..{alts[-1] / FT:,.0f} ft"
+    lo, hi = np.interp(alt_m, alts, machs[:, 0]), np.interp(alt_m, alts, machs[:, -1])
+    if not lo - 1e-9 <= mach <= hi + 1e-9:
+        return f"Mach {mach:g} is outside the envelope's Mach {lo:.2f}..{hi:.2f} at {alt_ft:,.0f} ft"
+    if nfc_pct is not None and not nfc[0] - 1e-9 <= nfc_pct <= nfc[-1] + 1e-9:
+        return f"Nfc {nfc_pct:g} % is outside the envelope's power settings {nfc[0]:g}..{nfc[-1]:g} %"
+    return None

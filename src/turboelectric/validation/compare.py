@@ -112,6 +112,10 @@ def gas_property_differences(at_design, pd) -> dict:
             "fuel_for_design_T4_pct": 100.0 * (float(at_design.Wf) / pd.Wf_kg_s - 1.0)}
 
 
+# points.csv: one row per compared station of each point, differences ours vs pyCycle [%]
+POINTS_CSV_COLUMNS = ("index", "alt_m", "mach", "Nfc_pct", "station", "W_diff_pct", "Pt_diff_pct", "Tt_diff_pct")
+
+
 def run_validation(points: int | None = 12, health: str = "new", thermo: str = "CEA", progress=None, *,
                    fuel: str = "heat") -> dict:
     """Design both models, compare at the design point and at the sampled envelope points.
@@ -214,7 +218,7 @@ PAPER_TABLE_A1 = {"W_pct": 2.62, "Pt_pct": 0.67, "Tt_pct": 0.11}
 
 
 def run_validation_study(out, points: int | None = 12, health: str = "new", thermo: str = "CEA",
-                         progress=None, *, tailfan_speeds: int = 2) -> dict:
+                         progress=None, *, tailfan_speeds: int = 2, force: bool = False) -> dict:
     """`run_validation` written atomically into `out`: validation.json, the per-point and
     per-station differences (points.csv), Fig. A.1's bars at cruise and index.html with
     Table 1's layout beside the paper's; with tailfan_speeds > 0 also the tail fan against
@@ -225,17 +229,18 @@ def run_validation_study(out, points: int | None = 12, health: str = "new", ther
     from pathlib import Path  # noqa: PLC0415
 
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
     from turboelectric.validation.pycycle_gtf import MODEL_DIFFERENCES  # noqa: PLC0415
 
+    out = check_output(out, force=force)
     result = run_validation(points, health, thermo, progress)
     if tailfan_speeds > 0:
         result["tailfan"] = compare_tailfan(tailfan_speeds, thermo, progress)
-    with atomic_folder(Path(out)) as folder:
+    with atomic_folder(out, force=force) as folder:
         write_json(folder / "validation.json", result)
         with open(folder / "points.csv", "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(["index", "alt_m", "mach", "nfc_pct", "station", "W_pct", "Pt_pct", "Tt_pct"])
+            w.writerow(POINTS_CSV_COLUMNS)
             for r in result["points"]:
                 for st, d in r["stations"].items():
                     w.writerow([r["index"], r["alt_m"], r["mach"], r["nfc_pct"], st, d["W"], d["Pt"], d["Tt"]])

@@ -1,0 +1,155 @@
+"""Every benchmark script runs: each in its --smoke mode (benchmarks/_common.py), a shortened
+run of the same code, in a process of its own as `make bench` runs it, writing its figures
+to a temporary file. The figures of a shortened run are not benchmarks; what is checked is
+that the script finished, wrote them, and that they hold together (a rate is its count over
+its time, a designed loop meets its margins in python-control, a solve converged).
+
+The scripts compile their own programs, which is most of their time: they run on this test
+session's compilation cache (tests/conftest.py), in an order that lets a later one load
+what an earlier one compiled (the envelope solve, the controller design)."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+# the scripts' own time limit: a smoke run takes a few minutes at most on the CI machine
+TIMEOUT_S = 1200
+
+
+def _numbers(tree, path=""):
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            yield from _numbers(v, f"{path}.{k}")
+    elif isinstance(tree, list):
+        for i, v in enumerate(tree):
+            yield from _numbers(v, f"{path}[{i}]")
+    elif isinstance(tree, (int, float)) and not isinstance(tree, bool):
+        yield path, float(tree)
+
+
+def _rate(count, wall_s, rate):
+    assert rate == pytest.approx(count / wall_s, rel=1e-9)
+
+
+def check_steady(r):
+    t = r["turboelectric"]
+    assert t["converged"] == t["points"] == 726
+    assert t["batched_726_s_median"] == pytest.approx(float(np.median(t["batched_726_s_all"])), rel=1e-12)
+    _rate(t["batched_726_s_median"], t["points"], t["s_per_point"])
+    for method, p in r["pycycle"].items():
+        if method == "error":  # the validate extra is not installed
+            continue
+        assert p["converged"] == "1/1"
+        _rate(p["s_per_offdesign_point"], t["s_per_point"], r[f"speedup_per_point_vs_pycycle_{method}"])
+
+
+def check_transient(r):
+    for case in ("hold", "fuel_step"):
+        c = r[f"starc_euler_{case}"]
+        _rate(r["steps"], c["wall_s"], c["steps_per_s"])
+        _rate(r["simulated_s"], c["wall_s"], c["real_time_factor"])
+    # a held steady state is solved at every start; the fuel step makes the chord iterate
+    assert (r["starc_euler_hold"]["newton_iterations_per_step"]
+            < r["starc_euler_fuel_step"]["newton_iterations_per_step"])
+    b = r["starc_euler_fuel_step_batch"]
+    _rate(b["cases"] * r["simulated_s"], b["wall_s"], b["real_time_factor_aggregate"])
+    _rate(r["linearize_726_points_s"], 726, r["linearize_s_per_point"])
+
+
+def check_gain_design(r):
+    from turboelectric.control.gain_design import GTF_LOOP, TAILFAN_LOOP  # noqa: PLC0415
+
+    # python-control's margins and poles of every designed loop meet the design's requirements
+    for key, spec in (("gtf", GTF_LOOP), ("tailfan", TAILFAN_LOOP)):
+        a = r[f"{key}_achieved"]
+        assert a["min_gm_db"] >= spec.gm_min_db and a["min_pm_deg"] >= spec.pm_min_deg
+        assert a["max_closed_loop_pole_real"] < 0.0
+        assert a["python_control_max_overshoot_pct_sample"] <= spec.overshoot_max_pct
+    assert r["gtf_achieved"]["nodes"] == 726
+    # the out-of-reach crossover target is lowered by the bisection, never raised
+    lo, hi = r["gtf_bisection_wc_rad_s"]
+    assert 0.0 < lo <= hi < 20.0
+
+
+def check_closed_loop(r):
+    d = r["design"]
+    stages = sum(v for k, v in d.items() if k != "design_total_s")
+    assert stages == pytest.approx(d["design_total_s"], abs=0.05)
+    assert set(d) == {"schedules_s", "pwlm_s", "gtf_gains_s", "tailfan_gains_s", "design_total_s"}
+    assert r["simulated_s"] == pytest.approx(r["steps"] * r["dt_s"], rel=1e-12)
+    c = r["closed_loop_euler"]
+    _rate(r["simulated_s"], c["wall_s"], c["real_time_factor"])
+    _rate(c["wall_s"] * 1e6, r["steps"], c["us_per_step"])
+    assert c["chord_iterations_per_step"] > 0.0  # the lever step moves the operating point
+    v = r["closed_loop_euler_3_cases_vmap"]
+    _rate(3 * r["simulated_s"], v["wall_s"], v["real_time_factor_aggregate"])
+
+
+def check_studies(r):
+    e = r["envelope_726_steps"]
+    _rate(e["warm_s"] * 1e3, 726, e["ms_per_point_warm"])
+    assert r["controller_design_s"] > 0.0 and r["powersplit_2_conditions_3_cases"]["warm_s"] > 0.0
+
+
+def check_electrical(r):
+    assert r["rk4_steps"] == round(r["simulated_s"] / r["integrator_step_s"])
+    _rate(r["simulated_s"], r["detailed_wall_s"], r["simulated_s_per_wall_s"])
+    _rate(r["detailed_wall_s"], r["anchor_power_flow_closed_loop_wall_s"], r["detailed_over_power_flow"])
+    # RK4 at its step against half of it: the step is converged
+    assert max(r["step_error_vs_half_step_rel"].values()) < 1e-6
+
+
+def check_validation(r):
+    t = r["turboelectric"]
+    assert r["points"] == 1
+    for thermo in ("CEA", "TABULAR"):
+        if f"pycycle_{thermo}" in r:
+            p = r[f"pycycle_{thermo}"]
+            assert p["failed"] == 0
+            _rate(p["per_point_s"], t["single_point_s"], r[f"ratio_pycycle_{thermo}_over_ours_single"])
+
+
+def check_paper(r):
+    cold = r["cold"]
+    assert "steady" in cold["stage_wall_s"] and cold["mission_wall_s"] is None
+    assert cold["wall_s"] >= sum(cold["stage_wall_s"].values())
+    for when in ("before", "after"):
+        assert r["machine_speed"][when]["python_loop_s"] > 0.0
+
+
+# in the order that shares the most compiled programs (module notes)
+CHECKS = {"bench_steady.py": check_steady, "bench_gain_design.py": check_gain_design,
+          "bench_transient.py": check_transient, "bench_validation.py": check_validation,
+          "bench_paper.py": check_paper, "bench_closed_loop.py": check_closed_loop,
+          "bench_studies.py": check_studies, "bench_electrical.py": check_electrical}
+NEEDS_PYCYCLE = {"bench_validation.py"}
+
+
+def test_every_benchmark_script_has_a_smoke_test():
+    assert sorted(p.name for p in BENCH.glob("bench_*.py")) == sorted(CHECKS)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", list(CHECKS))
+def test_benchmark_smoke(script, tmp_path):
+    if script in NEEDS_PYCYCLE:
+        pytest.importorskip("pycycle", reason="the optional extra turboelectric[validate]")
+    out = tmp_path / "figures.json"
+    # cwd: OpenMDAO (pyCycle) writes its reports into the working folder
+    proc = subprocess.run([sys.executable, str(BENCH / script), "--smoke", "--out", str(out)], cwd=tmp_path,
+                          env=dict(os.environ), capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert proc.returncode == 0, proc.stderr[-6000:]
+    result = json.loads(out.read_text())
+    assert result["smoke"] is True
+    for path, v in _numbers(result):
+        assert math.isfinite(v), path
+        if path.endswith("_s") and "error" not in path:
+            assert v >= 0.0, path
+    CHECKS[script](result)

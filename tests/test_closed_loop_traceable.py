@@ -1,0 +1,145 @@
+"""The traceable closed loop, `run_closed_loop`: the whole profile as one scan that jits with
+the system and the controller closed over as constants, vmaps over cases, and carries
+forward-mode derivatives with respect to the controller's gains.
+
+One short takeoff serves every test: 3 s at sea level static, the lever moved from idle
+(51°) to 80° at 0.3 s, so the acceleration limiter, the set-point loops and the tail fan's
+speed loop all act. One compiled program flies it for every test (the gains enter as a
+traced argument). The controller it closes over holds numpy arrays, as one built from eager
+solves or read from a file does: a lookup that indexed one with a traced index could not
+be traced at all."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from turboelectric.control.closed_loop import RECORDED, TAILFAN_RECORDED, run_closed_loop, trim
+from turboelectric.control.gain_design import scheduled_fadec, scheduled_tailfan_gains
+from turboelectric.solvers.batches import stack
+from turboelectric.studies.takeoff import CASES, takeoff_profile
+
+FN, TF_FN = RECORDED.index("Fn"), TAILFAN_RECORDED.index("Fn")
+ONE = jnp.ones(2)
+# step-by-step decisions: two compilations of one loop take the same ones
+DISCRETE = ("active", "tailfan_active", "iterations", "jacobians", "converged")
+SIGNALS = ("gtf", "tailfan", "t_states", "commands", "Wf", "tau_tailfan", "Nc_cmd")
+# Two compilations of the same loop differ by XLA's fusion choices only (operation order in
+# round-off); a step that iterated differently would differ by up to the flow balance's
+# tolerance, 1e-9, in the solved state, and far more after a second of spooling.
+RTOL_COMPILED = 1e-10
+
+
+def with_gains(ctrl, k):
+    """ctrl with both GTFs' acceleration limit Ndot_max scaled by k[0] and the tail fan's
+    designed Kp table by k[1] (k traceable)."""
+    lim = ctrl.gtf_limits
+    tf = ctrl.tailfan_gains
+    return dataclasses.replace(
+        ctrl, gtf_limits=dataclasses.replace(lim, Ndot_max=lim.Ndot_max * k[0]),
+        tailfan_gains=dataclasses.replace(tf, gains=dataclasses.replace(tf.gains, Kp=tf.gains.Kp * k[1])))
+
+
+def total_thrust(records):
+    """Net thrust of the whole system [N] per step: both GTFs and the tail fan."""
+    return records["gtf"][:, 0, FN] + records["gtf"][:, 1, FN] + records["tailfan"][:, TF_FN]
+
+
+def takeoff_metrics(records):
+    """(mean total thrust over the run, total thrust at its end) [N]."""
+    fn = total_thrust(records)
+    return jnp.stack([jnp.mean(fn), fn[-1]])
+
+
+@pytest.fixture(scope="module")
+def numpy_ctrl(ctrl):
+    return jax.tree_util.tree_map(np.asarray, ctrl)
+
+
+@pytest.fixture(scope="module")
+def loop(system, numpy_ctrl):
+    prof = takeoff_profile(duration_s=3.0, step_time_s=0.3)
+    trims = {c: trim(system, numpy_ctrl, prof, CASES[c])[:2] for c in ("new", "eol")}
+    # the system and the controller closed over: constants of the program, as a
+    # benchmark or a study that differentiates one gain holds them
+    run = jax.jit(lambda k, s0, base: run_closed_loop(system, with_gains(numpy_ctrl, k), s0, base, prof))
+    return prof, trims, run
+
+
+@pytest.mark.slow
+def test_gain_lookups_on_numpy_tables_trace_and_hold_the_node_values(numpy_ctrl):
+    # at a node of its grid an interpolated table gives that node's entry, whatever the
+    # weights of its neighbours
+    tf, ft = numpy_ctrl.tailfan_gains, numpy_ctrl.fadec_table
+    a, m, p = 4, 3, 5
+    alt, mach = tf.plant.plant.alt_m[a], tf.plant.plant.mach[a, m]
+    Kp, Ki, dNc_dN = jax.jit(lambda *q: scheduled_tailfan_gains(tf, *q))(alt, mach, tf.plant.nc_pct[a, m, p])
+    np.testing.assert_allclose([Kp, Ki, dNc_dN], [tf.gains.Kp[a, m, p], tf.gains.Ki[a, m, p],
+                                                  tf.plant.dNc_dN[a, m, p]], rtol=1e-12)
+    v = jax.jit(lambda *q: scheduled_fadec(ft, *q))(ft.alt_m[a], ft.mach[a, m], ft.power_pct[p])
+    np.testing.assert_allclose(v, ft.values[a, m, p], rtol=1e-12)
+
+
+def _assert_same_run(a, b):
+    assert not bool(a.failed) and not bool(b.failed)
+    for k in DISCRETE:
+        np.testing.assert_array_equal(np.asarray(a.records[k]), np.asarray(b.records[k]), err_msg=k)
+    for k in SIGNALS:
+        np.testing.assert_allclose(np.asarray(a.records[k]), np.asarray(b.records[k]), rtol=RTOL_COMPILED,
+                                   atol=0.0, err_msg=k)
+    np.testing.assert_array_equal(np.asarray(a.t), np.asarray(b.t))
+
+
+@pytest.mark.slow
+def test_jitted_loop_with_the_controller_closed_over_equals_the_eager_loop(system, numpy_ctrl, loop):
+    prof, trims, run = loop
+    s0, base = trims["new"]
+    jitted = run(ONE, s0, base)
+    eager = run_closed_loop(system, numpy_ctrl, s0, base, prof)
+    _assert_same_run(jitted, eager)
+    # and the run is a takeoff: the lever step spools the engines up, the thrust rises
+    fn = np.asarray(total_thrust(jitted.records))
+    assert fn[-1] > 1.5 * fn[0]
+
+
+@pytest.mark.slow
+def test_cases_vmapped_each_fly_as_alone(loop):
+    _, trims, run = loop
+    both = jax.jit(jax.vmap(run, in_axes=(None, 0, 0)))(ONE, *stack([trims["new"], trims["eol"]]))
+    lanes = [jax.tree_util.tree_map(lambda v, i=i: v[i], both) for i in range(2)]
+    for lane, case in zip(lanes, ("new", "eol"), strict=True):
+        _assert_same_run(lane, run(ONE, *trims[case]))
+    # the two lanes carried different engines: the worn one makes less thrust
+    fn_new, fn_eol = (float(total_thrust(lane.records)[-1]) for lane in lanes)
+    assert fn_eol < fn_new
+
+
+@pytest.mark.slow
+def test_forward_derivative_of_takeoff_thrust_matches_central_differences(loop):
+    # Forward mode, one tangent per gain: the chord solve's while_loop has no reverse-mode
+    # rule, and for a scalar gain one tangent is the whole gradient.
+    _, trims, run = loop
+    s0, base = trims["new"]
+
+    def metrics(k):
+        return takeoff_metrics(run(k, s0, base).records)
+
+    jvp = jax.jit(lambda v: jax.jvp(metrics, (ONE,), (v,)))
+    # The step h: central differences are O(h²) only while both sides take the same
+    # discrete decisions (the regulator in control, the chord iterations of each step),
+    # and they carry the flow balance's tolerance over h (a step that iterates once more
+    # moves its solution by up to 1e-9). On this run they differ from the tangent by up to
+    # 1e-3 at h = 1e-2 and 1e-4 at h = 1e-3, by under 1e-6 at h = 1e-4, and by more again
+    # at h = 1e-5 and below for the tail-fan gain.
+    h = 1e-4
+    for j in range(2):
+        e = jnp.zeros(2).at[j].set(1.0)
+        tangent = np.asarray(jvp(e)[1])
+        assert np.all(np.isfinite(tangent)), tangent
+        cd = (np.asarray(metrics(ONE + h * e)) - np.asarray(metrics(ONE - h * e))) / (2.0 * h)
+        np.testing.assert_allclose(tangent, cd, rtol=1e-5)
+        if j == 0:
+            # more allowed spool acceleration: more thrust, sooner
+            assert np.all(tangent > 0.0)
