@@ -47,7 +47,7 @@ def _run(out: Path, cache: str, xla_defaults: bool = False, stages=None) -> dict
     if xla_defaults:
         env["TURBOELECTRIC_XLA_DEFAULTS"] = "1"  # XLA as it comes (turboelectric/__init__.py)
     exe = Path(sys.executable).with_name("turboelectric")
-    argv = ([str(exe), "paper", "--out", str(out)] if stages is None
+    argv = ([str(exe), "paper", "--out", str(out), "--force"] if stages is None
             else [sys.executable, "-c", _STAGES_CHILD, str(out), *stages])
     t = time.perf_counter()
     child = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL)

@@ -18,6 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from turboelectric.cli import app
+from turboelectric.notes import ModelNote
 from turboelectric.report.progress import StageLog, collect_notes
 from turboelectric.report.writer import MANIFEST, OutputFolderError, atomic_folder, check_output
 
@@ -43,8 +44,11 @@ def _write(target, name="index.html", text="ours", force=False):
 
 def test_a_new_or_empty_folder_is_written_with_its_manifest(tmp_path):
     _write(tmp_path / "new")
+    import hashlib
+
     listed = json.loads((tmp_path / "new" / MANIFEST).read_text())["files"]
-    assert listed == ["index.html", "sub/data.csv"]
+    assert [f["path"] for f in listed] == ["index.html", "sub/data.csv"]
+    assert listed[0]["sha256"] == hashlib.sha256(b"ours").hexdigest() and listed[0]["size_bytes"] == 4
     (tmp_path / "empty").mkdir()
     _write(tmp_path / "empty")
     assert (tmp_path / "empty" / "index.html").read_text() == "ours"
@@ -74,6 +78,38 @@ def test_force_replaces_only_a_previous_output_holding_nothing_else(tmp_path):
     with pytest.raises(OutputFolderError, match="holds sub/my_notes.txt, which turboelectric did not write"):
         _write(out, text="third", force=True)
     assert (out / "sub" / "my_notes.txt").read_text() == "mine" and (out / "index.html").read_text() == "second"
+
+
+def test_force_refuses_an_edited_file_or_a_users_folder_inside_a_previous_output(tmp_path):
+    out = tmp_path / "report"
+    _write(out, text="first")
+    (out / "index.html").write_text("my annotations")  # same name, the user's content
+    with pytest.raises(OutputFolderError, match="index.html has changed since turboelectric wrote it"):
+        _write(out, text="second", force=True)
+    assert (out / "index.html").read_text() == "my annotations"
+    _write(tmp_path / "again", text="first")
+    (tmp_path / "again" / "my_plots").mkdir()
+    with pytest.raises(OutputFolderError, match="holds the folder my_plots"):
+        _write(tmp_path / "again", text="second", force=True)
+
+
+def test_finished_results_are_kept_when_the_target_cannot_take_them(tmp_path):
+    out = tmp_path / "report"
+    with pytest.raises(OutputFolderError, match="they are kept in") as err:
+        with atomic_folder(out) as f:
+            (f / "index.html").write_text("hours of work")
+            out.mkdir()
+            (out / "mine.txt").write_text("the user's")  # the target filled up during the run
+    kept = Path(str(err.value).rsplit("kept in ", 1)[1])
+    assert (kept / "index.html").read_text() == "hours of work" and not kept.name.startswith(".")
+    assert sorted(os.listdir(out)) == ["mine.txt"]
+
+
+def test_a_symbolic_link_is_refused(tmp_path):
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    with pytest.raises(OutputFolderError, match="is a symbolic link"):
+        check_output(tmp_path / "link")
 
 
 def test_a_file_is_refused_not_turned_into_a_folder(tmp_path):
@@ -147,7 +183,8 @@ def test_a_signal_removes_the_half_written_folder(tmp_path, sig, code):
     _, err = p.communicate(timeout=60)
     assert p.returncode == code
     lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("[")]
-    assert lines == [f"error: stopped by {signal.Signals(sig).name}; nothing was written (no partial output is left)"]
+    assert lines == [f"error: stopped by {signal.Signals(sig).name}; nothing half-written is left (an unfinished "
+                     "output folder was removed)"]
     assert list(tmp_path.iterdir()) == []
 
 
@@ -222,6 +259,11 @@ def test_options_for_the_other_system_are_refused(args, needle):
     (["steady", "--alt-ft", "0", "--mach", "0", "--nfc-pct", "90", "--vbv", "inf"], "--vbv inf is not a finite"),
     (["steady", "--system", "starc-abl", "--alt-ft", "0", "--mach", "0", "--nfc-pct", "90",
       "--tailfan-power-w", "-5"], "--tailfan-power-w -5 W must be >= 0"),
+    (["steady", "--system", "starc-abl", "--alt-ft", "0", "--mach", "0", "--nfc-pct", "90",
+      "--tailfan-power-w", "1e7"], "--tailfan-power-w 1e+07 W is outside 0..2.6e+06 W"),
+    (["steady", "--system", "starc-abl", "--alt-ft", "0", "--mach", "0", "--nfc-pct", "90",
+      "--tailfan-power-w", "1e6", "--tailfan-nc-pct", "80"], "give at most one of --tailfan-power-w and --tailfan-nc"),
+    (["steady", "--alt-ft", "0", "--mach", "0", "--nfc-pct", "90", "--dt-isa", "60"], "--dt-isa 60 K is outside"),
     (["validate", "--against", "pycycle", "--points", "800"], "--points 800 is outside 1..726"),
     (["validate", "--against", "pycycle", "--tailfan-speeds", "-1"], "--tailfan-speeds -1 must be >= 0"),
     (["fault", "--kind", "string-open", "--at", "0"], "the response is measured against the settled cruise"),
@@ -253,6 +295,18 @@ def test_simulate_names_the_files_line_and_value(tmp_path, edit, needle):
     table = _simulate_table(tmp_path / "inputs.csv", edit(GOOD_TABLE))
     _one_error_line(runner.invoke(app, ["simulate", str(table), "--out", str(tmp_path / "run")]), needle)
     assert not (tmp_path / "run").exists()
+
+
+def test_a_quote_or_a_trailing_comma_is_named_by_its_line(tmp_path):
+    from turboelectric.studies.tables import TableError, read_table
+
+    p = tmp_path / "q.csv"
+    p.write_text('t_s,x\n0,"12\n1,34\n2,5\n')
+    with pytest.raises(TableError, match="line 2: "):
+        read_table(p)
+    p.write_text("t_s,x,\n0,1,\n")
+    with pytest.raises(TableError, match="line 1: column 3 of the header has no name"):
+        read_table(p)
 
 
 def test_csv_readers_accept_a_bom_and_spaces_after_commas(tmp_path):
@@ -341,7 +395,7 @@ def test_stage_log_holds_back_only_what_ends_quickly():
     assert quick.getvalue() == ""  # a quick failure leaves its one error line alone
 
 
-def test_a_study_reports_its_stages_on_a_non_terminal_stderr(monkeypatch):
+def test_a_study_reports_its_stages_on_a_non_terminal_stderr(monkeypatch, tmp_path):
     import turboelectric.studies.envelope_response as envelope_response
 
     def slow(out, *, progress, force=False, nonlinear=True):
@@ -351,35 +405,37 @@ def test_a_study_reports_its_stages_on_a_non_terminal_stderr(monkeypatch):
                 "count_rise_over_5s": 0, "count_SM_HPC_below_10pct": 0}
 
     monkeypatch.setattr(envelope_response, "run_envelope_study", slow)
-    r = runner.invoke(app, ["envelope", "--out", "/tmp/turboelectric-never-written"])
+    r = runner.invoke(app, ["envelope", "--out", str(tmp_path / "never-written")])
     assert r.exit_code == 0, r.output
     lines = r.stderr.splitlines()
     assert lines[0].endswith("] turboelectric envelope: 10 % PLA steps") and lines[0].startswith("[    0.0 s]")
     assert lines[1].endswith("] turboelectric envelope: done") and float(lines[1][1:].split(" s]")[0]) >= 2.5
 
 
-def test_a_models_warning_is_a_note_line_and_json_not_a_source_path(monkeypatch):
+def test_a_models_warning_is_a_note_line_and_json_not_a_source_path(monkeypatch, tmp_path):
     import turboelectric.studies.powersplit as powersplit
 
     def fake(out, *, progress, force=False):
         progress("sweeping")
-        warnings.warn("the schedule cannot hold its floor at 3 points", UserWarning, stacklevel=1)
-        warnings.warn("a deprecated call", DeprecationWarning, stacklevel=1)
+        warnings.warn("the schedule cannot hold its floor at 3 points", ModelNote, stacklevel=1)
         return {"cases": {}}
 
     monkeypatch.setattr(powersplit, "run_powersplit", fake)
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # anything printed as a Python warning fails here
-        r = runner.invoke(app, ["powersplit", "--json", "--out", "/tmp/turboelectric-never-written"])
+        warnings.simplefilter("error")  # a note printed as a Python warning would fail here
+        r = runner.invoke(app, ["powersplit", "--json", "--out", str(tmp_path / "never-written")])
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["notes"] == ["the schedule cannot hold its floor at 3 points"]
     assert "note: the schedule cannot hold its floor at 3 points" in r.stderr
     assert ".py" not in r.stderr and "Warning" not in r.stderr
 
 
-def test_collect_notes_keeps_model_notes_once_in_order():
-    with collect_notes() as notes:
-        for text in ("b", "a", "b"):
-            warnings.warn(text, UserWarning, stacklevel=1)
-        warnings.warn("library", FutureWarning, stacklevel=1)
+def test_collect_notes_keeps_model_notes_once_in_order_and_lets_other_warnings_pass():
+    with warnings.catch_warnings(record=True) as others:
+        warnings.simplefilter("always")
+        with collect_notes() as notes:
+            for text in ("b", "a", "b"):
+                warnings.warn(text, ModelNote, stacklevel=1)
+            warnings.warn("a library's own", UserWarning, stacklevel=1)
     assert notes.lines() == ["b", "a"]
+    assert [str(w.message) for w in others] == ["a library's own"]

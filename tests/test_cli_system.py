@@ -43,7 +43,7 @@ def test_string_open_keeps_half_the_tail_fan_power(nominal):
 
 def test_bad_system_request_is_one_line():
     r = runner.invoke(app, BASE + ["--string-open", "3"])
-    assert r.exit_code == 2 and r.output.strip().startswith("error: string 3 does not exist")
+    assert r.exit_code == 2 and r.output.strip().startswith("error: --string-open 3: the strings are 1 and 2")
 
 
 def _table(path, nominal, step_at=1.0):

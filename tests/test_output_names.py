@@ -14,7 +14,8 @@ runner = CliRunner()
 
 
 @pytest.mark.parametrize("bad", ["SM_LPC1_pct", "nominal_SM_LPC_GTF1_pct", "GTF1_N_L", "nfc_pct", "T4_1_K",
-                                 "Fn_gtf1_N", "Nc_cmd_tailfan_pct", "tail_fan_Fn_N", "V_r_1"])
+                                 "Fn_gtf1_N", "Nc_cmd_tailfan_pct", "tail_fan_Fn_N", "V_r_1", "Wf1_kg_s", "nfc0_pct",
+                                 "Nc1_pct", "Wf_1_kg_s", "SM_LPC_min", "GTF1_nominal_Fn_N"])
 def test_the_scheme_refuses_the_names_a_user_tripped_over(bad):
     assert name_problem(bad) is not None
 
@@ -23,6 +24,12 @@ def test_the_scheme_refuses_the_names_a_user_tripped_over(bad):
                                   "tailfan_Nc_cmd_pct", "string1_V_bus_V", "TSFC_kg_per_N_s", "t95_s"])
 def test_the_scheme_takes_its_own_examples(good):
     assert name_problem(good) is None
+
+
+def test_json_numbers_need_a_unit_on_their_key_or_above():
+    assert json_problems({"thrust": {"GTF1": 3.0}}) != []
+    assert json_problems({"bus_excursion": [1.0, 2.0]}) != []
+    assert json_problems({"Fn_N": {"GTF1": 3.0}, "bus_excursion_pct": [1.0, 2.0], "count_points_over": 3}) == []
 
 
 def test_declared_columns_keep_the_scheme():

@@ -144,7 +144,7 @@ def test_detailed_electrical_model_agrees_with_the_power_flow_on_the_takeoff(pap
         assert el[q]["max_transient_diff_pct"] < 3.0, (q, el[q])
         assert abs(el[q]["steady_diff_pct"]) < 1.0, (q, el[q])
     # the detailed model's own DC link stays regulated through the lever slam
-    lo, hi = el["DC_link_V_range"]
+    lo, hi = el["DC_link_range_V"]
     assert 950.0 < lo and hi < 1050.0
     # the detailed tail-fan shaft runs on the fan's map at its own speed: the map (the tail fan's steady
     # solve) and the power flow's shaft balance agree once the shaft is steady, and the detailed drive

@@ -120,6 +120,9 @@ class Interrupted(BaseException):
 
 
 def _interrupt(signum, frame) -> None:
+    # once is enough: a second Ctrl-C must not cut short the cleanup the first one started
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
     raise Interrupted(signum)
 
 
@@ -132,7 +135,8 @@ def main() -> None:
         app()
     except Interrupted as stop:
         name = signal.Signals(stop.signum).name
-        print(f"error: stopped by {name}; nothing was written (no partial output is left)", file=sys.stderr)
+        print(f"error: stopped by {name}; nothing half-written is left (an unfinished output folder was removed)",
+              file=sys.stderr)
         sys.exit(128 + stop.signum)
 
 
@@ -161,7 +165,10 @@ def design(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) ->
     """Design the STARC-ABL GTF at top of climb and print its design point."""
     from turboelectric.api import design_point
 
-    _emit(design_point(), as_json)
+    with StageLog("turboelectric design") as log:
+        log("designing the GTF and solving its design point")
+        record = design_point()
+    _emit(record, as_json)
 
 
 def _steady_ranges(nfc_pct, wf_kg_s, lp_extraction_w, vbv, vafn) -> None:
@@ -225,8 +232,19 @@ def steady(
         if owner is not system and given:
             _fail(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} only to --system {owner.value}, "
                   f"not to --system {system.value}")
-    if tailfan_power_w is not None and tailfan_power_w < 0:
-        _fail(f"--tailfan-power-w {tailfan_power_w:g} W must be >= 0")
+    from turboelectric.electrical.network import MOTOR_RATED_W
+
+    if tailfan_power_w is not None and not 0.0 <= tailfan_power_w <= 2 * MOTOR_RATED_W:
+        _fail(f"--tailfan-power-w {tailfan_power_w:g} W is outside 0..{2 * MOTOR_RATED_W:g} W (two motors at their "
+              "rating)" if tailfan_power_w > 0 else f"--tailfan-power-w {tailfan_power_w:g} W must be >= 0")
+    if tailfan_power_w is not None and tailfan_nc_pct is not None:
+        _fail("give at most one of --tailfan-power-w and --tailfan-nc-pct")
+    if tailfan_nc_pct is not None and not 30.0 <= tailfan_nc_pct <= 110.0:
+        _fail(f"--tailfan-nc-pct {tailfan_nc_pct:g} % is outside 30..110 %")
+    if string_open is not None and string_open not in (1, 2):
+        _fail(f"--string-open {string_open}: the strings are 1 and 2")
+    if not -40.0 <= dt_isa <= 40.0:
+        _fail(f"--dt-isa {dt_isa:g} K is outside -40..40 K")
     _steady_ranges(nfc_pct, wf_kg_s, lp_extraction_w, vbv, vafn)
     with StageLog("turboelectric steady") as log:
         log(f"solving {system.value} at {alt_ft:,.0f} ft, Mach {mach:g}")
@@ -318,6 +336,8 @@ def _run_study(name: str, study, *args, **kwargs) -> dict:
             summary = study(*args, progress=log, **kwargs)
         except USER_ERRORS as err:
             _fail(str(err))
+        except OSError as err:  # the file system refused what the run writes
+            _fail(f"{err.strerror or err}: {err.filename}" if err.filename else str(err))
     summary["notes"] = list(dict.fromkeys([*summary.get("notes", []), *notes.lines()]))
     for line in summary["notes"]:
         typer.echo(f"note: {line}", err=True)

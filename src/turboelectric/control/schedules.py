@@ -93,6 +93,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.electrical.network import MOTOR_RATED_W, TAIL_FAN_RATED_W, StringParams, solve_string
+from turboelectric.notes import ModelNote
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.newton import failed_points
 from turboelectric.solvers.steady import SteadyResult
@@ -406,14 +407,14 @@ def solve_schedule_points(design_gtf: GTFDesign, design_tailfan: TailFanDesign,
             f"LPC stall margin stays below its floor {SM_LPC_floor_pct:g} % at {int(SM_unmet.sum())} envelope "
             f"points even with the VBV at its maximum {VBV_MAX:g}, lowest at alt {pts['alt_m'][i]:.0f} m, Mach "
             f"{pts['mach'][i]:.2f}, Nfc {pts['nfc_pct'][i]:.0f} % (SM_LPC {SM_at_max[i]:.1f} %): their VBV is "
-            f"left at {VBV_MAX:g} (ScheduleSteady.SM_LPC_unmet marks them)", stacklevel=2)
+            f"left at {VBV_MAX:g} (ScheduleSteady.SM_LPC_unmet marks them)", ModelNote, stacklevel=2)
     if unmet.any():
         i = int(np.flatnonzero(unmet)[0])
         warnings.warn(
             f"T4 stays above its ceiling {T4_max_K:.1f} K at {int(unmet.sum())} envelope points even "
             f"without extraction, first at alt {pts['alt_m'][i]:.0f} m, Mach {pts['mach'][i]:.2f}, Nfc "
             f"{pts['nfc_pct'][i]:.0f} % (T4 {T_zero[i]:.1f} K): their extraction is left as demanded "
-            f"(ScheduleSteady.T4_unmet marks them)", stacklevel=2)
+            f"(ScheduleSteady.T4_unmet marks them)", ModelNote, stacklevel=2)
 
     P_tail = jnp.minimum(2.0 * motor_power_for_extraction(string, env.outputs.P_LP_ext), TAIL_FAN_RATED_W)
     tf_VAFN = scheduled_tailfan_VAFN(mach)

@@ -21,8 +21,9 @@ design, everything else in SI.
 
 from __future__ import annotations
 
-UNITS = ("pct", "rpm", "K", "Pa", "N", "kg_s", "kg", "kg_per_N_s", "W", "kW", "V", "A", "s", "min", "deg", "m",
-         "ft", "nmi", "Nm", "hp", "J", "kWh", "MB", "MiB", "Hz", "rad_s")
+# no "min": in a name it reads as "minimum" (SM_LPC_min_pct), so minutes are written in s
+UNITS = ("pct", "rpm", "K", "Pa", "N", "kg_s", "kg", "kg_per_N_s", "W", "kW", "V", "A", "s", "deg", "m",
+         "ft", "nmi", "Nm", "hp", "J", "kWh", "MB", "MiB", "bytes", "Hz", "rad_s")
 DIMENSIONLESS = ("mach", "BPR", "OPR", "VBV", "VAFN", "recovery", "PR_fan", "PR_LPC", "PR_HPC", "PR_HPT", "PR_LPT",
                  "Rline_fan", "Rline_LPC", "Rline_HPC", "LP_extraction_fraction_of_LPT", "residual_norm",
                  "iterations", "count", "points", "samples", "index", "connected", "string", "fraction", "cases",
@@ -39,7 +40,8 @@ def _has_unit(name: str) -> bool:
 
 
 def _is_dimensionless(name: str) -> bool:
-    return any(name == d or name.endswith("_" + d) or name.startswith(d + "_") for d in DIMENSIONLESS)
+    # count_rise_over_3s: a count of something that has a unit
+    return name.startswith("count_") or any(name == d or name.endswith("_" + d) for d in DIMENSIONLESS)
 
 
 def misplaced_subject(name: str) -> str | None:
@@ -55,13 +57,15 @@ def misplaced_subject(name: str) -> str | None:
     if "tail_fan" in name:
         return "the tail fan is written tailfan"
     # station numbers belong to T4, T41, Ps3: a digit glued to those is a station, not a machine
-    for q in ("SM_LPC", "SM_HPC", "SM_fan", "N_L", "N_H", "EGT", "T4", "Ps3", "Fn", "Nfc"):
+    for q in ("SM_LPC", "SM_HPC", "SM_fan", "N_L", "N_H", "EGT", "T4", "Ps3", "Fn", "Nfc", "Nc", "Wf", "TSFC"):
         for digit in "12":
             glued = f"{q}{digit}" in name and q not in ("T4", "Ps3")
             if glued or f"{q}_{digit}_" in name:
                 return f"a machine number is glued to the quantity {q}; write GTF{digit}_{q}"
-    if "nfc" in tokens:
+    if any(t.lower().startswith("nfc") and not t.startswith("Nfc") for t in tokens):
         return "the corrected fan speed is written Nfc"
+    if any(t in CASES for t in tokens[first + 1:]) and tokens[first] in SUBJECTS:
+        return "the case comes first, before the machine"
     return None
 
 
@@ -74,7 +78,7 @@ def name_problem(name: str, *, unit_above: bool = False) -> str | None:
     tokens = name.split("_")
     while len(tokens) > 1 and tokens[0] in SUBJECTS + CASES:
         tokens = tokens[1:]  # GTF1_regulator is a text column of GTF1
-    if unit_above or _has_unit(name) or _is_dimensionless(name) or "_".join(tokens) in TEXT or name in SUBJECTS + CASES:
+    if unit_above or _has_unit(name) or _is_dimensionless(name) or "_".join(tokens) in TEXT:
         return None
     return f"{name}: no unit; end it with one of {', '.join(UNITS)} (or add it to DIMENSIONLESS if it has none)"
 
@@ -92,7 +96,11 @@ def json_problems(record, path: str = "", unit_above: bool = False) -> list[str]
                 problems.append(f"{here}: {why}")
                 continue
             carries = unit_above or _has_unit(key) or _is_dimensionless(key) or key in TEXT
-            if isinstance(value, (dict, list)):
+            numbers = isinstance(value, list) and any(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                      for v in value)
+            if numbers and not carries:
+                problems.append(f"{here}: {name_problem(key)}")
+            elif isinstance(value, (dict, list)):
                 problems += json_problems(value, here, carries)
             elif isinstance(value, (int, float)) and not isinstance(value, bool):
                 why = name_problem(key, unit_above=unit_above)

@@ -6,7 +6,7 @@ stderr with the time elapsed since the run started. A study reports stages by ca
 object with a description; repeated descriptions print once.
 
 A known limitation of the model met during a run (a schedule that cannot hold its floor
-somewhere in the envelope, say) is raised in the lower layers as a Python warning;
+somewhere in the envelope, say) is raised in the lower layers as a `ModelNote` warning;
 `collect_notes` turns those into plain lines, so a run prints no source path and its
 summary and report can carry them as data.
 """
@@ -18,6 +18,8 @@ import sys
 import threading
 import time
 import warnings
+
+from turboelectric.notes import ModelNote
 
 
 class StageLog:
@@ -105,33 +107,42 @@ class StageLog:
 
 
 class Notes:
-    """The messages of the warnings caught so far, one line each, repeats dropped, in order
-    (a live view: iterate it at any point of the run)."""
+    """The model's notes caught so far, one line each, repeats dropped, in order (a live
+    view: read it at any point of the run)."""
 
-    def __init__(self, caught: list):
-        self._caught = caught
+    def __init__(self):
+        self._lines: list[str] = []
+
+    def add(self, message) -> None:
+        text = " ".join(str(message).split())
+        if text not in self._lines:
+            self._lines.append(text)
 
     def lines(self) -> list[str]:
-        out: list[str] = []
-        for w in self._caught:
-            if not issubclass(w.category, UserWarning):
-                continue  # a library's notice to its callers (deprecations), not a finding about the model
-            text = " ".join(str(w.message).split())
-            if text not in out:
-                out.append(text)
-        return out
+        return list(self._lines)
 
     def __iter__(self):
         return iter(self.lines())
 
     def __bool__(self) -> bool:
-        return bool(self.lines())
+        return bool(self._lines)
 
 
 @contextlib.contextmanager
 def collect_notes():
-    """Catch the warnings raised inside; yields their `Notes` instead of printing them
-    with their source path."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        yield Notes(caught)
+    """Catch the model's notes (turboelectric.notes.ModelNote warnings) raised inside;
+    yields their `Notes` instead of printing them with their source path. Every other
+    warning is shown as it would have been."""
+    notes = Notes()
+    with warnings.catch_warnings():
+        shown = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, ModelNote):
+                notes.add(message)
+            else:
+                shown(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        warnings.simplefilter("always", ModelNote)
+        yield notes

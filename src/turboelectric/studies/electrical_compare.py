@@ -206,7 +206,7 @@ def compare(system, ctrl, result, dsys: DetailedSystem | None = None, *, profile
     summary["detailed_wall_with_compile_s"] = wall
     summary["simulated_s"] = float(t[-1] - t[0] + DT)
     summary["integrator_step_s"] = DT_S
-    summary["DC_link_V_range"] = [float(np.min(rec["V_r"])), float(np.max(rec["V_r"]))]
+    summary["DC_link_range_V"] = [float(np.min(rec["V_r"])), float(np.max(rec["V_r"]))]
     return {"t": t, "flow": flow, "detailed": detail, "diff": diff, "summary": summary}
 
 

@@ -239,8 +239,8 @@ def nonlinear_comparison(system, ctrl: ControllerDesign, resp: EnvelopeResponse,
         g = np.asarray(res.records["gtf"])[:, 0]
         nfc_nl = g[:, col["Nfc_pct"]]
         rt = rise_time(t[after] - step_time_s, nfc_nl[after], nfc_nl[0], float(resp.nfc_cmd_pct[i]))
-        rows.append({"alt_m": float(resp.alt_m[i]), "mach": float(resp.mach[i]), "nfc0_pct": float(resp.nfc0_pct[i]),
-                     "pla0_deg": float(resp.pla0_deg[i]), "pla1_deg": float(resp.pla1_deg[i]),
+        rows.append({"alt_m": float(resp.alt_m[i]), "mach": float(resp.mach[i]), "Nfc_start_pct": float(resp.nfc0_pct[i]),
+                     "PLA_start_deg": float(resp.pla0_deg[i]), "PLA_end_deg": float(resp.pla1_deg[i]),
                      "rise_time_pwlm_s": float(resp.rise_time_s[i]), "rise_time_nonlinear_s": rt,
                      "SM_HPC_min_pwlm_pct": float(resp.SM_HPC_min_pct[i]),
                      "SM_HPC_min_nonlinear_pct": float(g[after, col["SM_HPC"]].min())})

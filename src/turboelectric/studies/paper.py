@@ -326,8 +326,9 @@ def findings_rows(summary: dict) -> list[dict]:
         d = c["deteriorated"]
         add("mission (Fig. 16)", "deteriorated: peak EGT / limit [K] (phase)",
             f"{d['EGT_max_K']:.0f} / {d['EGT_limit_K']:.0f} ({d['EGT_max_phase']})",
-            "nearly reached in the takeoff acceleration", "peak within 3 % of the limit, in the takeoff phase",
-            abs(d["EGT_max_K"] / d["EGT_limit_K"] - 1.0) <= 0.03 and d["EGT_max_phase"] == "takeoff")
+            "nearly reached in the takeoff acceleration",
+            "peak within 3 % below the limit (the regulators' 0.5 % overshoot allowed), in the takeoff phase",
+            0.97 <= d["EGT_max_K"] / d["EGT_limit_K"] <= 1.005 and d["EGT_max_phase"] == "takeoff")
     return rows
 
 

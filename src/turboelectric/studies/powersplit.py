@@ -279,14 +279,14 @@ def _figures(folder, results):
         x = [r["tailfan_PLA_deg"] - e["baseline"]["tailfan_PLA_deg"] for r in e["rows"]]
         fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.4), sharex=True)
         for ax, (k, label) in zip(axes.flat, (("GTF_SM_HPC_pct", "HPC SM [%]"), ("GTF_SM_LPC_pct", "LPC SM [%]"),
-                                              ("GTF_T4_K", "T40 [K]"), ("tailfan_thrust_fraction", "tail-fan thrust share [-]")),
+                                              ("GTF_T4_K", "T4 [K]"), ("tailfan_thrust_fraction", "tail-fan thrust share [-]")),
                                   strict=True):
             ax.plot(x, [r[k] for r in e["rows"]], marker=".")
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
         for ax in axes[1]:
             ax.set_xlabel("tail-fan PLA − baseline [deg]")
-        fig.suptitle(f"nominal, {key}: margins, T40 and thrust share along the sweep (Fig. 14b)")
+        fig.suptitle(f"nominal, {key}: margins, T4 and thrust share along the sweep (Fig. 14b)")
         fig.tight_layout()
         save(fig, folder / "powersplit_margins.png")
         names.append("powersplit_margins.png")

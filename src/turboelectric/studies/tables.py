@@ -62,8 +62,17 @@ def read_table(path, what: str = "table") -> Table:
                 if ln.strip() and not ln.lstrip().startswith("#")]
     if not numbered:
         raise TableError(f"{what} {path}: no header and no rows")
-    parsed = list(csv.reader([ln for _, ln in numbered], skipinitialspace=True))
+    parsed = []
+    for line, text in numbered:
+        # line by line: an unbalanced quote must not swallow the lines after it
+        try:
+            parsed.append(next(csv.reader([text], skipinitialspace=True, strict=True)))
+        except csv.Error as err:
+            raise TableError(f"{what} {path}, line {line}: {err} in {text.strip()!r}") from None
     columns = tuple(h.strip() for h in parsed[0])
+    if "" in columns:
+        raise TableError(f"{what} {path}, line {numbered[0][0]}: column {columns.index('') + 1} of the header has no "
+                         "name (a trailing comma?)")
     dupes = sorted({c for c in columns if columns.count(c) > 1})
     if dupes:
         raise TableError(f"{what} {path}, line {numbered[0][0]}: column {', '.join(dupes)} appears twice")

@@ -147,7 +147,7 @@ def findings(system, ctrl, rated, egt_raise, *, say=lambda s: None):
     egt_max = float(np.asarray(designed_egt_limit(ctrl, egt_raise).gtf_limits.EGT_max)[1])
     summary = {
         "EGT_designed_limit": {
-            "EGT_limit_K": egt_max, "egt_raise_undone": egt_raise,
+            "EGT_limit_K": egt_max, "egt_raise_undone_fraction": egt_raise,
             "EGT_regulator_in_control": {g: any(sp["regulator"] == "EGT_max" for sp in se["limits_active"][g])
                                          for g in ("GTF1", "GTF2")},
             "t95_s": se["t95_s"], "EGT_max_K": se["EGT_max_K"], "limits_active": se["limits_active"]},
