@@ -175,24 +175,15 @@ def test_generator_trip_at_cruise_leaves_the_fan_over_half_its_power(system, ctr
     assert short["fan_power_kept_pct"] >= 50.0 and short["healthy_bus_excursion_pct"][0] >= -10.0
 
 
-def _csv_header(path):
-    import csv
-
-    with path.open(newline="", encoding="utf-8-sig") as f:
-        for row in csv.reader(f):
-            if row and not row[0].lstrip().startswith("#"):
-                return [c.strip() for c in row]
-    return []
-
-
 def test_every_column_and_key_of_the_main_report_keeps_the_naming_scheme(paper_report):
     """Issue 17 item 9 over every study's CSV and JSON (report.names)."""
     from turboelectric.report.names import json_problems, name_problem
+    from turboelectric.studies.tables import read_table
 
     folder, _ = paper_report
     problems = []
     for path in sorted(folder.rglob("*.csv")):
-        problems += [f"{path.relative_to(folder)}: {p}" for c in _csv_header(path) if (p := name_problem(c))]
+        problems += [f"{path.relative_to(folder)}: {p}" for c in read_table(path).columns if (p := name_problem(c))]
     for path in sorted(folder.rglob("*.json")):
         problems += [f"{path.relative_to(folder)}: {p}" for p in json_problems(json.loads(path.read_text()))]
     assert problems == []

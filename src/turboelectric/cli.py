@@ -489,9 +489,7 @@ def fault(kind: FaultKind = typer.Option(..., "--kind", help="The event on strin
           force: bool = typer.Option(False, "--force", help=FORCE_HELP),
           as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """An electrical fault at cruise demand on the detailed model: bus excursion, torque dip, recovery."""
-    from turboelectric.studies.electrical_faults import run_fault_study
-
-    from turboelectric.studies.electrical_faults import AT_S_MAX, AT_S_MIN
+    from turboelectric.studies.electrical_faults import AT_S_MAX, AT_S_MIN, run_fault_study
 
     _finite(at=at)
     if not AT_S_MIN <= at <= AT_S_MAX:

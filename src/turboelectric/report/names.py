@@ -21,6 +21,8 @@ design, everything else in SI.
 
 from __future__ import annotations
 
+from turboelectric.units import RPM
+
 # no "min": in a name it reads as "minimum" (SM_LPC_min_pct), so minutes are written in s
 UNITS = ("pct", "rpm", "K", "Pa", "N", "kg_s", "kg", "kg_per_N_s", "W", "kW", "V", "A", "s", "deg", "m",
          "ft", "nmi", "Nm", "hp", "J", "kWh", "MB", "MiB", "bytes", "Hz", "rad_s")
@@ -112,7 +114,7 @@ def json_problems(record, path: str = "", unit_above: bool = False) -> list[str]
     return problems
 
 
-_RPM = 60.0 / (2.0 * 3.141592653589793)
+_RPM = 1.0 / RPM  # rad/s → rpm
 # the closed loop's recorded signals (control.closed_loop.RECORDED, TAILFAN_RECORDED, in
 # the model's SI) as written: (name with its unit, factor from the model's unit)
 GTF_SIGNALS = {"Nfc_pct": ("Nfc_pct", 1.0), "N_L": ("N_L_rpm", _RPM), "N_H": ("N_H_rpm", _RPM),

@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.electrical.detailed import DetailedInputs, settle, simulate
+from turboelectric.units import RPM
 
 KINDS = ("generator-trip", "string-open", "dc-short-limited")
 SAMPLE_S = 1e-3
@@ -202,7 +203,7 @@ def run_fault_study(out: Path, kind: str, at_s: float = 0.5, *, system=None, ctr
             w = csv.writer(f)
             w.writerow(CSV_COLUMNS)
             cols = ([r["t"]] + [rec[k][:, i] for k, _ in _PER_STRING for i in range(2)]
-                    + [rec["omega"] * 60.0 / (2.0 * np.pi), rec["P_fan"]])
+                    + [rec["omega"] / RPM, rec["P_fan"]])
             w.writerows(np.column_stack(cols).tolist())
         rows = [{"quantity": k, "value": v} for k, v in r["summary"].items() if not isinstance(v, (list, dict))]
         write_report(tmp, f"Electrical fault: {kind} (detailed model, cruise demand)",

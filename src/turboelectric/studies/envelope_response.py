@@ -294,7 +294,6 @@ def _figures(folder, resp: EnvelopeResponse, tailfan_rise_s):
 def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=None, force: bool = False) -> dict:
     """The study into `out` (atomically): figures, per-point CSV, summary.json, index.html."""
     import csv  # noqa: PLC0415
-    from pathlib import Path  # noqa: PLC0415
 
     from turboelectric.api import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415

@@ -297,7 +297,6 @@ def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS,
                    force: bool = False) -> dict:
     """The study into `out` (atomically): figures, the sweeps as CSV, summary.json, index.html."""
     import csv  # noqa: PLC0415
-    from pathlib import Path  # noqa: PLC0415
 
     from turboelectric.api import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
