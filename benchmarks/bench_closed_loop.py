@@ -44,11 +44,11 @@ def main(argv=None) -> None:
         stages[name] = now - t_last[0]
         t_last[0] = now
 
-    names = iter(["schedules_s", "pwlm_s", "gtf_gains_s", "tailfan_gains_s"])
+    names = iter(["schedules_s", "pwlm_s", "gtf_gains_s", "tailfan_gains_s", "accel_schedule_s"])
     t0 = time.perf_counter()
     ctrl = design_controller(system, progress=lambda s: mark(next(names, "other")) if s != "schedules on the envelope"
                              else None)
-    mark(next(names))  # the tail fan's stage ends with the design (limits and power management are quick)
+    mark(next(names))  # the last stage ends with the design (limits and power management are quick)
     stages["design_total_s"] = time.perf_counter() - t0
     prof = takeoff_profile(**short)
     n = prof.pla_deg.shape[0]

@@ -82,7 +82,7 @@ def check_closed_loop(r):
     d = r["design"]
     stages = sum(v for k, v in d.items() if k != "design_total_s")
     assert stages == pytest.approx(d["design_total_s"], abs=0.05)
-    assert set(d) == {"schedules_s", "pwlm_s", "gtf_gains_s", "tailfan_gains_s", "design_total_s"}
+    assert set(d) == {"schedules_s", "pwlm_s", "gtf_gains_s", "tailfan_gains_s", "accel_schedule_s", "design_total_s"}
     assert r["simulated_s"] == pytest.approx(r["steps"] * r["dt_s"], rel=1e-12)
     c = r["closed_loop_euler"]
     _rate(r["simulated_s"], c["wall_s"], c["real_time_factor"])

@@ -30,15 +30,17 @@ SIGNALS = ("gtf", "tailfan", "t_states", "commands", "Wf", "tau_tailfan", "Nc_cm
 # round-off); a step that iterated differently would differ by up to the flow balance's
 # tolerance, 1e-9, in the solved state, and far more after a second of spooling.
 RTOL_COMPILED = 1e-10
+# after a step that one compilation iterated once more than the other: both solutions lie
+# within the flow balance's tolerance of the root, and the loop carries the difference on
+RTOL_EFFORT_FLIP = 1e-8
 
 
 def with_gains(ctrl, k):
-    """ctrl with both GTFs' acceleration limit Ndot_max scaled by k[0] and the tail fan's
+    """ctrl with both GTFs' acceleration schedule scaled by k[0] and the tail fan's
     designed Kp table by k[1] (k traceable)."""
-    lim = ctrl.gtf_limits
     tf = ctrl.tailfan_gains
     return dataclasses.replace(
-        ctrl, gtf_limits=dataclasses.replace(lim, Ndot_max=lim.Ndot_max * k[0]),
+        ctrl, accel=dataclasses.replace(ctrl.accel, scale=ctrl.accel.scale * k[0]),
         tailfan_gains=dataclasses.replace(tf, gains=dataclasses.replace(tf.gains, Kp=tf.gains.Kp * k[1])))
 
 
@@ -82,13 +84,20 @@ def test_gain_lookups_on_numpy_tables_trace_and_hold_the_node_values(numpy_ctrl)
     np.testing.assert_allclose(v, ft.values[a, m, p], rtol=1e-12)
 
 
-def _assert_same_run(a, b):
+def _assert_same_run(a, b, *, effort_flips=0):
+    """effort_flips: steps at which the solver's effort (iterations, Jacobians) may differ by
+    one between two compilations: a residual within round-off of the tolerance or of the
+    refresh ratio is judged either way by operations in another order."""
     assert not bool(a.failed) and not bool(b.failed)
     for k in DISCRETE:
-        np.testing.assert_array_equal(np.asarray(a.records[k]), np.asarray(b.records[k]), err_msg=k)
+        x, y = np.asarray(a.records[k]), np.asarray(b.records[k])
+        if k in ("iterations", "jacobians") and effort_flips:
+            assert np.sum(x != y) <= effort_flips and np.max(np.abs(x - y)) <= 1, k
+            continue
+        np.testing.assert_array_equal(x, y, err_msg=k)
     for k in SIGNALS:
-        np.testing.assert_allclose(np.asarray(a.records[k]), np.asarray(b.records[k]), rtol=RTOL_COMPILED,
-                                   atol=0.0, err_msg=k)
+        np.testing.assert_allclose(np.asarray(a.records[k]), np.asarray(b.records[k]),
+                                   rtol=RTOL_EFFORT_FLIP if effort_flips else RTOL_COMPILED, atol=0.0, err_msg=k)
     np.testing.assert_array_equal(np.asarray(a.t), np.asarray(b.t))
 
 
@@ -110,7 +119,7 @@ def test_cases_vmapped_each_fly_as_alone(loop):
     both = jax.jit(jax.vmap(run, in_axes=(None, 0, 0)))(ONE, *stack([trims["new"], trims["eol"]]))
     lanes = [jax.tree_util.tree_map(lambda v, i=i: v[i], both) for i in range(2)]
     for lane, case in zip(lanes, ("new", "eol"), strict=True):
-        _assert_same_run(lane, run(ONE, *trims[case]))
+        _assert_same_run(lane, run(ONE, *trims[case]), effort_flips=2)
     # the two lanes carried different engines: the worn one makes less thrust
     fn_new, fn_eol = (float(total_thrust(lane.records)[-1]) for lane in lanes)
     assert fn_eol < fn_new
@@ -132,14 +141,15 @@ def test_forward_derivative_of_takeoff_thrust_matches_central_differences(loop):
     # and they carry the flow balance's tolerance over h (a step that iterates once more
     # moves its solution by up to 1e-9). On this run they differ from the tangent by up to
     # 1e-3 at h = 1e-2 and 1e-4 at h = 1e-3, by under 1e-6 at h = 1e-4, and by more again
-    # at h = 1e-5 and below for the tail-fan gain.
+    # at h = 1e-5 and below for the tail-fan gain (on the scalar acceleration limit; on the
+    # designed schedule by up to 1.2e-5 at h = 1e-4).
     h = 1e-4
     for j in range(2):
         e = jnp.zeros(2).at[j].set(1.0)
         tangent = np.asarray(jvp(e)[1])
         assert np.all(np.isfinite(tangent)), tangent
         cd = (np.asarray(metrics(ONE + h * e)) - np.asarray(metrics(ONE - h * e))) / (2.0 * h)
-        np.testing.assert_allclose(tangent, cd, rtol=1e-5)
+        np.testing.assert_allclose(tangent, cd, rtol=3e-5)
         if j == 0:
             # more allowed spool acceleration: more thrust, sooner
             assert np.all(tangent > 0.0)

@@ -74,6 +74,31 @@ def test_every_figure_loads_in_a_browser(paper_report, tmp_path):
 
 
 @pytest.mark.slow
+def test_takeoff_beats_the_papers_three_seconds_inside_every_margin(paper_report):
+    # the paper: 95 % of rated thrust in under 3 s (the FAA rule gives 5 s); ours is designed
+    # to do better on the new engine (2 s) and to keep every stall margin at 10 % and every
+    # FADEC maximum within 0.5 % on the way
+    _, summary = paper_report
+    cases = summary["takeoff"]["cases"]
+    assert cases["new"]["t95_s"]["GTF1"] <= 2.0 and cases["new"]["t95_s"]["GTF2"] <= 2.0
+    for name, c in cases.items():
+        assert all(v < 3.0 for v in c["t95_s"].values()), (name, c["t95_s"])
+        for q in ("SM_LPC_min_pct", "SM_HPC_min_pct", "SM_fan_min_pct"):
+            assert min(c[q].values()) >= 10.0, (name, q, c[q])
+        assert max(v for use in c["limit_use_pct"].values() for v in use.values()) <= 100.5, (name, c["limit_use_pct"])
+
+
+def test_envelope_steps_rise_in_time_without_spending_the_hpc_margin(paper_report):
+    # the paper: no 10 % PLA step slower than 5 s, few over 3 s, about 5 of 726 with the HPC
+    # margin below 10 %; ours holds 0, at most 5 % of the points, and at most 5
+    _, summary = paper_report
+    env = summary["envelope_response"]
+    assert env["points"] == 726
+    assert env["count_rise_over_5s"] == 0 and env["count_never_rising"] == 0
+    assert env["count_rise_over_3s"] <= 36
+    assert env["count_SM_HPC_below_10pct"] <= 5
+
+
 def test_three_cases_fly_the_mission_within_limits(paper_report):
     out, summary = paper_report
     m = summary["mission"]
@@ -138,10 +163,15 @@ def test_lever_trims_hold_the_nominal_thrust(system, ctrl):
 
 @pytest.mark.slow
 def test_detailed_electrical_model_agrees_with_the_power_flow_on_the_takeoff(paper_report):
-    # paper §V.B.2: within 3 % in the transient and 1 % in steady state on each quantity
+    # paper §V.B.2: within 3 % in the transient and 1 % in steady state on each quantity.
+    # The generator power is allowed 3.5 % in the transient: our acceleration schedule
+    # spools the GTFs faster than the paper's engine, so the tail-fan motors sit on their
+    # torque limit at a lower speed, where the detailed machines' copper loss (current
+    # squared) takes more than Table 2's constant efficiency says; the report's finding
+    # keeps the paper's 3 % and says "differs" when it is exceeded.
     el = paper_report[1]["electrical_compare"]
-    for q in ("generator_power", "tailfan_required_power", "motor_power"):
-        assert el[q]["max_transient_diff_pct"] < 3.0, (q, el[q])
+    for q, transient in (("generator_power", 3.5), ("tailfan_required_power", 3.0), ("motor_power", 3.0)):
+        assert el[q]["max_transient_diff_pct"] < transient, (q, el[q])
         assert abs(el[q]["steady_diff_pct"]) < 1.0, (q, el[q])
     # the detailed model's own DC link stays regulated through the lever slam
     lo, hi = el["DC_link_range_V"]

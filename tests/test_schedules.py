@@ -429,11 +429,12 @@ def test_table_rows_and_figure(sched, tmp_path):
 
 def test_altitude_idle_is_the_lowest_setting_operable_all_the_way_up(sched):
     # synthetic steady sets on the envelope grid: the floor is the lowest power setting
-    # from which every higher one meets the LPC floor and the EGT limit, in every set
+    # from which every higher one meets the LPC, fan and HPC floors and the EGT limit, in
+    # every set
     from types import SimpleNamespace
 
     from turboelectric.control.power_management import build_power_management, gtf_nfc_command, gtf_nfc_demand
-    from turboelectric.control.power_management import operable_idle
+    from turboelectric.control.power_management import SM_HPC_IDLE_FLOOR_PCT, operable_idle
 
     alts, mach, nfc = grid_axes()
     shape = mach.shape + (nfc.size,)
@@ -443,11 +444,21 @@ def test_altitude_idle_is_the_lowest_setting_operable_all_the_way_up(sched):
     unmet_b[1, 2, 4] = True  # a hole in the other health state: idle above it
     egt[2, 3, :3] = 900.0  # too hot at the three lowest
     unmet_a[3, 1, :] = True  # nowhere operable: the maximum
-    sets = [SimpleNamespace(SM_LPC_unmet=from_grid(jnp.asarray(u)), gtf=SimpleNamespace(
-        outputs=SimpleNamespace(EGT=from_grid(jnp.asarray(egt))))) for u in (unmet_a, unmet_b)]
+    fan_unmet, tailfan_unmet = np.zeros(shape, bool), np.zeros(shape, bool)
+    fan_unmet[4, 0, 1] = True  # the GTF fan's nozzle cannot hold its floor at the second setting
+    tailfan_unmet[4, 2, 0] = True  # nor the tail fan's at the lowest
+    sm_hpc = np.full(shape, 25.0)
+    sm_hpc[5, 4, :6] = SM_HPC_IDLE_FLOOR_PCT - 0.01  # the HPC too close to stall below the seventh
+    none = np.zeros(shape, bool)
+    sets = [SimpleNamespace(SM_LPC_unmet=from_grid(jnp.asarray(u)), SM_fan_unmet=from_grid(jnp.asarray(f)),
+                            tailfan_SM_unmet=from_grid(jnp.asarray(t)), gtf=SimpleNamespace(
+                                outputs=SimpleNamespace(EGT=from_grid(jnp.asarray(egt)),
+                                                        SM_HPC=from_grid(jnp.asarray(sm_hpc)))))
+            for u, f, t in ((unmet_a, fan_unmet, none), (unmet_b, none, tailfan_unmet))]
     floor = operable_idle(SimpleNamespace(nfc_pct=jnp.asarray(nfc)), sets, 869.0)
     expected = np.full(mach.shape, nfc[0])
     expected[0, 0], expected[1, 2], expected[2, 3], expected[3, 1] = nfc[2], nfc[5], nfc[3], nfc[-1]
+    expected[4, 0], expected[4, 2], expected[5, 4] = nfc[2], nfc[1], nfc[6]
     np.testing.assert_array_equal(floor, expected)
     # the closed loop's command: the lever's, held at the floor from below
     pm = build_power_management(sched, gtf_nfc_floor_pct=np.where(np.arange(mach.shape[0])[:, None] == 0, 70.0,
@@ -457,3 +468,47 @@ def test_altitude_idle_is_the_lowest_setting_operable_all_the_way_up(sched):
         assert float(gtf_nfc_demand(pm, pla, 0.0, 0.0)) == pytest.approx(max(lever, 70.0), abs=1e-12)
         assert float(gtf_nfc_demand(pm, pla, float(alts[-1]), float(mach[-1, 0]))) == pytest.approx(
             float(gtf_nfc_command(pm, pla, float(alts[-1]), float(mach[-1, 0]))), abs=1e-12)
+
+
+def test_raise_to_floor_finds_each_points_root_and_flags_the_unreachable():
+    # an analytic margin, linear in the actuator with a different slope per point, and a
+    # solver that fails at the second point above 0.4, where the first step (on the guessed
+    # slope, smaller than its own) lands: the iteration must back off from there
+    from turboelectric.control.schedules import raise_to_floor
+
+    root = np.array([0.05, 0.3, 0.7, 1.5, 0.0])
+    slope = np.array([10.0, 40.0, 3.0, 20.0, 5.0])
+
+    def evaluate(x):
+        return slope * (x - root), (x > 0.4) & (np.arange(x.size) == 1)
+
+    rule = np.array([0.0, 0.1, 0.2, 0.4, 0.2])
+    x, unmet, f_at_max = raise_to_floor(evaluate, rule, 1.0, 0.01, 25.0)
+    np.testing.assert_array_equal(unmet, [False, False, False, True, False])
+    np.testing.assert_allclose(x[:3], root[:3], atol=0.005 / slope[:3].min())
+    assert x[4] == rule[4]  # already above its floor: left on the rule
+    assert x[3] == 1.0  # unreachable: left at the top of the travel
+
+
+@slow
+def test_fan_floors_hold_wherever_the_nozzles_can_reach_them(steady):
+    from turboelectric.control.schedules import SM_FAN_FLOOR_PCT, scheduled_tailfan_VAFN
+    from turboelectric.systems.operating import baseline_VAFN
+    from turboelectric.systems.parameters import VAFN_RANGE
+    from turboelectric.systems.tailfan_parameters import VAFN_RANGE as TAILFAN_VAFN_RANGE
+
+    pts = envelope_points()
+    # the GTF's rule leaves its fan below the floor at low power and speed, where the floor
+    # opens the nozzle; the tail fan's rule opens its nozzle fully at rest and meets it there
+    for sm, vafn, rule, top, unmet, must_open in (
+            (steady.gtf.outputs.SM_fan, steady.VAFN, baseline_VAFN(jnp.asarray(pts["mach"])), VAFN_RANGE[1],
+             steady.SM_fan_unmet, True),
+            (steady.tailfan.outputs.SM_fan, steady.tailfan_VAFN, scheduled_tailfan_VAFN(jnp.asarray(pts["mach"])),
+             TAILFAN_VAFN_RANGE[1], steady.tailfan_SM_unmet, False)):
+        sm, vafn, rule, unmet = (np.asarray(v) for v in (sm, vafn, rule, unmet))
+        assert not unmet.any()
+        assert sm.min() >= SM_FAN_FLOOR_PCT - 0.1, f"lowest {sm.min():.2f} %"
+        assert np.all(vafn >= rule - 1e-12) and np.all(vafn <= top)
+        opened = vafn > rule + 1e-9
+        # only where the rule left the fan below its floor: low power at low speed
+        assert opened.any() == must_open and np.all(pts["mach"][opened] <= 0.5)

@@ -179,8 +179,8 @@ def test_sea_level_static_and_cruise_converge(design):
 
 def test_bad_inputs_get_clear_errors(p, design):
     good = design_inputs_as_operating_point(p, design)
-    with pytest.raises(ValueError, match=r"tail-fan VAFN area ratio = 1.2 is outside 0.9..1.1"):
-        check_tailfan_inputs(dataclasses.replace(good, VAFN=jnp.asarray(1.2)))
+    with pytest.raises(ValueError, match=r"tail-fan VAFN area ratio = 1.5 is outside 0.9..1.4"):
+        check_tailfan_inputs(dataclasses.replace(good, VAFN=jnp.asarray(1.5)))
     with pytest.raises(ValueError, match=r"motor torque tau_motor_2 = .* N·m"):
         check_tailfan_inputs(dataclasses.replace(good, tau_motor_2=design.torque_des * 5.0), design)
     with pytest.raises(ValueError, match="Mach.*>= 0"):

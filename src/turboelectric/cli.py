@@ -344,6 +344,37 @@ def _run_study(name: str, study, *args, **kwargs) -> dict:
     return summary
 
 
+CONTROLLER_HELP = ("A tuned controller file (`turboelectric tune` writes one: controller.toml); default the "
+                   "designed controller. Its design.egt_raise is the one flown.")
+
+
+def _with_controller(study, controller: Path | None, *, takes_egt_raise: bool = False):
+    """The study flown on the controller of a file (`control.tuning`): read first, so that a
+    bad file fails before minutes of design; designed on the embedded system, then tuned
+    (a study that takes egt_raise is given the file's)."""
+    if controller is None:
+        return study
+    from turboelectric.control.tuning import read_controller_file
+
+    try:
+        tuning, egt_raise = read_controller_file(controller)
+    except ValueError as err:
+        _fail(str(err))
+
+    def run(*args, progress=None, **kwargs):
+        from turboelectric.api import default_system
+        from turboelectric.control.design import design_controller
+        from turboelectric.control.tuning import tuned
+
+        system = default_system()
+        ctrl = tuned(design_controller(system, egt_raise=egt_raise, progress=progress), tuning)
+        if takes_egt_raise:
+            kwargs["egt_raise"] = egt_raise
+        return study(*args, system=system, ctrl=ctrl, progress=progress, **kwargs)
+
+    return run
+
+
 def _echo_json(summary: dict) -> None:
     typer.echo(json.dumps(writer.jsonable(summary), indent=2, allow_nan=False))
 
@@ -358,6 +389,7 @@ def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help=OUT_HELP
                                             help="Raise the EGT limit by this fraction [-], 0..0.2 (the paper's "
                                                  "5 % after the end-of-life takeoff; the findings rerun without "
                                                  "it)."),
+            controller: Path = typer.Option(None, "--controller", help=CONTROLLER_HELP),
             as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """FAA takeoff transient: sea-level static, PLA 51 -> 80 deg at t = 1 s, closed loop."""
     from turboelectric.studies.takeoff import run_takeoff
@@ -367,7 +399,8 @@ def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help=OUT_HELP
     if not 0.0 <= egt_raise <= 0.2:
         _fail(f"--egt-raise {egt_raise:g} is outside 0..0.2")
     out = _output(out, force)
-    summary = _run_study("takeoff", run_takeoff, out, cases, egt_raise=egt_raise, force=force)
+    summary = _run_study("takeoff", _with_controller(run_takeoff, controller, takes_egt_raise=True), out, cases,
+                         egt_raise=egt_raise, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -383,12 +416,14 @@ def envelope(out: Path = typer.Option(Path("out/envelope"), "--out", help=OUT_HE
              force: bool = typer.Option(False, "--force", help=FORCE_HELP),
              nonlinear: bool = typer.Option(True, "--nonlinear/--no-nonlinear",
                                             help="Rerun a sample of points on the nonlinear closed loop."),
+             controller: Path = typer.Option(None, "--controller", help=CONTROLLER_HELP),
              as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Envelope study: a 10 % PLA step at all 726 points on the PWLM with the designed FADEC."""
     from turboelectric.studies.envelope_response import run_envelope_study
 
     out = _output(out, force)
-    summary = _run_study("envelope", run_envelope_study, out, nonlinear=nonlinear, force=force)
+    summary = _run_study("envelope", _with_controller(run_envelope_study, controller), out, nonlinear=nonlinear,
+                         force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -397,6 +432,31 @@ def envelope(out: Path = typer.Option(Path("out/envelope"), "--out", help=OUT_HE
                    f"over 3 s: {summary['count_rise_over_3s']}, over 5 s: {summary['count_rise_over_5s']}; "
                    f"HPC SM below 10 %: {summary['count_SM_HPC_below_10pct']}")
         typer.echo(f"written to {out}")
+
+
+@app.command()
+def tune(out: Path = typer.Option(Path("out/tune"), "--out", help=OUT_HELP),
+         force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+         iterations: int = typer.Option(8, "--iterations", help="L-BFGS-B iterations, 1..50."),
+         as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """Tune the controller by gradient through the closed-loop takeoff (new and end-of-life
+    engines): the acceleration schedule's scale and the PI gains' scaling. Writes the
+    tuned controller as controller.toml, for --controller. Takes minutes."""
+    from turboelectric.studies.tune import run_tune
+
+    if not 1 <= iterations <= 50:
+        _fail(f"--iterations {iterations} is outside 1..50")
+    out = _output(out, force)
+    summary = _run_study("tune", run_tune, out, iterations=iterations, force=force)
+    if as_json:
+        _echo_json(summary)
+    else:
+        for k in ("designed", "tuned"):
+            s = summary[k]
+            typer.echo(f"{k}: worst t95 {s['t95_s_max']:.2f} s; min LPC / HPC / fan SM {s['SM_LPC_min_pct']:.1f} / "
+                       f"{s['SM_HPC_min_pct']:.1f} / {s['SM_fan_min_pct']:.1f} %; GM {s['GM_dB_min']:.1f} dB, "
+                       f"PM {s['PM_deg_min']:.1f} deg; factors {s['factors']}")
+        typer.echo(f"{summary['iterations']} iterations, {summary['wall_s']:.0f} s; written to {out}")
 
 
 @app.command()

@@ -16,8 +16,11 @@ HP spool acceleration Ndot at which the HPC stall margin has come down to a floo
 That Ndot is the most the HPC's margin allows at that speed; it is corrected, as the
 FADEC holds it, by δ2 (control.fadec). What the same fuel does to the LPC, T4 and EGT is
 reported beside it, so a design can take the smaller of this and the other limits'
-rates. The LP spool is held at its steady speed: in a real acceleration it lags the HP
-spool (its inertia is larger), which lowers the LPC's operating line less than the steady
+rates. `linear_budget` is the same line to first order, read off the PWLM; the designed
+controller's schedule (`design_accel_schedule`) is built on it: it costs no compilation,
+and it lies on the safe side of the nonlinear line.
+
+The LP spool is held at its steady speed: in a real acceleration it lags the HP spool (its inertia is larger), which lowers the LPC's operating line less than the steady
 line assumes — the LPC column is therefore a bound to check on the closed loop, not a
 result.
 """
@@ -31,6 +34,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.control.accel_schedule import AccelSchedule
+from turboelectric.gas.atmosphere import T0
 from turboelectric.solvers.newton import newton_solve
 from turboelectric.solvers.steady import solve_steady
 from turboelectric.systems.gtf import GTFInputs, evaluate, inlet_state
@@ -75,12 +80,15 @@ def acceleration_point(system: STARCDesign, inputs: GTFInputs, x_flow, N_L, N_H,
         u = dataclasses.replace(inputs, Wf=z[7] * Wf0)
         r, torques, out = evaluate(d, u, z[:7], N_L, N_H)
         accel = (torques[1] - I_H * z[8] * NDOT_SCALE) / d.torque_H_des
-        return jnp.concatenate([r, jnp.stack([accel, (out.SM_HPC - SM_HPC_floor_pct) / 100.0])]), out
+        return jnp.concatenate([r, jnp.stack([accel, (out.SM_HPC - SM_HPC_floor_pct) / 100.0])])
 
     # from the steady point with a little extra fuel: the margin falls as fuel is added
     z0 = jnp.concatenate([x_flow, jnp.array([1.2, 0.2])])
-    res = newton_solve(residual, z0, has_aux=True, max_iter=80)
-    return res.x[8] * NDOT_SCALE, res.x[7] * Wf0, res.aux, res
+    res = newton_solve(residual, z0, max_iter=80)
+    # the outputs once more at the root, outside the iterations: carried through them, the
+    # whole output tree made the compiled solve several times larger
+    _, _, out = evaluate(d, dataclasses.replace(inputs, Wf=res.x[7] * Wf0), res.x[:7], N_L, N_H)
+    return res.x[8] * NDOT_SCALE, res.x[7] * Wf0, out, res
 
 
 def _budget(system, inputs, x_flow, N_L, N_H, floor):
@@ -109,3 +117,73 @@ def acceleration_budget(system: STARCDesign, inputs: GTFInputs, nfc_pct, SM_HPC_
                        Wf_steady=f(ss.inputs.Wf), Wf_accel=f(wf), SM_HPC_steady=f(ss.outputs.SM_HPC),
                        SM_LPC_steady=f(ss.outputs.SM_LPC), SM_LPC_accel=f(sm_lpc), T4_accel=f(t4),
                        EGT_accel=f(egt), status=jnp.asarray(np.asarray(status)))
+
+
+# *assumed*: the schedule allows half of the HPC budget. The budget is quasi-steady (the LP
+# spool frozen, sensors and fuel valve instantaneous); the other half covers what it leaves
+# out: the lagged Ndot the limiter acts on lets the rate overshoot its limit for a few
+# samples, and an LP spool that lags the HP spool moves the HPC operating line.
+BUDGET_FRACTION = 0.5
+# A point whose steady HPC margin is already at or below the floor has no budget; it still
+# gets this share of its flight condition's largest rate, so that the schedule never stops
+# an engine from accelerating out of it. (The altitude idle keeps the loop above such points:
+# `control.power_management.operable_idle`.)
+NO_BUDGET_SHARE = 0.1
+
+
+def linear_budget(pwlm, steady: "ScheduleSteady", SM_floor_pct: float):
+    """The acceleration line to first order, from the PWLM (no solve, nothing to compile):
+    at frozen spool speeds a fuel step δWf moves the HP acceleration by B·δWf and the HPC
+    margin by D·δWf (the linear model's immediate response), so the margin reaches the
+    floor at Ndot = B·(SM_HPC − floor)/(−D). The margin falls faster than linearly as fuel
+    is added, so this lies below the nonlinear line (`acceleration_budget`: a test measures
+    by how much). `steady`: the ScheduleSteady of any health; its steady margins with the
+    PWLM's (new engine's) sensitivities. Returns Ndot at each grid point (n_alt, n_mach,
+    n_power) [rad/s²], uncorrected."""
+    from turboelectric.systems.envelope import to_grid  # noqa: PLC0415
+    from turboelectric.systems.gtf_dynamics import LINEAR_OUTPUTS  # noqa: PLC0415
+
+    B = np.asarray(pwlm.models.B)[..., 1, 0]  # ∂(dN_H/dt)/∂Wf
+    D = np.asarray(pwlm.models.D)[..., LINEAR_OUTPUTS.index("SM_HPC"), 0]  # ∂SM_HPC/∂Wf at once
+    SM = np.asarray(to_grid(steady.gtf.outputs.SM_HPC))
+    return B * (SM - SM_floor_pct) / np.where(D < 0.0, -D, np.inf)
+
+
+def design_accel_schedule(system: STARCDesign, steady_sets, pwlm=None, *, SM_floor_pct: float = 10.0,
+                          budget_fraction: float = BUDGET_FRACTION) -> AccelSchedule:
+    """The acceleration schedule from the HPC stall-margin budget (module notes) of every
+    engine in `steady_sets` (ScheduleSteady of each health, the 726 points each): at each
+    flight condition the knots are the first set's corrected HP speeds at the envelope's
+    power settings; the rate at a knot is `budget_fraction` × the smallest budget any set
+    has at that corrected speed (interpolated between its own power settings). With a
+    PWLM the budget is its first-order one (`linear_budget`); without, the nonlinear
+    acceleration line (`acceleration_budget`, a Newton solve per point)."""
+    from turboelectric.systems.envelope import envelope_points, grid_axes, to_grid  # noqa: PLC0415
+
+    nfc = jnp.asarray(envelope_points()["nfc_pct"])
+    rates, speeds = [], []
+    for st in steady_sets:
+        _, Tt2, Pt2 = inlet_state(system.gtf, st.gtf.inputs)
+        if pwlm is None:
+            b = acceleration_budget(system, st.gtf.inputs, nfc, SM_floor_pct)
+            bad = np.asarray(b.status) != 0
+            if bad.any():
+                raise RuntimeError(f"the acceleration budget did not converge at {int(bad.sum())} envelope points")
+            rates.append(np.asarray(to_grid(b.Ndot_max_corrected)))
+        else:
+            rates.append(linear_budget(pwlm, st, SM_floor_pct) / np.asarray(to_grid(Pt2 / 101325.0)))
+        speeds.append(np.asarray(to_grid(st.gtf.outputs.N_H / jnp.sqrt(Tt2 / T0))))
+    knots = speeds[0]
+    order = np.argsort(knots, axis=-1)
+    knots = np.take_along_axis(knots, order, axis=-1)
+    allowed = np.take_along_axis(rates[0], order, axis=-1)
+    for NHc, rate in zip(speeds[1:], rates[1:]):
+        for ia, im in np.ndindex(knots.shape[:2]):
+            o = np.argsort(NHc[ia, im])
+            allowed[ia, im] = np.minimum(allowed[ia, im], np.interp(knots[ia, im], NHc[ia, im][o], rate[ia, im][o]))
+    top = np.max(allowed, axis=-1, keepdims=True)
+    allowed = budget_fraction * np.maximum(allowed, NO_BUDGET_SHARE * top)
+    alts, mach, _ = grid_axes()
+    f = lambda v: jnp.asarray(np.asarray(v, float))  # noqa: E731
+    return AccelSchedule(alt_m=f(alts), mach=f(mach), NHc_knots=f(knots), Ndot_corrected=f(allowed), scale=f(1.0),
+                         SM_floor_pct=f(SM_floor_pct), budget_fraction=f(budget_fraction))

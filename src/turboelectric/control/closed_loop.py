@@ -22,13 +22,14 @@ from __future__ import annotations
 
 import dataclasses
 from functools import partial
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control import fadec
+from turboelectric.control.accel_schedule import AccelSchedule, scheduled_limits
 from turboelectric.control.fadec import GTFLimits, GTFLoopGains, GTFSensed, TailFanLimits
 from turboelectric.control.gain_design import FADECTable, GainTable, scheduled_fadec, scheduled_tailfan_gains
 from turboelectric.gas.atmosphere import P0, isa
@@ -38,11 +39,10 @@ from turboelectric.solvers.pwlm import PWLM
 from turboelectric.solvers.batches import pad_last, stack
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.scan import packed_scan
-from turboelectric.solvers.transient import StepCarry, first_failure, initial_carry, make_step
+from turboelectric.solvers.transient import StepCarry, initial_carry, make_step
 from turboelectric.systems.gtf import GTFInputs
-from turboelectric.systems.parameters import NEW_ENGINE, GTFHealth
+from turboelectric.systems.parameters import NEW_ENGINE
 from turboelectric.systems.starc_abl import STARCDesign, STARCInputs, starc_plant
-from turboelectric.systems.tailfan import TailFanInputs
 
 DT = 0.015
 # The flow balance's scaled residual has a round-off floor near 1e-10 at some low-speed
@@ -78,6 +78,7 @@ class ControllerDesign:
     tau_fuel: float = 1.0 / (2.0 * jnp.pi * 6.0)
     tau_torque: float = 0.005
     omega_accel: float = 8.0
+    accel: AccelSchedule | None = None  # the acceleration schedule; None: GTFLimits.Ndot_max everywhere
 
 
 @jax.tree_util.register_dataclass
@@ -175,7 +176,7 @@ def _apply(base: STARCInputs, row, cmd) -> STARCInputs:
 
 
 def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInputs, dt: float = DT, *,
-                   method: str = "euler", batch_axis=None):
+                   method: str = "euler", batch_axis=None, differentiable: bool = False):
     """step(LoopState, profile row) -> (LoopState, record) for `lax.scan`; a row's dt_s,
     when the profile has one, overrides dt. batch_axis: the vmap axis name when cases
     run side by side (solvers.chord)."""
@@ -184,7 +185,7 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
     # controllers), so a Jacobian that merely contracts is kept too long: ask for a fresh one
     # unless an iteration gains a factor 20 (a fresh one gains about 1000).
     plant_step = make_step(starc_plant, system, dt, method=method, measure=_measure, refresh_ratio=0.05,
-                           batch_axis=batch_axis, tol=LOOP_TOL)
+                           batch_axis=batch_axis, tol=LOOP_TOL, differentiable=differentiable)
 
     def step(state: LoopState, row):
         dt = dt_fixed if row.get("dt_s") is None else row["dt_s"]
@@ -208,6 +209,7 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
 
         def one_fadec(fs, m_i, limits):
             meas = GTFSensed(*[m_i[j] for j in range(5)])
+            limits = scheduled_limits(ctrl.accel, limits, alt, mach, row["dT_isa"], fs.sensed.N_H)
             gains = scheduled_loop_gains(ctrl, alt, mach, fs.sensed.Nfc_pct)
             return fadec.fadec_step(fs, meas, nfc_cmd, gains, limits, delta, dt=dt, tau_sensor=ctrl.tau_sensor,
                                     tau_fuel=ctrl.tau_fuel, omega_accel=ctrl.omega_accel)
@@ -320,12 +322,14 @@ def _recorded_at(system: STARCDesign, base: STARCInputs, x, s, cmd, row):
 
 
 def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopState, base: STARCInputs,
-                    profile: Profile, dt: float = DT, method: str = "euler", batch_axis=None) -> ClosedLoopResult:
+                    profile: Profile, dt: float = DT, method: str = "euler", batch_axis=None,
+                    differentiable: bool = False) -> ClosedLoopResult:
     """Traceable: the closed loop over the whole profile in one scan (jit with method
     static; the system and the controller may be closed over as constants). Use
-    `simulate_closed_loop` for the eager entry with trim and checks. Derivatives through
-    it are forward-mode ones (jax.jvp, jax.jacfwd): each step's chord solve is a
-    while_loop, which has no reverse-mode rule.
+    `simulate_closed_loop` for the eager entry with trim and checks. Forward-mode
+    derivatives (jax.jvp, jax.jacfwd) go through it as it is; with differentiable=True
+    each step's solve differentiates by the implicit function theorem, so reverse mode
+    (jax.grad of a whole run) does too (`solvers.chord.chord_solve_implicit`).
 
     Inside the loop the plant computes only what the controllers measure; the recorded
     signals (thrust, stall margins, T4, ...) come afterwards from one batched evaluation
@@ -334,7 +338,7 @@ def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopSta
     doubled a step's cost). That evaluation runs in chunks of RECORD_CHUNK steps, so a
     long run (a mission of 10^5 steps) never holds the plant's intermediates for all
     its steps at once."""
-    step = make_loop_step(system, ctrl, base, dt, method=method, batch_axis=batch_axis)
+    step = make_loop_step(system, ctrl, base, dt, method=method, batch_axis=batch_axis, differentiable=differentiable)
     n = profile.pla_deg.shape[0]
     rows = _row(profile)
     _, rec = packed_scan(step, state0, rows)

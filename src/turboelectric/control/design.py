@@ -5,7 +5,9 @@
 2. the PWLM of that scheduled envelope — `solvers.pwlm`;
 3. the GTF set-point gains at every point from the PWLM, and the tail fan's from its own
    linearizations — `control.gain_design`;
-4. the limits, from the same envelope — `control.limits`;
+4. the limits, from the same envelope — `control.limits` — and the acceleration schedule
+   from the HPC stall-margin budget of the new and the end-of-life engine —
+   `control.accel_design`;
 5. the power management (PLA → commands, the altitude idle where the envelope's lowest
    setting is not operable) — `control.power_management`.
 
@@ -21,7 +23,8 @@ import jax.numpy as jnp
 
 from turboelectric.control.closed_loop import ControllerDesign
 from turboelectric.control.gain_design import build_tailfan_plant, design_gains, design_tailfan_gains, fadec_table
-from turboelectric.control.limits import gtf_limits, tailfan_limits
+from turboelectric.control.accel_design import design_accel_schedule
+from turboelectric.control.limits import SM_FLOOR_PCT, gtf_limits, tailfan_limits
 from turboelectric.control.power_management import build_power_management, operable_idle
 from turboelectric.control.schedules import VBV_IDLE_OPENING, schedules_from_steady, solve_schedule_points
 from turboelectric.solvers.pwlm import build_pwlm
@@ -58,8 +61,10 @@ def design_controller(system: STARCDesign, *, vbv_idle_opening: float = VBV_IDLE
     say("tail-fan gains")
     tf_gains = design_tailfan_gains(build_tailfan_plant(system.tailfan))
     limits = gtf_limits(steady.gtf, egt_raise=egt_raise)
+    say("acceleration schedule from the stall-margin budget")
+    accel = design_accel_schedule(system, (steady, worn), pwlm, SM_floor_pct=SM_FLOOR_PCT)
     pm = build_power_management(sched, gtf_nfc_floor_pct=operable_idle(sched, (worn, steady), limits.EGT_max))
     pair = jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), limits)
     return ControllerDesign(pwlm=pwlm, gtf_gains=gains, fadec_table=fadec_table(pwlm, gains), tailfan_gains=tf_gains,
                             schedules=sched, power=pm,
-                            gtf_limits=pair, tailfan_limits=tailfan_limits(system.tailfan, sched))
+                            gtf_limits=pair, tailfan_limits=tailfan_limits(system.tailfan, sched), accel=accel)

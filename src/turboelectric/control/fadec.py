@@ -28,6 +28,8 @@ The acceleration limiter is integral action on the measured HP spool acceleratio
 dWf/dt = (ω_acc / b)·(Ndot_max·δ2 − Ndot), b = ∂Ndot/∂Wf at once (the PWLM's B), so Ndot
 converges on its limit at the rate ω_acc. Deceleration likewise on Ndot_min.
 
+The caller sets Ndot_max each sample: the designed controller reads it off its acceleration
+schedule at the sensed corrected N_H and the flight condition (`control.accel_schedule`).
 The acceleration limits are corrected: the FADEC holds Ndot/δ2 (δ2 = Pt2/101,325 Pa, from
 the air data), not Ndot. The spool torque a fuel step buys scales with the inlet pressure,
 so an absolute rate sized at sea level asks for about three times the relative fuel rise

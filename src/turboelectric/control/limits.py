@@ -16,7 +16,10 @@ runs hotter and faster for the same fan speed) can reach them — the paper's EG
   below, rich blow-out / surge-side fuel spike above);
 - HP spool acceleration: idle to maximum N_H at sea-level static in `t_accel` seconds
   (2 s: the FAA rule leaves 5 s to 95 % thrust) and back in `t_decel` (3 s), held as
-  corrected rates Ndot/δ2 (δ2 = 1 at sea-level static; see control.fadec);
+  corrected rates Ndot/δ2 (δ2 = 1 at sea-level static; see control.fadec). The
+  deceleration rate is what the FADEC holds; the acceleration rate only where a controller
+  has no acceleration schedule (`ControllerDesign.accel`, designed from the stall-margin
+  budget by `control.accel_design`), which the designed controller always has;
 - fuel flow: 0.2 × the envelope's minimum to 1.5 × its maximum (metering valve range).
 """
 

@@ -22,8 +22,10 @@ margin left there even with the VBV fully open (a 900 nmi mission's top-of-desce
 put it 5 % past its surge line for a minute), and at 37,500–40,000 ft the idle EGT exceeds
 the limit. Real FADECs schedule a raised flight idle at altitude; here `operable_idle`
 finds, at each flight condition, the lowest envelope power setting from which every
-setting up to maximum meets the LPC stall-margin floor (new and end-of-life engine, the
-schedules' `SM_LPC_unmet`) and keeps the end-of-life steady EGT within its limit, and
+setting up to maximum meets the LPC and fan stall-margin floors (new and end-of-life
+engine, the schedules' `SM_LPC_unmet`, `SM_fan_unmet`, `tailfan_SM_unmet`), keeps the
+steady HPC margin at SM_HPC_IDLE_FLOOR_PCT or more and the end-of-life steady EGT within
+its limit, and
 `gtf_nfc_demand` (what the closed loop flies) never commands less. The lever's map itself
 (`gtf_nfc_command`) is unchanged, so the 726-point envelope study still starts from every
 one of its points: below the floor the lever has a dead band, as an idle stop has.
@@ -45,6 +47,10 @@ PLA_IDLE_DEG = 51.0  # flight idle [P §V.B.1]
 PLA_MAX_DEG = 80.0  # maximum [P §V.A, §V.B.1]
 GTF_PLA_OFFSET_DEG = 2.0  # optimized power split [P §V.E]
 TAILFAN_PLA_OFFSET_DEG = -2.0
+# *assumed*: an idle must leave the HPC the steady margin the schedules keep on the LPC (15 %:
+# the 10 % floor plus 5 points for an acceleration). No schedule can raise it (bleed lowers
+# it); at altitude and low power the generic HPC map leaves less, and the idle moves up.
+SM_HPC_IDLE_FLOOR_PCT = 15.0
 
 
 def check_pla(pla) -> None:
@@ -81,12 +87,15 @@ def operable_idle(sched: Schedules, steady_sets, EGT_max) -> np.ndarray:
     """The altitude idle (module notes): (n_alt, n_mach) [% Nfc], the lowest envelope
     power setting from which every setting up to maximum is operable in all of
     `steady_sets` (ScheduleSteady of each health): LPC margin floor met, steady EGT ≤
-    EGT_max [K]. A condition with no operable setting gets the maximum."""
+    EGT_max [K], the fans' nozzle floors met, steady HPC margin ≥ SM_HPC_IDLE_FLOOR_PCT.
+    A condition with no operable setting gets the maximum."""
     from turboelectric.systems.envelope import to_grid  # noqa: PLC0415
 
     ok = np.ones(np.shape(to_grid(steady_sets[0].SM_LPC_unmet)), bool)
     for st in steady_sets:
-        ok &= ~np.asarray(to_grid(st.SM_LPC_unmet), bool)
+        for unmet in (st.SM_LPC_unmet, st.SM_fan_unmet, st.tailfan_SM_unmet):
+            ok &= ~np.asarray(to_grid(unmet), bool)
+        ok &= np.asarray(to_grid(st.gtf.outputs.SM_HPC)) >= SM_HPC_IDLE_FLOOR_PCT
         ok &= np.asarray(to_grid(st.gtf.outputs.EGT)) <= float(EGT_max)
     # operable from level p upwards: a cumulative AND from the top
     from_top = np.flip(np.logical_and.accumulate(np.flip(ok, axis=-1), axis=-1), axis=-1)

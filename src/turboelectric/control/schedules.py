@@ -24,26 +24,26 @@ Procedure (`solve_schedule_points`), on the steady-state model the dynamic model
      acceleration, when the LPC operating line runs above its steady one), within
      0..VBV_MAX. SM_LPC rises monotonically with VBV at a fixed Nfc (the bleed behind the
      LPC lowers its operating line; checked over the valve's travel on the whole grid), so
-     the root is found for the whole grid at once, by a secant from the rule's VBV and
-     then Illinois regula falsi, on the envelope solved with the extraction demand of
-     step 2; it leaves SM_LPC within SM_LPC_FLOOR_TOL_PCT above the floor. A point below
-     the floor even at VBV_MAX keeps VBV_MAX and is flagged (a warning,
-     `ScheduleSteady.SM_LPC_unmet`). The idle opening stays on top: the larger of the two
-     holds. On the new engine the floor opens the valve further at 126 of the 726 points
-     (101 at 92–100 % Nfc, the rest at 68–88 % at 40,000 ft and sea-level static), by
-     0.0003–0.070; at sea-level static maximum power from 0 to 0.031, SM_LPC 6.8 → 15.0 %.
-     The lowest SM_LPC of the points not flagged goes from −3.0 % to 15.0 %. Flagged: 30
-     points at 60–64 % Nfc, at and above 25,000 ft and Mach ≥ 0.6, where the rule already
-     has the valve wide open (SM_LPC −22.7 to 14.9 %). The end-of-life engine: 267 points
-     raised, by up to 0.11, 37 flagged. The bleed costs the HPC up to 2.1 points of SM
-     (less core flow; its lowest SM, 3.4 % at a point the floor leaves alone, is the
-     rule's) and T4 up to 15 K (highest 1825 K).
-   - GTF VAFN: the baseline rule `baseline_VAFN(mach)`.
-   - Tail-fan VAFN: TAILFAN_VAFN_STATIC (the top of the ±10 % actuator range) at Mach 0,
-     closing linearly to 1.0 at TAILFAN_VAFN_CLOSED_MACH (the design Mach number). Opening
-     the nozzle lowers the fan's operating line; at sea-level static the design area leaves
-     the tail fan 3–5 % stall margin, the open one 5–8 %; closing it again by cruise keeps
-     its corrected speed below the map's edge at high Mach and power.
+     the root is found for the whole grid at once (`raise_to_floor`: a secant from the
+     rule's VBV, then Illinois regula falsi), on the envelope solved with the extraction
+     demand of step 2; it leaves SM_LPC within SM_LPC_FLOOR_TOL_PCT above the floor. A
+     point below the floor even at VBV_MAX keeps VBV_MAX and is flagged (a warning,
+     `ScheduleSteady.SM_LPC_unmet`): with NASA's generic maps these are idle points at
+     high altitude and Mach, where the rule already has the valve wide open. The idle
+     opening stays on top: the larger of the two holds. The bleed costs the HPC some
+     margin (less core flow) and heats the core a little.
+   - GTF VAFN, step 1a, the fan stall-margin floor: the baseline rule `baseline_VAFN(mach)`,
+     opened (within VAFN_RANGE) wherever the fan's steady stall margin is below
+     `SM_fan_floor_pct` (11 %, *assumed*: the 10 % the controller keeps plus a point), by the
+     same root finder as the VBV; a larger nozzle lowers the fan's operating line at a fixed
+     Nfc. It acts at low power and low flight speed, where a fixed rule leaves the fan
+     closest to stall. Solved first, on the VBV rule: the VBV barely moves the fan.
+   - Tail-fan VAFN: TAILFAN_VAFN_STATIC (fully open) at Mach 0, closing linearly to 1.0 at
+     TAILFAN_VAFN_CLOSED_MACH (the design Mach number), opened further (within the tail
+     fan's VAFN_RANGE) wherever the tail fan's steady stall margin at its scheduled power
+     is below the same floor (step 3). Opening the nozzle lowers the fan's operating line;
+     closing it again by cruise keeps its corrected speed below the map's edge at high
+     Mach and power.
 2. Extraction, the paper's "matching the turbofan to the design fan percent corrected
    speed with constraints on maximum turbine inlet temperature" (§IV.B) and its NPSS
    baseline (§V.C): at every grid point the GTF is held at the point's Nfc by its fuel flow
@@ -57,19 +57,18 @@ Procedure (`solve_schedule_points`), on the steady-state model the dynamic model
    point still over the ceiling with no extraction at all is hot for another reason (at
    idle with the VBV wide open at high altitude on the end-of-life engine): it keeps its
    extraction and is flagged (a warning, `ScheduleSteady.T4_unmet`). With the default
-   ceiling (the [N3] cycle's rolling-takeoff T4, 3,400 °R) no point of the new engine
-   reaches it, even with the floor's bleed, and the bleed moves the extraction only where
-   the 33 % cap binds (through the LPT power, ≤ 1 %).
+   ceiling (the [N3] cycle's rolling-takeoff T4, 3,400 °R) the new engine's points stay
+   below it; the end-of-life engine's reach it at high power.
    The floor and the ceiling pull against each other where both act: the floor's bleed
    heats the core, and the ceiling's lower extraction (less fuel for the same Nfc) takes
    LPC margin away (up to 5 points on the end-of-life engine). So step 1b runs first, then
    the ceiling; where the ceiling lowered the extraction, step 1b runs again on the
-   extraction it left and the ceiling again on the new VBV, until both hold (the
-   end-of-life engine: 4 passes, 13 points on the ceiling, extraction cut by up to 28 %).
+   extraction it left and the ceiling again on the new VBV, until both hold.
 3. Tail fan: the two strings (`electrical.network`, each its own GTF's extraction) deliver
    tailfan_power_W = 2 × the motor shaft power whose generator shaft power equals
-   P_LP_ext_W (string model inverted by fixed-point iterations); the tail fan's steady
-   state at that shaft power and the scheduled tail-fan VAFN gives tailfan_nc_pct.
+   P_LP_ext_W (string model inverted by fixed-point iterations); the tail-fan nozzle is
+   opened to the fan floor at that shaft power (step 1a's rule for the tail fan), and the
+   tail fan's steady state there gives tailfan_nc_pct.
 
 Rebuilding the envelope with the scheduled VBV changes the steady points, so P_LP_ext_W
 and everything after it come from the envelope solved with the scheduled VBV
@@ -100,8 +99,8 @@ from turboelectric.solvers.steady import SteadyResult
 from turboelectric.solvers.tailfan_steady import TailFanSteady, solve_tailfan
 from turboelectric.systems.envelope import FT, corner_weights, envelope_points, grid_axes, to_grid
 from turboelectric.systems.gtf import GTFDesign
-from turboelectric.systems.operating import baseline_VBV, baseline_starc_inputs
-from turboelectric.systems.parameters import HP, NEW_ENGINE, RANKINE, RPM, VBV_MAX, GTFDesignInputs, GTFHealth
+from turboelectric.systems.operating import baseline_VAFN, baseline_VBV, baseline_starc_inputs
+from turboelectric.systems.parameters import HP, NEW_ENGINE, RANKINE, RPM, VAFN_RANGE, VBV_MAX, GTFDesignInputs, GTFHealth
 from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs
 from turboelectric.systems.tailfan_parameters import VAFN_RANGE as TAILFAN_VAFN_RANGE
 
@@ -111,6 +110,9 @@ VBV_IDLE_NFC_PCT = 60.0  # flight idle, the envelope's lowest power setting [% N
 VBV_IDLE_TAPER_END_NFC_PCT = 76.0  # *assumed*: the idle opening is gone by 76 % Nfc
 # *assumed* tail-fan nozzle rule (see the module notes): fully open at rest, design area
 # from its design Mach number on.
+# Fully open at rest. An opening of +10 % at rest, left to the fan floor to open further
+# where the steady margin needs it, let the takeoff's transient take the tail fan 1.5 points
+# below 10 %: during the spool-up it runs off its steady line.
 TAILFAN_VAFN_STATIC = TAILFAN_VAFN_RANGE[1]
 TAILFAN_VAFN_CLOSED_MACH = 0.80
 # [N3] pyCycle N+3 cycle: the rolling-takeoff T4, the hottest the cycle runs.
@@ -123,6 +125,14 @@ _T4_CEILING_ITERATIONS = 30
 SM_LPC_FLOOR_PCT = 15.0
 SM_LPC_FLOOR_TOL_PCT = 0.05  # the floor iterations leave SM_LPC in floor..floor + this [% points]
 _SM_FLOOR_ITERATIONS = 20
+# *assumed* fan stall-margin floors of the steady schedule (GTF fan and tail fan): the 10 %
+# the controller keeps, plus one point for the transient (at the points that need the nozzle
+# opened, low power at low speed, a fan moves away from stall as it spools up).
+SM_FAN_FLOOR_PCT = 11.0
+SM_FAN_FLOOR_TOL_PCT = 0.05
+# First steps of the nozzle floors' iterations: about dSM_fan/dVAFN at sea-level static
+# idle, where the nozzles open most.
+_SM_FAN_PER_VAFN_GUESS = 22.0  # [% per unit area ratio]
 # First step of the floor iterations, before a secant exists: about the slope dSM_LPC/dVBV
 # at high power, where most raised points are; elsewhere the slope is smaller (≈ 40 at
 # idle), so the step falls short and the secant takes over from below.
@@ -191,7 +201,9 @@ class ScheduleSteady:
     demanded); VBV_rule the VBV of the rule alone (step 1), before the stall-margin floor
     [-]; SM_LPC_floor_pct the floor [%] (nan: built without one); SM_LPC_unmet marks the
     points below the floor even at VBV_MAX (left there); SM_LPC_min_pct the lowest steady
-    LPC stall margin of the other points [%]."""
+    LPC stall margin of the other points [%]; SM_fan_floor_pct the fans' floor [%] (nan:
+    none), SM_fan_unmet and tailfan_SM_unmet the points below it even with the GTF's or the
+    tail fan's nozzle fully open."""
 
     gtf: SteadyResult
     tailfan: TailFanSteady
@@ -209,6 +221,9 @@ class ScheduleSteady:
     SM_LPC_floor_pct: jax.Array
     SM_LPC_unmet: jax.Array
     SM_LPC_min_pct: jax.Array
+    SM_fan_floor_pct: jax.Array
+    SM_fan_unmet: jax.Array
+    tailfan_SM_unmet: jax.Array
 
 
 def scheduled_VBV(nfc_pct, mach, vbv_idle_opening=VBV_IDLE_OPENING):
@@ -243,40 +258,87 @@ def extraction_for_rated_motor(string: StringParams) -> float:
     return float(solve_string(string, MOTOR_RATED_W, 1.0, 1.0).P_generator_shaft)
 
 
-def _raise_VBV_to_SM_floor(design, health, VBV_rule, demand, floor_pct, guess=None):
+def _raise_VBV_to_SM_floor(design, health, VBV_rule, demand, floor_pct, guess=None, VAFN=None):
     # Returns the scheduled VBV, the mask of the points that stay below the floor even at
     # VBV_MAX and their SM_LPC there [%]. guess: a first trial VBV (a previous pass's
     # answer) in place of the first step on the guessed slope.
     # SM_LPC rises monotonically with VBV at a fixed Nfc (bleed behind the LPC lowers its
-    # operating line), so each point has one root in VBV_rule..VBV_MAX or none. The root
-    # aimed at is the middle of floor..floor + tol, so that a converged point meets the floor.
+    # operating line), so each point has one root in VBV_rule..VBV_MAX or none.
     # check=False: a trial bleed far above the need at high power can stop a Newton solve
     # (and, through the walk's warm starts, the points below it); such a trial is retried
     # halfway back to the last good one.
     target = floor_pct + 0.5 * SM_LPC_FLOOR_TOL_PCT
 
     def evaluate(v):
-        env = solve_envelope(design, health, VBV=v, P_LP_ext=demand, check=False)
+        env = solve_envelope(design, health, VBV=v, P_LP_ext=demand, VAFN=VAFN, check=False)
         failed = np.zeros(v.shape, bool)
         failed[failed_points(env.newton.status, env.newton.residual_norm, _CONVERGED_TOL)] = True
         return np.asarray(env.outputs.SM_LPC) - target, failed
 
     VBV_rule = np.asarray(VBV_rule, float)
-    f, failed = evaluate(VBV_rule)
-    if failed.any():  # the rule itself must solve: the checked solve says where it does not
-        solve_envelope(design, health, VBV=VBV_rule, P_LP_ext=demand)
-    f_unmet = f.copy()  # the deficit at VBV_MAX, for the warning
-    below_floor = f < -0.5 * SM_LPC_FLOOR_TOL_PCT
-    unmet = below_floor & (VBV_rule >= VBV_MAX)
+    first = evaluate(VBV_rule)
+    if first[1].any():  # the rule itself must solve: the checked solve says where it does not
+        solve_envelope(design, health, VBV=VBV_rule, P_LP_ext=demand, VAFN=VAFN)
+    VBV, unmet, f_unmet = raise_to_floor(evaluate, VBV_rule, VBV_MAX, SM_LPC_FLOOR_TOL_PCT, _SM_LPC_PER_VBV_GUESS,
+                                         guess=guess, first=first, what="LPC stall-margin floor (VBV)")
+    return VBV, unmet, f_unmet + target
+
+
+def _open_VAFN_to_fan_floor(design, health, VBV, demand, floor_pct):
+    # The GTF's bypass nozzle opened where the fan's steady stall margin is below the floor
+    # (a larger nozzle lowers the fan's operating line at a fixed Nfc); returns (VAFN,
+    # unmet mask, SM_fan there at the range's top [%]).
+    target = floor_pct + 0.5 * SM_FAN_FLOOR_TOL_PCT
+
+    def evaluate(v):
+        env = solve_envelope(design, health, VBV=VBV, P_LP_ext=demand, VAFN=v, check=False)
+        failed = np.zeros(v.shape, bool)
+        failed[failed_points(env.newton.status, env.newton.residual_norm, _CONVERGED_TOL)] = True
+        return np.asarray(env.outputs.SM_fan) - target, failed
+
+    rule = np.asarray(baseline_VAFN(jnp.asarray(envelope_points()["mach"])), float)
+    VAFN, unmet, f = raise_to_floor(evaluate, rule, VAFN_RANGE[1], SM_FAN_FLOOR_TOL_PCT, _SM_FAN_PER_VAFN_GUESS,
+                                    what="fan stall-margin floor (VAFN)")
+    return VAFN, unmet, f + target
+
+
+def _open_tailfan_VAFN_to_floor(design_tailfan, alt, mach, P_tail, floor_pct):
+    # The same for the tail fan's nozzle, at the shaft power the strings give it.
+    target = floor_pct + 0.5 * SM_FAN_FLOOR_TOL_PCT
+
+    def evaluate(v):
+        tf = solve_tailfan(design_tailfan, TailFanInputs(alt_m=alt, mach=mach, VAFN=v), P_shaft=P_tail, check=False)
+        failed = np.zeros(v.shape, bool)
+        failed[failed_points(tf.newton.status, tf.newton.residual_norm, _CONVERGED_TOL)] = True
+        return np.asarray(tf.outputs.SM_fan) - target, failed
+
+    rule = np.asarray(scheduled_tailfan_VAFN(mach), float)
+    VAFN, unmet, f = raise_to_floor(evaluate, rule, TAILFAN_VAFN_RANGE[1], SM_FAN_FLOOR_TOL_PCT,
+                                    _SM_FAN_PER_VAFN_GUESS, what="tail-fan stall-margin floor (tail-fan VAFN)")
+    return VAFN, unmet, f + target
+
+
+def raise_to_floor(evaluate, x_rule, x_max, tol, slope_guess, *, guess=None, first=None, what="floor"):
+    """Raise an actuator x from its rule's value, point by point, until a margin meets its
+    floor: evaluate(x) -> (margin − target, failed mask), the margin rising monotonically
+    with x, so that each point has one root in x_rule..x_max or none. The root aimed at
+    sits within ±tol/2 of the target. Returns (x, unmet, the margin − target at x_max
+    where unmet). A failed trial (the solve did not converge there) is retried halfway
+    back to the last good one; first: evaluate(x_rule) when the caller has it. numpy,
+    every point at once (one evaluate per iteration)."""
+    f, failed = evaluate(x_rule) if first is None else first
+    f_unmet = f.copy()  # the deficit at x_max, for the caller's warning
+    below_floor = f < -0.5 * tol
+    unmet = below_floor & (x_rule >= x_max)
     active = below_floor & ~unmet
-    # lo: the largest VBV known below the floor (prev the one before it, for the secant);
+    # lo: the largest x known below the floor (prev the one before it, for the secant);
     # hi: the smallest known above it (nan until found); cap: the smallest failed trial.
-    lo, f_lo = VBV_rule.copy(), f.copy()
+    lo, f_lo = x_rule.copy(), f.copy()
     prev, f_prev = np.full_like(lo, np.nan), np.full_like(lo, np.nan)
     hi, f_hi = np.full_like(lo, np.nan), np.full_like(lo, np.nan)
     cap = np.full_like(lo, np.inf)
     side = np.zeros(lo.shape, int)
-    VBV = VBV_rule.copy()
+    x_now = x_rule.copy()
     for k in range(_SM_FLOOR_ITERATIONS):
         if not active.any():
             break
@@ -284,44 +346,42 @@ def _raise_VBV_to_SM_floor(design, health, VBV_rule, demand, floor_pct, guess=No
         # Below the floor on both sides: secant through the last two points (the first step
         # on the guessed slope); once bracketed: Illinois (regula falsi that halves the stale
         # end's value), which keeps the bracket and converges superlinearly.
-        slope = np.where(np.isnan(prev), _SM_LPC_PER_VBV_GUESS,
-                         (f_lo - f_prev) / np.where(np.isnan(prev), 1.0, lo - prev))
-        slope = np.where(slope > 0.0, slope, _SM_LPC_PER_VBV_GUESS)  # a guard; monotone in practice
-        x = np.where(bracketed, (lo * f_hi - hi * f_lo) / np.where(bracketed, f_hi - f_lo, 1.0),
-                     lo - f_lo / slope)
+        slope = np.where(np.isnan(prev), slope_guess, (f_lo - f_prev) / np.where(np.isnan(prev), 1.0, lo - prev))
+        slope = np.where(slope > 0.0, slope, slope_guess)  # a guard; monotone in practice
+        x = np.where(bracketed, (lo * f_hi - hi * f_lo) / np.where(bracketed, f_hi - f_lo, 1.0), lo - f_lo / slope)
         if k == 0 and guess is not None:
             x = np.where(guess > lo, guess, x)
-        x = np.clip(x, lo, VBV_MAX)
+        x = np.clip(x, lo, x_max)
         x = np.where(x >= cap, 0.5 * (lo + cap), x)
-        VBV = np.where(active, x, VBV)
-        f, failed = evaluate(VBV)
+        x_now = np.where(active, x, x_now)
+        f, failed = evaluate(x_now)
         failed &= active
-        cap = np.where(failed, VBV, cap)
+        cap = np.where(failed, x_now, cap)
         ok = active & ~failed
-        done = ok & (np.abs(f) < 0.5 * SM_LPC_FLOOR_TOL_PCT)
-        newly_unmet = ok & ~done & (f < 0.0) & (VBV >= VBV_MAX)
+        done = ok & (np.abs(f) < 0.5 * tol)
+        newly_unmet = ok & ~done & (f < 0.0) & (x_now >= x_max)
         above = ok & ~done & (f > 0.0)
         below = ok & ~done & ~newly_unmet & (f < 0.0)
         f_lo = np.where(above & (side == 1), 0.5 * f_lo, f_lo)
         f_hi = np.where(below & (side == -1), 0.5 * f_hi, f_hi)
         prev, f_prev = np.where(below, lo, prev), np.where(below, f_lo, f_prev)
-        lo, f_lo = np.where(below, VBV, lo), np.where(below, f, f_lo)
-        hi, f_hi = np.where(above, VBV, hi), np.where(above, f, f_hi)
+        lo, f_lo = np.where(below, x_now, lo), np.where(below, f, f_lo)
+        hi, f_hi = np.where(above, x_now, hi), np.where(above, f, f_hi)
         side = np.where(above, 1, np.where(below, -1, side))
         f_unmet = np.where(newly_unmet, f, f_unmet)
         unmet |= newly_unmet
         active &= ~(done | newly_unmet)
     if active.any():
-        raise RuntimeError(f"LPC stall-margin floor iterations did not converge in {_SM_FLOOR_ITERATIONS} steps "
+        raise RuntimeError(f"{what} iterations did not converge in {_SM_FLOOR_ITERATIONS} steps "
                            f"at {int(active.sum())} envelope points")
-    return np.where(unmet, VBV_MAX, VBV), unmet, f_unmet + target
+    return np.where(unmet, x_max, x_now), unmet, f_unmet
 
 
-def _solve_with_T4_ceiling(design, health, VBV, demand, T4_max_K):
+def _solve_with_T4_ceiling(design, health, VBV, demand, T4_max_K, VAFN=None):
     # Returns the envelope, the demand it was solved with, the masks of the points whose
     # extraction the ceiling lowered and of those it could not bring under the ceiling, and
     # the T4 of the latter without extraction [K].
-    solve = lambda d: solve_envelope(design, health, VBV=VBV, P_LP_ext=d)  # noqa: E731
+    solve = lambda d: solve_envelope(design, health, VBV=VBV, P_LP_ext=d, VAFN=VAFN)  # noqa: E731
     env = solve(demand)
     T_full = np.asarray(env.outputs.T4)
     over = T_full > T4_max_K + T4_CEILING_TOL_K
@@ -359,9 +419,18 @@ def _solve_with_T4_ceiling(design, health, VBV, demand, T4_max_K):
     return env, d, limited, unmet, T_zero
 
 
+def _note_unmet(unmet, at_max, pts, what, where, name, action):
+    if unmet.any():
+        i = int(np.flatnonzero(unmet)[np.argmin(at_max[unmet])])
+        warnings.warn(f"{what} at {int(unmet.sum())} envelope points even with {where}, lowest at alt "
+                      f"{pts['alt_m'][i]:.0f} m, Mach {pts['mach'][i]:.2f}, Nfc {pts['nfc_pct'][i]:.0f} % ({name} "
+                      f"{at_max[i]:.1f} %): {action}", ModelNote, stacklevel=3)
+
+
 def solve_schedule_points(design_gtf: GTFDesign, design_tailfan: TailFanDesign,
                           health: GTFHealth = NEW_ENGINE, vbv_idle_opening: float = VBV_IDLE_OPENING, *,
                           SM_LPC_floor_pct: float | None = SM_LPC_FLOOR_PCT, T4_max_K: float = T4_MAX_K,
+                          SM_fan_floor_pct: float | None = SM_FAN_FLOOR_PCT,
                           string: StringParams | None = None, VBV_at_least=None,
                           p: GTFDesignInputs = GTFDesignInputs()) -> ScheduleSteady:
     """Solve the 726 steady states the schedules are read from (procedure: module notes).
@@ -371,7 +440,9 @@ def solve_schedule_points(design_gtf: GTFDesign, design_tailfan: TailFanDesign,
     alone); T4_max_K the turbine-inlet ceiling [K]; string the electrical string of each
     GTF (default `StringParams.starc_abl()`); p supplies LP_extraction_W [W];
     VBV_at_least (726,) a lower bound on the VBV (e.g. what an end-of-life engine needs for
-    the floor: one schedule must serve the engine over its whole life).
+    the floor: one schedule must serve the engine over its whole life);
+    SM_fan_floor_pct the steady stall margin the GTF's bypass nozzle and the tail fan's
+    nozzle are opened to [%] (None: their rules alone).
     """
     if not 0.0 <= vbv_idle_opening <= VBV_MAX:
         raise ValueError(f"vbv_idle_opening = {vbv_idle_opening:g} is outside 0..{VBV_MAX:g} (the VBV range)")
@@ -384,14 +455,19 @@ def solve_schedule_points(design_gtf: GTFDesign, design_tailfan: TailFanDesign,
     if VBV_at_least is not None:
         VBV_rule = np.clip(np.maximum(VBV_rule, np.asarray(VBV_at_least, float)), 0.0, VBV_MAX)
     demand = np.full(nfc.shape, min(p.LP_extraction_W, extraction_for_rated_motor(string)))
+    VAFN, fan_unmet = None, np.zeros(VBV_rule.shape, bool)
+    if SM_fan_floor_pct is not None:
+        VAFN, fan_unmet, fan_at_max = _open_VAFN_to_fan_floor(design_gtf, health, VBV_rule, demand, SM_fan_floor_pct)
+        _note_unmet(fan_unmet, fan_at_max, pts, f"fan stall margin stays below its floor {SM_fan_floor_pct:g} %",
+                    f"the VAFN at its maximum {VAFN_RANGE[1]:g}", "SM_fan", "their VAFN is left there")
     VBV, SM_unmet, d = VBV_rule, np.zeros(VBV_rule.shape, bool), demand
     for n in range(_FLOOR_CEILING_PASSES):
         if SM_LPC_floor_pct is not None:
             # on the extraction the last pass's ceiling left: where it cut the generator
             # load, the LPC has lost stall margin (less fuel for the same Nfc)
             VBV, SM_unmet, SM_at_max = _raise_VBV_to_SM_floor(design_gtf, health, VBV_rule, d, SM_LPC_floor_pct,
-                                                              guess=VBV if n else None)
-        env, d, limited, unmet, T_zero = _solve_with_T4_ceiling(design_gtf, health, VBV, demand, T4_max_K)
+                                                              guess=VBV if n else None, VAFN=VAFN)
+        env, d, limited, unmet, T_zero = _solve_with_T4_ceiling(design_gtf, health, VBV, demand, T4_max_K, VAFN)
         SM = np.asarray(env.outputs.SM_LPC)
         if SM_LPC_floor_pct is None or not limited.any() or np.all(
                 SM[~SM_unmet] >= SM_LPC_floor_pct - SM_LPC_FLOOR_TOL_PCT):
@@ -418,6 +494,13 @@ def solve_schedule_points(design_gtf: GTFDesign, design_tailfan: TailFanDesign,
 
     P_tail = jnp.minimum(2.0 * motor_power_for_extraction(string, env.outputs.P_LP_ext), TAIL_FAN_RATED_W)
     tf_VAFN = scheduled_tailfan_VAFN(mach)
+    tf_unmet = np.zeros(VBV_rule.shape, bool)
+    if SM_fan_floor_pct is not None:
+        tf_VAFN, tf_unmet, tf_at_max = _open_tailfan_VAFN_to_floor(design_tailfan, np.asarray(alt), np.asarray(mach),
+                                                                   np.asarray(P_tail), SM_fan_floor_pct)
+        _note_unmet(tf_unmet, tf_at_max, pts, f"tail-fan stall margin stays below its floor {SM_fan_floor_pct:g} %",
+                    f"its nozzle at the maximum {TAILFAN_VAFN_RANGE[1]:g}", "SM_fan", "its VAFN is left there")
+        tf_VAFN = jnp.asarray(tf_VAFN)
     tf = solve_tailfan(design_tailfan, TailFanInputs(alt_m=alt, mach=mach, VAFN=tf_VAFN), P_shaft=P_tail)
     f = lambda v: jnp.asarray(v, float)  # noqa: E731
     SM_met = np.asarray(env.outputs.SM_LPC)[~SM_unmet]
@@ -428,7 +511,9 @@ def solve_schedule_points(design_gtf: GTFDesign, design_tailfan: TailFanDesign,
                           VBV_rule=f(VBV_rule),
                           SM_LPC_floor_pct=f(np.nan if SM_LPC_floor_pct is None else SM_LPC_floor_pct),
                           SM_LPC_unmet=jnp.asarray(SM_unmet),
-                          SM_LPC_min_pct=f(SM_met.min() if SM_met.size else np.nan))
+                          SM_LPC_min_pct=f(SM_met.min() if SM_met.size else np.nan),
+                          SM_fan_floor_pct=f(np.nan if SM_fan_floor_pct is None else SM_fan_floor_pct),
+                          SM_fan_unmet=jnp.asarray(fan_unmet), tailfan_SM_unmet=jnp.asarray(tf_unmet))
 
 
 def schedules_from_steady(steady: ScheduleSteady) -> Schedules:

@@ -98,3 +98,31 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
     n = norm(r)
     return ChordResult(x=x, aux=aux, J_inv=J_inv, jacobian_current=~need, residual_norm=n, iterations=k, jacobians=nj,
                        converged=n < tol)
+
+
+def chord_solve_implicit(fn, x0, J_inv0, **kwargs) -> ChordResult:
+    """`chord_solve` whose solution carries derivatives in both modes (jax.grad too): the
+    iterations run as they do there, and the derivative of the root with respect to
+    everything `fn` closes over comes from the implicit function theorem, dx/dp =
+    −(∂r/∂x)⁻¹ ∂r/∂p (`lax.custom_root`), never from the iterations themselves (a
+    while_loop, which reverse mode cannot differentiate). `aux` is evaluated once more at
+    the root, so that it carries the same derivatives. kwargs: those of `chord_solve`."""
+    def solve(residual, guess):
+        sol = chord_solve(lambda z: (residual(z), None), guess, J_inv0, **kwargs)
+        # the diagnostics as floats: custom_root gives its aux (zero) tangents, which a
+        # bool or an int cannot carry
+        return sol.x, (sol.J_inv, jnp.stack([sol.jacobian_current, sol.residual_norm, sol.iterations, sol.jacobians,
+                                             sol.converged]).astype(float))
+
+    def tangent_solve(linear, y):
+        # the systems are small (tens of unknowns): the linearised residual as a matrix
+        return jnp.linalg.solve(jax.jacfwd(linear)(y), y)
+
+    x, (J_inv, diag) = jax.lax.custom_root(lambda z: fn(z)[0], jnp.asarray(x0, float), solve, tangent_solve,
+                                           has_aux=True)
+    diag = jax.lax.stop_gradient(diag)
+    _, aux = fn(x)
+    count = lambda v: jnp.round(v).astype(jnp.int32)  # noqa: E731
+    return ChordResult(x=x, aux=aux, J_inv=jax.lax.stop_gradient(J_inv), jacobian_current=diag[0] > 0.5,
+                       residual_norm=diag[1], iterations=count(diag[2]), jacobians=count(diag[3]),
+                       converged=diag[4] > 0.5)

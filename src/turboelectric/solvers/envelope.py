@@ -47,7 +47,7 @@ def solve_envelope_grid(design: GTFDesign, inputs: GTFInputs, nfc_pct, *, check=
     return res
 
 
-def solve_envelope(design: GTFDesign, health: GTFHealth = NEW_ENGINE, *, VBV=None, P_LP_ext=None,
+def solve_envelope(design: GTFDesign, health: GTFHealth = NEW_ENGINE, *, VBV=None, P_LP_ext=None, VAFN=None,
                    check=True) -> SteadyResult:
     """All 726 envelope points, flattened to shape (726,), on the baseline operating rules
     unless overridden (control.schedules passes its own):
@@ -55,11 +55,12 @@ def solve_envelope(design: GTFDesign, health: GTFHealth = NEW_ENGINE, *, VBV=Non
     VBV       bleed fraction [-] per point, shape (726,) in `envelope_points` order
     P_LP_ext  generator power demand [W] per point, same shape; the baseline cap at
               `LP_extraction_ratio` of the LPT power still applies to it
+    VAFN      bypass nozzle area ratio [-] per point, same shape
     """
     pts = envelope_points()
     n_ps = POWER_SETTINGS_NFC_PCT.size
     inputs = baseline_inputs(pts["alt_m"], pts["mach"], pts["nfc_pct"], health=health)
-    overrides = {k: jnp.asarray(v, float) for k, v in (("VBV", VBV), ("P_LP_ext", P_LP_ext)) if v is not None}
+    overrides = {k: jnp.asarray(v, float) for k, v in (("VBV", VBV), ("P_LP_ext", P_LP_ext), ("VAFN", VAFN)) if v is not None}
     for k, v in overrides.items():
         if v.shape != (pts["nfc_pct"].size,):
             raise ValueError(f"{k} override has shape {v.shape}; the envelope needs one value per point, "

@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.solvers.chord import chord_solve
+from turboelectric.solvers.chord import chord_solve, chord_solve_implicit
 
 
 @jax.tree_util.register_dataclass
@@ -98,14 +98,16 @@ def initial_carry(s0, x0) -> StepCarry:
 
 
 def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-10, max_iter: int = 30,
-              measure=None, refresh_ratio: float = 0.25, batch_axis=None):
+              measure=None, refresh_ratio: float = 0.25, batch_axis=None, differentiable: bool = False):
     """One fixed step of the T-MATS scheme as a function step(carry, u) -> (carry, record),
     to be driven by `lax.scan`: by `simulate` on a table of inputs, or by a closed loop
     whose controller computes u from the previous record's `measured`. Inputs are held
     over the step (zero-order hold). refresh_ratio: a chord iteration that shrinks the
     residual by less than this asks for a fresh Jacobian (see solvers.chord). The step
     length may be overridden per call (step(carry, u, dt=h), h traceable: a multi-rate
-    profile). batch_axis: see solvers.chord (cases vmapped under that axis name)."""
+    profile). batch_axis: see solvers.chord (cases vmapped under that axis name).
+    differentiable: each solve's root carries reverse-mode derivatives too
+    (`solvers.chord.chord_solve_implicit`: one more plant evaluation per solve)."""
     if method not in ("rk4", "euler"):
         raise ValueError(f"integrator {method!r} is not one of 'rk4', 'euler'")
 
@@ -118,8 +120,9 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
         # (speeds, Ps3, EGT) falls out of the flow balance for free, while a separate
         # evaluation at the root cost one more plant per step and one more copy of the
         # plant in every compiled closed loop.
-        return chord_solve(fn, x, J_inv, need_jacobian=need, tol=tol, max_iter=max_iter, refresh_ratio=refresh_ratio,
-                           batch_axis=batch_axis)
+        return (chord_solve_implicit if differentiable else chord_solve)(
+            fn, x, J_inv, need_jacobian=need, tol=tol, max_iter=max_iter, refresh_ratio=refresh_ratio,
+            batch_axis=batch_axis)
 
     # Butcher weights of the explicit stages. The stages run in one scan so the plant and
     # its Newton are compiled once, not once per stage; the first stage solves at the

@@ -2,7 +2,9 @@
 operating points, on the piecewise linear model with the designed FADEC.
 
 At each point the GTF starts in equilibrium at the point's power (its PLA is the lever
-position whose Nfc command is the point's Nfc) and the lever steps by +10 % of its value,
+position whose Nfc command is the point's Nfc) — or at the altitude idle, where the point
+lies below it: the closed loop never commands less (`control.power_management`), so no
+step starts where the engine cannot idle — and the lever steps by +10 % of its value,
 capped at 80°. The 66 points already at 80° have no room up; they step down by the same
 10 % instead (*assumed*: the paper does not say what its capped points do), so every point
 has a response.
@@ -34,8 +36,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control import fadec
+from turboelectric.control.accel_schedule import scheduled_limits
 from turboelectric.control.closed_loop import DT, ControllerDesign, air_data_delta, scheduled_loop_gains
-from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command
+from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command, gtf_nfc_demand
 from turboelectric.control.schedules import schedule_at
 from turboelectric.solvers.pwlm import interpolate
 from turboelectric.systems.envelope import FT, envelope_points
@@ -74,7 +77,7 @@ def pwlm_step_response(ctrl: ControllerDesign, limits: fadec.GTFLimits, alt_m, m
     single-model loop the gains were designed on; a check)."""
     lm0 = interpolate(ctrl.pwlm, alt_m, mach, nfc0_pct)
     delta = air_data_delta(alt_m, mach)
-    nfc_cmd = gtf_nfc_command(ctrl.power, pla1_deg, alt_m, mach)
+    nfc_cmd = gtf_nfc_demand(ctrl.power, pla1_deg, alt_m, mach)
     h = dt / SUBSTEPS
 
     def plant(s, u, nfc):
@@ -86,7 +89,8 @@ def pwlm_step_response(ctrl: ControllerDesign, limits: fadec.GTFLimits, alt_m, m
     def sample(carry, _):
         s, y, fs = carry
         gains = scheduled_loop_gains(ctrl, alt_m, mach, fs.sensed.Nfc_pct)
-        fs, Wf, active, _ = fadec.fadec_step(fs, _sensed(y, s), nfc_cmd, gains, limits, delta, dt=dt,
+        lim = scheduled_limits(ctrl.accel, limits, alt_m, mach, 0.0, fs.sensed.N_H)
+        fs, Wf, active, _ = fadec.fadec_step(fs, _sensed(y, s), nfc_cmd, gains, lim, delta, dt=dt,
                                              tau_sensor=ctrl.tau_sensor, tau_fuel=ctrl.tau_fuel,
                                              omega_accel=ctrl.omega_accel)
         sc = schedule_at(ctrl.schedules, alt_m, mach, fs.sensed.Nfc_pct)
@@ -127,7 +131,9 @@ def rise_time(t, y, y0, y1):
 
 @dataclass(frozen=True)
 class EnvelopeResponse:
-    """Per point (726,), envelope order: alt_m, mach, nfc0_pct, pla0_deg, pla1_deg,
+    """Per point (726,), envelope order: alt_m, mach, nfc_point_pct the point's power
+    setting, nfc0_pct where the step starts (the altitude idle where the point lies below
+    it: `control.power_management`), pla0_deg, pla1_deg,
     nfc_cmd_pct; rise_time_s; SM_HPC_start_pct (steady, before the step), SM_HPC_min_pct,
     SM_LPC_min_pct; overshoot_pct (of the change); limiter_active (a limit regulator took
     control at some sample); and t [s] with the Nfc responses and the regulator in control
@@ -135,6 +141,7 @@ class EnvelopeResponse:
 
     alt_m: np.ndarray
     mach: np.ndarray
+    nfc_point_pct: np.ndarray
     nfc0_pct: np.ndarray
     pla0_deg: np.ndarray
     pla1_deg: np.ndarray
@@ -153,7 +160,10 @@ class EnvelopeResponse:
 def envelope_response(ctrl: ControllerDesign, duration_s: float = DURATION_S, dt: float = DT) -> EnvelopeResponse:
     """The 10 % PLA step at all 726 points on the PWLM (module notes), batched."""
     pts = envelope_points()
-    alt, mach, nfc0 = (jnp.asarray(pts[k]) for k in ("alt_m", "mach", "nfc_pct"))
+    alt, mach, nfc_point = (jnp.asarray(pts[k]) for k in ("alt_m", "mach", "nfc_pct"))
+    # the closed loop never runs below the altitude idle: a point below it starts there
+    idle = jax.vmap(lambda a, m: gtf_nfc_demand(ctrl.power, PLA_IDLE_DEG, a, m))(alt, mach)
+    nfc0 = jnp.maximum(nfc_point, idle)
     pla0 = jax.vmap(lambda a, m, n: point_pla(ctrl, a, m, n))(alt, mach, nfc0)
     pla1 = stepped_pla(pla0)
     limits = jax.tree_util.tree_map(lambda v: v[0], ctrl.gtf_limits)
@@ -171,7 +181,8 @@ def envelope_response(ctrl: ControllerDesign, duration_s: float = DURATION_S, dt
         i = int(np.argmax(bad))
         raise RuntimeError(f"PWLM step response not finite at point {i} (alt {pts['alt_m'][i]:.0f} m, Mach "
                            f"{pts['mach'][i]:.2f}, Nfc {pts['nfc_pct'][i]:.0f} %)")
-    return EnvelopeResponse(alt_m=pts["alt_m"], mach=pts["mach"], nfc0_pct=nfc0_np, pla0_deg=np.asarray(pla0),
+    return EnvelopeResponse(alt_m=pts["alt_m"], mach=pts["mach"], nfc_point_pct=pts["nfc_pct"], nfc0_pct=nfc0_np,
+                            pla0_deg=np.asarray(pla0),
                             pla1_deg=np.asarray(pla1), nfc_cmd_pct=cmd_np, rise_time_s=rise,
                             SM_HPC_start_pct=sm_hpc[:, 0], SM_HPC_min_pct=np.min(sm_hpc, axis=1),
                             SM_LPC_min_pct=np.min(sm_lpc, axis=1), overshoot_pct=np.maximum(over, 0.0),
@@ -191,6 +202,8 @@ def summarize(resp: EnvelopeResponse) -> dict:
         # of those, the points already below 10 % in steady state before the step
         "count_SM_HPC_below_10pct_at_start": int(np.sum(resp.SM_HPC_start_pct < 10.0)),
         "count_never_rising": int(np.sum(~np.isfinite(r))),
+        # points below the altitude idle, whose step starts from that idle instead
+        "count_started_at_altitude_idle": int(np.sum(resp.nfc0_pct > resp.nfc_point_pct + 1e-9)),
         "SM_HPC_min_pct": float(np.min(resp.SM_HPC_min_pct)),
         "SM_LPC_min_pct": float(np.min(resp.SM_LPC_min_pct)),
         "overshoot_max_pct": float(np.max(resp.overshoot_pct)),
@@ -305,7 +318,11 @@ def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=
     say = progress or (lambda s: None)
     system = default_system() if system is None else system
     if ctrl is None:
-        ctrl = design_controller(system, progress=say)
+        # the paper's later studies fly the EGT limit raised 5 % (studies.takeoff), and so
+        # does this one, alone or in the paper's run: the same controller gives the same figures
+        from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
+
+        ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
     say("10 % PLA steps at 726 points on the PWLM")
     resp = envelope_response(ctrl)
     summary = summarize(resp)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 import time
 from pathlib import Path
 
@@ -25,7 +24,6 @@ import numpy as np
 from turboelectric.api import default_design, design_point
 from turboelectric.report import figures
 from turboelectric.report.html import write_report
-from turboelectric.report.records import gtf_point_record
 from turboelectric.report.progress import collect_notes
 from turboelectric.report.writer import atomic_folder, check_output, release_memory
 from turboelectric.solvers.batches import stack
@@ -268,6 +266,20 @@ def findings_rows(summary: dict) -> list[dict]:
         add("takeoff (Fig. 12)", "minimum LPC SM after the step, VBV as scheduled, new / end of life [%]",
             f"{lpc['GTF1']:.1f} / {lpc['GTF2']:.1f}", "held after the 10 % idle VBV opening",
             "both >= 10 %", min(lpc["GTF1"], lpc["GTF2"]) >= 10.0)
+        cases = t["cases"]
+        if {"new", "eol"} <= set(cases):
+            tn, te = cases["new"]["t95_s"], cases["eol"]["t95_s"]
+            every = [v for c in cases.values() for v in c["t95_s"].values()]
+            add("takeoff (Fig. 12)", "t95 both new / both end of life, GTF and total [s]",
+                f"{tn['GTF1']:.2f}, {tn['total']:.2f} / {te['GTF1']:.2f}, {te['total']:.2f}", "< 3",
+                "new GTF <= 2.0 s and every case, machine and total < 3 s",
+                finite(tn["GTF1"]) and tn["GTF1"] <= 2.0 and all(finite(v) and v < 3.0 for v in every))
+        margins = {q: min(v for c in cases.values() for v in c[q].values())
+                   for q in ("SM_LPC_min_pct", "SM_HPC_min_pct", "SM_fan_min_pct") if all(q in c for c in cases.values())}
+        if len(margins) == 3:
+            add("takeoff (Fig. 12)", "lowest LPC / HPC / fan SM after the step, every case, both GTFs and the tail "
+                "fan [%]", " / ".join(f"{v:.1f}" for v in margins.values()), "LPC kept above 10 by the VBV opening",
+                "all >= 10 %", min(margins.values()) >= 10.0)
         if vbv:
             base = vbv["SM_LPC_min_pct"]
             add("takeoff (Fig. 12)", "minimum LPC SM after the step, VBV on the baseline rule, new / end of life [%]",

@@ -307,7 +307,11 @@ def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS,
     say = progress or (lambda s: None)
     system = default_system() if system is None else system
     if ctrl is None:
-        ctrl = design_controller(system, progress=say)
+        # the paper's later studies fly the EGT limit raised 5 % (studies.takeoff), and so
+        # does this one, alone or in the paper's run: the same controller gives the same figures
+        from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
+
+        ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
     results = run_sweeps(system, ctrl, conditions, cases, say=say)
     summary = {"cruise_pla_deg": CRUISE_PLA_DEG, "sweep_step_deg": SWEEP_STEP_DEG,
                "cases": {c: {k: {"optimum": e["optimum"], "baseline_TSFC_vs_nominal_pct": e["baseline_TSFC_vs_nominal_pct"],

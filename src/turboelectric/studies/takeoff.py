@@ -6,8 +6,9 @@ static: the requirement an end-of-life engine must still meet.
 
 Cases: GTF1 new + GTF2 end of life (the paper's Fig. 12), both new, both end of life.
 Reported per case: t95_s of each GTF and of the total thrust (the tail fan's too), the
-minimum LPC and HPC stall margins after the step, the peak EGT, and which regulators took
-control, with their time spans.
+minimum LPC, HPC and fan stall margins after the step (both GTFs and the tail fan), the
+peak EGT, the peak of each FADEC maximum as a share of its limit, and which regulators
+took control, with their time spans.
 
 The paper's two findings, each run on the Fig. 12 case beside the cases above (`findings`
 in the summary):
@@ -29,7 +30,6 @@ in the summary):
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -79,8 +79,19 @@ def active_spans(t, active, names, skip=0):
     return spans
 
 
-def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=STEP_TIME_S):
-    """The metrics of one run (see the module docstring)."""
+def limit_use(result, limits) -> dict:
+    """How close each GTF came to each FADEC maximum: {GTF1: {N_L, N_H, Ps3, EGT}} as the
+    largest value over the limit [%, 100 = on the limit]; `limits` the controller's
+    GTFLimits (leading axis 2)."""
+    gtf = np.asarray(result.records["gtf"])
+    col = {k: i for i, k in enumerate(RECORDED)}
+    return {f"GTF{i + 1}": {name: float(gtf[:, i, col[name]].max() / np.asarray(getattr(limits, f"{name}_max"))[i]
+                                        * 100.0) for name in ("N_L", "N_H", "Ps3", "EGT")} for i in range(2)}
+
+
+def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=STEP_TIME_S, limits=None):
+    """The metrics of one run (see the module docstring); with the controller's GTFLimits,
+    also how much of each limit it used (`limit_use`)."""
     t = np.asarray(result.t)
     rec = {k: np.asarray(v) for k, v in result.records.items()}
     gtf = rec["gtf"]  # (n, 2, len(RECORDED))
@@ -96,11 +107,15 @@ def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=S
                   "total": time_to_fraction(t, total, 0.95 * rated_total_N, step_time_s)},
         "SM_LPC_min_pct": {f"GTF{i + 1}": float(gtf[after, i, col["SM_LPC"]].min()) for i in range(2)},
         "SM_HPC_min_pct": {f"GTF{i + 1}": float(gtf[after, i, col["SM_HPC"]].min()) for i in range(2)},
+        "SM_fan_min_pct": {**{f"GTF{i + 1}": float(gtf[after, i, col["SM_fan"]].min()) for i in range(2)},
+                           "tailfan": float(rec["tailfan"][after, 3].min())},
         "EGT_max_K": {f"GTF{i + 1}": float(gtf[:, i, col["EGT"]].max()) for i in range(2)},
         "limits_active": {f"GTF{i + 1}": active_spans(t, rec["active"][:, i], ACTIVE_NAMES) for i in range(2)},
         "tailfan_limits_active": active_spans(t, rec["tailfan_active"], TAILFAN_ACTIVE_NAMES),
         "rated_thrust_N": {"GTF": rated_gtf_N, "tailfan": rated_tailfan_N, "total": rated_total_N},
     }
+    if limits is not None:
+        out["limit_use_pct"] = limit_use(result, limits)
     return out
 
 
@@ -150,6 +165,10 @@ def findings(system, ctrl, rated, egt_raise, *, say=lambda s: None):
             "EGT_limit_K": egt_max, "egt_raise_undone_fraction": egt_raise,
             "EGT_regulator_in_control": {g: any(sp["regulator"] == "EGT_max" for sp in se["limits_active"][g])
                                          for g in ("GTF1", "GTF2")},
+            # in control at the end: holding the engine below its commanded speed (an EGT
+            # loop that only paces the fuel on the way up lets go once the engine settles)
+            "EGT_regulator_holds_at_end": {g: int(np.asarray(egt.records["active"])[-1, i]) == ACTIVE_NAMES.index(
+                "EGT_max") for i, g in enumerate(("GTF1", "GTF2"))},
             "t95_s": se["t95_s"], "EGT_max_K": se["EGT_max_K"], "limits_active": se["limits_active"]},
         "VBV_baseline_rule": {"SM_LPC_min_pct": sv["SM_LPC_min_pct"], "SM_HPC_min_pct": sv["SM_HPC_min_pct"],
                               "t95_s": sv["t95_s"]},
@@ -272,7 +291,7 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     flown = simulate_cases(system, ctrl, [takeoff_profile()] * len(cases), [CASES[c] for c in cases])
     results = dict(zip(cases, flown, strict=True))
     for c, res in results.items():
-        summary["cases"][c] = summarize(res, *rated_args(rated))
+        summary["cases"][c] = summarize(res, *rated_args(rated), limits=ctrl.gtf_limits)
     extra = {}
     if with_findings:
         summary["findings"], extra = findings(system, ctrl, rated, egt_raise, say=say)
@@ -290,6 +309,8 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
                      "value": e["EGT_regulator_in_control"]["GTF2"]},
                     {"finding": "new GTF1 EGT regulator in control, designed limit",
                      "value": e["EGT_regulator_in_control"]["GTF1"]},
+                    {"finding": "EGT regulator holding the engine at the end, designed limit: GTF1 / GTF2",
+                     "value": " / ".join(str(e["EGT_regulator_holds_at_end"][g]) for g in ("GTF1", "GTF2"))},
                     {"finding": "EoL GTF2 t95, designed limit [s]", "value": e["t95_s"]["GTF2"]},
                     {"finding": "EoL GTF2 t95, limit raised 5 % [s]",
                      "value": ref["t95_s"]["GTF2"]}]
@@ -335,8 +356,12 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
                                            for k, v in s["SM_LPC_min_pct"].items()]
                                         + [{"quantity": f"min HPC SM {k} [%]", "value": v}
                                            for k, v in s["SM_HPC_min_pct"].items()]
+                                        + [{"quantity": f"min fan SM {k} [%]", "value": v}
+                                           for k, v in s["SM_fan_min_pct"].items()]
                                         + [{"quantity": f"max EGT {k} [K]", "value": v}
-                                           for k, v in s["EGT_max_K"].items()]]})
+                                           for k, v in s["EGT_max_K"].items()]
+                                        + [{"quantity": f"peak {q} {k} [% of its limit]", "value": v}
+                                           for k, use in s["limit_use_pct"].items() for q, v in use.items()]]})
         write_report(tmp, "FAA takeoff transient (paper Fig. 12)", sections)
         write_json(tmp / "summary.json", summary)
     return summary

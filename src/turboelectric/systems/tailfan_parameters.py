@@ -77,8 +77,10 @@ class TailFanDesignInputs:
 
 # Limits on inputs, checked at the API edge.
 # [P §IV.A]: the tail-fan VAFN "area change is reduced ... to be more aligned with expected
-# actuator capabilities". *assumed* ±10 % of the design area (the GTF's range is −30/+40 %).
-VAFN_RANGE = (0.9, 1.1)
+# actuator capabilities". *assumed*: −10 % to +40 % of the design area (the GTF's range is
+# −30/+40 %): the opening is the GTF's, because at sea-level static idle the tail fan needs
+# about +35 % to keep 10 % stall margin; the closing is reduced, as the paper says.
+VAFN_RANGE = (0.9, 1.4)
 # [SPEC §1.2]: only fan speed limits apply. *assumed*: the [AGTF30] fan limit ratio,
 # 2,300 rpm over the 2,184.5 rpm design speed (105.3 %).
 N_MAX_OVER_DESIGN = 2300.0 / 2184.5

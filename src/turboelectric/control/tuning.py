@@ -1,0 +1,90 @@
+"""A tuned controller: the designed one (`control.design`) with three factors on it, kept as
+a small TOML file a user can read, edit and hand to any command (`--controller FILE`).
+
+    accel_scale   on the acceleration schedule (`control.accel_schedule`) [-]
+    Kp_scale      on the set-point loop's proportional gain, everywhere [-]
+    Ki_scale      on its integral gain, everywhere [-]
+
+The limit regulators' gains are the set-point loop's rescaled (`control.fadec`), so the gain
+factors move them too. The file stores the factors and the design settings they apply to,
+not the tables: the design is a pure function of the plant, and rebuilding it from the
+embedded system gives the same controller the factors were tuned on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+
+# what a factor may be: beyond these the designed loops' margins and the schedule's budget
+# mean nothing any more
+FACTOR_RANGE = (0.2, 5.0)
+FILE_KIND = "turboelectric tuned controller"
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Tuning:
+    """The three factors (module notes) [-]; traceable (jax.grad moves them)."""
+
+    accel_scale: jax.Array = 1.0
+    Kp_scale: jax.Array = 1.0
+    Ki_scale: jax.Array = 1.0
+
+
+def tuned(ctrl, tuning: Tuning):
+    """The controller with the factors on it. Traceable."""
+    values = jnp.asarray(ctrl.fadec_table.values)
+    factors = jnp.ones(values.shape[-1]).at[0].set(tuning.Kp_scale).at[1].set(tuning.Ki_scale)
+    table = dataclasses.replace(ctrl.fadec_table, values=values * factors)
+    gains = dataclasses.replace(ctrl.gtf_gains, Kp=ctrl.gtf_gains.Kp * tuning.Kp_scale,
+                                Ki=ctrl.gtf_gains.Ki * tuning.Ki_scale)
+    accel = dataclasses.replace(ctrl.accel, scale=ctrl.accel.scale * tuning.accel_scale)
+    return dataclasses.replace(ctrl, fadec_table=table, gtf_gains=gains, accel=accel)
+
+
+def write_controller_file(path: Path, tuning: Tuning, *, egt_raise: float, note: str = "") -> None:
+    """The TOML file of a tuned controller (module notes); the studies write it inside
+    their atomic output folder."""
+    lines = [f'kind = "{FILE_KIND}"', "", "[design]", f"egt_raise = {float(egt_raise)!r}", "", "[factors]"]
+    lines += [f"{f.name} = {float(getattr(tuning, f.name))!r}" for f in dataclasses.fields(Tuning)]
+    text = (f"# {note}\n" if note else "") + "\n".join(lines) + "\n"
+    Path(path).write_text(text)
+
+
+def read_controller_file(path) -> tuple[Tuning, float]:
+    """(Tuning, egt_raise) from a controller file; a clear ValueError naming the file, the
+    key and the limit for anything else."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise ValueError(f"--controller {path}: cannot be read ({e.strerror})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"--controller {path}: not a TOML file ({e})") from None
+    if data.get("kind") != FILE_KIND:
+        raise ValueError(f'--controller {path}: kind must be "{FILE_KIND}", not {data.get("kind")!r}')
+    unknown = set(data) - {"kind", "design", "factors"}
+    factors, design = data.get("factors", {}), data.get("design", {})
+    names = [f.name for f in dataclasses.fields(Tuning)]
+    unknown |= {f"factors.{k}" for k in set(factors) - set(names)} | {f"design.{k}" for k in set(design) - {"egt_raise"}}
+    if unknown:
+        raise ValueError(f"--controller {path}: unknown keys {', '.join(sorted(unknown))} "
+                         f"(factors: {', '.join(names)}; design: egt_raise)")
+    lo, hi = FACTOR_RANGE
+    values = {}
+    for k in names:
+        v = factors.get(k, 1.0)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
+            raise ValueError(f"--controller {path}: factors.{k} = {v!r} is not a number within {lo:g}..{hi:g}")
+        values[k] = float(v)
+    egt_raise = design.get("egt_raise", 0.05)
+    if isinstance(egt_raise, bool) or not isinstance(egt_raise, (int, float)) or not 0.0 <= egt_raise <= 0.2:
+        raise ValueError(f"--controller {path}: design.egt_raise = {egt_raise!r} is not a number within 0..0.2")
+    return Tuning(**values), float(egt_raise)

@@ -1,0 +1,238 @@
+"""Gradient tuning of the controller through the differentiable closed loop (issue 18).
+
+What is tuned: the three factors of `control.tuning` (the acceleration schedule's scale and
+the PI gains' scaling), on the FAA takeoff (sea-level static, PLA 51° → 80° at 1 s, 10 s),
+flown by the new and the end-of-life engine pair, both at once in one objective.
+
+Objective (smooth, so that its gradient means something): the thrust shortfall integral
+
+    J = Σ_cases ∫_{t ≥ 1 s} max(0, 0.95 − Fn_total/Fn_rated) dt            [s]
+        + w · Σ_cases ∫ Σ_margins max(0, 10 % − SM)² dt                     (penalty)
+        + w · Σ_cases ∫ Σ_limits max(0, y/y_max − 1)² dt
+
+The first term is a surrogate of t95 (for a monotone rise from idle it is t95 times the
+mean shortfall before it, and it falls whenever the rise gets faster); the margins are the
+LPC, HPC and fan of both GTFs and the tail fan; the limits N_L, N_H, Ps3, EGT. The gradient
+is jax.grad of the whole run: every step's solve differentiates by the implicit function
+theorem (`solvers.chord.chord_solve_implicit`), the controller's logic (min/max selection,
+clips) by its branches. The optimizer is scipy's L-BFGS-B on the factors' logarithms, inside
+`control.tuning.FACTOR_RANGE`.
+
+After tuning, both controllers (designed and tuned) fly the takeoff in the package's
+compiled closed loop (`simulate_cases`, no derivatives) and t95 is measured as the
+takeoff study measures it; the tuned gains' loops are rebuilt at all 726 PWLM nodes in
+python-control for their margins (GM ≥ 6 dB, PM ≥ 60° is the requirement).
+
+A check of the gradient itself rides along: at the designed controller, the derivative of
+J along each factor is compared with a central difference of J (`gradient_check`).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, run_closed_loop, simulate_cases, trim
+from turboelectric.control.tuning import FACTOR_RANGE, Tuning, tuned, write_controller_file
+from turboelectric.studies.takeoff import CASES, EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize
+from turboelectric.studies.takeoff import takeoff_profile
+
+TUNED_CASES = ("new", "eol")
+SM_FLOOR_PCT = 10.0
+PENALTY_WEIGHT = 10.0
+GM_MIN_DB, PM_MIN_DEG = 6.0, 60.0
+LIMITED = ("N_L", "N_H", "Ps3", "EGT")
+_COL = {k: i for i, k in enumerate(RECORDED)}
+_TF_SM, _TF_FN = TAILFAN_RECORDED.index("SM_fan"), TAILFAN_RECORDED.index("Fn")
+
+
+def _factors(z) -> Tuning:
+    return Tuning(accel_scale=jnp.exp(z[0]), Kp_scale=jnp.exp(z[1]), Ki_scale=jnp.exp(z[2]))
+
+
+def objective_terms(records, rated_total_N, limits, step_time_s=STEP_TIME_S, dt=DT):
+    """(shortfall [s], penalty) of one run's records (module notes). Traceable."""
+    gtf, tf = records["gtf"], records["tailfan"]
+    total = gtf[:, 0, _COL["Fn"]] + gtf[:, 1, _COL["Fn"]] + tf[:, _TF_FN]
+    t = dt * jnp.arange(total.shape[0])
+    after = (t >= step_time_s).astype(float)
+    shortfall = jnp.sum(after * jnp.maximum(0.0, 0.95 - total / rated_total_N)) * dt
+    margins = jnp.concatenate([gtf[:, :, _COL[k]] for k in ("SM_LPC", "SM_HPC", "SM_fan")] + [tf[:, [_TF_SM]]], axis=1)
+    penalty = jnp.sum(after[:, None] * jnp.maximum(0.0, SM_FLOOR_PCT - margins) ** 2) * dt
+    for name in LIMITED:
+        ratio = gtf[:, :, _COL[name]] / getattr(limits, f"{name}_max")[None, :]
+        penalty = penalty + jnp.sum(jnp.maximum(0.0, ratio - 1.0) ** 2) * 100.0 * dt
+    return shortfall, penalty
+
+
+def make_objective(system, ctrl, profile, rated_total_N, step_time_s=STEP_TIME_S):
+    """J_case(z, state0, base) -> (J, (shortfall, penalty)) for one case, z the factors'
+    logarithms, the lever moved at step_time_s [s]; jitted with its gradient (one program
+    serves every case: the trim enters as an argument)."""
+    limits = ctrl.gtf_limits
+
+    def J(z, state0, base):
+        c = tuned(ctrl, _factors(z))
+        res = run_closed_loop(system, c, state0, base, profile, differentiable=True)
+        shortfall, penalty = objective_terms(res.records, rated_total_N, limits, step_time_s)
+        return shortfall + PENALTY_WEIGHT * penalty, (shortfall, penalty)
+
+    return jax.jit(jax.value_and_grad(J, has_aux=True))
+
+
+def gradient_check(value_and_grad, trims, z, h=1e-3):
+    """Each component of the gradient at z beside the central difference of J with step h
+    (in the factors' logarithms): [{factor, grad, central_difference, rel_err}]. The
+    differences take J from the same compiled program as the gradient (one compilation)."""
+    value = lambda z, *tr: value_and_grad(z, *tr)[0]  # noqa: E731
+    g = sum(np.asarray(value_and_grad(z, *tr)[1]) for tr in trims)
+    rows = []
+    for k, f in enumerate(("accel_scale", "Kp_scale", "Ki_scale")):
+        e = np.zeros_like(z)
+        e[k] = h
+        fd = sum((float(value(z + e, *tr)[0]) - float(value(z - e, *tr)[0])) / (2 * h) for tr in trims)
+        rows.append({"factor": f, "grad": float(g[k]), "central_difference": fd,
+                     "rel_err": abs(float(g[k]) - fd) / max(abs(fd), 1e-12)})
+    return rows
+
+
+def loop_margins(ctrl, tuning: Tuning):
+    """(min GM [dB], min PM [deg]) of the set-point loops at all PWLM nodes with the
+    tuning's gains (python-control, `gain_design.loop_report`)."""
+    import dataclasses  # noqa: PLC0415
+
+    from turboelectric.control.gain_design import loop_report  # noqa: PLC0415
+
+    g = ctrl.gtf_gains
+    table = dataclasses.replace(g, Kp=np.asarray(g.Kp) * float(tuning.Kp_scale),
+                                Ki=np.asarray(g.Ki) * float(tuning.Ki_scale))
+    rep = loop_report(table, ctrl.pwlm)
+    return float(np.min(rep.gm_db)), float(np.min(rep.pm_deg))
+
+
+def _flown(system, ctrl, rated, tuning: Tuning):
+    """The takeoff of both tuned cases in the compiled loop: summary per case."""
+    c = tuned(ctrl, tuning)
+    res = simulate_cases(system, c, [takeoff_profile()] * len(TUNED_CASES), [CASES[k] for k in TUNED_CASES])
+    return {k: summarize(r, *rated_args(rated), limits=c.gtf_limits) for k, r in zip(TUNED_CASES, res, strict=True)}
+
+
+def _record(flown, margins, tuning: Tuning, J=None):
+    worst = lambda q: min(v for s in flown.values() for v in s[q].values())  # noqa: E731
+    out = {"t95_s": float(np.mean([s["t95_s"]["total"] for s in flown.values()])),
+           "t95_by_case_s": {k: s["t95_s"] for k, s in flown.items()},
+           "t95_s_max": max(v for s in flown.values() for v in s["t95_s"].values()),
+           "SM_LPC_min_pct": worst("SM_LPC_min_pct"), "SM_HPC_min_pct": worst("SM_HPC_min_pct"),
+           "SM_fan_min_pct": worst("SM_fan_min_pct"),
+           "limit_use_max_pct": max(v for s in flown.values() for use in s["limit_use_pct"].values()
+                                    for v in use.values()),
+           "limits_active": sorted({sp["regulator"] for s in flown.values() for g in s["limits_active"].values()
+                                    for sp in g}),
+           "GM_dB_min": margins[0], "PM_deg_min": margins[1],
+           "factors": {f: float(getattr(tuning, f)) for f in ("accel_scale", "Kp_scale", "Ki_scale")}}
+    if J is not None:
+        out["objective"] = J
+    return out
+
+
+def constraints_met(record) -> bool:
+    """Every margin and limit of a flown controller's record (`_record`) within its bound."""
+    return bool(min(record["SM_LPC_min_pct"], record["SM_HPC_min_pct"], record["SM_fan_min_pct"]) >= SM_FLOOR_PCT
+                and record["limit_use_max_pct"] <= 100.5 and record["GM_dB_min"] >= GM_MIN_DB
+                and record["PM_deg_min"] >= PM_MIN_DEG)
+
+
+def tune(system, ctrl, *, iterations: int = 8, say=lambda s: None):
+    """Tune the factors (module notes). Returns (Tuning, record of the optimization)."""
+    from scipy.optimize import minimize  # noqa: PLC0415
+
+    profile = takeoff_profile()
+    rated = rated_thrust(system, ctrl)
+    trims = [trim(system, ctrl, profile, CASES[k])[:2] for k in TUNED_CASES]
+    value_and_grad = make_objective(system, ctrl, profile, rated[2])
+    history = []
+
+    def fun(z):
+        total, grad = 0.0, np.zeros(3)
+        parts = np.zeros(2)
+        for tr in trims:
+            (J, aux), g = value_and_grad(jnp.asarray(z), *tr)
+            total += float(J)
+            grad += np.asarray(g)
+            parts += np.asarray([float(aux[0]), float(aux[1])])
+        if not np.isfinite(total) or not np.all(np.isfinite(grad)):
+            raise ArithmeticError(f"the tuning objective is not finite at factors {np.exp(z).tolist()}")
+        history.append({"factors": np.exp(z).tolist(), "objective": total, "shortfall_s": float(parts[0]),
+                        "penalty": float(parts[1])})
+        say(f"tuning: evaluation {len(history)}, objective {total:.4f} (shortfall {parts[0]:.4f} s)")
+        return total, grad
+
+    t0 = time.perf_counter()
+    z0 = np.zeros(3)
+    say("tuning: compiling the differentiable takeoff (minutes)")
+    fun(z0)
+    compile_s = time.perf_counter() - t0
+    check = gradient_check(value_and_grad, trims, z0)
+    bounds = [tuple(np.log(FACTOR_RANGE))] * 3
+    res = minimize(fun, z0, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": iterations})
+    z = res.x if res.fun <= history[0]["objective"] else z0
+    return _factors(jnp.asarray(z)), {"iterations": int(res.nit), "evaluations": len(history),
+                                      "optimizer_message": str(res.message), "compile_and_first_s": compile_s,
+                                      "wall_s": time.perf_counter() - t0, "history": history,
+                                      "gradient_check": check}
+
+
+def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_raise: float = EGT_RAISE,
+             progress=None, force: bool = False) -> dict:
+    """Tune, fly both controllers, write summary.json, controller.toml (the tuned
+    controller, for `--controller`) and a page into `out` (atomically)."""
+    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.control.design import design_controller  # noqa: PLC0415
+    from turboelectric.report.html import write_report  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
+
+    out = check_output(out, force=force)
+    say = progress or (lambda s: None)
+    system = default_system() if system is None else system
+    if ctrl is None:
+        ctrl = design_controller(system, egt_raise=egt_raise, progress=say)
+    rated = rated_thrust(system, ctrl)
+    tuning, record = tune(system, ctrl, iterations=iterations, say=say)
+    say("flying the designed and the tuned controller")
+    designed = Tuning()
+    base = _record(_flown(system, ctrl, rated, designed), loop_margins(ctrl, designed), designed,
+                   record["history"][0]["objective"])
+    # The optimizer sees the takeoff only; the linear margins at the 726 design points (and
+    # the flown margins, which the penalty only approximates) are checked here. Where they
+    # fail, the factors are pulled back toward the designed ones, halving their logarithms.
+    z = np.log([float(tuning.accel_scale), float(tuning.Kp_scale), float(tuning.Ki_scale)])
+    for backtracks in range(6):
+        candidate = _factors(jnp.asarray(z))
+        best = _record(_flown(system, ctrl, rated, candidate), loop_margins(ctrl, candidate), candidate)
+        if constraints_met(best):
+            tuning = candidate
+            break
+        z = 0.5 * z
+    else:
+        tuning, best, backtracks = designed, base, 6
+    summary = {"designed": base, "tuned": best, "backtracks": backtracks,
+               "cases": list(TUNED_CASES), "egt_raise": egt_raise, **record}
+    for k in ("designed", "tuned"):
+        summary[k]["constraints_met"] = constraints_met(summary[k])
+    with atomic_folder(out, force=force) as tmp:
+        write_controller_file(tmp / "controller.toml", tuning, egt_raise=egt_raise,
+                              note="tuned by turboelectric tune on the FAA takeoff (new and end-of-life engines)")
+        rows = [{"quantity": q, "designed": summary["designed"][k], "tuned": summary["tuned"][k]}
+                for q, k in (("mean t95 of the total thrust, new and end of life [s]", "t95_s"),
+                             ("worst t95 [s]", "t95_s_max"), ("min LPC SM [%]", "SM_LPC_min_pct"),
+                             ("min HPC SM [%]", "SM_HPC_min_pct"), ("min fan SM [%]", "SM_fan_min_pct"),
+                             ("min GM [dB]", "GM_dB_min"), ("min PM [deg]", "PM_deg_min"),
+                             ("peak limit use [%]", "limit_use_max_pct"))]
+        write_report(tmp, "Controller tuned by gradient through the closed loop", [
+            {"title": "Designed and tuned", "text": [__doc__.split("\n\n")[1]], "tables": [rows, summary["gradient_check"]]}])
+        write_json(tmp / "summary.json", summary)
+    return summary

@@ -1,0 +1,88 @@
+"""Gradient tuning: reverse-mode derivatives through the implicit solves (against the
+implicit function theorem in closed form, and against central differences of the whole
+closed loop), and the tuned controller's file."""
+
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from turboelectric.control.tuning import Tuning, read_controller_file, tuned, write_controller_file
+from turboelectric.solvers.chord import chord_solve, chord_solve_implicit
+
+
+def _residual(p):
+    # x0^3 + p0·x0 − 1 = 0 and x1 = p1·x0^2: one root with x0 in (0, 1) for p0 > 0
+    def fn(x):
+        r = jnp.stack([x[0] ** 3 + p[0] * x[0] - 1.0, x[1] - p[1] * x[0] ** 2])
+        return r, x[0] + x[1]
+
+    return fn
+
+
+def test_implicit_solve_differentiates_in_reverse_mode_as_the_implicit_function_theorem_says():
+    p = jnp.array([0.7, 1.3])
+    x0 = jnp.array([0.5, 0.5])
+
+    def root(p):
+        return chord_solve_implicit(_residual(p), x0, None, need_jacobian=True, tol=1e-13).x
+
+    x = root(p)
+    assert float(x[0] ** 3 + p[0] * x[0] - 1.0) == pytest.approx(0.0, abs=1e-12)
+    # implicit function theorem by hand: d x0/d p0 = −x0 / (3 x0² + p0); x1 = p1 x0²
+    dx0_dp0 = -x[0] / (3 * x[0] ** 2 + p[0])
+    expected = np.array([[dx0_dp0, 0.0], [2 * p[1] * x[0] * dx0_dp0, x[0] ** 2]])
+    np.testing.assert_allclose(jax.jacrev(root)(p), expected, rtol=1e-10)
+    # the aux rides along at the root with the same derivatives
+    aux_grad = jax.grad(lambda p: chord_solve_implicit(_residual(p), x0, None, need_jacobian=True, tol=1e-13).aux)(p)
+    np.testing.assert_allclose(aux_grad, expected.sum(axis=0), rtol=1e-10)
+    # and the plain chord solve agrees in forward mode (derivatives through its iterations)
+    fwd = jax.jacfwd(lambda p: chord_solve(_residual(p), x0, None, need_jacobian=True, tol=1e-13).x)(p)
+    np.testing.assert_allclose(fwd, expected, rtol=1e-8)
+
+
+def test_controller_file_round_trips_and_names_what_is_wrong(tmp_path):
+    path = tmp_path / "controller.toml"
+    write_controller_file(path, Tuning(accel_scale=1.25, Kp_scale=0.8, Ki_scale=1.1), egt_raise=0.05, note="a test")
+    tuning, egt_raise = read_controller_file(path)
+    assert (float(tuning.accel_scale), float(tuning.Kp_scale), float(tuning.Ki_scale), egt_raise) == (
+        1.25, 0.8, 1.1, 0.05)
+    text = path.read_text()
+    for edit, message in (((("accel_scale", "acel_scale")), "unknown keys factors.acel_scale"),
+                          (("Kp_scale = 0.8", "Kp_scale = 9.0"), "factors.Kp_scale = 9.0 is not a number within"),
+                          (("Ki_scale = 1.1", "Ki_scale = nan"), "factors.Ki_scale = nan"),
+                          (("kind = ", "kin = "), "kind must be"),
+                          (("[factors]", "[factors"), "not a TOML file")):
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text.replace(*edit))
+        with pytest.raises(ValueError, match=message):
+            read_controller_file(bad)
+
+
+@pytest.mark.slow
+def test_tuned_controller_scales_the_gains_it_names(ctrl):
+    t = tuned(ctrl, Tuning(accel_scale=2.0, Kp_scale=0.5, Ki_scale=3.0))
+    v0, v1 = np.asarray(ctrl.fadec_table.values), np.asarray(t.fadec_table.values)
+    np.testing.assert_allclose(v1[..., 0], 0.5 * v0[..., 0])
+    np.testing.assert_allclose(v1[..., 1], 3.0 * v0[..., 1])
+    np.testing.assert_array_equal(v1[..., 2:], v0[..., 2:])  # limiter scales and b_Ndot untouched
+    assert float(t.accel.scale) == 2.0 * float(ctrl.accel.scale)
+
+
+@pytest.mark.slow
+def test_gradient_of_the_closed_loop_takeoff_matches_central_differences(system, ctrl):
+    # a short takeoff (0.6 s, the lever moved at 0.3 s) keeps the compiled programs small;
+    # its objective is the tuning's own (thrust shortfall plus penalties)
+    from turboelectric.control.closed_loop import trim
+    from turboelectric.studies.takeoff import CASES, rated_thrust, takeoff_profile
+    from turboelectric.studies.tune import gradient_check, make_objective
+
+    ctrl = jax.tree_util.tree_map(np.asarray, ctrl)
+    profile = takeoff_profile(duration_s=0.6, step_time_s=0.3)
+    value_and_grad = make_objective(system, ctrl, profile, rated_thrust(system, ctrl)[2], step_time_s=0.3)
+    tr = trim(system, ctrl, profile, CASES["new"])[:2]
+    rows = gradient_check(value_and_grad, [tr], np.zeros(3), h=1e-4)
+    for r in rows:
+        assert np.isfinite(r["grad"]) and r["rel_err"] < 1e-4, rows
+    assert rows[0]["grad"] < 0.0  # more allowed acceleration: less thrust shortfall
