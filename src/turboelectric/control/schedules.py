@@ -258,6 +258,13 @@ def extraction_for_rated_motor(string: StringParams) -> float:
     return float(solve_string(string, MOTOR_RATED_W, 1.0, 1.0).P_generator_shaft)
 
 
+def _unconverged(newton, shape):
+    # the mask of a batched solve's points that did not converge (check=False solves)
+    failed = np.zeros(shape, bool)
+    failed[failed_points(newton.status, newton.residual_norm, _CONVERGED_TOL)] = True
+    return failed
+
+
 def _raise_VBV_to_SM_floor(design, health, VBV_rule, demand, floor_pct, guess=None, VAFN=None):
     # Returns the scheduled VBV, the mask of the points that stay below the floor even at
     # VBV_MAX and their SM_LPC there [%]. guess: a first trial VBV (a previous pass's
@@ -271,8 +278,7 @@ def _raise_VBV_to_SM_floor(design, health, VBV_rule, demand, floor_pct, guess=No
 
     def evaluate(v):
         env = solve_envelope(design, health, VBV=v, P_LP_ext=demand, VAFN=VAFN, check=False)
-        failed = np.zeros(v.shape, bool)
-        failed[failed_points(env.newton.status, env.newton.residual_norm, _CONVERGED_TOL)] = True
+        failed = _unconverged(env.newton, v.shape)
         return np.asarray(env.outputs.SM_LPC) - target, failed
 
     VBV_rule = np.asarray(VBV_rule, float)
@@ -292,8 +298,7 @@ def _open_VAFN_to_fan_floor(design, health, VBV, demand, floor_pct):
 
     def evaluate(v):
         env = solve_envelope(design, health, VBV=VBV, P_LP_ext=demand, VAFN=v, check=False)
-        failed = np.zeros(v.shape, bool)
-        failed[failed_points(env.newton.status, env.newton.residual_norm, _CONVERGED_TOL)] = True
+        failed = _unconverged(env.newton, v.shape)
         return np.asarray(env.outputs.SM_fan) - target, failed
 
     rule = np.asarray(baseline_VAFN(jnp.asarray(envelope_points()["mach"])), float)
@@ -308,8 +313,7 @@ def _open_tailfan_VAFN_to_floor(design_tailfan, alt, mach, P_tail, floor_pct):
 
     def evaluate(v):
         tf = solve_tailfan(design_tailfan, TailFanInputs(alt_m=alt, mach=mach, VAFN=v), P_shaft=P_tail, check=False)
-        failed = np.zeros(v.shape, bool)
-        failed[failed_points(tf.newton.status, tf.newton.residual_norm, _CONVERGED_TOL)] = True
+        failed = _unconverged(tf.newton, v.shape)
         return np.asarray(tf.outputs.SM_fan) - target, failed
 
     rule = np.asarray(scheduled_tailfan_VAFN(mach), float)

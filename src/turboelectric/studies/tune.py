@@ -146,12 +146,13 @@ def constraints_met(record) -> bool:
                 and record["PM_deg_min"] >= PM_MIN_DEG)
 
 
-def tune(system, ctrl, *, iterations: int = 8, say=lambda s: None):
-    """Tune the factors (module notes). Returns (Tuning, record of the optimization)."""
+def tune(system, ctrl, *, iterations: int = 8, rated=None, say=lambda s: None):
+    """Tune the factors (module notes); rated: `takeoff.rated_thrust` of this controller
+    when the caller has it. Returns (Tuning, record of the optimization)."""
     from scipy.optimize import minimize  # noqa: PLC0415
 
     profile = takeoff_profile()
-    rated = rated_thrust(system, ctrl)
+    rated = rated_thrust(system, ctrl) if rated is None else rated
     trims = [trim(system, ctrl, profile, CASES[k])[:2] for k in TUNED_CASES]
     value_and_grad = make_objective(system, ctrl, profile, rated[2])
     history = []
@@ -201,7 +202,7 @@ def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_rais
     if ctrl is None:
         ctrl = design_controller(system, egt_raise=egt_raise, progress=say)
     rated = rated_thrust(system, ctrl)
-    tuning, record = tune(system, ctrl, iterations=iterations, say=say)
+    tuning, record = tune(system, ctrl, iterations=iterations, rated=rated, say=say)
     say("flying the designed and the tuned controller")
     designed = Tuning()
     base = _record(_flown(system, ctrl, rated, designed), loop_margins(ctrl, designed), designed,
