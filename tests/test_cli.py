@@ -82,3 +82,13 @@ def test_failed_report_leaves_the_previous_one(tmp_path):
     assert (target / "index.html").read_text() == "first"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]
     assert sorted(p.name for p in target.iterdir()) == [".turboelectric-output.json", "index.html"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["paper", "--validate-live", "800"], "--validate-live 800 is outside 0..726"),
+    (["controller", "--egt-raise", "0.5"], "--egt-raise 0.5 is outside 0..0.2"),
+])
+def test_report_and_controller_options_are_checked_before_any_work(args, message, tmp_path):
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "out")])
+    assert r.exit_code == 2 and message in r.output, r.output
+    assert not (tmp_path / "out").exists()

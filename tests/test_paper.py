@@ -20,7 +20,7 @@ def test_paper_report_is_complete(paper_report):
     out, summary = paper_report
     on_disk = json.loads((out / "summary.json").read_text())  # strict JSON: no NaN, no Infinity
     assert on_disk["headline"] == summary["headline"]
-    assert set(on_disk["stage_wall_s"]) >= set(STAGES) - {"controller"}  # the tests hand it a designed one
+    assert set(on_disk["stage_wall_s"]) >= set(STAGES)  # "design" only when not handed a designed controller
     for health in ("new", "eol"):
         env = on_disk["steady"]["envelope"][health]
         assert env["converged_count"] == env["points"] == 726
@@ -31,14 +31,15 @@ def test_paper_report_is_complete(paper_report):
     assert rows[-1]["SM_HPC_pct"] < rows[0]["SM_HPC_pct"] and rows[-1]["SM_LPC_pct"] > rows[0]["SM_LPC_pct"]
     # every study has its page and its data, and the front page carries each one's figures
     html = (out / "index.html").read_text()
-    for sub in ("takeoff", "electrical", "envelope", "powersplit", "mission"):
+    for sub in ("validation", "controller", "takeoff", "electrical", "envelope", "powersplit", "mission"):
         assert (out / sub / "index.html").is_file() and list((out / sub).glob("*.csv")), sub
         for png in (out / sub).glob("*.png"):
             assert f'alt="{png.stem}"' in html, png
     assert html.count("data:image/png;base64,") == len(list(out.rglob("*.png")))
     # the findings table sets ours beside the paper's for every study
     studies = {r["study"].split(" (")[0] for r in on_disk["findings"]}
-    assert studies == {"envelope", "takeoff", "electrical", "power split", "mission"}
+    assert studies == {"Table 1", "Table A.1", "controller", "envelope", "takeoff", "electrical", "power split",
+                       "mission"}
     assert all(r["paper"] not in (None, "") for r in on_disk["findings"])
     assert not list(out.parent.glob(".*partial*"))  # nothing half-written beside it
 
@@ -217,3 +218,56 @@ def test_every_column_and_key_of_the_main_report_keeps_the_naming_scheme(paper_r
     for path in sorted(folder.rglob("*.json")):
         problems += [f"{path.relative_to(folder)}: {p}" for p in json_problems(json.loads(path.read_text()))]
     assert problems == []
+
+
+def test_controller_page_meets_the_papers_margins_and_saves_the_controller_the_studies_fly(paper_report, system,
+                                                                                          ctrl):
+    """Issue 24: the designed controller's margins at every PWLM node (python-control), and
+    its file: read the way --controller reads it, it is the designed controller, leaf for
+    leaf; refused for another system."""
+    import jax
+    import numpy as np
+
+    from turboelectric.cli import controller_of
+    from turboelectric.control.controller_tables import ControllerTablesError, load_tables
+    from turboelectric.control.tuning import read_controller_file
+
+    out, summary = paper_report
+    c = summary["controller"]
+    assert c["points"] == 726
+    assert c["GM_dB_min"] >= 6.0 and c["PM_deg_min"] >= 60.0 and c["count_GM_below_6dB"] == 0
+    wc = c["crossover_rad_s"]
+    assert 0.0 < wc["min"] <= wc["median"] <= wc["max"] < 100.0
+    assert c["limits"]["GTF_EGT_max_K"] == pytest.approx(float(np.asarray(ctrl.gtf_limits.EGT_max)[0]))
+    spec = read_controller_file(out / "controller" / "controller.toml")
+    assert spec.tables == (out / "controller" / "controller.npz").resolve()
+    loaded = controller_of(system, spec)
+    assert jax.tree_util.tree_structure(loaded) == jax.tree_util.tree_structure(ctrl)
+    for a, b in zip(jax.tree_util.tree_leaves(loaded), jax.tree_util.tree_leaves(ctrl), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(ControllerTablesError, match="redesign with"):
+        load_tables(spec.tables, "sha256:another-system")
+    # the findings table sets the margins and Table 1 beside the paper's
+    rows = {r["study"]: r for r in summary["findings"]}
+    assert rows["controller (§IV.B)"]["verdict"] == "agrees"
+    assert summary["validation"]["new"]["fresh"] and summary["validation"]["eol"]["fresh"]
+    assert rows["Table 1 (new)"]["verdict"] == "agrees"
+
+
+def test_controller_command_prints_the_margins_and_the_file_takeoff_accepts(ctrl, monkeypatch, tmp_path):
+    # the command's own path (options, JSON keys, the file) on the session's controller: the
+    # design itself is what the report's controller page checks
+    from typer.testing import CliRunner
+
+    import turboelectric.control.design as design
+    from turboelectric.cli import app
+
+    monkeypatch.setattr(design, "design_controller", lambda system, **kw: ctrl)
+    result = CliRunner().invoke(app, ["controller", "--out", str(tmp_path / "c"), "--json"])
+    assert result.exit_code == 0, result.output
+    s = json.loads(result.stdout[result.stdout.index("{"):])
+    assert s["points"] == 726 and s["GM_dB_min"] >= 6.0 and s["PM_deg_min"] >= 60.0
+    assert set(s["crossover_rad_s"]) == {"min", "median", "max"} and "GTF_EGT_max_K" in s["limits"]
+    bad = CliRunner().invoke(app, ["takeoff", "--controller", str(tmp_path / "c" / "missing.toml"), "--out",
+                                   str(tmp_path / "t")])
+    assert bad.exit_code != 0 and "cannot be read" in bad.output

@@ -45,15 +45,19 @@ def test_implicit_solve_differentiates_in_reverse_mode_as_the_implicit_function_
 def test_controller_file_round_trips_and_names_what_is_wrong(tmp_path):
     path = tmp_path / "controller.toml"
     write_controller_file(path, Tuning(accel_scale=1.25, Kp_scale=0.8, Ki_scale=1.1), egt_raise=0.05, note="a test")
-    tuning, egt_raise = read_controller_file(path)
-    assert (float(tuning.accel_scale), float(tuning.Kp_scale), float(tuning.Ki_scale), egt_raise) == (
+    read = read_controller_file(path)
+    tuning = read.tuning
+    assert (float(tuning.accel_scale), float(tuning.Kp_scale), float(tuning.Ki_scale), read.egt_raise) == (
         1.25, 0.8, 1.1, 0.05)
+    assert read.tables is None and read.system is None
     text = path.read_text()
     for edit, message in (((("accel_scale", "acel_scale")), "unknown keys factors.acel_scale"),
                           (("Kp_scale = 0.8", "Kp_scale = 9.0"), "factors.Kp_scale = 9.0 is not a number within"),
                           (("Ki_scale = 1.1", "Ki_scale = nan"), "factors.Ki_scale = nan"),
                           (("kind = ", "kin = "), "kind must be"),
-                          (("[factors]", "[factors"), "not a TOML file")):
+                          (("[factors]", "[factors"), "not a TOML file"),
+                          (("[factors]", 'tables = "c.npz"\n[factors]'), "come together"),
+                          (("[factors]", 'tables = "c.npz"\nsystem = "sha256:0"\n[factors]'), "does not exist")):
         bad = tmp_path / "bad.toml"
         bad.write_text(text.replace(*edit))
         with pytest.raises(ValueError, match=message):

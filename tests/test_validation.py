@@ -140,3 +140,40 @@ def test_live_pycycle_tail_fan_matches_ours_at_every_flight_condition():
     assert len(r["points"]) == 66 and not r["failed_points"]
     for q in ("W_pct", "Pt_pct", "Tt_pct"):
         assert r[q] < NEW_ENGINE_LIMIT_PCT, (q, r[q])
+
+
+def test_table1_stage_finds_its_cache_fresh_on_this_model_and_stale_on_a_changed_one():
+    # The report's Table 1 reads the committed cache only while the current model still
+    # produces the inputs pyCycle was handed: a changed burner pressure loss moves every
+    # fuel flow, and the stage must then refuse the old table and say how to rebuild it.
+    import dataclasses
+
+    from turboelectric.api import default_design
+    from turboelectric.solvers.envelope import solve_envelope
+    from turboelectric.systems.parameters import NEW_ENGINE, GTFDesignInputs
+    from turboelectric.validation.table1 import gtf_table1
+
+    fresh = gtf_table1(solve_envelope(default_design(), NEW_ENGINE), "new")
+    assert fresh["fresh"] and fresh["points"] >= 0.95 * 726
+    assert all(fresh[p][q] < NEW_ENGINE_LIMIT_PCT for p in ("core", "bypass") for q in ("W_pct", "Pt_pct", "Tt_pct"))
+
+    changed = default_design(dataclasses.replace(GTFDesignInputs(), dPqP_burner=0.045))
+    stale = gtf_table1(solve_envelope(changed, NEW_ENGINE), "new")
+    assert not stale["fresh"] and "core" not in stale
+    assert "stale" in stale["check"] and "Wf_ours_kg_s" in stale["check"]
+    assert "tools/make_pycycle_cache.py --health new" in stale["check"]
+
+
+def test_table_a1_stage_checks_the_tail_fan_cache_against_the_current_tail_fan():
+    import dataclasses
+
+    from turboelectric.systems.tailfan_design import design_tailfan
+    from turboelectric.systems.tailfan_parameters import TailFanDesignInputs
+    from turboelectric.validation.table1 import tailfan_table_a1
+
+    fresh = tailfan_table_a1(design_tailfan())
+    assert fresh["fresh"] and fresh["points"] >= 250
+    # the paper's T-MATS tail fan against NPSS: 2.62 / 0.67 / 0.11 %; ours shares the map
+    assert fresh["W_pct"] < 1.0 and fresh["Pt_pct"] < 0.5 and fresh["Tt_pct"] < 0.5
+    stale = tailfan_table_a1(design_tailfan(dataclasses.replace(TailFanDesignInputs(), k_BLI=0.25)))
+    assert not stale["fresh"] and "recovery" in stale["check"] and "--tailfan-speeds" in stale["check"]

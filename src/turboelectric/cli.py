@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import sys
 from enum import Enum
@@ -137,7 +138,13 @@ def main() -> None:
         name = signal.Signals(stop.signum).name
         print(f"error: stopped by {name}; nothing half-written is left (an unfinished output folder was removed)",
               file=sys.stderr)
-        sys.exit(128 + stop.signum)
+        # A stop during a compile leaves XLA's compiler threads running, and finalizing the
+        # interpreter under them can crash (a segfault instead of the signal's exit status).
+        # The folder is already removed and nothing else waits for exit: leave without
+        # finalizing.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(128 + stop.signum)
 
 
 def _emit(record: dict, as_json: bool) -> None:
@@ -344,35 +351,49 @@ def _run_study(name: str, study, *args, **kwargs) -> dict:
     return summary
 
 
-CONTROLLER_HELP = ("A tuned controller file (`turboelectric tune` writes one: controller.toml); default the "
-                   "designed controller. Its design.egt_raise is the one flown.")
+CONTROLLER_HELP = ("A controller file: `turboelectric controller` writes the designed one (controller.toml with "
+                   "its tables), `turboelectric tune` a tuned one; default the controller designed anew. Its "
+                   "design.egt_raise is the one flown.")
 
 
 def _with_controller(study, controller: Path | None, *, takes_egt_raise: bool = False):
     """The study flown on the controller of a file (`control.tuning`): read first, so that a
-    bad file fails before minutes of design; designed on the embedded system, then tuned
-    (a study that takes egt_raise is given the file's)."""
+    bad file fails before minutes of design; its tables when it has them (refused for
+    another system), else designed on the embedded system; then tuned (a study that takes
+    egt_raise is given the file's)."""
     if controller is None:
         return study
     from turboelectric.control.tuning import read_controller_file
 
     try:
-        tuning, egt_raise = read_controller_file(controller)
+        spec = read_controller_file(controller)
     except ValueError as err:
         _fail(str(err))
 
     def run(*args, progress=None, **kwargs):
         from turboelectric.api import default_system
-        from turboelectric.control.design import design_controller
         from turboelectric.control.tuning import tuned
 
         system = default_system()
-        ctrl = tuned(design_controller(system, egt_raise=egt_raise, progress=progress), tuning)
+        ctrl = tuned(controller_of(system, spec, progress), spec.tuning)
         if takes_egt_raise:
-            kwargs["egt_raise"] = egt_raise
+            kwargs["egt_raise"] = spec.egt_raise
         return study(*args, system=system, ctrl=ctrl, progress=progress, **kwargs)
 
     return run
+
+
+def controller_of(system, spec, progress=None):
+    """The untuned controller a ControllerFile names: its tables, or designed anew."""
+    if spec.tables is not None:
+        from turboelectric.control.controller_tables import load_tables, system_fingerprint
+
+        if progress is not None:
+            progress(f"controller tables from {spec.tables}")
+        return load_tables(spec.tables, system_fingerprint(system))
+    from turboelectric.control.design import design_controller
+
+    return design_controller(system, egt_raise=spec.egt_raise, progress=progress)
 
 
 def _echo_json(summary: dict) -> None:
@@ -409,6 +430,32 @@ def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help=OUT_HELP
                        f"GTF2 {s['t95_s']['GTF2']:.2f} s; min LPC SM {min(s['SM_LPC_min_pct'].values()):.1f} %, "
                        f"min HPC SM {min(s['SM_HPC_min_pct'].values()):.1f} %")
         typer.echo(f"written to {out}")
+
+
+@app.command()
+def controller(out: Path = typer.Option(Path("out/controller"), "--out", help=OUT_HELP),
+               force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+               egt_raise: float = typer.Option(0.05, "--egt-raise",
+                                               help="Raise the EGT limit by this fraction [-], 0..0.2 (the "
+                                                    "paper's 5 % after the end-of-life takeoff)."),
+               as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """Design the controller from the plant (schedules, gains at every PWLM node, limits, the
+    acceleration schedule), check every loop's margins with python-control, and save it as
+    controller.toml (with its tables) for --controller. About two minutes."""
+    from turboelectric.studies.controller import CONTROLLER_FILE, run_controller
+
+    _finite(egt_raise=egt_raise)
+    if not 0.0 <= egt_raise <= 0.2:
+        _fail(f"--egt-raise {egt_raise:g} is outside 0..0.2")
+    out = _output(out, force)
+    summary = _run_study("controller", run_controller, out, egt_raise=egt_raise, force=force)
+    if as_json:
+        _echo_json(summary)
+    else:
+        wc = summary["crossover_rad_s"]
+        typer.echo(f"{summary['points']} nodes: GM >= {summary['GM_dB_min']:.1f} dB, PM >= {summary['PM_deg_min']:.1f} "
+                   f"deg, crossover {wc['min']:.2f} / {wc['median']:.2f} / {wc['max']:.2f} rad/s (min / median / max)")
+        typer.echo(f"written to {out}; fly it with --controller {out / CONTROLLER_FILE}")
 
 
 @app.command()
@@ -462,12 +509,13 @@ def tune(out: Path = typer.Option(Path("out/tune"), "--out", help=OUT_HELP),
 @app.command()
 def powersplit(out: Path = typer.Option(Path("out/powersplit"), "--out", help=OUT_HELP),
                force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+               controller: Path = typer.Option(None, "--controller", help=CONTROLLER_HELP),
                as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Power split at cruise: sweep the tail-fan PLA with the total thrust held, TSFC of each split."""
     from turboelectric.studies.powersplit import run_powersplit
 
     out = _output(out, force)
-    summary = _run_study("powersplit", run_powersplit, out, force=force)
+    summary = _run_study("powersplit", _with_controller(run_powersplit, controller), out, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -490,6 +538,7 @@ def mission(profile: Path = typer.Option(None, "--profile",
                                               "default the embedded 900 nmi mission."),
             out: Path = typer.Option(Path("out/mission"), "--out", help=OUT_HELP),
             force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+            controller: Path = typer.Option(None, "--controller", help=CONTROLLER_HELP),
             as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """900 nmi mission, closed loop: nominal, deteriorated and optimized power split, flown side by side."""
     from turboelectric.studies.mission import read_waypoints, run_mission
@@ -500,7 +549,7 @@ def mission(profile: Path = typer.Option(None, "--profile",
             read_waypoints(profile)  # a bad table fails before minutes of controller design
         except ValueError as err:
             _fail(str(err))
-    summary = _run_study("mission", run_mission, out, profile, force=force)
+    summary = _run_study("mission", _with_controller(run_mission, controller), out, profile, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -519,12 +568,14 @@ def mission(profile: Path = typer.Option(None, "--profile",
 def electrical_compare(out: Path = typer.Option(Path("out/electrical-compare"), "--out",
                                                 help=OUT_HELP),
                        force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+                       controller: Path = typer.Option(None, "--controller", help=CONTROLLER_HELP),
                        as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """FAA takeoff through both electrical models (power flow and detailed): Fig. 13's differences."""
     from turboelectric.studies.electrical_compare import QUANTITIES, run_electrical_compare
 
     out = _output(out, force)
-    summary = _run_study("electrical-compare", run_electrical_compare, out, force=force)
+    summary = _run_study("electrical-compare", _with_controller(run_electrical_compare, controller), out,
+                         force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -547,6 +598,7 @@ def fault(kind: FaultKind = typer.Option(..., "--kind", help="The event on strin
           at: float = typer.Option(0.5, "--at", help="Time of the event [s], 0.01..10 (the settled cruise before it is the reference)."),
           out: Path = typer.Option(Path("out/fault"), "--out", help=OUT_HELP),
           force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+          controller: Path = typer.Option(None, "--controller", help=CONTROLLER_HELP),
           as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """An electrical fault at cruise demand on the detailed model: bus excursion, torque dip, recovery."""
     from turboelectric.studies.electrical_faults import AT_S_MAX, AT_S_MIN, run_fault_study
@@ -556,7 +608,7 @@ def fault(kind: FaultKind = typer.Option(..., "--kind", help="The event on strin
         _fail(f"--at {at:g} s is outside {AT_S_MIN:g}..{AT_S_MAX:g} s: the response is measured against the "
               f"settled cruise before the event, so the event needs at least {AT_S_MIN * 1e3:g} ms of it before")
     out = _output(out, force)
-    summary = _run_study("fault", run_fault_study, out, kind.value, at, force=force)
+    summary = _run_study("fault", _with_controller(run_fault_study, controller), out, kind.value, at, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -628,12 +680,24 @@ def validate(against: TruthModel = typer.Option(..., "--against", help="The inde
 def paper(out: Path = typer.Option(Path("out/paper"), "--out", help=OUT_HELP),
           force: bool = typer.Option(False, "--force", help=FORCE_HELP),
           health: Health = typer.Option(Health.new, "--health", help="Health of the steady envelope's engine. "
-                                                                      + HEALTH_HELP)) -> None:
+                                                                      + HEALTH_HELP),
+          validate_live: int = typer.Option(0, "--validate-live",
+                                            help="Add this many live pyCycle points (0..726) to the Table 1 page; "
+                                                 "needs turboelectric[validate], seconds to minutes a point.")) -> None:
     """The main job: the paper's studies on the embedded STARC-ABL, written as one report."""
     from turboelectric.studies.paper import run_paper
 
+    if not 0 <= validate_live <= 726:
+        _fail(f"--validate-live {validate_live} is outside 0..726 (the envelope has 726 points)")
+    if validate_live:
+        try:
+            from turboelectric.validation.pycycle_gtf import _require_pycycle
+
+            _require_pycycle()
+        except ImportError as err:
+            _fail(f"--validate-live needs pyCycle: {err}")
     out = _output(out, force)
-    summary = _run_study("paper", run_paper, out, health=health.value, force=force)
+    summary = _run_study("paper", run_paper, out, health=health.value, force=force, validate_live=validate_live)
     typer.echo(f"report written to {out}/index.html")
     typer.echo(json.dumps(summary["headline"], indent=2))
 

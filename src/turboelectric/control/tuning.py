@@ -6,9 +6,12 @@ a small TOML file a user can read, edit and hand to any command (`--controller F
     Ki_scale      on its integral gain, everywhere [-]
 
 The limit regulators' gains are the set-point loop's rescaled (`control.fadec`), so the gain
-factors move them too. The file stores the factors and the design settings they apply to,
-not the tables: the design is a pure function of the plant, and rebuilding it from the
-embedded system gives the same controller the factors were tuned on.
+factors move them too. The file stores the factors and the design settings they apply to;
+the tables themselves are optional. Without them the design is rebuilt from the embedded
+system (a pure function of the plant: the same controller the factors were tuned on); with
+`design.tables` (a .npz beside the file, `control.controller_tables`, which `turboelectric
+controller` writes) the designed tables are read instead, refused unless `design.system`
+is the fingerprint of the system they are flown on.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import jax.numpy as jnp
 # mean nothing any more
 FACTOR_RANGE = (0.2, 5.0)
 FILE_KIND = "turboelectric tuned controller"
+DESIGN_KEYS = ("egt_raise", "tables", "system")
 
 
 @jax.tree_util.register_dataclass
@@ -49,18 +53,36 @@ def tuned(ctrl, tuning: Tuning):
     return dataclasses.replace(ctrl, fadec_table=table, gtf_gains=gains, accel=accel)
 
 
-def write_controller_file(path: Path, tuning: Tuning, *, egt_raise: float, note: str = "") -> None:
+@dataclass(frozen=True)
+class ControllerFile:
+    """What a controller file says: the factors, the EGT raise designed with, and, when it
+    has them, the tables' file (an absolute Path) and the fingerprint of their system."""
+
+    tuning: Tuning
+    egt_raise: float
+    tables: Path | None = None
+    system: str | None = None
+
+
+def write_controller_file(path: Path, tuning: Tuning, *, egt_raise: float, note: str = "",
+                          tables: str | None = None, system: str | None = None) -> None:
     """The TOML file of a tuned controller (module notes); the studies write it inside
-    their atomic output folder."""
-    lines = [f'kind = "{FILE_KIND}"', "", "[design]", f"egt_raise = {float(egt_raise)!r}", "", "[factors]"]
+    their atomic output folder. tables: the tables' file name, relative to this file's
+    folder; system: their system's fingerprint (both or neither)."""
+    if (tables is None) != (system is None):
+        raise ValueError("a controller file's tables need the fingerprint of their system, and only they do")
+    lines = [f'kind = "{FILE_KIND}"', "", "[design]", f"egt_raise = {float(egt_raise)!r}"]
+    if tables is not None:
+        lines += [f"tables = {tables!r}".replace("'", '"'), f'system = "{system}"']
+    lines += ["", "[factors]"]
     lines += [f"{f.name} = {float(getattr(tuning, f.name))!r}" for f in dataclasses.fields(Tuning)]
     text = (f"# {note}\n" if note else "") + "\n".join(lines) + "\n"
     Path(path).write_text(text)
 
 
-def read_controller_file(path) -> tuple[Tuning, float]:
-    """(Tuning, egt_raise) from a controller file; a clear ValueError naming the file, the
-    key and the limit for anything else."""
+def read_controller_file(path) -> ControllerFile:
+    """The ControllerFile a file says; a clear ValueError naming the file, the key and the
+    limit for anything else."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
@@ -73,10 +95,10 @@ def read_controller_file(path) -> tuple[Tuning, float]:
     unknown = set(data) - {"kind", "design", "factors"}
     factors, design = data.get("factors", {}), data.get("design", {})
     names = [f.name for f in dataclasses.fields(Tuning)]
-    unknown |= {f"factors.{k}" for k in set(factors) - set(names)} | {f"design.{k}" for k in set(design) - {"egt_raise"}}
+    unknown |= {f"factors.{k}" for k in set(factors) - set(names)} | {f"design.{k}" for k in set(design) - set(DESIGN_KEYS)}
     if unknown:
         raise ValueError(f"--controller {path}: unknown keys {', '.join(sorted(unknown))} "
-                         f"(factors: {', '.join(names)}; design: egt_raise)")
+                         f"(factors: {', '.join(names)}; design: {', '.join(DESIGN_KEYS)})")
     lo, hi = FACTOR_RANGE
     values = {}
     for k in names:
@@ -87,4 +109,16 @@ def read_controller_file(path) -> tuple[Tuning, float]:
     egt_raise = design.get("egt_raise", 0.05)
     if isinstance(egt_raise, bool) or not isinstance(egt_raise, (int, float)) or not 0.0 <= egt_raise <= 0.2:
         raise ValueError(f"--controller {path}: design.egt_raise = {egt_raise!r} is not a number within 0..0.2")
-    return Tuning(**values), float(egt_raise)
+    tables, system = design.get("tables"), design.get("system")
+    if (tables is None) != (system is None):
+        raise ValueError(f"--controller {path}: design.tables and design.system come together (the tables hold only "
+                         "for the system they were designed on)")
+    for key, v in (("tables", tables), ("system", system)):
+        if v is not None and not (isinstance(v, str) and v):
+            raise ValueError(f"--controller {path}: design.{key} = {v!r} is not a file name / fingerprint string")
+    where = None
+    if tables is not None:
+        where = (path.parent / tables).resolve()
+        if not where.is_file():
+            raise ValueError(f"--controller {path}: design.tables = {tables!r} names {where}, which does not exist")
+    return ControllerFile(Tuning(**values), float(egt_raise), where, system)

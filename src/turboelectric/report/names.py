@@ -14,7 +14,8 @@ writes, and its check.
 - `case`, where one table holds several cases side by side, comes before everything
   (CASES): nominal_GTF1_SM_HPC_pct.
 
-In a JSON record a number may also take its unit from the key above it
+A statistic may follow the unit where a requirement is written that way (GM_dB_min, the
+smallest gain margin: STATISTICS). In a JSON record a number may also take its unit from the key above it
 ("t95_s": {"GTF1": 2.1}). Shaft speeds are written in rpm, corrected speeds in percent of
 design, everything else in SI.
 """
@@ -25,7 +26,8 @@ from turboelectric.units import RPM
 
 # no "min": in a name it reads as "minimum" (SM_LPC_min_pct), so minutes are written in s
 UNITS = ("pct", "rpm", "K", "Pa", "N", "kg_s", "kg", "kg_per_N_s", "W", "kW", "V", "A", "s", "deg", "m",
-         "ft", "nmi", "Nm", "hp", "J", "kWh", "MB", "MiB", "bytes", "Hz", "rad_s")
+         "ft", "nmi", "Nm", "hp", "J", "kWh", "MB", "MiB", "bytes", "Hz", "rad_s", "rad_s2", "dB")
+STATISTICS = ("min", "max", "median", "mean")
 DIMENSIONLESS = ("mach", "BPR", "OPR", "VBV", "VAFN", "recovery", "PR_fan", "PR_LPC", "PR_HPC", "PR_HPT", "PR_LPT",
                  "Rline_fan", "Rline_LPC", "Rline_HPC", "LP_extraction_fraction_of_LPT", "residual_norm",
                  "iterations", "count", "points", "samples", "index", "connected", "string", "fraction", "cases",
@@ -38,6 +40,9 @@ CASES = ("nominal", "deteriorated", "optimized", "mixed", "new", "eol", "powerfl
 
 
 def _has_unit(name: str) -> bool:
+    head, _, last = name.rpartition("_")
+    if head and last in STATISTICS:
+        name = head
     return any(name == u or name.endswith("_" + u) for u in UNITS)
 
 

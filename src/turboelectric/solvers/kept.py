@@ -14,6 +14,15 @@ from __future__ import annotations
 import jax
 import numpy as np
 
+# XLA options for a program that runs a handful of times per compile and whose compile
+# time is mostly LLVM's (the power split's thrust-matched solve with its gradient, the
+# PWLM's linearizations): optimization level 0 compiles it faster and runs it a few times
+# slower, which such a program never notices. Where XLA's own passes dominate (the
+# Newton solves of the trims) it buys nothing, and programs that step (the closed loop,
+# the detailed electrical model, the envelope solves the schedule design repeats) keep
+# XLA's default. benchmarks/bench_paper.py measures the whole run.
+SHORT_RUN = {"xla_backend_optimization_level": 0}
+
 
 def _signature(args, static):
     leaves, tree = jax.tree_util.tree_flatten(args)

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from turboelectric.solvers.envelope import solve_envelope
+from turboelectric.solvers.kept import SHORT_RUN
 from turboelectric.solvers.linearize import LinearModel, linearize
 from turboelectric.systems.envelope import corner_weights as envelope_corner_weights
 from turboelectric.systems.envelope import grid_axes, to_grid
@@ -60,7 +61,7 @@ def _linearize_point(plant: GTFPlant, result_point):
     return linearize(gtf_linear_fn(plant, inputs), res.newton.x[:7], s, input_vector(inputs))
 
 
-_linearize_batch = jax.jit(jax.vmap(_linearize_point, in_axes=(None, 0)))
+_linearize_batch = jax.jit(jax.vmap(_linearize_point, in_axes=(None, 0)), compiler_options=SHORT_RUN)
 
 
 def build_pwlm(design: GTFDesign, health: GTFHealth = NEW_ENGINE, envelope=None) -> PWLM:

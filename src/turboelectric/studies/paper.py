@@ -1,7 +1,9 @@
 """The main job: the paper's studies on the embedded STARC-ABL, in order, into one report.
 
 Stages (STAGES): the GTF layer's steady results (design point, the 726-point steady
-envelope new and end of life, the LP-extraction trend of Fig. 4); the controller design;
+envelope new and end of life, the LP-extraction trend of Fig. 4); the steady-state match
+against pyCycle (Table 1, A.1, Fig. A.1, from the committed cache checked fresh); the
+controller design (Fig. 6–8: schedules, gains, margins, limits, and the controller file);
 the FAA takeoff (Fig. 12); the detailed electrical model against the power flow on it
 (Fig. 13); the envelope study on the PWLM (Fig. 10, 11); the power split
 at cruise (Fig. 14); the 900 nmi mission (Fig. 15, 16). The front page puts our figure
@@ -34,7 +36,7 @@ from turboelectric.systems.operating import baseline_inputs
 from turboelectric.systems.parameters import HEALTH, GTFDesignInputs
 
 FT = 0.3048
-STAGES = ("steady", "controller", "takeoff", "electrical", "envelope", "powersplit", "mission")
+STAGES = ("steady", "validation", "controller", "takeoff", "electrical", "envelope", "powersplit", "mission")
 EXTRACTION_SWEEP = {"alt_m": 35000 * FT, "mach": 0.78, "Nfc_pct": 90.0}
 
 
@@ -93,10 +95,10 @@ def _envelope_summary(res, seconds) -> dict:
             "EGT_max_K": float(np.max(np.asarray(o.EGT))), "Fn_max_N": float(np.max(np.asarray(o.Fn)))}
 
 
-def steady_stage(folder: Path, health: str, say) -> tuple[dict, list[dict]]:
+def steady_stage(folder: Path, health: str, say) -> tuple[dict, list[dict], dict]:
     """The GTF layer's part of the report: design point, 726-point steady envelopes (new
     and end of life), the LP-extraction trend. Writes its CSVs and figures into `folder`;
-    returns (summary, report sections)."""
+    returns (summary, report sections, {"new", "eol": the envelopes})."""
     pts = envelope_points()
     say("design point")
     design = default_design()
@@ -168,7 +170,7 @@ def steady_stage(folder: Path, health: str, say) -> tuple[dict, list[dict]]:
         {"title": "LP extraction and stall margins (the paper's Fig. 4 trend)",
          "tables": [sweep_rows], "figures": ["extraction_sweep.png"]},
     ]
-    return summary, sections
+    return summary, sections, {"new": env_new, "eol": env_eol}
 
 
 # What the report rests on that the paper does not give (each module's notes say more).
@@ -211,7 +213,10 @@ def findings_rows(summary: dict) -> list[dict]:
 
     about, quoted = 0.5, 0.25
     # where each study's page explains its differences: (subfolder, that section's title)
-    why = {"envelope": ("envelope", "10 % PLA step at every envelope point (paper Fig. 10, 11)"),
+    why = {"Table 1": ("validation", "Steady-state match against pyCycle (paper Table 1, Table A.1, Fig. A.1)"),
+           "Table A.1": ("validation", "Steady-state match against pyCycle (paper Table 1, Table A.1, Fig. A.1)"),
+           "controller": ("controller", "Loop margins and crossover at every node"),
+           "envelope": ("envelope", "10 % PLA step at every envelope point (paper Fig. 10, 11)"),
            "electrical": ("electrical", "FAA takeoff"),
            "takeoff": ("takeoff", "The paper's two findings (Fig. 12 case)"),
            "power split": ("powersplit", "Thrust-matched sweep of the tail-fan lever"),
@@ -232,6 +237,30 @@ def findings_rows(summary: dict) -> list[dict]:
             row["verdict_href"] = f"{sub}/index.html#{anchor(title)}"
         rows.append(row)
 
+    v = summary.get("validation")
+    if v:
+        fmt = lambda t: " / ".join(f"{t[p][f'{q}_pct']:.2f}" for p in ("core", "bypass")  # noqa: E731
+                                   for q in ("W", "Pt", "Tt"))
+        for health, label in (("new", "new"), ("eol", "end of life")):
+            t = v[health]
+            worst = max(t["paper"][p][f"{q}_pct"] for p in ("core", "bypass") for q in ("W", "Pt", "Tt"))
+            ok = t["fresh"] and all(t[p][f"{q}_pct"] <= worst for p in ("core", "bypass") for q in ("W", "Pt", "Tt"))
+            add(f"Table 1 ({label})", "mean |difference| vs the truth model: core W / Pt / Tt, bypass W / Pt / Tt [%]",
+                fmt(t) if t["fresh"] else "pyCycle cache stale: not compared", fmt(t["paper"]),
+                f"fresh cache and every entry <= {worst:g} % (the paper's largest)", ok)
+        tf = v["tailfan"]
+        worst = max(tf["paper"].values())
+        add("Table A.1 (tail fan)", "mean |difference| W / Pt / Tt [%]",
+            " / ".join(f"{tf[f'{q}_pct']:.2f}" for q in ("W", "Pt", "Tt")) if tf["fresh"] else
+            "pyCycle cache stale: not compared", " / ".join(f"{tf['paper'][f'{q}_pct']:g}" for q in ("W", "Pt", "Tt")),
+            f"fresh cache and every entry <= {worst:g} % (the paper's largest)",
+            tf["fresh"] and all(tf[f"{q}_pct"] <= worst for q in ("W", "Pt", "Tt")))
+    c = summary.get("controller")
+    if c:
+        add("controller (§IV.B)", f"lowest gain / phase margin over the {c['points']} PWLM nodes (python-control)",
+            f"{c['GM_dB_min']:.1f} dB / {c['PM_deg_min']:.1f}°", f">= {c['requirement']['GM_dB']:g} dB / "
+            f"> {c['requirement']['PM_deg']:g}°", "both met at every node",
+            c["GM_dB_min"] >= c["requirement"]["GM_dB"] and c["PM_deg_min"] > c["requirement"]["PM_deg"])
     e = summary.get("envelope_response")
     if e:
         r, n = e["rise_time_s"], e["points"]
@@ -349,7 +378,7 @@ def _study_figures(folder: Path, sub: str) -> list[str]:
 
 
 def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=None, progress=None,
-              force: bool = False) -> dict:
+              force: bool = False, validate_live: int = 0) -> dict:
     """Every study of the paper, in order, into one report folder `out`, written
     atomically: index.html (figures inline, our findings next to the paper's, the
     assumptions), one subfolder per study with its data (CSV) and its own page, and
@@ -358,15 +387,19 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
     raised 5 % (tests do); `stages`: a subset of STAGES (default all); `progress(str)` is
     told each stage (e.g. a report.progress.StageLog); `force` replaces a previous report
     (report.writer.check_output). The model's notes met on the way (report.progress.
-    collect_notes) are summary["notes"] and a section of the front page."""
+    collect_notes) are summary["notes"] and a section of the front page. validate_live > 0
+    adds that many live pyCycle points to the validation stage (turboelectric[validate])."""
     from turboelectric.api import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.writer import write_json  # noqa: PLC0415
     from turboelectric.studies.electrical_compare import run_electrical_compare  # noqa: PLC0415
     from turboelectric.studies.envelope_response import run_envelope_study  # noqa: PLC0415
+    from turboelectric.studies.controller import run_controller  # noqa: PLC0415
     from turboelectric.studies.mission import run_mission  # noqa: PLC0415
     from turboelectric.studies.powersplit import run_powersplit  # noqa: PLC0415
     from turboelectric.studies.takeoff import EGT_RAISE, run_takeoff  # noqa: PLC0415
+    from turboelectric.studies.validation_page import TITLE as VALIDATION_TITLE  # noqa: PLC0415
+    from turboelectric.studies.validation_page import run_table1  # noqa: PLC0415
 
     stages = STAGES if stages is None else tuple(stages)
     unknown = [s for s in stages if s not in STAGES]
@@ -392,16 +425,33 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
             timings[name] = time.perf_counter() - t0
             return result
 
-        sections = []
+        sections, envelopes = [], None
         if "steady" in stages:
-            summary["steady"], steady_sections = stage("steady", lambda: steady_stage(folder, health, say))
+            summary["steady"], steady_sections, envelopes = stage("steady", lambda: steady_stage(folder, health, say))
             summary["headline"] = summary["steady"]["headline"]
             sections += steady_sections
         needs_ctrl = any(s in stages for s in ("takeoff", "electrical", "envelope", "powersplit", "mission"))
-        if system is None and needs_ctrl:
+        if system is None and (needs_ctrl or "validation" in stages or "controller" in stages):
             system = default_system()
-        if ctrl is None and needs_ctrl:
-            ctrl = stage("controller", lambda: design_controller(system, egt_raise=EGT_RAISE, progress=say))
+        if "validation" in stages:
+            if envelopes is None:
+                envelopes = {h: envelope_study(h)[0] for h in ("new", "eol")}
+            summary["validation"] = stage("validation", lambda: run_table1(
+                folder / "validation", envelopes, system.tailfan, live_points=validate_live, progress=say))
+            sections.append({"title": VALIDATION_TITLE, "links": [("the comparison's own page",
+                                                                   "validation/index.html")],
+                             "figures": _study_figures(folder, "validation")})
+        envelopes = None  # the 726-point results are not needed past here
+
+        if ctrl is None and (needs_ctrl or "controller" in stages):
+            ctrl = stage("design", lambda: design_controller(system, egt_raise=EGT_RAISE, progress=say))
+        if "controller" in stages:
+            summary["controller"] = stage("controller", lambda: run_controller(
+                folder / "controller", system=system, ctrl=ctrl, egt_raise=EGT_RAISE, progress=say))
+            sections.append({"title": "Controller design (Fig. 6–8)",
+                             "links": [("the design's own page, with its tables and the controller file",
+                                        "controller/index.html")],
+                             "figures": _study_figures(folder, "controller")})
         studies = (("takeoff", "FAA takeoff transient (Fig. 12)",
                     lambda: run_takeoff(folder / "takeoff", system=system, ctrl=ctrl, progress=say)),
                    ("electrical", "Detailed electrical model against the power flow (Fig. 13)",

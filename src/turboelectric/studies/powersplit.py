@@ -31,6 +31,7 @@ stops where the projected gradient vanishes or its step stalls.
 from __future__ import annotations
 
 import dataclasses
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -39,6 +40,7 @@ import numpy as np
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command, tailfan_nc_command
 from turboelectric.control.schedules import scheduled_starc_inputs
 from turboelectric.electrical.network import StringParams
+from turboelectric.solvers.kept import SHORT_RUN
 from turboelectric.solvers.newton import NewtonStatus, newton_solve
 from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady, system_residual_and_state
 from turboelectric.systems.envelope import FT
@@ -159,7 +161,7 @@ def _augmented(system, ctrl, alt_m, mach, health, Fn_target, pla_tf, z):
     return jnp.concatenate([r, jnp.stack([q - pla_tf / _LEVER_SCALE, t - out.TSFC / _TSFC_SCALE])]), out
 
 
-@jax.jit
+@partial(jax.jit, compiler_options=SHORT_RUN)
 def _tsfc_with_gradient(system, ctrl, alt_m, mach, health, Fn_target, w0, pla_tf, tsfc0):
     """(TSFC [kg/(N·s)], dTSFC/dPLA_tailfan [kg/(N·s)/deg], w (STARC unknowns and Nfc/100),
     the Newton result with the STARCOutputs as aux) of the thrust-matched steady state at

@@ -189,9 +189,11 @@ def tune(system, ctrl, *, iterations: int = 8, rated=None, say=lambda s: None):
 
 def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_raise: float = EGT_RAISE,
              progress=None, force: bool = False) -> dict:
-    """Tune, fly both controllers, write summary.json, controller.toml (the tuned
-    controller, for `--controller`) and a page into `out` (atomically)."""
+    """Tune, fly both controllers, write summary.json, controller.toml with its tables
+    controller.npz (the tuned controller, for `--controller`) and a page into `out`
+    (atomically)."""
     from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.control.controller_tables import save_tables, system_fingerprint  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
     from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
@@ -225,7 +227,11 @@ def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_rais
     for k in ("designed", "tuned"):
         summary[k]["constraints_met"] = constraints_met(summary[k])
     with atomic_folder(out, force=force) as tmp:
-        write_controller_file(tmp / "controller.toml", tuning, egt_raise=egt_raise,
+        # the designed tables beside the factors, so that --controller flies it without designing again
+        fingerprint = system_fingerprint(system)
+        save_tables(tmp / "controller.npz", ctrl, fingerprint)
+        write_controller_file(tmp / "controller.toml", tuning, egt_raise=egt_raise, tables="controller.npz",
+                              system=fingerprint,
                               note="tuned by turboelectric tune on the FAA takeoff (new and end-of-life engines)")
         rows = [{"quantity": q, "designed": summary["designed"][k], "tuned": summary["tuned"][k]}
                 for q, k in (("mean t95 of the total thrust, new and end of life [s]", "t95_s"),

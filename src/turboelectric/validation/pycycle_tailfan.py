@@ -70,7 +70,8 @@ def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None) -> di
     """Our tail fan against pyCycle's at every envelope flight condition and n_speeds
     corrected speeds (100 % down to 70 %), nozzle at its design area: per point the %
     differences of W, Pt, Tt at stations 2, 13, 18, and their mean absolute values
-    (Table A.1's layout: W_pct, Pt_pct, Tt_pct)."""
+    (Table A.1's layout: W_pct, Pt_pct, Tt_pct). Each point also keeps what pyCycle was
+    handed (inlet recovery, shaft speed) and its stations, for the cache (`validation.cache`)."""
     import jax.numpy as jnp  # noqa: PLC0415
 
     from turboelectric.solvers.tailfan_steady import solve_tailfan  # noqa: PLC0415
@@ -132,7 +133,9 @@ def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None) -> di
         truth = _stations(od)
         diff = {st: {q: 100.0 * (g(getattr(o.stations[st], q)) / truth[st][j] - 1.0)
                      for j, q in enumerate(("W", "Pt", "Tt"))} for _, st in TAILFAN_STATIONS}
-        rows.append({"alt_m": float(A[i]), "mach": float(M[i]), "Nc_pct": float(S[i]), "stations": diff})
+        rows.append({"alt_m": float(A[i]), "mach": float(M[i]), "Nc_pct": float(S[i]), "stations": diff,
+                     "handed": {"recovery": g(o.recovery), "N_rad_s": g(o.N)},
+                     "pycycle": {"stations": truth}})
     mean = {f"{q}_pct": float(np.mean([abs(r["stations"][st][q]) for r in rows for _, st in TAILFAN_STATIONS]))
             for q in ("W", "Pt", "Tt")}
     return {"thermo": thermo, "points": rows, "failed_points": failed, **mean, "design_s": design_s,

@@ -1,0 +1,152 @@
+"""A designed controller's tables as a file: `save_tables` writes the ControllerDesign (every
+schedule, gain, limit and the PWLM it was designed on) into one .npz, `load_tables` reads it
+back, so a user designs once (`turboelectric controller`) and flies many studies on it
+(`--controller FILE`, `control.tuning`).
+
+No pickle: a controller file is a user's file and may come from anyone. The .npz holds the
+arrays by their place in the tree ("gtf_gains.Kp") and a JSON manifest of the tree's
+dataclasses; loading rebuilds only dataclasses of this package, named in the manifest and
+checked to be frozen dataclasses, and reads arrays with allow_pickle=False.
+
+The tables belong to the system they were designed on: the file carries that system's
+fingerprint (`system_fingerprint`), and loading them for another system is refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import jax
+import numpy as np
+
+FORMAT = "turboelectric controller tables 1"
+PACKAGE = "turboelectric."
+# significant digits of the system's numbers the fingerprint keeps: enough to tell any
+# parameter change, few enough that the last bits of a solve on another CPU do not count
+FINGERPRINT_DIGITS = 9
+
+
+class ControllerTablesError(ValueError):
+    """A tables file that cannot be read as a controller of this system; the message says why."""
+
+
+def system_fingerprint(system) -> str:
+    """A short hash of every number of a built system (its parameters and what its design
+    derived from them), rounded to FINGERPRINT_DIGITS significant digits."""
+    h = hashlib.sha256()
+    for leaf in jax.tree_util.tree_leaves(system):
+        a = np.asarray(leaf, float).ravel()
+        h.update(str(a.shape).encode())
+        h.update(" ".join(f"{v:.{FINGERPRINT_DIGITS - 1}e}" for v in a).encode())
+    return "sha256:" + h.hexdigest()[:24]
+
+
+def _describe(node, prefix: str, arrays: dict):
+    if node is None:
+        return None
+    if dataclasses.is_dataclass(node) and not isinstance(node, type):
+        cls = type(node)
+        return {"class": f"{cls.__module__}.{cls.__qualname__}",
+                "fields": {f.name: _describe(getattr(node, f.name), f"{prefix}{f.name}.", arrays)
+                           for f in dataclasses.fields(node)}}
+    if isinstance(node, (bool, int, float, np.ndarray, np.generic, jax.Array)):
+        key = prefix.rstrip(".")
+        arrays[key] = np.asarray(node)
+        # each leaf comes back as the kind it was (a Python number, a numpy or a jax array):
+        # the closed loop indexes some tables by traced indices, which only jax arrays take
+        kind = type(node).__name__ if isinstance(node, (bool, int, float)) else (
+            "jax" if isinstance(node, jax.Array) else "numpy")
+        return {"array": key, "kind": kind}
+    raise TypeError(f"controller tables: {prefix.rstrip('.')} is a {type(node).__name__}, which a tables file "
+                    "does not hold")
+
+
+def save_tables(path: Path, ctrl, system_id: str) -> Path:
+    """Write `ctrl` (a ControllerDesign) and the fingerprint of its system into `path`
+    (.npz), atomically."""
+    arrays: dict = {}
+    manifest = {"format": FORMAT, "system": system_id, "tree": _describe(ctrl, "", arrays)}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez_compressed(f, __manifest__=np.asarray(json.dumps(manifest)), **arrays)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _class(name: str, where: str):
+    if not name.startswith(PACKAGE):
+        raise ControllerTablesError(f"{where}: names class {name!r}, which is not one of turboelectric's")
+    module, _, qual = name.rpartition(".")
+    try:
+        cls = getattr(importlib.import_module(module), qual)
+    except (ImportError, AttributeError):
+        raise ControllerTablesError(f"{where}: class {name!r} does not exist in this version of turboelectric; "
+                                    "redesign the controller with `turboelectric controller`") from None
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen):
+        raise ControllerTablesError(f"{where}: {name!r} is not a parameter dataclass")
+    return cls
+
+
+def _build(spec, data, where: str):
+    if spec is None:
+        return None
+    if "array" in spec:
+        key = spec["array"]
+        if key not in data:
+            raise ControllerTablesError(f"{where}: the array {key!r} its manifest names is missing")
+        a = data[key]
+        if a.dtype.kind not in "fiub":
+            raise ControllerTablesError(f"{where}: {key} holds {a.dtype}, not numbers")
+        kind = spec.get("kind")
+        if kind in ("bool", "int", "float"):
+            return {"bool": bool, "int": int, "float": float}[kind](a)
+        return jax.numpy.asarray(a) if kind == "jax" else a
+    cls = _class(spec["class"], where)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    given = set(spec["fields"])
+    if given != fields:
+        raise ControllerTablesError(f"{where}: {spec['class']} has fields {', '.join(sorted(fields))}, the file "
+                                    f"{', '.join(sorted(given))}; redesign the controller with "
+                                    "`turboelectric controller`")
+    return cls(**{k: _build(v, data, where) for k, v in spec["fields"].items()})
+
+
+def load_tables(path: Path, system_id: str | None = None):
+    """The ControllerDesign in `path`; with system_id, refused (ControllerTablesError) unless
+    the file was designed on that system."""
+    path = Path(path)
+    where = f"controller tables {path}"
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise ControllerTablesError(f"{where}: cannot be read ({e.strerror})") from None
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
+            data = {k: npz[k] for k in npz.files}
+    except (ValueError, OSError) as e:
+        raise ControllerTablesError(f"{where}: not a tables file written by turboelectric ({e})") from None
+    try:
+        manifest = json.loads(str(data.pop("__manifest__")))
+    except (KeyError, json.JSONDecodeError):
+        raise ControllerTablesError(f"{where}: has no manifest; not a tables file written by turboelectric") from None
+    if manifest.get("format") != FORMAT:
+        raise ControllerTablesError(f"{where}: format {manifest.get('format')!r}, this version reads {FORMAT!r}")
+    if system_id is not None and manifest.get("system") != system_id:
+        raise ControllerTablesError(
+            f"{where}: designed for system {manifest.get('system')}, not this one ({system_id}); a controller's "
+            "tables hold only for the plant they were designed on: redesign with `turboelectric controller`")
+    return _build(manifest["tree"], data, where)
