@@ -92,3 +92,15 @@ def test_report_and_controller_options_are_checked_before_any_work(args, message
     r = runner.invoke(app, [*args, "--out", str(tmp_path / "out")])
     assert r.exit_code == 2 and message in r.output, r.output
     assert not (tmp_path / "out").exists()
+
+
+def test_paper_refuses_a_controller_designed_on_another_egt_raise(tmp_path):
+    # the report's takeoff findings undo the paper's 5 % raise: a file on another raise would
+    # make them say something else, so it is refused before any work
+    from turboelectric.control.tuning import Tuning, write_controller_file
+
+    path = tmp_path / "c.toml"
+    write_controller_file(path, Tuning(), egt_raise=0.1)
+    r = runner.invoke(app, ["paper", "--controller", str(path), "--out", str(tmp_path / "out")])
+    assert r.exit_code == 2 and "design.egt_raise = 0.1" in r.output, r.output
+    assert not (tmp_path / "out").exists()

@@ -188,6 +188,51 @@ def test_a_signal_removes_the_half_written_folder(tmp_path, sig, code):
     assert list(tmp_path.iterdir()) == []
 
 
+_SIGNAL_IN_A_GC_CALLBACK = textwrap.dedent("""
+    import gc, os, signal, sys, time
+    from turboelectric.studies import takeoff
+
+    def run_takeoff(out, cases, *, egt_raise, force, progress):
+        from turboelectric.report.writer import atomic_folder
+        with atomic_folder(out, force=force) as tmp:
+            (tmp / "half.csv").write_text("1,2\\n")
+            sent = []
+
+            def collector_callback(phase, info):
+                # the signal arrives while Python runs this callback, where an exception
+                # cannot propagate: JAX's own gc callback is where this happened for real
+                if not sent:
+                    sent.append(True)
+                    os.kill(os.getpid(), signal.SIGTERM)
+                    for _ in range(1000):
+                        pass
+
+            gc.callbacks.append(collector_callback)
+            deadline = time.time() + 60
+            while time.time() < deadline:
+                gc.collect()
+                time.sleep(0.01)
+        return {{}}
+
+    takeoff.run_takeoff = run_takeoff
+    sys.argv = ["turboelectric", "takeoff", "--out", {out!r}]
+    from turboelectric.cli import main
+    main()
+""")
+
+
+def test_a_signal_that_lands_in_a_gc_callback_still_stops_the_run(tmp_path):
+    out = tmp_path / "out"
+    env = {**os.environ, "TURBOELECTRIC_JAX_CACHE": ""}
+    t0 = time.time()
+    p = subprocess.run([sys.executable, "-c", _SIGNAL_IN_A_GC_CALLBACK.format(out=str(out))], capture_output=True,
+                       text=True, env=env, timeout=120)
+    assert p.returncode == 143, p.stderr
+    assert time.time() - t0 < 50  # stopped, not run to the end of its minute
+    assert "Exception ignored" not in p.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.slow
 def test_sigterm_stops_the_real_paper_run_cleanly(tmp_path):
     """`timeout` on the main job: the real run, its real stages and compiles."""

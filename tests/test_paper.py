@@ -245,6 +245,7 @@ def test_controller_page_meets_the_papers_margins_and_saves_the_controller_the_s
     assert jax.tree_util.tree_structure(loaded) == jax.tree_util.tree_structure(ctrl)
     for a, b in zip(jax.tree_util.tree_leaves(loaded), jax.tree_util.tree_leaves(ctrl), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        assert isinstance(a, jax.Array) == isinstance(b, jax.Array)  # traced indexing needs jax tables
     with pytest.raises(ControllerTablesError, match="redesign with"):
         load_tables(spec.tables, "sha256:another-system")
     # the findings table sets the margins and Table 1 beside the paper's
@@ -271,3 +272,21 @@ def test_controller_command_prints_the_margins_and_the_file_takeoff_accepts(ctrl
     bad = CliRunner().invoke(app, ["takeoff", "--controller", str(tmp_path / "c" / "missing.toml"), "--out",
                                    str(tmp_path / "t")])
     assert bad.exit_code != 0 and "cannot be read" in bad.output
+    # a damaged tables file, or a file whose tables were designed on another EGT raise, is one
+    # error line before any work
+    import shutil
+
+    broken = tmp_path / "broken"
+    shutil.copytree(tmp_path / "c", broken)
+    raw = bytearray((broken / "controller.npz").read_bytes())
+    (broken / "controller.npz").write_bytes(bytes(raw[: len(raw) // 2]))
+    other = tmp_path / "other"
+    shutil.copytree(tmp_path / "c", other)
+    toml = other / "controller.toml"
+    toml.write_text(toml.read_text().replace("egt_raise = 0.05", "egt_raise = 0.1"))
+    for folder, message in ((broken, "not a tables file written by turboelectric"),
+                            (other, "design.egt_raise = 0.1, but its tables")):
+        r = CliRunner().invoke(app, ["takeoff", "--controller", str(folder / "controller.toml"), "--out",
+                                     str(tmp_path / "t")])
+        lines = [ln for ln in r.output.splitlines() if ln.strip()]
+        assert r.exit_code == 2 and len(lines) == 1 and message in lines[0], r.output

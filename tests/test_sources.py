@@ -1,7 +1,8 @@
-"""Checks that cannot agree with a wrong model by construction (issue 23): each number on
+"""Checks that cannot agree with a wrong model by construction (issue 23): each constant on
 the right-hand side comes from its public source, typed here from that source (SPEC.md
 §1.1, the paper's Table 2, NASA's N+3 cycle as published with pyCycle, AGTF30), or from a
-calculation done here by hand — never from the design object or the model under test.
+calculation done here by hand from the model's station states — never from the design
+object's constants or the quantity under test.
 
 What each test guards against (the mutants that survived the suite before it):
 - the spool accelerations against Σ torque / I, the torques from station enthalpies and the
@@ -108,7 +109,9 @@ def test_lp_spool_balances_from_station_enthalpies_with_the_sources_gear_efficie
     _, steady, *_ = design_point
     P = _powers(steady)
     gear_eff = 1.0 - N3_LP_SHAFT_FRACTIONAL_LOSS
-    # in steady state the LPT drives the fan through the gear, the LPC and the generator
+    # in steady state the LPT drives the fan through the gear, the LPC and the generator;
+    # the N+3 shaft's fractional loss is booked at the gear, on the fan's power (as the
+    # pyCycle rebuild in validation.pycycle_gtf books it too)
     assert P["LPT"] == pytest.approx(P["fan"] / gear_eff + P["LPC"] + float(steady.P_LP_ext), rel=1e-7)
     assert P["HPT"] == pytest.approx(P["HPC"] + float(steady.P_HP_ext), rel=1e-7)
 

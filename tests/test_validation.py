@@ -173,7 +173,10 @@ def test_table_a1_stage_checks_the_tail_fan_cache_against_the_current_tail_fan()
 
     fresh = tailfan_table_a1(design_tailfan())
     assert fresh["fresh"] and fresh["points"] >= 250
-    # the paper's T-MATS tail fan against NPSS: 2.62 / 0.67 / 0.11 %; ours shares the map
-    assert fresh["W_pct"] < 1.0 and fresh["Pt_pct"] < 0.5 and fresh["Tt_pct"] < 0.5
+    # within the paper's T-MATS tail fan against NPSS (Table A.1: 2.62 / 0.67 / 0.11 %)
+    assert fresh["W_pct"] < 2.62 and fresh["Pt_pct"] < 0.67 and fresh["Tt_pct"] < 0.11
     stale = tailfan_table_a1(design_tailfan(dataclasses.replace(TailFanDesignInputs(), k_BLI=0.25)))
     assert not stale["fresh"] and "recovery" in stale["check"] and "--tailfan-speeds" in stale["check"]
+    # a fan efficiency moves no point's handed speed or recovery, only pyCycle's design
+    worse = tailfan_table_a1(design_tailfan(dataclasses.replace(TailFanDesignInputs(), eff_fan=0.95)))
+    assert not worse["fresh"] and "design s_eff" in worse["check"] and "recovery" not in worse["check"]

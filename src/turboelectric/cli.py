@@ -11,6 +11,7 @@ terminal, a line with the elapsed time anywhere else (a CI log, nohup).
 
 from __future__ import annotations
 
+import _thread
 import json
 import math
 import os
@@ -127,11 +128,28 @@ def _interrupt(signum, frame) -> None:
     raise Interrupted(signum)
 
 
+def _redeliver(unraisable) -> None:
+    """sys.unraisablehook: a signal's exception raised inside a callback that Python cannot
+    propagate from (the garbage collector's callbacks, which JAX installs; an object's
+    __del__) is dropped with a warning, and the run would go on with the signal ignored.
+    Deliver it again instead, at the next point the main thread takes signals."""
+    if isinstance(unraisable.exc_value, Interrupted):
+        import threading  # noqa: PLC0415
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, _interrupt)
+        # from another thread: raised here, in the hook, it would be dropped again
+        threading.Timer(0.05, _thread.interrupt_main, args=(unraisable.exc_value.signum,)).start()
+        return
+    sys.__unraisablehook__(unraisable)
+
+
 def main() -> None:
     """The console entry point: the app, with SIGINT and SIGTERM turned into a clean stop
     (a folder being written is removed on the way out) and a one-line message."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _interrupt)
+    sys.unraisablehook = _redeliver
     try:
         app()
     except Interrupted as stop:
@@ -356,11 +374,12 @@ CONTROLLER_HELP = ("A controller file: `turboelectric controller` writes the des
                    "design.egt_raise is the one flown.")
 
 
-def _with_controller(study, controller: Path | None, *, takes_egt_raise: bool = False):
+def _with_controller(study, controller: Path | None, *, takes_egt_raise: bool = False,
+                     egt_raise_must_be: float | None = None):
     """The study flown on the controller of a file (`control.tuning`): read first, so that a
     bad file fails before minutes of design; its tables when it has them (refused for
     another system), else designed on the embedded system; then tuned (a study that takes
-    egt_raise is given the file's)."""
+    egt_raise is given the file's; one whose findings assume an EGT raise refuses another)."""
     if controller is None:
         return study
     from turboelectric.control.tuning import read_controller_file
@@ -369,6 +388,10 @@ def _with_controller(study, controller: Path | None, *, takes_egt_raise: bool = 
         spec = read_controller_file(controller)
     except ValueError as err:
         _fail(str(err))
+    if egt_raise_must_be is not None and spec.egt_raise != egt_raise_must_be:
+        _fail(f"--controller {controller}: design.egt_raise = {spec.egt_raise:g}, but this command's findings are "
+              f"the paper's, on the EGT limit raised {egt_raise_must_be:g}; design one with turboelectric controller "
+              f"--egt-raise {egt_raise_must_be:g}")
 
     def run(*args, progress=None, **kwargs):
         from turboelectric.api import default_system
@@ -441,7 +464,7 @@ def controller(out: Path = typer.Option(Path("out/controller"), "--out", help=OU
                as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Design the controller from the plant (schedules, gains at every PWLM node, limits, the
     acceleration schedule), check every loop's margins with python-control, and save it as
-    controller.toml (with its tables) for --controller. About two minutes."""
+    controller.toml (with its tables) for --controller."""
     from turboelectric.studies.controller import CONTROLLER_FILE, run_controller
 
     _finite(egt_raise=egt_raise)
@@ -683,9 +706,14 @@ def paper(out: Path = typer.Option(Path("out/paper"), "--out", help=OUT_HELP),
                                                                       + HEALTH_HELP),
           validate_live: int = typer.Option(0, "--validate-live",
                                             help="Add this many live pyCycle points (0..726) to the Table 1 page; "
-                                                 "needs turboelectric[validate], seconds to minutes a point.")) -> None:
+                                                 "needs turboelectric[validate]; pyCycle solves each anew."),
+          controller: Path = typer.Option(None, "--controller",
+                                          help="Fly every study on this controller file instead of designing one "
+                                               "(`turboelectric controller` writes it; its EGT raise must be the "
+                                               "paper's 0.05).")) -> None:
     """The main job: the paper's studies on the embedded STARC-ABL, written as one report."""
     from turboelectric.studies.paper import run_paper
+    from turboelectric.studies.takeoff import EGT_RAISE
 
     if not 0 <= validate_live <= 726:
         _fail(f"--validate-live {validate_live} is outside 0..726 (the envelope has 726 points)")
@@ -696,8 +724,9 @@ def paper(out: Path = typer.Option(Path("out/paper"), "--out", help=OUT_HELP),
             _require_pycycle()
         except ImportError as err:
             _fail(f"--validate-live needs pyCycle: {err}")
+    study = _with_controller(run_paper, controller, egt_raise_must_be=EGT_RAISE)
     out = _output(out, force)
-    summary = _run_study("paper", run_paper, out, health=health.value, force=force, validate_live=validate_live)
+    summary = _run_study("paper", study, out, health=health.value, force=force, validate_live=validate_live)
     typer.echo(f"report written to {out}/index.html")
     typer.echo(json.dumps(summary["headline"], indent=2))
 

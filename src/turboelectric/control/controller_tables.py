@@ -6,10 +6,13 @@ back, so a user designs once (`turboelectric controller`) and flies many studies
 No pickle: a controller file is a user's file and may come from anyone. The .npz holds the
 arrays by their place in the tree ("gtf_gains.Kp") and a JSON manifest of the tree's
 dataclasses; loading rebuilds only dataclasses of this package, named in the manifest and
-checked to be frozen dataclasses, and reads arrays with allow_pickle=False.
+checked to be frozen dataclasses (the root a ControllerDesign), reads only the arrays the
+manifest names, with allow_pickle=False, and refuses any that is not finite. Whatever is
+wrong with a file is a ControllerTablesError naming the file, never a traceback.
 
-The tables belong to the system they were designed on: the file carries that system's
-fingerprint (`system_fingerprint`), and loading them for another system is refused.
+The tables belong to the system they were designed on and to the EGT raise they were
+designed with: the file carries both (`system_fingerprint`), and loading them for another
+system is refused.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ import io
 import json
 import os
 import tempfile
+import zipfile
+import zlib
 from pathlib import Path
 
 import jax
@@ -42,7 +47,7 @@ def system_fingerprint(system) -> str:
     derived from them), rounded to FINGERPRINT_DIGITS significant digits."""
     h = hashlib.sha256()
     for leaf in jax.tree_util.tree_leaves(system):
-        a = np.asarray(leaf, float).ravel()
+        a = np.asarray(leaf, float).ravel() + 0.0  # + 0.0: -0.0 and 0.0 are the same number
         h.update(str(a.shape).encode())
         h.update(" ".join(f"{v:.{FINGERPRINT_DIGITS - 1}e}" for v in a).encode())
     return "sha256:" + h.hexdigest()[:24]
@@ -68,11 +73,12 @@ def _describe(node, prefix: str, arrays: dict):
                     "does not hold")
 
 
-def save_tables(path: Path, ctrl, system_id: str) -> Path:
-    """Write `ctrl` (a ControllerDesign) and the fingerprint of its system into `path`
-    (.npz), atomically."""
+def save_tables(path: Path, ctrl, system_id: str, egt_raise: float) -> Path:
+    """Write `ctrl` (a ControllerDesign designed with `egt_raise`) and the fingerprint of
+    its system into `path` (.npz), atomically."""
     arrays: dict = {}
-    manifest = {"format": FORMAT, "system": system_id, "tree": _describe(ctrl, "", arrays)}
+    manifest = {"format": FORMAT, "system": system_id, "egt_raise": float(egt_raise),
+                "tree": _describe(ctrl, "", arrays)}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
@@ -101,20 +107,30 @@ def _class(name: str, where: str):
     return cls
 
 
-def _build(spec, data, where: str):
+def _build(spec, npz, where: str):
     if spec is None:
         return None
+    if not isinstance(spec, dict):
+        raise ControllerTablesError(f"{where}: its manifest has {spec!r} where a node belongs")
     if "array" in spec:
         key = spec["array"]
-        if key not in data:
+        if not isinstance(key, str) or key not in npz.files:
             raise ControllerTablesError(f"{where}: the array {key!r} its manifest names is missing")
-        a = data[key]
-        if a.dtype.kind not in "fiub":
-            raise ControllerTablesError(f"{where}: {key} holds {a.dtype}, not numbers")
+        a = npz[key]
+        if a.dtype.kind not in "fb":
+            raise ControllerTablesError(f"{where}: {key} holds {a.dtype}, not floating-point numbers")
+        if not np.all(np.isfinite(a)):
+            raise ControllerTablesError(f"{where}: {key} holds values that are not finite numbers")
         kind = spec.get("kind")
         if kind in ("bool", "int", "float"):
+            if a.size != 1:
+                raise ControllerTablesError(f"{where}: {key} is a {kind} in its manifest but holds {a.size} values")
             return {"bool": bool, "int": int, "float": float}[kind](a)
+        if kind not in ("jax", "numpy"):
+            raise ControllerTablesError(f"{where}: {key} has kind {kind!r} in its manifest")
         return jax.numpy.asarray(a) if kind == "jax" else a
+    if not isinstance(spec.get("class"), str) or not isinstance(spec.get("fields"), dict):
+        raise ControllerTablesError(f"{where}: its manifest has a node without class and fields")
     cls = _class(spec["class"], where)
     fields = {f.name for f in dataclasses.fields(cls)}
     given = set(spec["fields"])
@@ -122,12 +138,12 @@ def _build(spec, data, where: str):
         raise ControllerTablesError(f"{where}: {spec['class']} has fields {', '.join(sorted(fields))}, the file "
                                     f"{', '.join(sorted(given))}; redesign the controller with "
                                     "`turboelectric controller`")
-    return cls(**{k: _build(v, data, where) for k, v in spec["fields"].items()})
+    return cls(**{k: _build(v, npz, where) for k, v in spec["fields"].items()})
 
 
-def load_tables(path: Path, system_id: str | None = None):
-    """The ControllerDesign in `path`; with system_id, refused (ControllerTablesError) unless
-    the file was designed on that system."""
+def read_manifest(path: Path) -> dict:
+    """The manifest of a tables file (format, system, egt_raise, tree), checked for its
+    format; ControllerTablesError for anything that is not such a file."""
     path = Path(path)
     where = f"controller tables {path}"
     try:
@@ -136,17 +152,35 @@ def load_tables(path: Path, system_id: str | None = None):
         raise ControllerTablesError(f"{where}: cannot be read ({e.strerror})") from None
     try:
         with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
-            data = {k: npz[k] for k in npz.files}
-    except (ValueError, OSError) as e:
+            manifest = json.loads(str(npz["__manifest__"]))
+    except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, json.JSONDecodeError) as e:
         raise ControllerTablesError(f"{where}: not a tables file written by turboelectric ({e})") from None
-    try:
-        manifest = json.loads(str(data.pop("__manifest__")))
-    except (KeyError, json.JSONDecodeError):
-        raise ControllerTablesError(f"{where}: has no manifest; not a tables file written by turboelectric") from None
-    if manifest.get("format") != FORMAT:
-        raise ControllerTablesError(f"{where}: format {manifest.get('format')!r}, this version reads {FORMAT!r}")
-    if system_id is not None and manifest.get("system") != system_id:
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        got = manifest.get("format") if isinstance(manifest, dict) else manifest
+        raise ControllerTablesError(f"{where}: format {got!r}, this version reads {FORMAT!r}")
+    return manifest
+
+
+def load_tables(path: Path, system_id: str):
+    """The ControllerDesign in `path`, refused (ControllerTablesError) unless the file was
+    designed on the system of fingerprint `system_id`."""
+    from turboelectric.control.closed_loop import ControllerDesign  # noqa: PLC0415
+
+    path = Path(path)
+    where = f"controller tables {path}"
+    manifest = read_manifest(path)
+    if manifest.get("system") != system_id:
         raise ControllerTablesError(
             f"{where}: designed for system {manifest.get('system')}, not this one ({system_id}); a controller's "
             "tables hold only for the plant they were designed on: redesign with `turboelectric controller`")
-    return _build(manifest["tree"], data, where)
+    tree = manifest.get("tree")
+    root = f"{ControllerDesign.__module__}.{ControllerDesign.__qualname__}"
+    if not isinstance(tree, dict) or tree.get("class") != root:
+        raise ControllerTablesError(f"{where}: does not hold a designed controller ({root})")
+    try:
+        with np.load(io.BytesIO(path.read_bytes()), allow_pickle=False) as npz:
+            return _build(tree, npz, where)
+    except ControllerTablesError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+        raise ControllerTablesError(f"{where}: its arrays cannot be read ({e})") from None

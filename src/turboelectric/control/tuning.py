@@ -10,8 +10,9 @@ factors move them too. The file stores the factors and the design settings they 
 the tables themselves are optional. Without them the design is rebuilt from the embedded
 system (a pure function of the plant: the same controller the factors were tuned on); with
 `design.tables` (a .npz beside the file, `control.controller_tables`, which `turboelectric
-controller` writes) the designed tables are read instead, refused unless `design.system`
-is the fingerprint of the system they are flown on.
+controller` writes) the designed tables are read instead: refused unless `design.system`
+and `design.egt_raise` are what the tables were designed with, and the system is the one
+they are flown on.
 """
 
 from __future__ import annotations
@@ -49,7 +50,9 @@ def tuned(ctrl, tuning: Tuning):
     table = dataclasses.replace(ctrl.fadec_table, values=values * factors)
     gains = dataclasses.replace(ctrl.gtf_gains, Kp=ctrl.gtf_gains.Kp * tuning.Kp_scale,
                                 Ki=ctrl.gtf_gains.Ki * tuning.Ki_scale)
-    accel = dataclasses.replace(ctrl.accel, scale=ctrl.accel.scale * tuning.accel_scale)
+    # a controller without an acceleration schedule holds GTFLimits.Ndot_max alone
+    accel = (None if ctrl.accel is None
+             else dataclasses.replace(ctrl.accel, scale=ctrl.accel.scale * tuning.accel_scale))
     return dataclasses.replace(ctrl, fadec_table=table, gtf_gains=gains, accel=accel)
 
 
@@ -71,13 +74,19 @@ def write_controller_file(path: Path, tuning: Tuning, *, egt_raise: float, note:
     folder; system: their system's fingerprint (both or neither)."""
     if (tables is None) != (system is None):
         raise ValueError("a controller file's tables need the fingerprint of their system, and only they do")
-    lines = [f'kind = "{FILE_KIND}"', "", "[design]", f"egt_raise = {float(egt_raise)!r}"]
+    import json  # noqa: PLC0415 (a JSON string is a TOML basic string)
+    import os  # noqa: PLC0415
+
+    lines = [f"kind = {json.dumps(FILE_KIND)}", "", "[design]", f"egt_raise = {float(egt_raise)!r}"]
     if tables is not None:
-        lines += [f"tables = {tables!r}".replace("'", '"'), f'system = "{system}"']
+        lines += [f"tables = {json.dumps(tables)}", f"system = {json.dumps(system)}"]
     lines += ["", "[factors]"]
     lines += [f"{f.name} = {float(getattr(tuning, f.name))!r}" for f in dataclasses.fields(Tuning)]
-    text = (f"# {note}\n" if note else "") + "\n".join(lines) + "\n"
-    Path(path).write_text(text)
+    text = "".join(f"# {line}\n" for line in note.splitlines()) + "\n".join(lines) + "\n"
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.partial")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def read_controller_file(path) -> ControllerFile:
@@ -118,7 +127,16 @@ def read_controller_file(path) -> ControllerFile:
             raise ValueError(f"--controller {path}: design.{key} = {v!r} is not a file name / fingerprint string")
     where = None
     if tables is not None:
+        from turboelectric.control.controller_tables import read_manifest  # noqa: PLC0415
+
         where = (path.parent / tables).resolve()
         if not where.is_file():
             raise ValueError(f"--controller {path}: design.tables = {tables!r} names {where}, which does not exist")
+        manifest = read_manifest(where)
+        # the file and its tables must tell one story: the raise and the system the tables
+        # were designed with are the ones the file states
+        for key, mine in (("system", system), ("egt_raise", float(egt_raise))):
+            if manifest.get(key) != mine:
+                raise ValueError(f"--controller {path}: design.{key} = {mine!r}, but its tables {where.name} were "
+                                 f"designed with {key} {manifest.get(key)!r}")
     return ControllerFile(Tuning(**values), float(egt_raise), where, system)

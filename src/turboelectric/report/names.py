@@ -26,7 +26,9 @@ from turboelectric.units import RPM
 
 # no "min": in a name it reads as "minimum" (SM_LPC_min_pct), so minutes are written in s
 UNITS = ("pct", "rpm", "K", "Pa", "N", "kg_s", "kg", "kg_per_N_s", "W", "kW", "V", "A", "s", "deg", "m",
-         "ft", "nmi", "Nm", "hp", "J", "kWh", "MB", "MiB", "bytes", "Hz", "rad_s", "rad_s2", "dB")
+         "ft", "nmi", "Nm", "hp", "J", "kWh", "MB", "MiB", "bytes", "Hz", "rad_s", "rad_s2", "dB",
+         # compound units, written out so that a ratio is not read as its last factor
+         "kg_s_per_Pa", "kg_s_per_pct", "kg_s_per_pct_s")
 STATISTICS = ("min", "max", "median", "mean")
 DIMENSIONLESS = ("mach", "BPR", "OPR", "VBV", "VAFN", "recovery", "PR_fan", "PR_LPC", "PR_HPC", "PR_HPT", "PR_LPT",
                  "Rline_fan", "Rline_LPC", "Rline_HPC", "LP_extraction_fraction_of_LPT", "residual_norm",
@@ -42,7 +44,8 @@ CASES = ("nominal", "deteriorated", "optimized", "mixed", "new", "eol", "powerfl
 def _has_unit(name: str) -> bool:
     head, _, last = name.rpartition("_")
     if head and last in STATISTICS:
-        name = head
+        # a quantity must stand before the unit: N_max is the maximum of N, not newtons
+        return any(head.endswith("_" + u) for u in UNITS)
     return any(name == u or name.endswith("_" + u) for u in UNITS)
 
 

@@ -38,20 +38,35 @@ PM_REQUIRED_DEG = 60.0
 POWER_LEVELS_SHOWN_PCT = (100.0, 80.0, 60.0)
 CONDITIONS_SHOWN = ((0.0, 0.0), (0.0, 0.25), (20000.0, 0.6), (35000.0, 0.78), (40000.0, 0.85))
 
-LIMIT_RULES = {
-    "N_L_max": ("rpm", "3 % over the new engine's highest steady N_L in the 726-point envelope"),
-    "N_H_max": ("rpm", "3 % over the highest steady N_H in the envelope"),
-    "Ps3_max": ("Pa", "5 % over the highest steady Ps3 in the envelope"),
-    "Ps3_min": ("Pa", "60 % of the lowest steady Ps3 (combustor pressure floor)"),
-    "EGT_max": ("K", "3 % over the new engine's EGT at sea-level static, maximum power, times (1 + egt_raise)"),
-    "RU_max": ("kg_s_per_Pa", "1.6 × the envelope's highest steady Wf/Ps3 (rich blow-out side)"),
-    "RU_min": ("kg_s_per_Pa", "0.5 × the envelope's lowest steady Wf/Ps3 (lean flame-out side)"),
-    "Ndot_max": ("rad_s2", "fallback only: idle to maximum N_H at sea-level static in 2 s; the designed "
-                           "acceleration schedule replaces it (section below)"),
-    "Ndot_min": ("rad_s2", "maximum N_H back to idle at sea-level static in 3 s (corrected, Ndot/δ2)"),
-    "Wf_min": ("kg_s", "0.2 × the envelope's lowest steady fuel flow (metering valve range)"),
-    "Wf_max": ("kg_s", "1.5 × the envelope's highest steady fuel flow"),
-}
+def _limit_rules() -> dict:
+    """{limit: (unit, the rule it comes from)}, the rule's numbers read off `gtf_limits`'
+    own defaults so that the page cannot drift from the design."""
+    import inspect  # noqa: PLC0415
+
+    from turboelectric.control.limits import gtf_limits  # noqa: PLC0415
+
+    d = {k: v.default for k, v in inspect.signature(gtf_limits).parameters.items() if v.default is not v.empty}
+    pct = lambda x: f"{100 * x:g} %"  # noqa: E731
+    lo, hi = d["ru_band"]
+    return {
+        "N_L_max": ("rpm", f"{pct(d['speed_margin'])} over the new engine's highest steady N_L in the 726-point "
+                           "envelope"),
+        "N_H_max": ("rpm", f"{pct(d['speed_margin'])} over the highest steady N_H in the envelope"),
+        "Ps3_max": ("Pa", f"{pct(d['Ps3_margin'])} over the highest steady Ps3 in the envelope"),
+        "Ps3_min": ("Pa", "60 % of the lowest steady Ps3 (combustor pressure floor)"),
+        "EGT_max": ("K", f"{pct(d['EGT_margin'])} over the new engine's EGT at sea-level static, maximum power, "
+                         "times (1 + egt_raise)"),
+        "RU_max": ("kg_s_per_Pa", f"{hi:g} × the envelope's highest steady Wf/Ps3 (rich blow-out side)"),
+        "RU_min": ("kg_s_per_Pa", f"{lo:g} × the envelope's lowest steady Wf/Ps3 (lean flame-out side)"),
+        "Ndot_max": ("rad_s2", f"fallback only: idle to maximum N_H at sea-level static in {d['t_accel']:g} s; the "
+                               "designed acceleration schedule replaces it (section below)"),
+        "Ndot_min": ("rad_s2", f"maximum N_H back to idle at sea-level static in {d['t_decel']:g} s (corrected, "
+                               "Ndot/δ2)"),
+        "Wf_min": ("kg_s", "0.2 × the envelope's lowest steady fuel flow (metering valve range)"),
+        "Wf_max": ("kg_s", "1.5 × the envelope's highest steady fuel flow"),
+    }
+
+
 TAILFAN_LIMIT_RULES = {
     "N_max": ("rpm", "the tail fan's mechanical speed limit (systems.tailfan_parameters)"),
     "torque_max": ("Nm", "rated motor power over the base speed, the fan's speed at sea-level static "
@@ -59,6 +74,8 @@ TAILFAN_LIMIT_RULES = {
     "P_max": ("W", "the two motors' rating (electrical.network)"),
     "torque_min": ("Nm", "0: the motors only drive"),
 }
+SHOWN_UNIT = {"rpm": "rpm", "Pa": "Pa", "K": "K", "kg_s_per_Pa": "kg/(s·Pa)", "rad_s2": "rad/s²", "kg_s": "kg/s",
+              "Nm": "N·m", "W": "W"}
 _RPM = 60.0 / (2.0 * np.pi)
 
 
@@ -86,21 +103,20 @@ def _where(row) -> dict:
 def _limit_rows(ctrl) -> list[dict]:
     rows = []
     lim = jax.tree_util.tree_map(lambda v: float(np.asarray(v)[0]), ctrl.gtf_limits)
-    for name, (unit, rule) in LIMIT_RULES.items():
+    for name, (unit, rule) in _limit_rules().items():
         v = getattr(lim, name) * (_RPM if unit == "rpm" else 1.0)
-        rows.append({"what": f"GTF {name}", "value": f"{v:.6g} {unit.replace('_', '/') if unit != 'rpm' else unit}",
-                     "assumed": rule})
+        rows.append({"what": f"GTF {name}", "value": f"{v:.6g} {SHOWN_UNIT[unit]}", "assumed": rule})
     tl = ctrl.tailfan_limits
     for name, (unit, rule) in TAILFAN_LIMIT_RULES.items():
         v = float(np.asarray(getattr(tl, name))) * (_RPM if unit == "rpm" else 1.0)
-        rows.append({"what": f"tail fan {name}", "value": f"{v:.6g} {unit}", "assumed": rule})
+        rows.append({"what": f"tail fan {name}", "value": f"{v:.6g} {SHOWN_UNIT[unit]}", "assumed": rule})
     return rows
 
 
 def _limits_json(ctrl) -> dict:
     lim = ctrl.gtf_limits
     out = {}
-    for name, (unit, _) in LIMIT_RULES.items():
+    for name, (unit, _) in _limit_rules().items():
         factor = _RPM if unit == "rpm" else 1.0
         out[f"GTF_{name}_{unit}"] = float(np.asarray(getattr(lim, name))[0]) * factor
     for name, (unit, _) in TAILFAN_LIMIT_RULES.items():
@@ -289,7 +305,7 @@ def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progres
         figs = _figures(folder, ctrl, rows)
         _write_csv(folder / "loop_margins.csv", rows)
         _write_csv(folder / "schedules.csv", schedule_table(ctrl.schedules))
-        save_tables(folder / TABLES_FILE, ctrl, fingerprint)
+        save_tables(folder / TABLES_FILE, ctrl, fingerprint, egt_raise)
         write_controller_file(folder / CONTROLLER_FILE, Tuning(), egt_raise=egt_raise, tables=TABLES_FILE,
                               system=fingerprint, note="the designed controller (turboelectric controller); fly it "
                                                        "with --controller this-file")

@@ -259,8 +259,8 @@ def findings_rows(summary: dict) -> list[dict]:
     if c:
         add("controller (§IV.B)", f"lowest gain / phase margin over the {c['points']} PWLM nodes (python-control)",
             f"{c['GM_dB_min']:.1f} dB / {c['PM_deg_min']:.1f}°", f">= {c['requirement']['GM_dB']:g} dB / "
-            f"> {c['requirement']['PM_deg']:g}°", "both met at every node",
-            c["GM_dB_min"] >= c["requirement"]["GM_dB"] and c["PM_deg_min"] > c["requirement"]["PM_deg"])
+            f">= {c['requirement']['PM_deg']:g}°", "both met at every node",
+            c["GM_dB_min"] >= c["requirement"]["GM_dB"] and c["PM_deg_min"] >= c["requirement"]["PM_deg"])
     e = summary.get("envelope_response")
     if e:
         r, n = e["rise_time_s"], e["points"]

@@ -229,7 +229,7 @@ def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_rais
     with atomic_folder(out, force=force) as tmp:
         # the designed tables beside the factors, so that --controller flies it without designing again
         fingerprint = system_fingerprint(system)
-        save_tables(tmp / "controller.npz", ctrl, fingerprint)
+        save_tables(tmp / "controller.npz", ctrl, fingerprint, egt_raise)
         write_controller_file(tmp / "controller.toml", tuning, egt_raise=egt_raise, tables="controller.npz",
                               system=fingerprint,
                               note="tuned by turboelectric tune on the FAA takeoff (new and end-of-life engines)")

@@ -6,6 +6,7 @@ model against pyCycle's numbers without running pyCycle."""
 from __future__ import annotations
 
 import csv
+import json
 import os
 from importlib import metadata
 from pathlib import Path
@@ -82,6 +83,7 @@ def write_tailfan_cache(result: dict, path: Path, command: str, date: str) -> Pa
     tmp = path.with_suffix(".partial")
     with open(tmp, "w", newline="") as f:
         f.write(f"{_made_by(command, date)}; thermo {result['thermo']}; nozzle at its design area\n")
+        f.write(f"# design: {json.dumps(result['design'])}\n")
         f.write("# units: W kg/s, Pt Pa, Tt K, N rad/s; recovery the fan-face Pt over the free stream's\n")
         w = csv.writer(f)
         w.writerow(TAILFAN_COLUMNS)
@@ -97,11 +99,14 @@ def write_tailfan_cache(result: dict, path: Path, command: str, date: str) -> Pa
     return path
 
 
-def read_tailfan_cache() -> list[dict]:
-    """The tail fan's cached points: dicts of floats (status a string; stations as
-    {station: (W, Pt, Tt)})."""
+def read_tailfan_cache() -> tuple[list[dict], dict | None]:
+    """The tail fan's cached points (dicts of floats; status a string; stations as
+    {station: (W, Pt, Tt)}) and the design pyCycle's tail fan was made on (None in a cache
+    that does not record it)."""
     with open(CACHE_DIR / "pycycle_tailfan.csv", newline="") as f:
-        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+        lines = list(f)
+    design = next((json.loads(ln[len("# design: "):]) for ln in lines if ln.startswith("# design: ")), None)
+    rows = list(csv.DictReader(line for line in lines if not line.startswith("#")))
     out = []
     for r in rows:
         rec = {"status": r["status"], **{k: float(r[k]) for k in ("alt_m", "mach", "Nc_pct")}}
@@ -110,4 +115,4 @@ def read_tailfan_cache() -> list[dict]:
             rec["stations"] = {st: tuple(float(r[f"{q}_{st}"]) for q in ("W", "Pt", "Tt"))
                                for st in TAILFAN_STATION_NAMES}
         out.append(rec)
-    return out
+    return out, design

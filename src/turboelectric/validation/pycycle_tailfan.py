@@ -66,6 +66,17 @@ def _stations(prob):
                  float(prob.get_val(f"{e}.Fl_O:tot:T", units="K")[0])) for e, st in TAILFAN_STATIONS}
 
 
+def tailfan_design_record(d) -> dict:
+    """The numbers of our designed tail fan `d` (a TailFanDesign) that pyCycle's tail fan is
+    designed on in `compare_tailfan`: flow, speed, fan-face state, design R-line, map
+    scalars (which carry the design pressure ratio and efficiency), duct and nozzle."""
+    f = lambda v: float(np.asarray(v))  # noqa: E731
+    rec = {k: f(getattr(d, k)) for k in ("W_des", "N_des", "Wc2_des", "Tt2_des", "Pt2_des", "Rline_des",
+                                           "dPqP_duct", "Cv", "k_BLI")}
+    rec.update({k: f(getattr(d.fan_s, k)) for k in ("s_Wc", "s_PR", "s_eff", "s_Nc")})
+    return rec
+
+
 def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None) -> dict:
     """Our tail fan against pyCycle's at every envelope flight condition and n_speeds
     corrected speeds (100 % down to 70 %), nozzle at its design area: per point the %
@@ -138,5 +149,9 @@ def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None) -> di
                      "pycycle": {"stations": truth}})
     mean = {f"{q}_pct": float(np.mean([abs(r["stations"][st][q]) for r in rows for _, st in TAILFAN_STATIONS]))
             for q in ("W", "Pt", "Tt")}
+    # what pyCycle's tail fan was designed on: a change here changes pyCycle's engine
+    # without moving any point's handed inputs, so the cache records it (validation.table1)
+    design_inputs = tailfan_design_record(d)
     return {"thermo": thermo, "points": rows, "failed_points": failed, **mean, "design_s": design_s,
+            "design": design_inputs,
             "seconds_per_point": float(np.mean(seconds)) if seconds else None, "alt_ft_range": [0.0, float(A.max() / FT)]}

@@ -30,7 +30,7 @@ from turboelectric.validation.pycycle_tailfan import TAILFAN_STATIONS
 
 # How far a recomputed input may sit from the cached one and still be the same input:
 # the cache stores repr() floats of a Newton solution converged far below this, so an
-# unchanged model reproduces them to ~1e-13; a changed parameter moves them by orders more.
+# unchanged model reproduces them to round-off; a changed parameter moves them by orders more.
 INPUT_RTOL = 1e-8
 INPUT_ATOL = {"dT_isa": 1e-9, "Wf_ours_kg_s": 1e-10, "VBV": 1e-10, "VAFN": 1e-10, "P_LP_ext_W": 1e-4,
               "P_HP_ext_W": 1e-4, "alt_m": 1e-6, "mach": 1e-10, "recovery": 1e-10, "N_rad_s": 1e-7,
@@ -58,7 +58,8 @@ class CacheCheck:
     def message(self, what: str) -> str:
         if self.fresh:
             return f"{what}: the cache's inputs are the current model's at all {self.points} points"
-        worst = "; ".join(f"{k} by up to {100 * rel:.3g} % (point {where})" for k, (rel, where) in self.moved.items())
+        worst = "; ".join(f"{k} by up to {100 * rel:.3g} % (at {'point ' if isinstance(where, int) else ''}{where})"
+                          for k, (rel, where) in self.moved.items())
         return (f"{what}: the pyCycle cache is stale, the current model no longer gives the inputs it was "
                 f"handed ({worst}); rebuild it with `{self.rebuild}` (needs turboelectric[validate])")
 
@@ -70,10 +71,10 @@ def check_inputs(ours: dict, cached: list[dict], labels: list, rebuild: str) -> 
     for k, v in ours.items():
         a = np.asarray(v, float)
         b = np.array([r[k] for r in cached], float)
-        bad = ~np.isfinite(a) | (np.abs(a - b) > INPUT_ATOL[k] + INPUT_RTOL * np.abs(b))
+        bad = ~np.isfinite(a) | ~np.isfinite(b) | (np.abs(a - b) > INPUT_ATOL[k] + INPUT_RTOL * np.abs(b))
         if bad.any():
             rel = np.abs(a - b) / np.maximum(np.abs(b), INPUT_ATOL[k])
-            rel = np.where(np.isfinite(rel), rel, np.inf)
+            rel = np.where(bad, np.where(np.isfinite(rel), rel, np.inf), -1.0)  # the worst of those that moved
             j = int(np.argmax(rel))
             moved[k] = (float(rel[j]), labels[j])
     return CacheCheck(fresh=not moved, points=len(cached), moved=moved, rebuild=rebuild)
@@ -93,7 +94,13 @@ def gtf_table1(envelope, health: str) -> dict:
     points), paper (Table 1's T-MATS vs NPSS figures), rows (per point: index, alt_m, mach,
     nfc_pct, stations {st: {W, Pt, Tt} %}), cruise_index}."""
     rows = read_cache(health)
+    n = int(np.size(envelope.newton.status))
     ok = [r for r in rows if r["status"] == "converged"]
+    if not ok or any(not 0 <= r["index"] < n for r in ok):
+        return {"health": health, "fresh": False, "points": len(ok), "failed_points": len(rows) - len(ok),
+                "paper": PAPER_TABLE1[health],
+                "check": f"Table 1, {health} engine: the pyCycle cache's points are not those of the current "
+                         f"{n}-point envelope (stale); rebuild it with `{REBUILD[health]}`"}
     idx = np.array([r["index"] for r in ok])
     u, o = envelope.inputs, envelope.outputs
     at = lambda v: np.asarray(v)[idx]  # noqa: E731
@@ -126,7 +133,9 @@ def tailfan_table_a1(design) -> dict:
     from turboelectric.solvers.tailfan_steady import solve_tailfan  # noqa: PLC0415
     from turboelectric.systems.tailfan import TailFanInputs  # noqa: PLC0415
 
-    rows = read_tailfan_cache()
+    from turboelectric.validation.pycycle_tailfan import tailfan_design_record  # noqa: PLC0415
+
+    rows, cached_design = read_tailfan_cache()
     ok = [r for r in rows if r["status"] == "converged"]
     col = lambda k: jnp.asarray([r[k] for r in ok])  # noqa: E731
     res = solve_tailfan(design, TailFanInputs(alt_m=col("alt_m"), mach=col("mach")), Nc_pct=col("Nc_pct"))
@@ -135,6 +144,18 @@ def tailfan_table_a1(design) -> dict:
     assert set(ours) == set(TAILFAN_HANDED)
     labels = [f"alt {r['alt_m']:.0f} m, Mach {r['mach']:.2f}, Nc {r['Nc_pct']:.0f} %" for r in ok]
     check = check_inputs(ours, ok, labels, REBUILD["tailfan"])
+    # pyCycle's tail fan was designed on ours: a design change that moves no point's
+    # handed inputs (the fan's efficiency, its pressure ratio) still makes the cache stale
+    now = tailfan_design_record(design)
+    moved = {}
+    for k, v in (cached_design or {}).items():
+        mine = now.get(k, np.inf)
+        if not abs(mine - v) <= 1e-9 * max(abs(v), 1.0):
+            moved[f"design {k}"] = (abs(mine - v) / max(abs(v), 1e-12), "the design point")
+    if cached_design is None:
+        moved["design"] = (float("inf"), "the cache's header, which records none")
+    if moved:
+        check = CacheCheck(fresh=False, points=check.points, moved={**check.moved, **moved}, rebuild=check.rebuild)
     out = {"fresh": check.fresh, "check": check.message("Table A.1, tail fan"), "points": len(ok),
            "failed_points": len(rows) - len(ok), "paper": PAPER_TABLE_A1}
     if not check.fresh:
