@@ -84,6 +84,15 @@ def _finite(**options) -> None:
             _fail(f"--{name.replace('_', '-')} {value} is not a finite number")
 
 
+def _check_egt_raise(egt_raise: float) -> None:
+    from turboelectric.control.tuning import EGT_RAISE_RANGE
+
+    _finite(egt_raise=egt_raise)
+    lo, hi = EGT_RAISE_RANGE
+    if not lo <= egt_raise <= hi:
+        _fail(f"--egt-raise {egt_raise:g} is outside {lo:g}..{hi:g}")
+
+
 def _flight_condition(alt_ft: float, mach: float) -> None:
     """The atmosphere's range in the units the user gave (ft), before any solve."""
     from turboelectric.gas.atmosphere import ALT_MAX, ALT_MIN
@@ -439,9 +448,7 @@ def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help=OUT_HELP
     from turboelectric.studies.takeoff import run_takeoff
 
     cases = ("mixed", "new", "eol") if health == TakeoffCase.all else (health.value,)
-    _finite(egt_raise=egt_raise)
-    if not 0.0 <= egt_raise <= 0.2:
-        _fail(f"--egt-raise {egt_raise:g} is outside 0..0.2")
+    _check_egt_raise(egt_raise)
     out = _output(out, force)
     summary = _run_study("takeoff", _with_controller(run_takeoff, controller, takes_egt_raise=True), out, cases,
                          egt_raise=egt_raise, force=force)
@@ -467,9 +474,7 @@ def controller(out: Path = typer.Option(Path("out/controller"), "--out", help=OU
     controller.toml (with its tables) for --controller."""
     from turboelectric.studies.controller import CONTROLLER_FILE, run_controller
 
-    _finite(egt_raise=egt_raise)
-    if not 0.0 <= egt_raise <= 0.2:
-        _fail(f"--egt-raise {egt_raise:g} is outside 0..0.2")
+    _check_egt_raise(egt_raise)
     out = _output(out, force)
     summary = _run_study("controller", run_controller, out, egt_raise=egt_raise, force=force)
     if as_json:

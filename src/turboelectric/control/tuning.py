@@ -29,6 +29,8 @@ import jax.numpy as jnp
 # what a factor may be: beyond these the designed loops' margins and the schedule's budget
 # mean nothing any more
 FACTOR_RANGE = (0.2, 5.0)
+# the EGT limit's raise a controller may be designed with [-]: the paper's is 0.05
+EGT_RAISE_RANGE = (0.0, 0.2)
 FILE_KIND = "turboelectric tuned controller"
 DESIGN_KEYS = ("egt_raise", "tables", "system")
 
@@ -116,8 +118,9 @@ def read_controller_file(path) -> ControllerFile:
             raise ValueError(f"--controller {path}: factors.{k} = {v!r} is not a number within {lo:g}..{hi:g}")
         values[k] = float(v)
     egt_raise = design.get("egt_raise", 0.05)
-    if isinstance(egt_raise, bool) or not isinstance(egt_raise, (int, float)) or not 0.0 <= egt_raise <= 0.2:
-        raise ValueError(f"--controller {path}: design.egt_raise = {egt_raise!r} is not a number within 0..0.2")
+    lo, hi = EGT_RAISE_RANGE
+    if isinstance(egt_raise, bool) or not isinstance(egt_raise, (int, float)) or not lo <= egt_raise <= hi:
+        raise ValueError(f"--controller {path}: design.egt_raise = {egt_raise!r} is not a number within {lo:g}..{hi:g}")
     tables, system = design.get("tables"), design.get("system")
     if (tables is None) != (system is None):
         raise ValueError(f"--controller {path}: design.tables and design.system come together (the tables hold only "

@@ -21,7 +21,6 @@ the tables with the fingerprint of the system they were designed on.
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import jax
@@ -29,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.schedules import plot_schedules, schedule_table
+from turboelectric.studies.tables import write_rows
 from turboelectric.systems.envelope import FT
 
 TABLES_FILE = "controller.npz"
@@ -36,6 +36,7 @@ CONTROLLER_FILE = "controller.toml"
 GM_REQUIRED_DB = 6.0  # paper §IV.B
 PM_REQUIRED_DEG = 60.0
 POWER_LEVELS_SHOWN_PCT = (100.0, 80.0, 60.0)
+MARGINS_TITLE = "Loop margins and crossover at every node"  # the report's findings link to it
 CONDITIONS_SHOWN = ((0.0, 0.0), (0.0, 0.25), (20000.0, 0.6), (35000.0, 0.78), (40000.0, 0.85))
 
 def _limit_rules() -> dict:
@@ -239,12 +240,6 @@ def _figures(folder: Path, ctrl, rows) -> list[str]:
     return names
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-
 
 def controller_summary(ctrl, report) -> tuple[dict, list[dict]]:
     """The JSON summary of a designed controller and its per-node rows (python-control
@@ -303,8 +298,8 @@ def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progres
     say("controller figures")
     with atomic_folder(out, force=force) as folder:
         figs = _figures(folder, ctrl, rows)
-        _write_csv(folder / "loop_margins.csv", rows)
-        _write_csv(folder / "schedules.csv", schedule_table(ctrl.schedules))
+        write_rows(folder / "loop_margins.csv", rows)
+        write_rows(folder / "schedules.csv", schedule_table(ctrl.schedules))
         save_tables(folder / TABLES_FILE, ctrl, fingerprint, egt_raise)
         write_controller_file(folder / CONTROLLER_FILE, Tuning(), egt_raise=egt_raise, tables=TABLES_FILE,
                               system=fingerprint, note="the designed controller (turboelectric controller); fly it "
@@ -328,7 +323,7 @@ def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progres
                      "designed on its node's linear model for the crossover, margins and overshoot of the loop "
                      "specification (control.gain_design). Every node: loop_margins.csv.",
              "figures": ["gains.png"]},
-            {"title": "Loop margins and crossover at every node",
+            {"title": MARGINS_TITLE,
              "text": f"python-control, on the loop rebuilt in its own algebra (PI, fuel-valve lag, the sample "
                      f"delay as a Padé, the sensor lag): gain margin at least {summary['GM_dB_min']:.1f} dB (at "
                      f"{at(gm)}), phase margin at least {summary['PM_deg_min']:.1f}° (at {at(pm)}), against the "

@@ -14,7 +14,6 @@ atomically: a stage that fails leaves the previous report untouched.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import time
 from pathlib import Path
@@ -31,12 +30,14 @@ from turboelectric.report.writer import atomic_folder, check_output, release_mem
 from turboelectric.solvers.batches import stack
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.steady import solve_steady
+from turboelectric.studies.tables import write_rows
 from turboelectric.systems.envelope import envelope_points
 from turboelectric.systems.operating import baseline_inputs
 from turboelectric.systems.parameters import HEALTH, GTFDesignInputs
 
 FT = 0.3048
 STAGES = ("steady", "validation", "controller", "takeoff", "electrical", "envelope", "powersplit", "mission")
+TABLE1_FINDING = "mean |difference| vs the truth model: core W / Pt / Tt, bypass W / Pt / Tt [%]"
 EXTRACTION_SWEEP = {"alt_m": 35000 * FT, "mach": 0.78, "Nfc_pct": 90.0}
 
 
@@ -78,12 +79,6 @@ def _envelope_rows(res, pts) -> list[dict]:
     return [{k: float(v[i]) for k, v in arrays.items()} for i in range(pts["alt_m"].size)]
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-
 
 def _envelope_summary(res, seconds) -> dict:
     o = res.outputs
@@ -112,12 +107,12 @@ def steady_stage(folder: Path, health: str, say) -> tuple[dict, list[dict], dict
     say("steady figures")
 
     rows_new = _envelope_rows(env_new, pts)
-    _write_csv(folder / "envelope_new.csv", rows_new)
-    _write_csv(folder / "envelope_eol.csv", _envelope_rows(env_eol, pts))
+    write_rows(folder / "envelope_new.csv", rows_new)
+    write_rows(folder / "envelope_eol.csv", _envelope_rows(env_eol, pts))
     sweep_rows = [{"LP_extraction_W": float(p_ext[i]), "SM_HPC_pct": float(sweep.outputs.SM_HPC[i]),
                    "SM_LPC_pct": float(sweep.outputs.SM_LPC[i]), "SM_fan_pct": float(sweep.outputs.SM_fan[i]),
                    "Fn_N": float(sweep.outputs.Fn[i]), "T4_K": float(sweep.outputs.T4[i])} for i in range(p_ext.size)]
-    _write_csv(folder / "extraction_sweep.csv", sweep_rows)
+    write_rows(folder / "extraction_sweep.csv", sweep_rows)
 
     o = env_sel = env_new if health == "new" else env_eol
     st = o.outputs.stations
@@ -209,13 +204,14 @@ def findings_rows(summary: dict) -> list[dict]:
     two digits within ±25 % (`quoted`), both with the same sign. A value the study never
     reached (inf in the summary, null in its JSON) meets no bound."""
     from turboelectric.report.html import anchor  # noqa: PLC0415
+    from turboelectric.studies.controller import MARGINS_TITLE  # noqa: PLC0415
+    from turboelectric.studies.validation_page import TITLE as VALIDATION_TITLE  # noqa: PLC0415
     from turboelectric.units import HP  # noqa: PLC0415
 
     about, quoted = 0.5, 0.25
     # where each study's page explains its differences: (subfolder, that section's title)
-    why = {"Table 1": ("validation", "Steady-state match against pyCycle (paper Table 1, Table A.1, Fig. A.1)"),
-           "Table A.1": ("validation", "Steady-state match against pyCycle (paper Table 1, Table A.1, Fig. A.1)"),
-           "controller": ("controller", "Loop margins and crossover at every node"),
+    why = {"Table 1": ("validation", VALIDATION_TITLE), "Table A.1": ("validation", VALIDATION_TITLE),
+           "controller": ("controller", MARGINS_TITLE),
            "envelope": ("envelope", "10 % PLA step at every envelope point (paper Fig. 10, 11)"),
            "electrical": ("electrical", "FAA takeoff"),
            "takeoff": ("takeoff", "The paper's two findings (Fig. 12 case)"),
@@ -239,22 +235,20 @@ def findings_rows(summary: dict) -> list[dict]:
 
     v = summary.get("validation")
     if v:
-        fmt = lambda t: " / ".join(f"{t[p][f'{q}_pct']:.2f}" for p in ("core", "bypass")  # noqa: E731
-                                   for q in ("W", "Pt", "Tt"))
-        for health, label in (("new", "new"), ("eol", "end of life")):
-            t = v[health]
-            worst = max(t["paper"][p][f"{q}_pct"] for p in ("core", "bypass") for q in ("W", "Pt", "Tt"))
-            ok = t["fresh"] and all(t[p][f"{q}_pct"] <= worst for p in ("core", "bypass") for q in ("W", "Pt", "Tt"))
-            add(f"Table 1 ({label})", "mean |difference| vs the truth model: core W / Pt / Tt, bypass W / Pt / Tt [%]",
-                fmt(t) if t["fresh"] else "pyCycle cache stale: not compared", fmt(t["paper"]),
-                f"fresh cache and every entry <= {worst:g} % (the paper's largest)", ok)
-        tf = v["tailfan"]
-        worst = max(tf["paper"].values())
-        add("Table A.1 (tail fan)", "mean |difference| W / Pt / Tt [%]",
-            " / ".join(f"{tf[f'{q}_pct']:.2f}" for q in ("W", "Pt", "Tt")) if tf["fresh"] else
-            "pyCycle cache stale: not compared", " / ".join(f"{tf['paper'][f'{q}_pct']:g}" for q in ("W", "Pt", "Tt")),
-            f"fresh cache and every entry <= {worst:g} % (the paper's largest)",
-            tf["fresh"] and all(tf[f"{q}_pct"] <= worst for q in ("W", "Pt", "Tt")))
+        def entries(t, paths):  # W, Pt, Tt of each path, in Table 1's order
+            return [(t[p] if p else t)[f"{q}_pct"] for p in paths for q in ("W", "Pt", "Tt")]
+
+        for study, key, paths, finding in (
+                ("Table 1 (new)", "new", ("core", "bypass"), TABLE1_FINDING),
+                ("Table 1 (end of life)", "eol", ("core", "bypass"), TABLE1_FINDING),
+                ("Table A.1 (tail fan)", "tailfan", (None,), "mean |difference| W / Pt / Tt [%]")):
+            t = v[key]
+            theirs = entries(t["paper"], paths)
+            worst = max(theirs)
+            add(study, finding,
+                " / ".join(f"{x:.2f}" for x in entries(t, paths)) if t["fresh"] else "pyCycle cache stale: not compared",
+                " / ".join(f"{x:g}" for x in theirs), f"fresh cache and every entry <= {worst:g} % (the paper's largest)",
+                t["fresh"] and all(x <= worst for x in entries(t, paths)))
     c = summary.get("controller")
     if c:
         add("controller (§IV.B)", f"lowest gain / phase margin over the {c['points']} PWLM nodes (python-control)",

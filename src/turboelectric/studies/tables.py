@@ -1,4 +1,5 @@
-"""A user's input tables (CSV), read one way for every study that takes one.
+"""Tables (CSV): a user's input tables, read one way for every study that takes one, and
+the studies' own per-row outputs, written one way (`write_rows`).
 
 UTF-8 with or without a byte-order mark (spreadsheets write one); spaces around fields
 and names ignored; blank lines and lines starting with '#' are comments. Every row keeps
@@ -82,3 +83,12 @@ def read_table(path, what: str = "table") -> Table:
             raise TableError(f"{what} {path}, line {line}: {len(fields)} fields, the header has {len(columns)}")
         rows.append(TableRow(line, {c: v.strip() for c, v in zip(columns, fields)}))
     return Table(path, columns, tuple(rows))
+
+
+def write_rows(path: Path, rows: list[dict]) -> None:
+    """Write row dicts as a CSV with the first row's keys as its header (the studies write
+    into their atomic output folder, so no temporary file here)."""
+    with Path(path).open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)

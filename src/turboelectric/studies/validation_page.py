@@ -12,11 +12,11 @@ transient is compared (the takeoff and electrical studies do that).
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 
+from turboelectric.studies.tables import write_rows
 from turboelectric.validation.compare import PAPER_TABLE1, PAPER_TABLE_A1, QUANTITIES
 from turboelectric.validation.pycycle_gtf import BYPASS_STATIONS, CORE_STATIONS, MODEL_DIFFERENCES
 
@@ -99,10 +99,7 @@ def run_table1(folder: Path, envelopes: dict, tailfan_design, *, live_points: in
                   "station": st, **{f"{q}_diff_pct": d[q] for q in QUANTITIES}}
                  for h, t in tables.items() if t["fresh"] for r in t["rows"] for st, d in r["stations"].items()]
     if per_point:
-        with (folder / "table1_points.csv").open("w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(per_point[0]))
-            w.writeheader()
-            w.writerows(per_point)
+        write_rows(folder / "table1_points.csv", per_point)
         sections[0]["links"] = [("every point and station, ours − pyCycle [%]", "table1_points.csv")]
     summary = {h: {k: v for k, v in t.items() if k != "rows"} for h, t in tables.items()}
     summary["tailfan"] = tailfan
