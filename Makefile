@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out/paper
 
-.PHONY: demo test test-fast bench clean
+.PHONY: demo test test-fast bench mutation mutation-report clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,19 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_electrical.py
 	$(BIN)/python benchmarks/bench_paper.py
 	$(BIN)/python benchmarks/bench_validation.py
+	$(BIN)/python benchmarks/bench_performance.py
+
+# Not in CI: it runs for as long as its budget (tools/mutation.py; README, Development).
+MUTATION_ARGS ?= --per-folder 200 --budget-min 60 --workers 2
+$(VENV)/.mutation-stamp: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[test,validate,mutation]"
+	touch $@
+
+mutation: $(VENV)/.mutation-stamp
+	$(BIN)/python tools/mutation.py run $(MUTATION_ARGS)
+
+mutation-report: $(VENV)/.mutation-stamp
+	$(BIN)/python tools/mutation.py report
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

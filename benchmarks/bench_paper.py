@@ -37,7 +37,7 @@ from turboelectric import use_compilation_cache
 if os.environ.get("TURBOELECTRIC_JAX_CACHE"):
     use_compilation_cache(os.environ["TURBOELECTRIC_JAX_CACHE"])
 from turboelectric.studies.paper import run_paper
-run_paper(Path(sys.argv[1]), stages=sys.argv[2:])
+run_paper(Path(sys.argv[1]), stages=sys.argv[2:], force=True)
 """
 
 

@@ -228,6 +228,15 @@ def _ideal(fs):
     return g, np.abs(cp_t - cp_s) / cp_s
 
 
+def test_flight_totals_default_to_the_standard_day():
+    # no ISA deviation given: the statics are ambiance's standard atmosphere
+    alt = np.array([0.0, 5000.0, 11000.0, 15000.0])
+    fs = flight_totals(alt, 0.5)
+    ref = _ambiance_at_geopotential(alt)
+    assert _rel(fs.Ts, ref.temperature).max() < 1e-6
+    assert _rel(fs.Ps, ref.pressure).max() < 1e-6
+
+
 def test_flight_totals_at_rest_are_static():
     fs = _flight_totals(FT_ALT, 0.0, FT_DT)
     for leaf in jax.tree.leaves(fs):

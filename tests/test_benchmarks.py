@@ -124,11 +124,23 @@ def check_paper(r):
         assert r["machine_speed"][when]["python_loop_s"] > 0.0
 
 
+def check_performance(r):
+    assert r["paper_cold_s"] == r["paper"]["cold"]["wall_s"] and r["paper_warm_s"] is None  # smoke: one paper run
+    s = r["closed_loop"]["closed_loop_single"]
+    _rate(s["simulated_s"], s["wall_s"], r["closed_loop_rt_factor_single"])
+    assert r["controller_design_cold_s"] > 0.0 and r["closed_loop_first_call_s"] > s["wall_s"]
+    assert set(r["closed_loop_rt_factor_batched"]) == {"1", "3"}
+    for k, b in r["closed_loop"]["batched"].items():
+        _rate(b["cases"] * b["simulated_s_each"], b["wall_s"], r["closed_loop_rt_factor_batched"][k])
+    assert r["peak_rss_MiB"] >= r["paper"]["cold"]["peak_rss_MiB"]
+
+
 # in the order that shares the most compiled programs (module notes)
 CHECKS = {"bench_steady.py": check_steady, "bench_gain_design.py": check_gain_design,
           "bench_transient.py": check_transient, "bench_validation.py": check_validation,
           "bench_paper.py": check_paper, "bench_closed_loop.py": check_closed_loop,
-          "bench_studies.py": check_studies, "bench_electrical.py": check_electrical}
+          "bench_performance.py": check_performance, "bench_studies.py": check_studies,
+          "bench_electrical.py": check_electrical}
 NEEDS_PYCYCLE = {"bench_validation.py"}
 
 

@@ -29,11 +29,27 @@ def test_pla_outside_the_lever_range_is_refused_before_any_solve(system):
         simulate_closed_loop(system, None, prof)
 
 
+@pytest.mark.parametrize("dt, tau", [(0.015, 0.02), (0.015, 1.0 / (2.0 * np.pi * 6.0)), (0.05, 0.005)])
+def test_discrete_lag_is_the_continuous_one_sampled(dt, tau):
+    # y += a·(u − y) from rest on a unit step is 1 − exp(−t/τ) at every sample, the
+    # analytic response of the first-order lag the sensors, fuel valve and torque follow
+    from turboelectric.control.fadec import lag_coefficient  # noqa: PLC0415
+
+    a, y = float(lag_coefficient(dt, tau)), 0.0
+    for n in range(1, 40):
+        y += a * (1.0 - y)
+        assert y == pytest.approx(1.0 - np.exp(-n * dt / tau), rel=1e-12, abs=1e-15)
+
+
 @pytest.fixture(scope="module")
-def takeoff(system, ctrl):
+def takeoff_runs(system, ctrl):
+    return {c: simulate_closed_loop(system, ctrl, takeoff_profile(), health=h) for c, h in CASES.items()}
+
+
+@pytest.fixture(scope="module")
+def takeoff(system, ctrl, takeoff_runs):
     rated = rated_thrust(system, ctrl)
-    return {c: summarize(simulate_closed_loop(system, ctrl, takeoff_profile(), health=h), *rated_args(rated))
-            for c, h in CASES.items()}
+    return {c: summarize(r, *rated_args(rated)) for c, r in takeoff_runs.items()}
 
 
 @pytest.mark.slow
@@ -45,6 +61,47 @@ def test_faa_takeoff_95_percent_thrust_within_5_s_new_and_end_of_life(takeoff):
     mixed = takeoff["mixed"]["t95_s"]
     assert mixed["GTF1"] < mixed["GTF2"]
     assert takeoff["new"]["t95_s"]["total"] < takeoff["eol"]["t95_s"]["total"]
+
+
+@pytest.mark.slow
+def test_takeoff_times_are_the_papers(takeoff):
+    # Fig. 12a: new and end-of-life GTFs both reach 95 % of rated thrust in less than 3 s,
+    # the new one "about a half second faster" (taken here as a quarter to one second)
+    for case in ("mixed", "new", "eol"):
+        t95 = takeoff[case]["t95_s"]
+        assert max(t95["GTF1"], t95["GTF2"], t95["tailfan"]) < 3.0, (case, t95)
+    mixed = takeoff["mixed"]["t95_s"]
+    assert 0.25 <= mixed["GTF2"] - mixed["GTF1"] <= 1.0, mixed
+    assert 0.25 <= takeoff["eol"]["t95_s"]["GTF1"] - takeoff["new"]["t95_s"]["GTF1"] <= 1.0
+
+
+@pytest.mark.slow
+def test_takeoff_is_no_faster_than_the_acceleration_schedule_allows(ctrl, takeoff, takeoff_runs):
+    # The FADEC lets the HP spool accelerate at most at the schedule's rate, so going from
+    # its speed at the lever slam to its speed when the thrust reaches 95 % takes at least
+    # the integral of dN/Ndot_max(N) over that range. Sea-level static ISA: θ2 = δ2 = 1,
+    # corrected speed and acceleration are the physical ones.
+    from turboelectric.control.accel_schedule import accel_limit  # noqa: PLC0415
+    from turboelectric.studies.takeoff import STEP_TIME_S  # noqa: PLC0415
+
+    col = RECORDED.index("N_H")
+    for case in ("new", "eol"):
+        r = takeoff_runs[case]
+        t = np.asarray(r.t)
+        N_H = np.asarray(r.records["gtf"])[:, 0, col]
+        allowed = np.array([float(accel_limit(ctrl.accel, 0.0, 0.0, n)) for n in N_H])
+        after = t >= STEP_TIME_S
+        # the limit holds sample by sample (its regulator is an integrator: a few per cent
+        # of overshoot is the loop's own, more is a leak that would void the bound)
+        Ndot = np.diff(N_H) / np.diff(t)
+        assert np.all(Ndot[after[1:]] <= 1.05 * allowed[1:][after[1:]]), case
+        t95 = takeoff[case]["t95_s"]["GTF1"]
+        i0 = np.searchsorted(t, STEP_TIME_S)
+        i95 = np.searchsorted(t, STEP_TIME_S + t95)
+        grid = np.linspace(N_H[i0], N_H[i95], 2001)
+        rate = np.array([float(accel_limit(ctrl.accel, 0.0, 0.0, n)) for n in grid])
+        fastest = float(np.sum(np.diff(grid) / np.maximum(rate[1:], rate[:-1])))
+        assert N_H[i95] > N_H[i0] and t95 >= fastest, (case, t95, fastest)
 
 
 @pytest.mark.slow

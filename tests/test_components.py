@@ -18,6 +18,9 @@ def test_choked_nozzle_passes_the_maximum_isentropic_mass_flux():
     area = 0.05
     noz = convergent_nozzle(flow, area, 5.0e4)
     assert float(noz.choked) == 1.0
+    # choked: the throat stays at the critical pressure, above ambient, and the nozzle
+    # pressure ratio counts the whole drop to ambient, Pt/Pamb = 6
+    assert float(noz.Ps) > 5.0e4 and float(noz.PR_nozzle) == pytest.approx(6.0, rel=1e-12)
     ps = jnp.linspace(0.45, 0.65, 4001) * flow.Pt
     ts = thermo.T_isentropic(flow.Tt, flow.FAR, ps / flow.Pt)
     v = jnp.sqrt(2.0 * (flow.ht - thermo.h(ts, flow.FAR)))
@@ -53,6 +56,10 @@ def test_unchoked_nozzle_thrust_is_jet_momentum():
     noz = convergent_nozzle(flow, 0.5, 1.0e5, Cv=1.0)
     assert float(noz.choked) == 0.0
     np.testing.assert_allclose(float(noz.Fg), 50.0 * float(noz.V), rtol=1e-14)
+    # unchoked, the jet leaves at the ambient pressure: the nozzle pressure ratio Pt/Pamb
+    # is the expansion's own, 1.2
+    assert float(noz.Ps) == pytest.approx(1.0e5, rel=1e-12)
+    assert float(noz.PR_nozzle) == pytest.approx(1.2, rel=1e-12)
     # exit static state lies on the inlet isentrope: compare with Cantera
     names = list(thermo.SPECIES)
     species = {s.name: s for s in ct.Species.list_from_file("nasa_gas.yaml")}
@@ -133,3 +140,23 @@ def test_worn_compressor_keeps_the_new_surge_line_at_equal_corrected_flow():
         # the line than the new one does there: less margin, never more
         _, pn_same = compressor(inlet, Nc * N_per_Nc, R, m, sc)
         assert float(pw.SM) < float(pn_same.SM)
+
+
+def test_bli_inlet_loses_the_stated_fraction_of_the_impact_pressure():
+    # The assumed model: the fan face has lost the fraction k of the free stream's impact
+    # pressure Pt0 − Ps0 at the free-stream total temperature. k = 0 is a free-stream
+    # inlet, whose stream expands back to the flight speed; k = 1 leaves the fan only the
+    # static pressure, so nothing is ingested with any velocity and there is no ram drag.
+    from turboelectric.components.inlet import bli_inlet
+    from turboelectric.gas.atmosphere import flight_totals
+
+    fs = flight_totals(10668.0, 0.78)
+    W = 100.0
+    for k in (0.0, 0.1, 0.35, 0.7):
+        st2, _, _ = bli_inlet(W, fs, k)
+        assert float((fs.Pt - st2.Pt) / (fs.Pt - fs.Ps)) == pytest.approx(k, abs=1e-12)
+        assert float(st2.Tt) == pytest.approx(float(fs.Tt), rel=1e-12)
+    _, drag, V = bli_inlet(W, fs, 0.0)
+    assert float(V) == pytest.approx(float(fs.V), rel=1e-6) and float(drag) == pytest.approx(W * float(fs.V), rel=1e-6)
+    _, drag, V = bli_inlet(W, fs, 1.0)
+    assert abs(float(V)) < 1e-3 and abs(float(drag)) < 0.1

@@ -136,15 +136,16 @@ def test_round_trip_awkward_numbers():
 
 
 HAND_WRITTEN = """\
-// name = tiny
+//name = tiny
 // RlineStall = 1.0
+//provenance=by hand
 /* a block comment
    over two lines, with { braces } that must be ignored */
 NcMapDes = 1.0;  RlineMapDes = 2.0;   // design scalars outside any Subelement
 alphaMapDes = 5;
 Table TB_Wc(real alphaMap, real NcMap, real RlineMap) {
   alphaMap = 0 { NcMap = 0.5 { RlineMap = { 1, 2, 3 } WcMap = { 1.0e1, 1.1E+1, 12 } }
-                 NcMap = 1.5 { RlineMap = { 1, 2, 3 } WcMap = { 20, 21, 22 } } }
+                 NcMap = 1.5 { RlineMap = { 1, 2, 3 } WcMap = { 20, 21, 22 }; } }
   alphaMap = 5 {
     NcMap = 0.5 { RlineMap = { 1, 2,
                                3 }
@@ -167,7 +168,8 @@ Table TB_eff(real NcMap, real RlineMap) {
 
 def test_reader_syntax_variants():
     m = read_npss_map(HAND_WRITTEN)
-    assert m.name == "tiny" and float(m.Rline_stall) == 1.0
+    # header keys with and without a space after the comment's slashes
+    assert m.name == "tiny" and float(m.Rline_stall) == 1.0 and m.provenance == "by hand"
     np.testing.assert_array_equal(m.Wc, [[11, 12, 13], [21, 22, 23]])  # alphaMap = 5 slice
     np.testing.assert_array_equal(m.eff[0], [0.8, 0.85, 0.8])
     np.testing.assert_array_equal(m.PR[1], [2.5, 2.4, 2.3])
@@ -242,6 +244,15 @@ def test_malformed_ragged_row():
     _expect_error(lines, k + 1, "'WcMap' has 10 values; expected 11")
 
 
+def test_malformed_table_argument_list():
+    # a stray token between two argument names is named, with the table it is in
+    for stray in ("(", '"x"'):
+        text = HAND_WRITTEN.replace("Table TB_PR(real NcMap, real RlineMap)", f"Table TB_PR(real NcMap {stray} real RlineMap)")
+        with pytest.raises(MapFormatError) as info:
+            read_npss_map(text, source="t.map")
+        assert str(info.value) == f"t.map:20: expected ',' or ')' in the argument list of table 'TB_PR', got {stray!r}"
+
+
 def test_malformed_non_rectilinear():
     lines = _fan_lines()
     k = _line_of(lines, "RlineMap = {", _line_of(lines, "NcMap = 0.5 {"))
@@ -253,11 +264,13 @@ def test_malformed_non_monotone_axes():
     lines = _fan_lines()
     k = _line_of(lines, "NcMap = 0.4 {")
     lines[k] = lines[k].replace("0.4", "0.3")
-    _expect_error(lines, k + 1, "strictly increasing", "'NcMap'")
+    _expect_error(lines, k + 1, "strictly increasing", "'NcMap'", "expected a value above 0.3 (line 16), got 0.3")
     lines = _fan_lines()
     k = _line_of(lines, "RlineMap = {")
     lines[k] = lines[k].replace(" 1.4,", " 1.1,")
-    _expect_error(lines, k + 1, "strictly increasing", "'RlineMap'")
+    # the message names the breakpoint out of order, its neighbour and its place in the list
+    _expect_error(lines, k + 1, "strictly increasing", "'RlineMap'",
+                  "expected a value above 1.2, got 1.1 (position 3)")
 
 
 def test_malformed_missing_table_and_scalar():
@@ -286,7 +299,7 @@ def test_malformed_comment_and_content():
 
 def test_selector_level_needs_design_value():
     text = HAND_WRITTEN.replace("alphaMapDes = 5;", "")
-    with pytest.raises(MapFormatError, match=r"<text>:8: .*'alphaMap' breakpoints \[0.0, 5.0\]"):
+    with pytest.raises(MapFormatError, match=r"<text>:9: .*'alphaMap' breakpoints \[0.0, 5.0\]"):
         read_npss_map(text)
 
 
@@ -533,3 +546,23 @@ def test_surge_PR_derivative_is_the_surge_line_slope():
     assert np.all(d > 0)
     g = jax.jacfwd(lambda x: stall_margin_pct(m, x[0], x[1]))(jnp.array([0.95, 2.1]))
     assert np.all(np.isfinite(g)) and g[1] > 0
+
+
+def test_a_missing_token_noticed_lines_later_names_where_it_was_wanted():
+    # the reader only sees that the table name is missing at the end of the file, two lines
+    # on: the message points back to the line of the 'Table' keyword
+    with pytest.raises(MapFormatError) as info:
+        read_npss_map("Table\n\n\n", source="t.map")
+    assert str(info.value) == "t.map:3: expected a table name after 'Table' (line 1), got end of file"
+
+
+def test_maps_are_immutable():
+    # parameters are immutable pytrees: a map handed to a jitted function cannot change under it
+    import dataclasses
+
+    m = load_map("fan")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.Wc = m.Wc * 2.0
+    t = load_map("hpt")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        t.eff = t.eff * 0.5

@@ -80,3 +80,50 @@ def test_gradient_is_the_derivative_of_the_thrust_matched_tsfc(system, ctrl, swe
     T, g, _, _ = _tsfc_with_gradient(*args, p, T0)
     Tp, Tm = (float(_tsfc_with_gradient(*args, p + s * h, T0)[0]) for s in (1.0, -1.0))
     assert float(g) == pytest.approx((Tp - Tm) / (2 * h), rel=1e-4)
+
+
+@pytest.mark.slow
+def test_better_machines_save_the_extraction_the_chain_efficiency_says(sweeps):
+    # Table 2: generator and motor 0.96 each, the paper's better-machine case 0.98. At the
+    # baseline both levers sit at the cruise PLA, so the tail fan turns the same way and
+    # takes the same shaft power; each GTF's extraction is that power over its string's
+    # chain efficiency, and only the two machines change (the cable is sized to its 0.996
+    # at the rated motor power in each case, so it carries the same fraction of its rated
+    # current and keeps the same efficiency). So the extractions stand in the ratio
+    # (0.98 / 0.96)² exactly.
+    chain_ratio = (0.98 / 0.96) ** 2
+    # The fuel that saves: the shaft power no longer extracted over LHV times the core's
+    # marginal thermal efficiency, which lies below the ideal Brayton cycle's at the design
+    # OPR ≈ 53 (SPEC; γ = 1.4: 1 − 53^(−0.4/1.4) ≈ 0.68) and above a quarter. Jet-A's LHV
+    # 43.2 MJ/kg (CRC Handbook of Aviation Fuel Properties).
+    eta_ideal = 1.0 - 53.0 ** (-0.4 / 1.4)
+    LHV = 43.2e6
+    for key, better in sweeps["machines_0.98"].items():
+        nominal = sweeps["nominal"][key]["baseline"]
+        b = better["baseline"]
+        assert nominal["GTF_P_LP_ext_W"] / b["GTF_P_LP_ext_W"] == pytest.approx(chain_ratio, rel=1e-6), key
+        saved_W = 2.0 * (nominal["GTF_P_LP_ext_W"] - b["GTF_P_LP_ext_W"])
+        saved_fuel = nominal["Wf_total_kg_s"] - b["Wf_total_kg_s"]
+        assert saved_W / (eta_ideal * LHV) < saved_fuel < saved_W / (0.25 * LHV), (key, saved_W, saved_fuel)
+
+
+@pytest.mark.slow
+def test_the_optimum_saves_no_more_than_the_chain_losses_it_avoids(sweeps):
+    # Turning the tail fan down moves shaft power off the strings: the fuel the optimum
+    # saves is at most the electrical chain's losses on that power (Table 2: generator,
+    # rectifier, cable, inverter, motor in series) burnt at the core's marginal efficiency,
+    # since the GTF fan that takes the thrust over makes no more thrust per shaft watt
+    # than the tail fan swallowing the fuselage's boundary layer (its benefit is what the
+    # optimum gives up). The marginal efficiency is the one the better-machine case shows
+    # at the same flight condition (test above): an independent pair of solves.
+    eta_chain = 0.96 * 0.98 * 0.996 * 0.98 * 0.96
+    LHV = 43.2e6
+    for key, e in sweeps["nominal"].items():
+        b = e["baseline"]
+        best = min(e["rows"], key=lambda r: r["TSFC_kg_per_N_s"])
+        better = sweeps["machines_0.98"][key]["baseline"]
+        eta_marginal = (2.0 * (b["GTF_P_LP_ext_W"] - better["GTF_P_LP_ext_W"])
+                        / ((b["Wf_total_kg_s"] - better["Wf_total_kg_s"]) * LHV))
+        moved_W = 2.0 * (b["GTF_P_LP_ext_W"] - best["GTF_P_LP_ext_W"])
+        saved = b["Wf_total_kg_s"] - best["Wf_total_kg_s"]
+        assert moved_W > 0.0 and 0.0 < saved <= moved_W * (1.0 - eta_chain) / (eta_marginal * LHV), (key, saved)

@@ -131,3 +131,32 @@ def test_system_steady_state_stays_put_and_fuel_step_settles(design, cruise):
     assert abs(float(target.states[0] / s0[0]) - 1.0) > 1e-3
     # nothing in the recorded outputs is NaN
     assert all(np.all(np.isfinite(np.asarray(v))) for v in jax.tree_util.tree_leaves(res.outputs))
+
+
+@pytest.mark.parametrize(
+    "request_, refused",
+    [
+        (dict(tailfan_power_W=0.0), None),
+        (dict(tailfan_power_W=2.6e6), None),  # SPEC: 2.6 MW from the two motors in all
+        (dict(tailfan_power_W=2.61e6), r"^tail-fan power 2\.61e\+06 W is outside 0\.\.2\.6e\+06 W"),
+        (dict(tailfan_power_W=-1.0), r"^tail-fan power -1 W is outside"),
+        (dict(tailfan_nc_pct=30.0), None),
+        (dict(tailfan_nc_pct=110.0), None),
+        (dict(tailfan_nc_pct=29.9), r"^tail-fan corrected speed 29\.9 % is outside 30\.\.110 %$"),
+        (dict(tailfan_nc_pct=110.1), r"^tail-fan corrected speed 110\.1 % is outside"),
+        (dict(tailfan_power_W=1.0e6, tailfan_nc_pct=90.0), r"^give at most one"),
+        (dict(string_open=1), None),
+        (dict(string_open=2), None),
+        (dict(string_open=3), r"^string 3 does not exist"),
+    ],
+)
+def test_system_request_limits_are_the_ratings(request_, refused):
+    # the edges of each range are accepted, a step beyond refused with the input and its limit
+    from turboelectric.systems.starc_abl import check_starc_request
+
+    args = dict(nfc_pct=None, tailfan_power_W=None, tailfan_nc_pct=None, string_open=None) | request_
+    if refused is None:
+        check_starc_request(**args)
+    else:
+        with pytest.raises(ValueError, match=refused):
+            check_starc_request(**args)

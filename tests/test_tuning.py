@@ -90,3 +90,50 @@ def test_gradient_of_the_closed_loop_takeoff_matches_central_differences(system,
     for r in rows:
         assert np.isfinite(r["grad"]) and r["rel_err"] < 1e-4, rows
     assert rows[0]["grad"] < 0.0  # more allowed acceleration: less thrust shortfall
+
+
+def _small_design():
+    # a ControllerDesign whose tables are small arrays, for the file format alone
+    import dataclasses as dc  # noqa: PLC0415
+
+    from turboelectric.control.closed_loop import ControllerDesign  # noqa: PLC0415
+    from turboelectric.control.fadec import TailFanLimits  # noqa: PLC0415
+
+    names = [f.name for f in dc.fields(ControllerDesign) if f.name not in ("tailfan_limits", "accel")]
+    rng = np.random.default_rng(5)
+    kw = {n: jnp.asarray(rng.normal(size=(2, 3))) for n in names}
+    kw["tau_sensor"], kw["tau_fuel"] = 0.02, np.asarray([0.03])
+    lim = TailFanLimits(N_max=jnp.asarray(300.0), torque_max=jnp.asarray(9e3), P_max=jnp.asarray(2.6e6),
+                        torque_min=jnp.asarray(0.0))
+    return ControllerDesign(**kw, tailfan_limits=lim, accel=None)
+
+
+def test_tables_file_round_trips_and_refuses_a_manifest_that_is_not_the_class(tmp_path):
+    import json  # noqa: PLC0415
+
+    from turboelectric.control.controller_tables import ControllerTablesError, load_tables, save_tables  # noqa: PLC0415
+
+    d = _small_design()
+    path = save_tables(tmp_path / "c.npz", d, "sha256:x", 0.05)
+    back = load_tables(path, "sha256:x")
+    for a, b in zip(jax.tree_util.tree_leaves(d), jax.tree_util.tree_leaves(back), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        assert type(a) is type(b) or (isinstance(a, jax.Array) and isinstance(b, jax.Array))
+    assert back.accel is None and type(back.tau_sensor) is float
+    with pytest.raises(ControllerTablesError, match="designed for system sha256:x"):
+        load_tables(path, "sha256:y")
+
+    def edited(change):
+        with np.load(path) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+        manifest = json.loads(str(arrays.pop("__manifest__")))
+        change(manifest["tree"]["fields"]["tailfan_limits"]["fields"])
+        bad = tmp_path / "bad.npz"
+        np.savez(bad, __manifest__=np.asarray(json.dumps(manifest)), **arrays)
+        return bad
+
+    # a field missing from the file, or one the class does not have: refused by name
+    for change in (lambda f: f.pop("P_max"), lambda f: f.update(extra=f["N_max"])):
+        with pytest.raises(ControllerTablesError, match=r"TailFanLimits has fields N_max, P_max, torque_max, "
+                                                        r"torque_min, the file "):
+            load_tables(edited(change), "sha256:x")

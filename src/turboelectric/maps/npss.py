@@ -369,7 +369,7 @@ class _Parser:
             k = int(np.argmax(steps <= 0))
             raise MapFormatError(self.source, line,
                                  f"{arg!r} breakpoints must be strictly increasing; expected a "
-                                 f"value above {xs[k]!r}, got {xs[k + 1]!r} (position {k + 2})")
+                                 f"value above {float(xs[k])!r}, got {float(xs[k + 1])!r} (position {k + 2})")
 
     def _merge_axis(self, table, depth, values, line):
         """Record an axis, or check it against the one already seen (rectilinear grid)."""
