@@ -35,14 +35,10 @@ bench: $(STAMP)
 
 # Not in CI: it runs for as long as its budget (tools/mutation.py; README, Development).
 MUTATION_ARGS ?= --per-folder 200 --budget-min 60 --workers 2
-$(VENV)/.mutation-stamp: $(STAMP)
-	$(BIN)/python -m pip install --quiet -e ".[test,validate,mutation]"
-	touch $@
-
-mutation: $(VENV)/.mutation-stamp
+mutation: $(STAMP)
 	$(BIN)/python tools/mutation.py run $(MUTATION_ARGS)
 
-mutation-report: $(VENV)/.mutation-stamp
+mutation-report: $(STAMP)
 	$(BIN)/python tools/mutation.py report
 
 clean:

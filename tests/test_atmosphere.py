@@ -228,6 +228,13 @@ def _ideal(fs):
     return g, np.abs(cp_t - cp_s) / cp_s
 
 
+def test_troposphere_integrates_to_the_tropopause_pressure():
+    # the lapse-rate layer's pressure at its top, against ambiance at 11 km geopotential
+    ref = _ambiance_at_geopotential(np.array([11000.0]))
+    assert atm.P_TROPOPAUSE == pytest.approx(float(ref.pressure[0]), rel=1e-6)
+    assert atm.T_TROPOPAUSE == pytest.approx(float(ref.temperature[0]), rel=1e-9)
+
+
 def test_flight_totals_default_to_the_standard_day():
     # no ISA deviation given: the statics are ambiance's standard atmosphere
     alt = np.array([0.0, 5000.0, 11000.0, 15000.0])

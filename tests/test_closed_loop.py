@@ -41,6 +41,49 @@ def test_discrete_lag_is_the_continuous_one_sampled(dt, tau):
         assert y == pytest.approx(1.0 - np.exp(-n * dt / tau), rel=1e-12, abs=1e-15)
 
 
+def test_tailfan_pi_integrates_the_error_and_its_back_calculation_holds_at_the_limit():
+    # a constant 1 % speed error, sensors settled: the selected loop's torque rises by
+    # dt·Ki·e each sample (the discrete PI law); at the torque limit the back-calculation
+    # (gain Ki/Kp) settles the loop's own output where Ki·e + Ki/Kp·(τ − u) = 0, i.e.
+    # u = τ_max + Kp·e, so it comes off the limit as soon as the error turns
+    from turboelectric.control.fadec import TailFanLimits, tailfan_init, tailfan_step  # noqa: PLC0415
+
+    Kp, Ki, dt, Nc, N = 50.0, 400.0, 0.015, 80.0, 200.0
+    free = TailFanLimits(N_max=jnp.asarray(1e4), torque_max=jnp.asarray(1e9), P_max=jnp.asarray(1e12),
+                         torque_min=jnp.asarray(0.0))
+    args = dict(dt=dt, tau_sensor=0.02, tau_torque=0.005)
+    st = tailfan_init(1000.0, Nc, N)
+    taus = []
+    for _ in range(6):
+        st, _, active = tailfan_step(st, Nc, N, Nc + 1.0, Kp, Ki, 0.1, free, **args)
+        taus.append(float(st.tau_cmd))
+        assert int(active) == 0
+    assert taus[0] == pytest.approx(1000.0 + Kp * 1.0, rel=1e-12)
+    np.testing.assert_allclose(np.diff(taus), dt * Ki * 1.0, rtol=1e-9)
+    capped = dataclasses.replace(free, torque_max=jnp.asarray(1100.0))
+    st = tailfan_init(1000.0, Nc, N)
+    for _ in range(400):  # the back-calculation closes 12 % of the gap a sample
+        st, _, active = tailfan_step(st, Nc, N, Nc + 1.0, Kp, Ki, 0.1, capped, **args)
+    assert int(active) == 2 and float(st.tau_cmd) == pytest.approx(1100.0, rel=1e-12)
+    assert float(Kp * 1.0 + st.I[0]) == pytest.approx(1100.0 + Kp * 1.0, rel=1e-9)
+
+
+def test_air_data_corrections_are_the_isentropic_ram_of_the_standard_atmosphere():
+    # δ = Pt0/101,325 Pa and θ = Tt0/288.15 K with γ = 1.4 ram on ambiance's ISA statics:
+    # what the FADEC corrects its speeds and acceleration limits by
+    from ambiance import Atmosphere  # noqa: PLC0415
+
+    from turboelectric.control.accel_schedule import air_data_theta  # noqa: PLC0415
+    from turboelectric.control.closed_loop import air_data_delta  # noqa: PLC0415
+
+    for alt, mach in [(0.0, 0.0), (3000.0, 0.45), (10668.0, 0.78), (12192.0, 0.85)]:
+        geometric = alt * 6356766.0 / (6356766.0 - alt)  # ambiance takes geometric altitude
+        a = Atmosphere(geometric)
+        ram = 1.0 + 0.2 * mach**2
+        assert float(air_data_delta(alt, mach)) == pytest.approx(float(a.pressure[0]) * ram**3.5 / 101325.0, rel=1e-6)
+        assert float(air_data_theta(alt, mach)) == pytest.approx(float(a.temperature[0]) * ram / 288.15, rel=1e-6)
+
+
 @pytest.fixture(scope="module")
 def takeoff_runs(system, ctrl):
     return {c: simulate_closed_loop(system, ctrl, takeoff_profile(), health=h) for c, h in CASES.items()}

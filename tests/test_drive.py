@@ -271,3 +271,37 @@ def test_comparison_puts_the_speed_loop_on_the_transient_or_the_controllers_comm
                                rtol=1e-14)
     with pytest.raises(ValueError, match="speed command 'x' is not one of transient, controller"):
         speed_command_of(result, "x")
+
+
+@pytest.mark.parametrize("v_pu, derate", [(1.0, 1.0), (0.95, 1.0), (0.925, 0.75), (0.90, 0.5), (0.875, 0.25),
+                                          (0.85, 0.0), (0.82, 0.0)])
+def test_drive_derates_its_torque_limit_on_a_sagging_link(v_pu, derate):
+    # the stated rule (electrical.detailed): a drive's torque limit is the magnet torque at its
+    # current limit down to 95 % of the link's reference voltage, none at 85 %, linear between;
+    # a speed loop asking for far more torque than that gets the limit
+    import dataclasses
+
+    from turboelectric.electrical.detailed import DetailedInputs, initial_state, signals, starc_abl_detailed
+
+    d = starc_abl_detailed(1.44e6, 6772.0, 1.3e6, 2433.0, 1.0, 1e3, 1e3, motor_J=1.0)
+    u = DetailedInputs(omega_gen=jnp.full(2, 6772.0 * np.pi / 30.0), omega_cmd=jnp.asarray(200.0),
+                       omega_load=jnp.asarray(200.0), T_load=jnp.asarray(1e3), gen_on=jnp.ones(2),
+                       connected=jnp.ones(2), fault_G=jnp.zeros(2))
+    x = initial_state(d, u)
+    V_ref = np.asarray(d.strings.voltage.V_ref)
+    x = dataclasses.replace(x, V_i=jnp.asarray(v_pu * V_ref), x_speed=jnp.asarray(1e9))
+    m = d.strings.motor
+    magnet_torque_at_current_limit = 1.5 * np.asarray(m.pole_pairs) * np.asarray(m.psi_pm) * np.asarray(m.I_max)
+    np.testing.assert_allclose(np.asarray(signals(d, x, u)["T_m_ref"]), derate * magnet_torque_at_current_limit,
+                               rtol=1e-9, atol=1e-9)
+
+
+def test_a_load_without_a_fan_map_is_quadratic_in_speed():
+    # T_load at omega_load, growing as the square of the speed (a fan's law), when no fan
+    # map is given
+    from turboelectric.electrical.detailed import DetailedInputs, fan_torque
+
+    u = DetailedInputs(omega_gen=jnp.ones(2), omega_cmd=jnp.asarray(200.0), omega_load=jnp.asarray(200.0),
+                       T_load=jnp.asarray(3000.0), gen_on=jnp.ones(2), connected=jnp.ones(2), fault_G=jnp.zeros(2))
+    for w, expected in ((200.0, 3000.0), (100.0, 750.0), (300.0, 6750.0), (0.0, 0.0)):
+        assert float(fan_torque(u, jnp.asarray(w))) == pytest.approx(expected, rel=1e-12, abs=1e-12)

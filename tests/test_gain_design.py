@@ -324,3 +324,27 @@ def test_tailfan_lookup_on_measured_nc(tailfan):
     # beyond the top level the edge is held, not extrapolated
     kp, ki, _ = lookup(table, alt[a], mach[a, m], nc[a, m, -1] + 20.0)
     assert float(ki) == pytest.approx(Ki[a, m, -1], rel=1e-12)
+
+
+def test_margin_finder_reads_crossings_both_ways_on_its_grid():
+    # synthetic loop curves on the design's frequency grid: a phase that rises through −180°
+    # (a conditionally stable loop) and one that falls through it, with the gain known there;
+    # the gain margin is minus the gain at the crossing, wherever the phase comes from
+    from turboelectric.control.gain_design import _W_GRID, _margins
+
+    x = np.log(_W_GRID)[None, :]
+    mag = np.full_like(x, -6.0) - 2.0 * x  # −6 dB at ω = 1 rad/s, falling 2 dB per e-fold
+    rising = -180.0 + 40.0 * (x - 0.5)  # through −180° at ω = e^0.5
+    falling = -180.0 - 40.0 * (x - 0.5)
+    for phase in (rising, falling):
+        gm, pm, w180 = (np.asarray(v) for v in _margins(jnp.asarray(mag), jnp.asarray(phase), GTF_LOOP))
+        assert float(gm[0]) == pytest.approx(6.0 + 2.0 * 0.5, abs=1e-6)
+        assert float(w180[0]) == pytest.approx(np.exp(0.5), rel=1e-6)
+    # a phase that comes within half a degree of −180° and turns back has no crossing there
+    near_miss = -180.5 - 0.5 * (x - 0.5) ** 2
+    gm, _, w180 = _margins(jnp.asarray(mag), jnp.asarray(near_miss), GTF_LOOP)
+    assert np.isinf(float(gm[0])) and np.isinf(float(w180[0]))
+    # the gain crossing: 0 dB at ω = e^−3, where the phase is 180° − PM
+    mag = -2.0 * (x + 3.0)
+    gm, pm, _ = _margins(jnp.asarray(mag), jnp.asarray(falling), GTF_LOOP)
+    assert float(pm[0]) == pytest.approx(180.0 + (-180.0 - 40.0 * (-3.0 - 0.5)), abs=1e-6)

@@ -340,8 +340,24 @@ def test_check_state_messages():
         th.check_state(1500.0, -0.001)
     with pytest.raises(ValueError, match=r"T = nan K"):
         th.check_state(float("nan"), 0.0)
+    # of several values outside, the one farthest outside: 100 K is 100 K below, 2510 K 10 K above
+    with pytest.raises(ValueError, match=r"^T = 100\.0 K is outside"):
+        th.check_state(np.array([2510.0, 100.0, 300.0]), 0.0)
+    with pytest.raises(ValueError, match=r"^T = 2700\.0 K is outside"):
+        th.check_state(np.array([190.0, 2700.0]), 0.0)
 
 
 def test_check_state_refuses_tracers():
     with pytest.raises(TypeError, match="eager"):
         jax.jit(lambda T: th.check_state(T, 0.0))(300.0)
+
+
+def test_flow_station_corrected_flow_and_air_part():
+    # the standard-day corrected flow W·sqrt(Tt/288.15 K)/(Pt/101,325 Pa), and the air part
+    # of a stream carrying fuel W/(1 + FAR): the definitions maps and nozzles are read with
+    from turboelectric.gas.station import FlowStation
+
+    st = FlowStation.from_WTP(10.0, 400.0, 2.0e5, 0.02)
+    assert float(st.Wc()) == pytest.approx(10.0 * np.sqrt(400.0 / 288.15) / (2.0e5 / 101325.0), rel=1e-12)
+    assert float(st.Wc(T_ref=400.0, P_ref=2.0e5)) == pytest.approx(10.0, rel=1e-12)
+    assert float(st.W_air) == pytest.approx(10.0 / 1.02, rel=1e-12)

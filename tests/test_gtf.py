@@ -186,3 +186,15 @@ def test_non_converging_point_names_the_point_and_residual(design, p):
     starving = dataclasses.replace(inputs, Wf=design.Wf_des * 0.01)
     with pytest.raises(SteadyStateError, match=r"alt 10668 m \(35000 ft\), Mach 0.800.*residual norm"):
         solve_steady(design, starving)
+
+
+def test_baseline_vbv_rule_is_the_stated_one():
+    # systems.operating (*assumed*): closed above 97 % Nfc, opening linearly as the fan
+    # slows, to 0.10 at 60 % Nfc static and 0.40 at 60 % Nfc from Mach 0.7 up, linear in
+    # Mach between
+    from turboelectric.systems.operating import baseline_VBV
+
+    for nfc, mach, expected in ((97.0, 0.5, 0.0), (100.0, 0.0, 0.0), (60.0, 0.0, 0.10), (60.0, 0.7, 0.40),
+                                (60.0, 0.85, 0.40), (60.0, 0.35, 0.25), (78.5, 0.0, 0.05), (78.5, 0.7, 0.20),
+                                (50.0, 0.7, 0.40)):
+        assert float(baseline_VBV(nfc, mach)) == pytest.approx(expected, abs=1e-12), (nfc, mach)

@@ -244,6 +244,41 @@ def test_malformed_ragged_row():
     _expect_error(lines, k + 1, "'WcMap' has 10 values; expected 11")
 
 
+def test_a_table_needs_speed_and_a_second_argument():
+    a, b = HAND_WRITTEN.index("Table TB_PR"), HAND_WRITTEN.index("Table TB_eff")
+    one_argument = "Table TB_PR(real NcMap) {\n  NcMap = { 0.5, 1.5 } PRmap = { 1.5, 2.5 }\n}\n"
+    with pytest.raises(MapFormatError) as info:
+        read_npss_map(HAND_WRITTEN[:a] + one_argument + HAND_WRITTEN[b:], source="t.map")
+    assert str(info.value) == "t.map:20: table 'TB_PR' has 1 argument(s); expected at least 2 (speed and R-line/PR)"
+
+
+def test_end_of_file_errors_name_the_last_line_with_or_without_a_final_newline():
+    for text in ("x = 3;\ny = ", "x = 3;\ny = \n"):
+        with pytest.raises(MapFormatError) as info:
+            read_npss_map(text, source="t.map")
+        assert str(info.value).startswith("t.map:2: "), str(info.value)
+
+
+def test_a_stray_token_inside_a_block_is_named_with_the_block():
+    # only '}' closes a block: any other punctuation where a breakpoint or a value belongs is an error
+    cases = (("Table TB_PR(real NcMap, real RlineMap) {", "Table TB_PR(real NcMap, real RlineMap) { ;",
+              "t.map:20: expected 'NcMap = <value> {' or '}' in table 'TB_PR' (opened at line 20), got ';'"),
+             ("NcMap = 0.5 { RlineMap = { 1, 2, 3 } PRmap", "NcMap = 0.5 { , RlineMap = { 1, 2, 3 } PRmap",
+              "t.map:21: expected 'RlineMap = { ... }' in block 'NcMap = 0.5' (opened at line 21), got ','"))
+    for old, new, message in cases:
+        with pytest.raises(MapFormatError) as info:
+            read_npss_map(HAND_WRITTEN.replace(old, new), source="t.map")
+        assert str(info.value) == message
+
+
+def test_tables_of_one_map_must_share_their_axes():
+    text = HAND_WRITTEN.replace("{ RlineMap = { 1, 2, 3 } PRmap", "{ RlineMap = { 1, 2, 4 } PRmap")
+    with pytest.raises(MapFormatError) as info:
+        read_npss_map(text, source="t.map")
+    assert str(info.value) == ("t.map:21: table 'TB_PR' 'RlineMap' breakpoints differ from table 'TB_Wc''s; "
+                               "expected identical axes")
+
+
 def test_malformed_table_argument_list():
     # a stray token between two argument names is named, with the table it is in
     for stray in ("(", '"x"'):
@@ -251,6 +286,10 @@ def test_malformed_table_argument_list():
         with pytest.raises(MapFormatError) as info:
             read_npss_map(text, source="t.map")
         assert str(info.value) == f"t.map:20: expected ',' or ')' in the argument list of table 'TB_PR', got {stray!r}"
+    # every argument is declared real
+    with pytest.raises(MapFormatError) as info:
+        read_npss_map(HAND_WRITTEN.replace("Table TB_PR(real NcMap", "Table TB_PR(string NcMap"), source="t.map")
+    assert str(info.value) == "t.map:20: expected 'real' in the argument list of table 'TB_PR', got 'string'"
 
 
 def test_malformed_non_rectilinear():
@@ -315,9 +354,11 @@ def _small_cmap(**over):
 
 
 @pytest.mark.parametrize("over, fld, what", [
-    (dict(Nc=[1.0, 0.5]), "Nc", "strictly increasing"),
+    (dict(Nc=[1.0, 0.5]), "Nc", "strictly increasing; Nc[1]=0.5 follows Nc[0]=1.0"),
     (dict(Rline=[1.0, 2.0]), "Wc", "shape (2, 2)"),
     (dict(eff=[[0.8, 0.8, 1.2], [0.8] * 3]), "eff", "<= 1.0"),
+    (dict(eff=[[0.8, -0.1, 0.8], [0.8] * 3]), "eff", ">= 0.0"),
+    (dict(Wc=[[1, 0.0, 3], [2, 3, 4]]), "Wc", "> 0.0"),
     (dict(PR=[[1.5, 0.9, 1.3], [2, 1.9, 1.8]]), "PR", ">= 1.0"),
     (dict(Wc=[[1, np.nan, 3], [2, 3, 4]]), "Wc", "finite"),
     (dict(Rline_stall=0.5), "Rline_stall", "outside"),
@@ -332,6 +373,10 @@ def test_compressor_map_validation_names_map_and_field(over, fld, what):
 def test_turbine_map_validation():
     with pytest.raises(ValueError, match="TurbineMap 'x': field 'PR' must be >= 1.0"):
         TurbineMap("x", [1, 2], [0.5, 2.0], [[1, 1], [1, 1]], [[0.9] * 2] * 2, 1.5, 1.5)
+    # an efficiency is a fraction: below 0 or above 1 is a typo in the map
+    for eff, what in (([[0.9, -0.1], [0.9, 0.9]], ">= 0.0"), ([[0.9, 1.1], [0.9, 0.9]], "<= 1.0")):
+        with pytest.raises(ValueError, match=f"TurbineMap 'x': field 'eff' must be {what}"):
+            TurbineMap("x", [1, 2], [1.5, 2.0], [[1, 1], [1, 1]], eff, 1.5, 1.75)
 
 
 def test_maps_are_pytrees():
@@ -528,6 +573,21 @@ def test_stall_margin_positive_below_stall_line(name):
     assert np.all(sm > 0.0)
     # deeper into the map means more margin along a speed line, near the surge line
     assert np.all(np.diff(sm[:, :5], axis=1) > 0.0)
+
+
+@pytest.mark.parametrize("name, nc, rline", [("fan", 0.9, 2.6), ("lpc", 0.9, 2.6), ("hpc", 1.0, 2.6)])
+def test_stall_margin_at_a_node_is_the_pressure_ratio_margin_at_constant_flow(name, nc, rline):
+    # SM = 100·(PR_surge/PR − 1), PR_surge where the stall line has the point's corrected
+    # flow: here along the tabulated stall line's nodes joined linearly (the model's smooth
+    # line lies within a few hundredths of a point of it between neighbouring speed lines)
+    m = load_map(name)
+    j, k = int(np.argmin(abs(m.Nc - nc))), int(np.argmin(abs(m.Rline - rline)))
+    ks = int(np.argmin(abs(m.Rline - m.Rline_stall)))
+    assert m.Nc[j] == nc and m.Rline[k] == rline
+    pr_surge = np.interp(m.Wc[j, k], m.Wc[:, ks], m.PR[:, ks])
+    by_hand = 100.0 * (pr_surge / m.PR[j, k] - 1.0)
+    assert by_hand > 15.0
+    assert float(stall_margin_pct(m, nc, rline)) == pytest.approx(by_hand, abs=0.1)
 
 
 def test_lpc_top_speed_line_is_inverted():

@@ -16,7 +16,7 @@ from turboelectric.electrical.powerflow import (BusType, PowerFlowProblem, Power
 from turboelectric.solvers.newton import NewtonStatus, newton_solve
 
 PARAMS = StringParams.starc_abl()
-V_NOM = PARAMS.bus.V_nominal
+V_NOM = 1000.0  # SPEC: the DC bus at 1,000 V
 # A grid of tail-fan demands, shared by the two strings, at several motor and LP-spool speeds.
 P_FAN = np.linspace(0.0, TAIL_FAN_RATED_W, 27)
 N_MOTOR = np.array([150.0, 250.0, 350.0])  # [rad/s]
@@ -53,6 +53,7 @@ def test_cable_obeys_ohm_at_the_solution(states):
 
 
 def test_bus_voltage_within_five_percent(states):
+    assert PARAMS.bus.V_nominal == V_NOM
     for V in (states.V_send, states.V_recv):
         assert np.all(np.abs(np.asarray(V) / V_NOM - 1.0) < 0.05)
     assert np.all(np.asarray(states.V_send) == V_NOM)

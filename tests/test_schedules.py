@@ -414,7 +414,6 @@ def test_envelope_override_needs_one_value_per_point(gtf):
         solve_envelope(gtf, VBV=np.full(726, 0.9))
 
 
-@slow
 def test_table_rows_and_figure(sched, tmp_path):
     rows = schedule_table(sched)
     assert len(rows) == 726
@@ -425,6 +424,24 @@ def test_table_rows_and_figure(sched, tmp_path):
     path = plot_schedules(sched, tmp_path / "fig7.png")
     assert path.stat().st_size > 10_000
     assert [p.name for p in tmp_path.iterdir()] == ["fig7.png"]  # no temporary file left
+    # the figure draws the tables: x the corrected fan speed in rpm, y the powers in hp
+    # (550 ft·lbf/s), each altitude row at its lowest and highest Mach number
+    from turboelectric.control.schedules import schedules_figure
+
+    hp = 550.0 * 0.3048 * 0.45359237 * 9.80665
+    ax_a, ax_b = schedules_figure(sched).axes
+    rpm = np.asarray(sched.nfc_pct) * float(sched.nfc_design_rpm) / 100.0
+    alts_ft = np.asarray(sched.alt_m) / 0.3048
+    machs = np.asarray(sched.mach)
+    for ax, table in ((ax_a, sched.P_LP_ext_W), (ax_b, sched.tailfan_power_W)):
+        lines = ax.get_lines()
+        assert len(lines) == 12
+        for line in lines:
+            ia = int(np.argmin(np.abs(alts_ft - float(line.get_label().split(" ft")[0].replace(",", "")))))
+            im = 0 if line.get_linestyle() == "-" else machs.shape[1] - 1
+            assert line.get_label().endswith(f"M {machs[ia, im]:.2f}")
+            np.testing.assert_allclose(line.get_xdata(), rpm, rtol=1e-12)
+            np.testing.assert_allclose(line.get_ydata(), np.asarray(table)[ia, im] / hp, rtol=1e-12)
 
 
 def test_altitude_idle_is_the_lowest_setting_operable_all_the_way_up(sched):

@@ -34,6 +34,8 @@ AGTF30_FAN_KG_M2 = 131.7  # at fan speed
 AGTF30_LP_SPOOL_KG_M2 = 23.6  # whole LP spool referred to LP speed
 AGTF30_HP_SPOOL_KG_M2 = 2.52
 N3_LP_SHAFT_FRACTIONAL_LOSS = 0.01  # pyCycle N+3 example, lp_shaft fracLoss, booked at the gear
+N3_HP_SHAFT_HPX_HP = 350.0  # pyCycle N+3 example, hp_shaft.HPX (the cabin's generator) [hp]
+HP_W = 550.0 * 0.3048 * 0.45359237 * 9.80665  # 550 ft·lbf/s, from the foot's and the pound's definitions
 # the paper's Table 2: machine and converter efficiencies, cable
 TABLE2 = {"generator": 0.96, "rectifier": 0.98, "cable": 0.996, "inverter": 0.98, "motor": 0.96}
 
@@ -50,6 +52,7 @@ def test_design_inputs_are_the_published_cycle():
     assert p.N_L_rpm / p.N_fan_rpm == pytest.approx(s["gear_ratio"], abs=0.005)
     assert p.gear_eff == pytest.approx(1.0 - N3_LP_SHAFT_FRACTIONAL_LOSS, rel=1e-12)
     assert p.W_if_no_extraction_kg_s == pytest.approx(SPEC_W_TOC_LBM_S * LBM, rel=1e-12)
+    assert p.HP_extraction_W == pytest.approx(N3_HP_SHAFT_HPX_HP * HP_W, rel=1e-12)
 
 
 def test_string_efficiencies_are_table_2_in_the_defaults_and_in_the_built_string():

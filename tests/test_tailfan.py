@@ -236,3 +236,16 @@ def test_speed_power_and_corrected_targets_are_one_system(design, speed_sweep):
     np.testing.assert_allclose(np.asarray(by_power.PR_fan), np.asarray(o.PR_fan)[:k], rtol=1e-9)
     np.testing.assert_allclose(np.asarray(by_corrected.N), np.asarray(o.N)[:3], rtol=1e-9)
     assert _solve_batch._cache_size() == max(programs, 1)  # no program of its own for either
+
+
+def test_motor_rotor_is_a_solid_cylinder_sized_by_its_torque():
+    # the stated rule (systems.tailfan_parameters): rotor volume = torque / 50 kN·m/m³,
+    # length = diameter, solid at 7,600 kg/m³, so I = ½·m·r² of that cylinder
+    from turboelectric.systems.tailfan_design import motor_rotor_inertia
+
+    torque = 4.0e3  # [N·m]
+    volume = torque / 50.0e3
+    diameter = (4.0 * volume / np.pi) ** (1.0 / 3.0)  # π/4·D²·L with L = D
+    assert np.pi / 4.0 * diameter**3 == pytest.approx(volume, rel=1e-12)
+    expected = 0.5 * (7600.0 * volume) * (diameter / 2.0) ** 2
+    assert float(motor_rotor_inertia(torque)) == pytest.approx(expected, rel=1e-12)

@@ -137,3 +137,48 @@ def test_tables_file_round_trips_and_refuses_a_manifest_that_is_not_the_class(tm
         with pytest.raises(ControllerTablesError, match=r"TailFanLimits has fields N_max, P_max, torque_max, "
                                                         r"torque_min, the file "):
             load_tables(edited(change), "sha256:x")
+
+
+def test_system_fingerprint_tells_a_parameter_change_and_not_the_last_bits():
+    from turboelectric.control.controller_tables import system_fingerprint  # noqa: PLC0415
+    from turboelectric.control.fadec import TailFanLimits  # noqa: PLC0415
+
+    def limits(n_max):
+        return TailFanLimits(N_max=jnp.asarray(n_max), torque_max=jnp.asarray(9e3), P_max=jnp.asarray(2.6e6),
+                             torque_min=jnp.asarray(-0.0))
+
+    f = system_fingerprint(limits(300.0))
+    assert f.startswith("sha256:") and len(f) == len("sha256:") + 24 and int(f[7:], 16) >= 0
+    assert system_fingerprint(limits(300.0 * (1 + 1e-13))) == f  # another CPU's last bits
+    assert system_fingerprint(limits(300.0 * (1 + 1e-7))) != f  # a parameter change
+    signed_zero = TailFanLimits(N_max=jnp.asarray(300.0), torque_max=jnp.asarray(9e3), P_max=jnp.asarray(2.6e6),
+                                torque_min=jnp.asarray(0.0))
+    assert system_fingerprint(signed_zero) == f  # -0.0 and 0.0 are the same number
+
+
+def test_tuned_scales_kp_and_ki_columns_and_the_acceleration_schedule_alone():
+    # on a small stand-in design: the FADEC table's Kp and Ki columns (FADEC_COLUMNS) and
+    # the set-point gains take their factors, every other column stays, the acceleration
+    # schedule's scale takes its own
+    import dataclasses  # noqa: PLC0415
+
+    from turboelectric.control.accel_schedule import AccelSchedule  # noqa: PLC0415
+    from turboelectric.control.gain_design import FADEC_COLUMNS, FADECTable, GainTable  # noqa: PLC0415
+
+    rng = np.random.default_rng(11)
+    values = jnp.asarray(rng.uniform(0.5, 2.0, (2, 3, 4, len(FADEC_COLUMNS))))
+    table = FADECTable(values=values, **{f.name: jnp.zeros(2) for f in dataclasses.fields(FADECTable)
+                                         if f.name != "values"})
+    gains = GainTable(**{f.name: jnp.asarray(rng.uniform(0.5, 2.0, (2, 3, 4))) for f in dataclasses.fields(GainTable)})
+    accel = AccelSchedule(**{f.name: jnp.ones(2) for f in dataclasses.fields(AccelSchedule)})
+    d = dataclasses.replace(_small_design(), fadec_table=table, gtf_gains=gains, accel=accel)
+    t = tuned(d, Tuning(accel_scale=1.5, Kp_scale=0.8, Ki_scale=1.25))
+    expected = np.asarray(values).copy()
+    expected[..., FADEC_COLUMNS.index("Kp")] *= 0.8
+    expected[..., FADEC_COLUMNS.index("Ki")] *= 1.25
+    np.testing.assert_allclose(np.asarray(t.fadec_table.values), expected, rtol=1e-15)
+    np.testing.assert_allclose(np.asarray(t.gtf_gains.Kp), 0.8 * np.asarray(gains.Kp), rtol=1e-15)
+    np.testing.assert_allclose(np.asarray(t.gtf_gains.Ki), 1.25 * np.asarray(gains.Ki), rtol=1e-15)
+    np.testing.assert_array_equal(np.asarray(t.gtf_gains.wc), np.asarray(gains.wc))
+    np.testing.assert_allclose(np.asarray(t.accel.scale), 1.5, rtol=1e-15)
+    assert tuned(dataclasses.replace(d, accel=None), Tuning(1.5, 0.8, 1.25)).accel is None

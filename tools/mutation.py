@@ -51,19 +51,22 @@ RESULT = ROOT / "benchmarks" / "results" / "mutation.json"
 EQUIVALENT = ROOT / "tools" / "mutation_equivalent.toml"
 SEED = 20261221
 
+# every folder's dataclasses are frozen (a policy the package keeps everywhere)
+IMMUTABLE = "tests/test_immutability.py"
 # (test files, fastest first; extra pytest arguments; timeout per mutant [s])
 FOLDERS: dict[str, tuple[list[str], list[str], float]] = {
-    "gas": (["tests/test_gas_thermo.py", "tests/test_atmosphere.py"], [], 90.0),
+    "gas": (["tests/test_gas_thermo.py", "tests/test_atmosphere.py", IMMUTABLE], [], 90.0),
     "maps": (
         [
             "tests/test_maps.py",
             "tests/test_sources.py::test_stall_margin_at_a_map_node_is_the_one_computed_by_hand",
+            IMMUTABLE,
         ],
         [],
         120.0,
     ),
     "components": (
-        ["tests/test_components.py", "tests/test_gtf.py", "tests/test_sources.py"],
+        ["tests/test_components.py", "tests/test_gtf.py", "tests/test_sources.py", IMMUTABLE],
         [],
         300.0,
     ),
@@ -73,6 +76,7 @@ FOLDERS: dict[str, tuple[list[str], list[str], float]] = {
             "tests/test_powerflow.py",
             "tests/test_drive.py",
             "tests/test_motulator.py",
+            IMMUTABLE,
         ],
         [],
         300.0,
@@ -84,6 +88,7 @@ FOLDERS: dict[str, tuple[list[str], list[str], float]] = {
             "tests/test_sources.py",
             "tests/test_starc.py",
             "tests/test_transient.py",
+            IMMUTABLE,
         ],
         [],
         700.0,
@@ -99,10 +104,17 @@ FOLDERS: dict[str, tuple[list[str], list[str], float]] = {
             "tests/test_tuning.py",
             "tests/test_closed_loop.py",
             "tests/test_closed_loop_traceable.py",
+            IMMUTABLE,
         ],
         ["-m", "not slow"],
         500.0,
     ),
+}
+
+# With --second-stage, a mutant that survives its folder's quick tests meets these slow ones
+# as well (they design the whole controller, minutes each, so only survivors pay for them).
+SECOND_STAGE: dict[str, tuple[list[str], list[str], float]] = {
+    "control": (["tests/test_closed_loop.py"], ["-m", "slow"], 1500.0),
 }
 
 # The test files that go first for a mutant of these modules (the folder's others follow):
@@ -231,7 +243,7 @@ def _previous() -> dict:
     }
 
 
-def run(per_folder: int, budget_min: float, folders: list[str], workers: int = 1) -> None:
+def run(per_folder: int, budget_min: float, folders: list[str], workers: int = 1, second_stage: bool = False) -> None:
     """Clone, make the sessions, and run the sample in `workers` processes side by side,
     each in a clone of its own and taking every workers-th mutant of each folder's
     sample; they share the sessions (SQLite takes their writes one at a time)."""
@@ -240,10 +252,12 @@ def run(per_folder: int, budget_min: float, folders: list[str], workers: int = 1
         _session(folder)
     started = time.monotonic()
     if workers == 1:
-        counted = _work(0, 1, head, per_folder, budget_min, folders)
+        counted = _work(0, 1, head, per_folder, budget_min, folders, second_stage)
     else:
-        argv = [sys.executable, str(Path(__file__).resolve()), "worker", "--workers", str(workers),
+        argv = [sys.executable, str(Path(__file__).resolve()), "worker", "--work", str(WORK), "--out", str(RESULT),
+                "--workers", str(workers),
                 "--per-folder", str(per_folder), "--budget-min", str(budget_min), "--folders", ",".join(folders)]
+        argv += ["--second-stage"] if second_stage else []
         children = [subprocess.Popen(argv + ["--index", str(k)]) for k in range(workers)]
         codes = [c.wait() for c in children]
         if any(codes):
@@ -256,10 +270,11 @@ def run(per_folder: int, budget_min: float, folders: list[str], workers: int = 1
     (WORK / "last_run.json").write_text(json.dumps({
         "wall_s": round(time.monotonic() - started, 1), "workers": workers, "mutants_run": counted["run"],
         "mutants_reused": counted["reused"], "per_folder": per_folder, "budget_min": budget_min,
-        "stopped_by_budget": counted["stopped_by_budget"]}))
+        "stopped_by_budget": counted["stopped_by_budget"], "second_stage": second_stage}))
 
 
-def _work(index: int, workers: int, head: str, per_folder: int, budget_min: float, folders: list[str]) -> dict:
+def _work(index: int, workers: int, head: str, per_folder: int, budget_min: float, folders: list[str],
+          second_stage: bool = False) -> dict:
     from cosmic_ray.mutating import mutate_and_test
     from cosmic_ray.work_db import WorkDB, use_db
     from cosmic_ray.work_item import TestOutcome, WorkerOutcome, WorkResult
@@ -316,6 +331,10 @@ def _work(index: int, workers: int, head: str, per_folder: int, budget_min: floa
             result = mutate_and_test(
                 item.mutations, " ".join(_command(folder, module.name)), _timeout(folder)
             )
+            if result.test_outcome == TestOutcome.SURVIVED and second_stage and folder in SECOND_STAGE:
+                # a survivor of the quick tests meets the slow ones too
+                tests, extra, timeout = SECOND_STAGE[folder]
+                result = mutate_and_test(item.mutations, " ".join(_pytest(tests, extra)), timeout)
             took = time.monotonic() - t0
             counted["run"] += 1
         spent[folder] += took
@@ -337,14 +356,22 @@ def _work(index: int, workers: int, head: str, per_folder: int, budget_min: floa
 def _command(folder: str, module: str | None = None) -> list[str]:
     tests, extra, _ = FOLDERS[folder]
     first = [t for t in FIRST.get(module or "", []) if t in tests]
-    ordered = first + [t for t in tests if t not in first]
+    return _pytest(first + [t for t in tests if t not in first], extra)
+
+
+def _pytest(tests: list[str], extra: list[str]) -> list[str]:
     return [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"] + [
         f"'{e}'" if " " in e else e for e in extra
-    ] + ordered
+    ] + tests
 
 
 def _timeout(folder: str) -> float:
     return FOLDERS[folder][2]
+
+
+def _last_second_stage() -> bool:
+    last = WORK / "last_run.json"
+    return last.exists() and json.loads(last.read_text()).get("second_stage", False)
 
 
 def _wilson(k: int, n: int, z: float = 1.96) -> list[float]:
@@ -455,6 +482,8 @@ def report() -> None:
                 "sampled": judged_n + counts["equivalent"],
                 "population": population,
                 "test_command": " ".join(_command(folder)).replace(sys.executable, "python"),
+                "survivors_also_met": (" ".join(_pytest(*SECOND_STAGE[folder][:2])).replace(sys.executable, "python")
+                                       if folder in SECOND_STAGE and _last_second_stage() else None),
                 "timeout_s": _timeout(folder),
                 "survivors": [f"{s['module']}:{s['line']} {s['mutated']}" for s in survivors],
                 "test_s": round(sum(m["test_s"] for m in summary["mutants"] if m["folder"] == folder), 1),
@@ -488,20 +517,28 @@ def _version(name: str) -> str:
 
 
 def main() -> None:
+    global WORK, TREE, RESULT
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--work", type=Path, default=WORK, help="the clones and sessions (ours alone)")
+    common.add_argument("--out", type=Path, default=RESULT, help="the results file (its kills are reused)")
     sub = parser.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run")
+    r = sub.add_parser("run", parents=[common])
     r.add_argument("--per-folder", type=int, default=30)
     r.add_argument("--budget-min", type=float, default=600.0)
     r.add_argument("--folders", default=",".join(FOLDERS))
     r.add_argument("--workers", type=int, default=1, help="processes side by side (one per core)")
-    w = sub.add_parser("worker", help="one worker of a run (run starts them)")
+    r.add_argument("--second-stage", action="store_true", help="survivors meet SECOND_STAGE's slow tests too")
+    w = sub.add_parser("worker", parents=[common], help="one worker of a run (run starts them)")
     for a in ("--per-folder", "--workers", "--index"):
         w.add_argument(a, type=int, required=True)
     w.add_argument("--budget-min", type=float, required=True)
     w.add_argument("--folders", required=True)
-    sub.add_parser("report")
+    w.add_argument("--second-stage", action="store_true")
+    sub.add_parser("report", parents=[common])
     args = parser.parse_args()
+    WORK, RESULT = args.work.resolve(), args.out.resolve()
+    TREE = WORK / "tree"
     if args.command in ("run", "worker"):
         folders = [f.strip() for f in args.folders.split(",") if f.strip()]
         unknown = sorted(set(folders) - set(FOLDERS))
@@ -510,11 +547,11 @@ def main() -> None:
         if not 1 <= args.workers <= 16:
             raise SystemExit(f"--workers {args.workers}: give 1 to 16")
     if args.command == "run":
-        run(args.per_folder, args.budget_min, folders, args.workers)
+        run(args.per_folder, args.budget_min, folders, args.workers, args.second_stage)
         report()
     elif args.command == "worker":
         head = (WORK / "tree.commit").read_text()
-        _work(args.index, args.workers, head, args.per_folder, args.budget_min, folders)
+        _work(args.index, args.workers, head, args.per_folder, args.budget_min, folders, args.second_stage)
     else:
         report()
 

@@ -1,7 +1,5 @@
 """Ducts, bleeds, splitter and mixing: the plumbing between turbomachines."""
 
-import jax.numpy as jnp
-
 from turboelectric.gas.station import FlowStation
 
 
@@ -32,8 +30,3 @@ def mix(main: FlowStation, added: FlowStation) -> FlowStation:
     FAR = (W - air) / air
     ht = (main.W * main.ht + added.W * added.ht) / W
     return FlowStation.from_WhP(W, ht, main.Pt, FAR)
-
-
-def fuel_air_ratio(W_air, W_fuel):
-    """FAR [-] of a stream carrying W_air [kg/s] of air and W_fuel [kg/s] of burned fuel."""
-    return jnp.asarray(W_fuel) / jnp.asarray(W_air)

@@ -587,15 +587,13 @@ def schedule_table(sched: Schedules) -> list[dict]:
 _PLOT_ALTITUDES_FT = (0.0, 10_000.0, 20_000.0, 30_000.0, 35_000.0, 40_000.0)
 
 
-def plot_schedules(sched: Schedules, path) -> Path:
-    """Fig. 7 of the paper from the tables: (a) one GTF's extraction [hp], (b) the tail
-    fan's shaft power [hp], against corrected fan speed [rpm], for altitude rows at their
-    lowest (solid) and highest (dashed) Mach number. Written atomically (a temporary file
-    beside `path`, then renamed); the format follows the suffix."""
+def schedules_figure(sched: Schedules):
+    """Fig. 7 of the paper from the tables, a matplotlib Figure: (a) one GTF's extraction
+    [hp], (b) the tail fan's shaft power [hp], against corrected fan speed [rpm], for
+    altitude rows at their lowest (solid) and highest (dashed) Mach number."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: PLC0415 (plotting only here)
     from matplotlib.figure import Figure  # noqa: PLC0415
 
-    path = Path(path)
     alts = np.asarray(sched.alt_m) / FT
     machs = np.asarray(sched.mach)
     rpm = np.asarray(sched.nfc_pct) * float(sched.nfc_design_rpm) / 100.0
@@ -621,7 +619,14 @@ def plot_schedules(sched: Schedules, path) -> Path:
         ax.grid(True, lw=0.4)
     ax_b.legend(fontsize=7, ncol=2, loc="lower right")
     fig.tight_layout()
+    return fig
 
+
+def plot_schedules(sched: Schedules, path) -> Path:
+    """`schedules_figure` written to `path` atomically (a temporary file beside it, then
+    renamed); the format follows the suffix."""
+    fig = schedules_figure(sched)
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
     os.close(fd)

@@ -68,9 +68,10 @@ class Rectifier:
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class DCBus:
-    """DC bus. V_nominal: the sending-end voltage the rectifier holds [V]."""
+    """DC bus. V_nominal: the sending-end voltage the rectifier holds [V] (STARC-ABL's
+    1,000 V: `StringParams.starc_abl`)."""
 
-    V_nominal: float = 1000.0
+    V_nominal: float
 
 
 @jax.tree_util.register_dataclass

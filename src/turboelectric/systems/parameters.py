@@ -16,12 +16,9 @@ from dataclasses import dataclass, field
 import jax
 
 from turboelectric.components.health import TurbomachineHealth
-
-FT = 0.3048  # [m]
-RANKINE = 5.0 / 9.0  # [K/°R]
-HP = 745.69987158  # [W]
-RPM = 2.0 * 3.141592653589793 / 60.0  # [rad/s per rpm]
-LBM = 0.45359237  # [kg]
+# the English units the sources quote, from their exact definitions (re-exported: the
+# systems and studies that read this module's numbers convert with the same constants)
+from turboelectric.units import FT, HP, LBM, RANKINE, RPM  # noqa: F401
 
 
 # Generator shaft → motor shaft efficiency of one string at rating [P Table 2]: generator
