@@ -209,9 +209,12 @@ _SIGNAL_IN_A_GC_CALLBACK = textwrap.dedent("""
 
             gc.callbacks.append(collector_callback)
             deadline = time.time() + 60
+            # a collection now and then, as a run has them (back to back, the main thread
+            # would run almost no Python outside the callbacks, and each redelivery would
+            # most likely land in one again: a busy machine then took tens of seconds)
             while time.time() < deadline:
                 gc.collect()
-                time.sleep(0.01)
+                time.sleep(0.1)
         return {{}}
 
     takeoff.run_takeoff = run_takeoff
