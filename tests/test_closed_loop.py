@@ -68,6 +68,19 @@ def test_tailfan_pi_integrates_the_error_and_its_back_calculation_holds_at_the_l
     assert float(Kp * 1.0 + st.I[0]) == pytest.approx(1100.0 + Kp * 1.0, rel=1e-9)
 
 
+def test_tailfan_torque_floor_holds_and_names_itself():
+    # a speed far above its command asks for negative torque: the motors give their floor
+    # (no regeneration), and the active regulator is the floor's (TAILFAN_ACTIVE)
+    from turboelectric.control.fadec import TAILFAN_ACTIVE, TailFanLimits, tailfan_init, tailfan_step  # noqa: PLC0415
+
+    limits = TailFanLimits(N_max=jnp.asarray(1e4), torque_max=jnp.asarray(1e9), P_max=jnp.asarray(1e12),
+                           torque_min=jnp.asarray(0.0))
+    st = tailfan_init(100.0, 80.0, 200.0)
+    st, tau, active = tailfan_step(st, 80.0, 200.0, 60.0, 50.0, 400.0, 0.1, limits, dt=0.015, tau_sensor=0.02,
+                                   tau_torque=0.005)
+    assert float(st.tau_cmd) == 0.0 and TAILFAN_ACTIVE[int(active)] == "torque_min"
+
+
 def test_air_data_corrections_are_the_isentropic_ram_of_the_standard_atmosphere():
     # δ = Pt0/101,325 Pa and θ = Tt0/288.15 K with γ = 1.4 ram on ambiance's ISA statics:
     # what the FADEC corrects its speeds and acceleration limits by

@@ -160,3 +160,19 @@ def test_bli_inlet_loses_the_stated_fraction_of_the_impact_pressure():
     assert float(V) == pytest.approx(float(fs.V), rel=1e-6) and float(drag) == pytest.approx(W * float(fs.V), rel=1e-6)
     _, drag, V = bli_inlet(W, fs, 1.0)
     assert abs(float(V)) < 1e-3 and abs(float(drag)) < 0.1
+
+
+@pytest.mark.parametrize("mach", [0.2, 0.5, 0.8, 1.0])
+def test_area_at_mach_is_the_isentropic_flow_area(mach):
+    # A = W·sqrt(R·Tt) / (Pt·sqrt(γ)·M·(1 + (γ−1)/2·M²)^(−(γ+1)/(2(γ−1)))), γ at Tt (the
+    # stated ideal-gas form), and the subsonic static state at that area has that Mach number
+    from turboelectric.components import area_at_mach, static_state_at_area
+
+    flow = FlowStation.from_WTP(20.0, 600.0, 2.5e5, 0.01)
+    R, g = float(thermo.R(0.01)), float(thermo.gamma(600.0, 0.01))
+    by_hand = 20.0 * np.sqrt(R * 600.0) / (2.5e5 * np.sqrt(g) * mach
+                                           * (1.0 + 0.5 * (g - 1.0) * mach**2) ** (-(g + 1.0) / (2.0 * (g - 1.0))))
+    area = float(area_at_mach(flow, mach))
+    assert area == pytest.approx(by_hand, rel=1e-12)
+    if mach < 1.0:
+        assert float(static_state_at_area(flow, area)[2]) == pytest.approx(mach, rel=1e-9)

@@ -305,3 +305,16 @@ def test_a_load_without_a_fan_map_is_quadratic_in_speed():
                        T_load=jnp.asarray(3000.0), gen_on=jnp.ones(2), connected=jnp.ones(2), fault_G=jnp.zeros(2))
     for w, expected in ((200.0, 3000.0), (100.0, 750.0), (300.0, 6750.0), (0.0, 0.0)):
         assert float(fan_torque(u, jnp.asarray(w))) == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+def test_fan_map_load_is_quadratic_beyond_its_speed_range():
+    # between the map's speeds its torque table, below and above it the fan law from the
+    # nearest end point
+    from turboelectric.electrical.detailed import DetailedInputs, fan_torque
+
+    N, Q = jnp.asarray([150.0, 200.0, 250.0]), jnp.asarray([1000.0, 1900.0, 3000.0])
+    u = DetailedInputs(omega_gen=jnp.ones(2), omega_cmd=jnp.asarray(200.0), omega_load=jnp.asarray(200.0),
+                       T_load=jnp.asarray(0.0), gen_on=jnp.ones(2), connected=jnp.ones(2), fault_G=jnp.zeros(2),
+                       fan_N=N, fan_Q=Q)
+    for w, expected in ((225.0, 2450.0), (300.0, 3000.0 * (300.0 / 250.0) ** 2), (75.0, 1000.0 * 0.25)):
+        assert float(fan_torque(u, jnp.asarray(w))) == pytest.approx(expected, rel=1e-12)

@@ -198,3 +198,26 @@ def test_baseline_vbv_rule_is_the_stated_one():
                                 (60.0, 0.85, 0.40), (60.0, 0.35, 0.25), (78.5, 0.0, 0.05), (78.5, 0.7, 0.20),
                                 (50.0, 0.7, 0.40)):
         assert float(baseline_VBV(nfc, mach)) == pytest.approx(expected, abs=1e-12), (nfc, mach)
+
+
+def test_bracket_holds_the_edge_cell_outside_the_grid():
+    # a query beyond either end sits in the end cell at its edge: the edge value, and no
+    # division by a zero-width cell (whose derivative would be NaN under grad)
+    import jax
+
+    from turboelectric.systems.envelope import bracket
+
+    grid = jnp.asarray([0.0, 1.0, 3.0, 6.0])
+    for q, cell, w in ((7.5, 2, 1.0), (6.0, 2, 1.0), (-1.0, 0, 0.0), (2.0, 1, 0.5)):
+        i, weight = bracket(grid, q)
+        assert (int(i), float(weight)) == (cell, w), q
+    assert float(jax.grad(lambda q: bracket(grid, q)[1])(7.5)) == 0.0
+
+
+def test_outside_envelope_names_only_what_is_outside():
+    from turboelectric.systems.envelope import FT, outside_envelope
+
+    assert outside_envelope(10668.0, 0.78, 80.0) is None and outside_envelope(0.0, 0.0) is None
+    assert outside_envelope(46000 * FT, 0.8).startswith("altitude 46,000 ft is outside the envelope's 0..")
+    assert outside_envelope(10668.0, 0.95).startswith("Mach 0.95 is outside the envelope's Mach")
+    assert outside_envelope(10668.0, 0.78, 55.0).startswith("Nfc 55 % is outside")

@@ -82,7 +82,7 @@ class Cable:
     R_ohm: float
 
     @classmethod
-    def for_efficiency(cls, eff: float = 0.996, *, P_rated_W: float, V: float = 1000.0) -> "Cable":
+    def for_efficiency(cls, eff: float, *, P_rated_W: float, V: float) -> "Cable":
         """The cable whose efficiency is `eff` [-] at rated current I = P_rated_W / V.
 
         P_rated_W: power entering the cable at rated current [W]; V: sending-end voltage [V].
