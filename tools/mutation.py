@@ -159,24 +159,28 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _clone(tree: Path, marker: Path, head: str) -> bool:
+    """`tree` a clone of `head` (ours alone, under WORK): kept and cleaned when it is one
+    already (a stopped run may have left a mutant in it), else made afresh. True if made."""
+    if tree.exists() and marker.exists() and marker.read_text() == head:
+        subprocess.run(["git", "checkout", "-q", "--", "."], cwd=tree, check=True)
+        return False
+    if tree.exists():
+        subprocess.run(["rm", "-rf", str(tree)], check=True)
+    WORK.mkdir(parents=True, exist_ok=True)
+    subprocess.run(["git", "clone", "-q", "--no-hardlinks", str(ROOT), str(tree)], check=True)
+    subprocess.run(["git", "checkout", "-q", head], cwd=tree, check=True)
+    marker.write_text(head)
+    return True
+
+
 def _clone_head() -> str:
     head = subprocess.run(
         ["git", "rev-parse", "HEAD"], cwd=ROOT, check=True, capture_output=True, text=True
     ).stdout.strip()
-    marker = WORK / "tree.commit"
-    if TREE.exists() and marker.exists() and marker.read_text() == head:
-        # A run stopped mid-mutant leaves that mutant in the clone (ours alone): undo it.
-        subprocess.run(["git", "checkout", "-q", "--", "."], cwd=TREE, check=True)
-        return head
-    if TREE.exists():
-        # Only ever our own clone, made by this script under out/mutation.
-        subprocess.run(["rm", "-rf", str(TREE)], check=True)
-    WORK.mkdir(parents=True, exist_ok=True)
-    subprocess.run(["git", "clone", "-q", "--no-hardlinks", str(ROOT), str(TREE)], check=True)
-    subprocess.run(["git", "checkout", "-q", head], cwd=TREE, check=True)
-    for db in WORK.glob("*.sqlite"):
-        db.unlink()
-    marker.write_text(head)
+    if _clone(TREE, WORK / "tree.commit", head):
+        for db in WORK.glob("*.sqlite"):  # the sessions of another commit's clone
+            db.unlink()
     return head
 
 
@@ -185,15 +189,7 @@ def _worker_tree(index: int, head: str) -> Path:
     if index == 0:
         return TREE
     tree = WORK / f"tree-{index}"
-    marker = WORK / f"tree-{index}.commit"
-    if tree.exists() and marker.exists() and marker.read_text() == head:
-        subprocess.run(["git", "checkout", "-q", "--", "."], cwd=tree, check=True)
-        return tree
-    if tree.exists():
-        subprocess.run(["rm", "-rf", str(tree)], check=True)  # our own clone, as TREE
-    subprocess.run(["git", "clone", "-q", "--no-hardlinks", str(ROOT), str(tree)], check=True)
-    subprocess.run(["git", "checkout", "-q", head], cwd=tree, check=True)
-    marker.write_text(head)
+    _clone(tree, WORK / f"tree-{index}.commit", head)
     return tree
 
 
