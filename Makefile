@@ -32,6 +32,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_paper.py
 	$(BIN)/python benchmarks/bench_validation.py
 	$(BIN)/python benchmarks/bench_performance.py
+	$(BIN)/python benchmarks/bench_compile.py
 
 # Not in CI: it runs for as long as its budget (tools/mutation.py; README, Development).
 MUTATION_ARGS ?= --per-folder 200 --budget-min 60 --workers 2

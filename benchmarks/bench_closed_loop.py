@@ -25,7 +25,7 @@ from _common import add_smoke, finish, median_wall_s, start_smoke
 from turboelectric.api import default_system
 from turboelectric.control.closed_loop import run_closed_loop, trim
 from turboelectric.control.design import design_controller
-from turboelectric.studies.takeoff import CASES, DT, takeoff_profile
+from turboelectric.studies.takeoff import CASES, DT, EGT_RAISE, takeoff_profile
 
 
 def main(argv=None) -> None:
@@ -46,7 +46,7 @@ def main(argv=None) -> None:
 
     names = iter(["schedules_s", "pwlm_s", "gtf_gains_s", "tailfan_gains_s", "accel_schedule_s"])
     t0 = time.perf_counter()
-    ctrl = design_controller(system, progress=lambda s: mark(next(names, "other")) if s != "schedules on the envelope"
+    ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=lambda s: mark(next(names, "other")) if s != "schedules on the envelope"
                              else None)
     mark(next(names))  # the last stage ends with the design (limits and power management are quick)
     stages["design_total_s"] = time.perf_counter() - t0

@@ -50,12 +50,14 @@ import jax, jax.numpy as jnp, numpy as np
 from turboelectric.api import default_system
 from turboelectric.control.closed_loop import CHUNK_STEPS, DT, run_cases, simulate_closed_loop, trim
 from turboelectric.control.design import design_controller
-from turboelectric.studies.takeoff import takeoff_profile
+from turboelectric.studies.takeoff import EGT_RAISE, takeoff_profile
 
 single_s, batch_s, cases = float(sys.argv[1]), float(sys.argv[2]), [int(c) for c in sys.argv[3].split(",")]
 system = default_system()
 t = time.perf_counter()
-ctrl = design_controller(system)
+# as every study designs it: with the EGT limit undone (design_controller's default, no raise,
+# leaves no idle below 100 % Nfc at sea level, so a takeoff from it never moves)
+ctrl = design_controller(system, egt_raise=EGT_RAISE)
 out = {"controller_design_cold_s": time.perf_counter() - t}
 step = min(1.0, single_s / 4)
 prof = takeoff_profile(duration_s=single_s, step_time_s=step)
@@ -63,8 +65,11 @@ t = time.perf_counter()
 simulate_closed_loop(system, ctrl, prof)
 out["closed_loop_first_call_s"] = time.perf_counter() - t
 t = time.perf_counter()
-simulate_closed_loop(system, ctrl, prof)
+res = simulate_closed_loop(system, ctrl, prof)
 wall = time.perf_counter() - t
+nfc = np.asarray(res.records["gtf"])[:, :, 0]
+if single_s > 5.0 and float(nfc.max() - nfc[0].min()) < 20.0:
+    raise SystemExit(f"the takeoff did not spool up (Nfc {nfc[0].min():.1f} -> {nfc.max():.1f} %): not a benchmark")
 out["closed_loop_single"] = {"simulated_s": prof.pla_deg.shape[0] * DT, "wall_s": wall}
 out["closed_loop_rt_factor_single"] = prof.pla_deg.shape[0] * DT / wall
 
@@ -84,8 +89,14 @@ for k in cases:
     wall = time.perf_counter() - t
     if not all(bool(np.all(r.records["converged"])) for r in res):
         raise SystemExit(f"{k} cases: a step did not converge")
+    it = np.stack([np.asarray(r.records["iterations"]) for r in res])
+    jac = np.stack([np.asarray(r.records["jacobians"]) for r in res])
+    # where a step's time goes: chord iterations and Jacobians per step, and the steps that
+    # needed neither (held as settled, or already solved at their start)
     batched[str(k)] = {"cases": k, "simulated_s_each": n * DT, "wall_s": wall,
-                       "rt_factor_aggregate": k * n * DT / wall}
+                       "rt_factor_aggregate": k * n * DT / wall, "chord_iterations_per_step": float(it.mean()),
+                       "jacobians_per_step": float(jac.mean()),
+                       "steps_without_iteration_fraction": float(np.mean((it == 0) & (jac == 0)))}
 out["batched"] = batched
 out["closed_loop_rt_factor_batched"] = {c: b["rt_factor_aggregate"] for c, b in batched.items()}
 print(json.dumps(out))

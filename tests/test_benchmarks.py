@@ -135,12 +135,22 @@ def check_performance(r):
     assert r["peak_rss_MiB"] >= r["paper"]["cold"]["peak_rss_MiB"]
 
 
+def check_compile(r):
+    assert r["workload"] == "point" and r["programs_built"] >= 1
+    t = r["totals"]
+    # the union of the phases' spans: no phase longer than it, and it no longer than the run
+    assert max(t["trace_s"], t["lower_s"], t["compile_s"]) <= t["total_s"] <= r["wall_s"]
+    assert r["running_and_python_s"] == pytest.approx(r["wall_s"] - t["total_s"], rel=1e-9)
+    for p in r["programs"].values():
+        assert p["total_s"] == pytest.approx(p["trace_s"] + p["lower_s"] + p["compile_s"], rel=1e-9)
+
+
 # in the order that shares the most compiled programs (module notes)
 CHECKS = {"bench_steady.py": check_steady, "bench_gain_design.py": check_gain_design,
           "bench_transient.py": check_transient, "bench_validation.py": check_validation,
           "bench_paper.py": check_paper, "bench_closed_loop.py": check_closed_loop,
           "bench_performance.py": check_performance, "bench_studies.py": check_studies,
-          "bench_electrical.py": check_electrical}
+          "bench_electrical.py": check_electrical, "bench_compile.py": check_compile}
 NEEDS_PYCYCLE = {"bench_validation.py"}
 
 

@@ -33,11 +33,13 @@ def use_compilation_cache(folder) -> None:
     when the same program is asked for again: in a later run, and in the same run after
     `report.writer.release_memory` dropped the in-memory copies between stages (a stage
     that shares a program with an earlier one then loads it in well under a second
-    instead of compiling it for tens). Programs that compile in under a second are not
-    kept: loading them would cost about as much."""
+    instead of compiling it for tens). Every program is kept, the small ones too: the
+    run asks for hundreds of them (lookups, eager array operations, each compiled again
+    after every release), and loading one costs a fraction of compiling it
+    (benchmarks/profile_compile.py measures both)."""
     import os  # noqa: PLC0415
 
     os.makedirs(folder, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", str(folder))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
