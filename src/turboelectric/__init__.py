@@ -36,7 +36,7 @@ def use_compilation_cache(folder) -> None:
     instead of compiling it for tens). Every program is kept, the small ones too: the
     run asks for hundreds of them (lookups, eager array operations, each compiled again
     after every release), and loading one costs a fraction of compiling it
-    (benchmarks/profile_compile.py measures both)."""
+    (benchmarks/bench_compile.py measures both)."""
     import os  # noqa: PLC0415
 
     os.makedirs(folder, exist_ok=True)
