@@ -39,14 +39,22 @@ PHASES = {
 }
 
 
+def _module_key(name: str) -> str:
+    """A program's name as the dump's file names and JAX's events both give it: XLA names a
+    dumped module after the jitted function, prefixed `jit_`, with the characters a file
+    name cannot carry replaced or dropped (`<lambda>` becomes `jit__lambda`)."""
+    return re.sub(r"[^A-Za-z0-9]", "", name)
+
+
 def _hlo_sizes(dump: Path) -> dict:
-    """{module name: instructions} of XLA's optimized HLO dumps (one line per instruction)."""
+    """{_module_key of the module: instructions} of XLA's optimized HLO dumps (one line per
+    instruction)."""
     sizes: dict = {}
     for f in dump.glob("*after_optimizations.txt"):
         m = re.match(r"module_\d+\.(.+?)\.(cpu_)?after_optimizations", f.name)
-        name = m.group(1) if m else f.name
+        key = _module_key(m.group(1) if m else f.name)
         text = f.read_text(errors="replace")
-        sizes[name] = max(sizes.get(name, 0), sum(1 for line in text.splitlines() if " = " in line))
+        sizes[key] = max(sizes.get(key, 0), sum(1 for line in text.splitlines() if " = " in line))
     return sizes
 
 
@@ -101,6 +109,7 @@ def main() -> None:
     ap.add_argument("--top", type=int, default=25, help="programs listed, by total seconds")
     add_smoke(ap)
     args = ap.parse_args()
+    workload = "point" if args.smoke else args.workload
     with tempfile.TemporaryDirectory() as tmp:
         dump = Path(tmp) / "xla-dump"
         # XLA reads its flags once, when the backend starts: set before jax is imported
@@ -127,16 +136,15 @@ def main() -> None:
             spans[phase].append((start, end))
 
         jax.monitoring.register_event_time_span_listener(listen)
-        walls = _workload("point" if args.smoke else args.workload, Path(tmp) / "run")
+        walls = _workload(workload, Path(tmp) / "run")
         sizes = _hlo_sizes(dump)
     for name, p in per.items():
         p["total_s"] = p["trace_s"] + p["lower_s"] + p["compile_s"]
-        # XLA names a dumped module after the jitted function, prefixed `jit_`
-        p["hlo_instructions"] = sizes.get(f"jit_{name}")
+        p["hlo_instructions"] = sizes.get(_module_key(f"jit_{name}"))
     ranked = sorted(per.items(), key=lambda kv: -kv[1]["total_s"])
     totals = {ph: _covered(spans[ph]) for ph in ("trace_s", "lower_s", "compile_s")}
     totals["total_s"] = _covered([sp for v in spans.values() for sp in v])
-    result = {"workload": "point" if args.smoke else args.workload, "date": time.strftime("%Y-%m-%d"), **walls,
+    result = {"workload": workload, "date": time.strftime("%Y-%m-%d"), **walls,
               "cache": "given" if cache else "empty", "programs_built": sum(p["builds"] for p in per.values()),
               "distinct_programs": len(per), "totals": totals, "running_and_python_s": walls["wall_s"] - totals["total_s"],
               "programs": dict(ranked[:args.top])}
