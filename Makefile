@@ -27,6 +27,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_transient.py
 	$(BIN)/python benchmarks/bench_gain_design.py
 	$(BIN)/python benchmarks/bench_closed_loop.py
+	$(BIN)/python benchmarks/bench_step_cost.py
 	$(BIN)/python benchmarks/bench_studies.py
 	$(BIN)/python benchmarks/bench_electrical.py
 	$(BIN)/python benchmarks/bench_paper.py

@@ -10,9 +10,13 @@
 - closed_loop_rt_factor_single: the same call again (trim included, nothing compiles),
   simulated seconds over wall seconds;
 - closed_loop_rt_factor_batched: {cases: aggregate factor} for cases flown side by side
-  the way every study flies them (`control.closed_loop.run_cases`), from one trimmed idle
-  state, each case its own lever slam (PLA 51° to a target between 70° and 80°), each
-  case one whole chunk of the shared program (CHUNK_STEPS samples);
+  (`control.closed_loop.run_cases`), from one trimmed idle state, each case its own lever
+  slam (PLA 51° to a target between 70° and 80°), each case one whole chunk of the
+  compiled loop (CHUNK_STEPS samples): a batch of WIDE_BATCH cases or more in the wide
+  program (`run_cases(lanes=WIDE_BATCH)`, compiled before it is timed:
+  wide_program_first_call_s), a smaller one in the studies' program of CASE_BATCH lanes;
+  closed_loop_rt_factor_batched_case_batch, every batch in the studies' program (the
+  anchor);
 - peak_rss_MiB: the largest of the children's peaks;
 - machine_speed before and after (bench_paper's fixed workload: this machine's speed
   drifts, so runs compare only through it).
@@ -37,7 +41,7 @@ from pathlib import Path
 
 from _common import add_smoke, finish
 from bench_paper import _machine_speed, _run
-from turboelectric.control.closed_loop import CHUNK_STEPS, DT
+from turboelectric.control.closed_loop import CHUNK_STEPS, DT, WIDE_BATCH
 
 # One child process: the cold design, the first closed-loop call, the warm one, and the
 # batches. It prints one JSON line.
@@ -48,11 +52,12 @@ if os.environ.get("TURBOELECTRIC_JAX_CACHE"):
     use_compilation_cache(os.environ["TURBOELECTRIC_JAX_CACHE"])
 import jax, jax.numpy as jnp, numpy as np
 from turboelectric.api import default_system
-from turboelectric.control.closed_loop import CHUNK_STEPS, DT, run_cases, simulate_closed_loop, trim
+from turboelectric.control.closed_loop import CASE_BATCH, CHUNK_STEPS, DT, run_cases, simulate_closed_loop, trim
 from turboelectric.control.design import design_controller
 from turboelectric.studies.takeoff import EGT_RAISE, takeoff_profile
 
 single_s, batch_s, cases = float(sys.argv[1]), float(sys.argv[2]), [int(c) for c in sys.argv[3].split(",")]
+wide_lanes = int(sys.argv[4])  # WIDE_BATCH; fewer in a smoke run
 system = default_system()
 t = time.perf_counter()
 # as every study designs it: with the EGT limit undone (design_controller's default, no raise,
@@ -80,12 +85,11 @@ base_prof = takeoff_profile(duration_s=batch_s, step_time_s=min(1.0, batch_s / 4
 state0, base, _ = trim(system, ctrl, base_prof)
 n = base_prof.pla_deg.shape[0]
 slam = np.asarray(base_prof.pla_deg) > float(base_prof.pla_deg[0])
-batched = {}
-for k in cases:
+def fly(k, lanes):
     targets = np.linspace(70.0, 80.0, k) if k > 1 else np.array([80.0])
     profs = [dataclasses.replace(base_prof, pla_deg=jnp.where(slam, float(p), base_prof.pla_deg)) for p in targets]
     t = time.perf_counter()
-    res = run_cases(system, ctrl, [state0] * k, [base] * k, profs)
+    res = run_cases(system, ctrl, [state0] * k, [base] * k, profs, lanes=lanes)
     wall = time.perf_counter() - t
     if not all(bool(np.all(r.records["converged"])) for r in res):
         raise SystemExit(f"{k} cases: a step did not converge")
@@ -93,19 +97,33 @@ for k in cases:
     jac = np.stack([np.asarray(r.records["jacobians"]) for r in res])
     # where a step's time goes: chord iterations and Jacobians per step, and the steps that
     # needed neither (held as settled, or already solved at their start)
-    batched[str(k)] = {"cases": k, "simulated_s_each": n * DT, "wall_s": wall,
-                       "rt_factor_aggregate": k * n * DT / wall, "chord_iterations_per_step": float(it.mean()),
-                       "jacobians_per_step": float(jac.mean()),
-                       "steps_without_iteration_fraction": float(np.mean((it == 0) & (jac == 0)))}
-out["batched"] = batched
-out["closed_loop_rt_factor_batched"] = {c: b["rt_factor_aggregate"] for c, b in batched.items()}
+    return {"cases": k, "lanes": lanes, "simulated_s_each": n * DT, "wall_s": wall,
+            "rt_factor_aggregate": k * n * DT / wall, "chord_iterations_per_step": float(it.mean()),
+            "jacobians_per_step": float(jac.mean()),
+            "steps_without_iteration_fraction": float(np.mean((it == 0) & (jac == 0)))}
+
+# the studies' program (CASE_BATCH lanes) for every batch: the anchor; and for batches of
+# WIDE_BATCH cases or more, the wide program, which a fleet run takes (its compilation
+# timed apart, on a first batch of WIDE_BATCH cases)
+batched = {str(k): fly(k, CASE_BATCH) for k in cases}
+wide = {}
+if any(k >= wide_lanes for k in cases):
+    t = time.perf_counter()
+    fly(wide_lanes, wide_lanes)
+    out["wide_program_first_call_s"] = time.perf_counter() - t
+    wide = {str(k): fly(k, wide_lanes) for k in cases if k >= wide_lanes}
+out["batched"], out["batched_wide"] = batched, wide
+out["closed_loop_rt_factor_batched_case_batch"] = {c: b["rt_factor_aggregate"] for c, b in batched.items()}
+# each batch by the program the package offers for it
+out["closed_loop_rt_factor_batched"] = {c: (wide.get(c) or b)["rt_factor_aggregate"] for c, b in batched.items()}
 print(json.dumps(out))
 """
 
 
-def _loop_child(cache: str, single_s: float, batch_s: float, cases: str) -> dict:
+def _loop_child(cache: str, single_s: float, batch_s: float, cases: str, wide_lanes: int) -> dict:
     env = {**os.environ, "TURBOELECTRIC_JAX_CACHE": cache}
-    child = subprocess.Popen([sys.executable, "-c", _LOOP_CHILD, str(single_s), str(batch_s), cases], env=env,
+    child = subprocess.Popen([sys.executable, "-c", _LOOP_CHILD, str(single_s), str(batch_s), cases, str(wide_lanes)],
+                             env=env,
                              stdout=subprocess.PIPE, text=True)
     stdout, _ = child.communicate()
     if child.returncode != 0:
@@ -133,10 +151,13 @@ def main() -> None:
         loop_cache = smoke_cache or str(Path(tmp) / "loop-cache")
         t = time.perf_counter()
         # the batches fly whole chunks of the shared program (no padded steps)
-        loop = _loop_child(loop_cache, 0.6 if args.smoke else 30.0, CHUNK_STEPS * DT, "1,3" if args.smoke else args.cases)
+        # a smoke run's wide program has 2 lanes (tests/test_closed_loop.py compiles it too)
+        loop = _loop_child(loop_cache, 0.6 if args.smoke else 30.0, CHUNK_STEPS * DT, "1,3" if args.smoke else args.cases,
+                           2 if args.smoke else WIDE_BATCH)
         loop["child_wall_s"] = time.perf_counter() - t
     result.update({k: loop.pop(k) for k in ("controller_design_cold_s", "closed_loop_first_call_s",
-                                           "closed_loop_rt_factor_single", "closed_loop_rt_factor_batched")})
+                                           "closed_loop_rt_factor_single", "closed_loop_rt_factor_batched",
+                                           "closed_loop_rt_factor_batched_case_batch")})
     result["closed_loop"] = loop
     after = _machine_speed()
     result["machine_speed"] = {"before": before, "after": after}

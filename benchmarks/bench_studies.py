@@ -17,7 +17,8 @@ from _common import add_smoke, finish, start_smoke
 from turboelectric.api import default_system
 from turboelectric.control.design import design_controller
 from turboelectric.studies.envelope_response import envelope_response
-from turboelectric.studies.powersplit import FT, run_sweeps
+from turboelectric.studies.powersplit import run_sweeps
+from turboelectric.units import FT
 
 
 def _twice(fn):

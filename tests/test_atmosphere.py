@@ -208,8 +208,14 @@ def test_unit_constants():
         assert from_si(to_si(3.7)) == pytest.approx(3.7, rel=1e-15)
 
 
-def test_units_foot_matches_the_copy_in_the_gas_layer():
-    assert atm._FT == units.FT
+def test_the_package_states_the_foot_once():
+    # one definition of each unit (issue 19): every module takes the foot from units.py
+    from pathlib import Path  # noqa: PLC0415
+
+    src = Path(units.__file__).parent
+    holders = [p.relative_to(src).as_posix() for p in src.rglob("*.py") if "0.3048" in p.read_text()]
+    assert holders == ["units.py"]
+    assert atm.FT is units.FT
 
 
 # --- free stream -----------------------------------------------------------------

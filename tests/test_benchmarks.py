@@ -129,9 +129,14 @@ def check_performance(r):
     s = r["closed_loop"]["closed_loop_single"]
     _rate(s["simulated_s"], s["wall_s"], r["closed_loop_rt_factor_single"])
     assert r["controller_design_cold_s"] > 0.0 and r["closed_loop_first_call_s"] > s["wall_s"]
-    assert set(r["closed_loop_rt_factor_batched"]) == {"1", "3"}
+    assert set(r["closed_loop_rt_factor_batched"]) == set(r["closed_loop_rt_factor_batched_case_batch"]) == {"1", "3"}
     for k, b in r["closed_loop"]["batched"].items():
-        _rate(b["cases"] * b["simulated_s_each"], b["wall_s"], r["closed_loop_rt_factor_batched"][k])
+        _rate(b["cases"] * b["simulated_s_each"], b["wall_s"], r["closed_loop_rt_factor_batched_case_batch"][k])
+    # the smoke run's wide program has 2 lanes: the batch of 3 is flown by it, the single case not
+    wide = r["closed_loop"]["batched_wide"]
+    assert set(wide) == {"3"} and wide["3"]["lanes"] == 2
+    _rate(3 * wide["3"]["simulated_s_each"], wide["3"]["wall_s"], r["closed_loop_rt_factor_batched"]["3"])
+    assert r["closed_loop_rt_factor_batched"]["1"] == r["closed_loop_rt_factor_batched_case_batch"]["1"]
     assert r["peak_rss_MiB"] >= r["paper"]["cold"]["peak_rss_MiB"]
 
 
@@ -145,10 +150,23 @@ def check_compile(r):
         assert p["total_s"] == pytest.approx(p["trace_s"] + p["lower_s"] + p["compile_s"], rel=1e-9)
 
 
+def check_step_cost(r):
+    us = r["us_per_lane_call"]
+    # a solve evaluates the plant at least once (the smoke run leaves the Jacobian out)
+    lane = str(r["lanes"][0])
+    assert us["solve"][lane] > us["plant"][lane] and "jacobian" not in us
+    assert r["plant_thunks_per_evaluation"] >= 1.0
+    for lane, loop in r["loop"].items():
+        assert 0.0 < loop["stepped_fraction"] <= 1.0 and loop["plant_evaluations_per_stepped_step"] >= 1.0
+        _rate(r["dt_s"] * 1e6, us["plant"][lane], loop["rt_factor_if_one_plant_evaluation_per_step"])
+        _rate(r["dt_s"] * 1e6, loop["us_per_lane_step"], loop["rt_factor_aggregate"])
+
+
 # in the order that shares the most compiled programs (module notes)
 CHECKS = {"bench_steady.py": check_steady, "bench_gain_design.py": check_gain_design,
           "bench_transient.py": check_transient, "bench_validation.py": check_validation,
           "bench_paper.py": check_paper, "bench_closed_loop.py": check_closed_loop,
+          "bench_step_cost.py": check_step_cost,
           "bench_performance.py": check_performance, "bench_studies.py": check_studies,
           "bench_electrical.py": check_electrical, "bench_compile.py": check_compile}
 NEEDS_PYCYCLE = {"bench_validation.py"}

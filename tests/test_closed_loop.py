@@ -312,10 +312,35 @@ def test_cases_flown_side_by_side_each_fly_as_alone(system, ctrl):
     from turboelectric.control.closed_loop import simulate_cases
 
     prof = takeoff_profile()
-    together = simulate_cases(system, ctrl, [prof, prof], [CASES["new"], CASES["eol"]])
+    # two lanes: a program of another width than the studies' (CASE_BATCH), which `alone` uses
+    together = simulate_cases(system, ctrl, [prof, prof], [CASES["new"], CASES["eol"]], lanes=2)
     for case, res in zip(("new", "eol"), together, strict=True):
         alone = simulate_closed_loop(system, ctrl, prof, health=CASES[case])
         np.testing.assert_allclose(np.asarray(res.records["gtf"])[:, :, COL["Fn"]],
                                    np.asarray(alone.records["gtf"])[:, :, COL["Fn"]], rtol=1e-6)
     fn_new, fn_eol = (np.asarray(r.records["gtf"])[-1, 0, COL["Fn"]] for r in together)
     assert fn_eol < fn_new  # and the two lanes really carried different engines
+
+
+def test_run_cases_refuses_a_lane_count_that_is_not_a_count():
+    from turboelectric.control.closed_loop import run_cases  # noqa: PLC0415
+    from turboelectric.errors import InputError  # noqa: PLC0415
+
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(InputError, match="lanes"):
+            run_cases(None, None, [], [], [], lanes=bad)
+
+
+@pytest.mark.slow
+def test_progress_of_a_batch_counts_every_lane_step_to_the_end(system, ctrl):
+    # run_cases tells progress(done, total) after each call: done grows to total, also when
+    # the last group is padded (5 cases in groups of 3)
+    from turboelectric.control.closed_loop import CASE_BATCH, CHUNK_STEPS, constant_profile, run_cases, trim  # noqa: PLC0415
+
+    prof = constant_profile(40, pla_deg=51.0)
+    state0, base, _ = trim(system, ctrl, prof)
+    told = []
+    run_cases(system, ctrl, [state0] * 5, [base] * 5, [prof] * 5, progress=lambda k, n: told.append((k, n)))
+    done = [k for k, _ in told]
+    assert len(told) == 2 and done == sorted(done)
+    assert told[-1][0] == told[-1][1] == 2 * CASE_BATCH * CHUNK_STEPS

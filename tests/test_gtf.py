@@ -13,7 +13,8 @@ from turboelectric.solvers.steady import SteadyStateError, initial_guess, solve_
 from turboelectric.systems.envelope import POWER_SETTINGS_NFC_PCT, envelope_points
 from turboelectric.systems.gtf_design import design_gtf, design_inputs_as_operating_point
 from turboelectric.systems.operating import baseline_inputs
-from turboelectric.systems.parameters import END_OF_LIFE, RPM, GTFDesignInputs
+from turboelectric.systems.parameters import END_OF_LIFE, GTFDesignInputs
+from turboelectric.units import RPM
 
 # N+3 reference GTF at top of climb (NASA pyCycle N+3ref example / SPEC §1.1)
 N3_TSFC_LBM_PER_LBF_H = 0.439
@@ -215,7 +216,8 @@ def test_bracket_holds_the_edge_cell_outside_the_grid():
 
 
 def test_outside_envelope_names_only_what_is_outside():
-    from turboelectric.systems.envelope import FT, outside_envelope
+    from turboelectric.systems.envelope import outside_envelope
+    from turboelectric.units import FT
 
     assert outside_envelope(10668.0, 0.78, 80.0) is None and outside_envelope(0.0, 0.0) is None
     assert outside_envelope(46000 * FT, 0.8).startswith("altitude 46,000 ft is outside the envelope's 0..")

@@ -6,7 +6,8 @@ margin); end of life burns more, better machines less."""
 import numpy as np
 import pytest
 
-from turboelectric.studies.powersplit import FT, run_sweeps
+from turboelectric.studies.powersplit import run_sweeps
+from turboelectric.units import FT
 
 CONDITIONS = ((35000 * FT, 0.75), (35000 * FT, 0.80))
 

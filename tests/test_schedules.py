@@ -26,7 +26,8 @@ from turboelectric.solvers.tailfan_steady import solve_tailfan
 from turboelectric.systems.envelope import corner_weights, envelope_points, from_grid, grid_axes, to_grid
 from turboelectric.systems.gtf_design import design_gtf
 from turboelectric.systems.operating import baseline_VBV
-from turboelectric.systems.parameters import END_OF_LIFE, FT, TABLE2_CHAIN_EFFICIENCY, VBV_MAX, GTFDesignInputs
+from turboelectric.units import FT
+from turboelectric.systems.parameters import END_OF_LIFE, TABLE2_CHAIN_EFFICIENCY, VBV_MAX, GTFDesignInputs
 from turboelectric.systems.tailfan import TailFanInputs
 from turboelectric.systems.tailfan_design import design_tailfan
 

@@ -10,7 +10,7 @@ from turboelectric.components import bli_inlet, static_state_at_area
 from turboelectric.gas import thermo
 from turboelectric.gas.atmosphere import flight_totals
 from turboelectric.solvers.tailfan_steady import solve_tailfan
-from turboelectric.systems.parameters import FT, RPM
+from turboelectric.units import FT, RPM
 from turboelectric.systems.tailfan import (TailFanInputs, check_tailfan_inputs, evaluate_tailfan,
                                            inlet_state, tailfan_plant)
 from turboelectric.systems.tailfan_design import (design_guess, design_inputs_as_operating_point,

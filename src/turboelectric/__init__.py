@@ -1,8 +1,9 @@
 """turboelectric: dynamic simulation and control design of turboelectric aircraft propulsion.
 
-Layers, lowest first (a layer imports only those above it in this list):
-gas → maps → components → electrical → systems → solvers → control → studies (and validation,
-the independent truth model beside them) → report → cli.
+Layers, lowest first (a layer imports only those before it in this list): the shared leaves
+(units, notes, errors) → gas → maps → components → electrical → systems → solvers → control →
+report → validation (the independent truth model) → studies → api → cli; pyproject.toml's
+import-linter contract holds the code to it (tests/test_layers.py).
 JAX runs in 64-bit: engine residuals need more than single precision to reach 1e-8.
 """
 

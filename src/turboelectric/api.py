@@ -9,39 +9,14 @@ from functools import lru_cache
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.errors import InputError
 from turboelectric.report.records import gtf_point_record
 from turboelectric.solvers.steady import solve_steady
-from turboelectric.systems.gtf import GTFDesign
-from turboelectric.systems.gtf_design import design_gtf, design_inputs_as_operating_point
+from turboelectric.studies.design_point import design_point  # noqa: F401  (re-exported)
+from turboelectric.systems.defaults import default_design, default_system  # noqa: F401  (re-exported)
 from turboelectric.systems.operating import baseline_inputs
-from turboelectric.systems.parameters import HEALTH, TABLE2_CHAIN_EFFICIENCY, GTFDesignInputs
-
-
-@lru_cache(maxsize=4)
-def default_design(p: GTFDesignInputs = GTFDesignInputs()) -> GTFDesign:
-    """The designed STARC-ABL GTF (cached: designing costs a second)."""
-    return design_gtf(p)
-
-
-def health_named(name: str):
-    """Health by name ('new' or 'eol')."""
-    try:
-        return HEALTH[name]
-    except KeyError:
-        raise ValueError(f"health {name!r} is not one of {sorted(HEALTH)}") from None
-
-
-def design_point(p: GTFDesignInputs = GTFDesignInputs()) -> dict:
-    """The design point as a record: the designed engine solved off-design at its own inputs,
-    at 100 % Nfc (its fuel flow solved for, and found equal to the design's: the record
-    shows it). The speed-target solve is the one every closed-loop trim compiles, so a run
-    that reports the design point compiles no program of its own for it."""
-    d = default_design(p)
-    res = solve_steady(d, design_inputs_as_operating_point(p, d), nfc_target=100.0)
-    rec = gtf_point_record(res.outputs)
-    rec["alt_m"], rec["mach"] = p.alt_m, p.mach
-    rec["residual_norm"] = float(res.newton.residual_norm)
-    return rec
+from turboelectric.systems.parameters import TABLE2_CHAIN_EFFICIENCY, GTFDesignInputs, health_named  # noqa: F401  (re-exported)
+from turboelectric.units import RPM
 
 
 def steady_point(alt_m, mach, *, nfc_pct=None, Wf=None, health="new", P_LP_ext=None, dT_isa=0.0,
@@ -49,7 +24,7 @@ def steady_point(alt_m, mach, *, nfc_pct=None, Wf=None, health="new", P_LP_ext=N
     """Solve one operating point on the baseline operating rules, overriding any of fuel flow,
     LP extraction, VBV and VAFN; returns its record (with stations)."""
     if (nfc_pct is None) == (Wf is None):
-        raise ValueError("give exactly one of nfc_pct (corrected fan speed target) or Wf (fuel flow)")
+        raise InputError("give exactly one of nfc_pct (corrected fan speed target) or Wf (fuel flow)")
     inputs = baseline_inputs(alt_m, mach, 100.0 if nfc_pct is None else nfc_pct, dT_isa, health_named(health), p)
     overrides = {k: jnp.asarray(v, float) for k, v in
                  {"Wf": Wf, "P_LP_ext": P_LP_ext, "VBV": VBV, "VAFN": VAFN}.items() if v is not None}
@@ -114,15 +89,6 @@ def operability_warnings(alt_m, mach, nfc_pct=None, *, gtfs=(), tailfan=None,
     return notes
 
 
-@lru_cache(maxsize=2)
-def default_system():
-    """The designed STARC-ABL system (cached)."""
-    from turboelectric.systems.starc_abl import build_starc_design  # noqa: PLC0415
-    from turboelectric.systems.tailfan_design import design_tailfan  # noqa: PLC0415
-
-    return build_starc_design(default_design(), design_tailfan())
-
-
 RATED_CHAIN_EFFICIENCY = TABLE2_CHAIN_EFFICIENCY  # generator shaft → motor shaft
 
 
@@ -168,7 +134,7 @@ def starc_steady_point(alt_m, mach, nfc_pct, *, tailfan_power_W=None, tailfan_nc
                  "VAFN": float(res.inputs.gtf1.VAFN)},
         "GTF2": {**gtf_point_record(o.gtf2, stations=False), "VBV": float(res.inputs.gtf2.VBV),
                  "VAFN": float(res.inputs.gtf2.VAFN)},
-        "tailfan": {"Fn_N": float(tf.Fn), "P_shaft_W": float(tf.P_motors), "N_rpm": float(tf.N) * 60 / (2 * np.pi),
+        "tailfan": {"Fn_N": float(tf.Fn), "P_shaft_W": float(tf.P_motors), "N_rpm": float(tf.N) / RPM,
                     "Nc_pct": float(tf.Nc_pct), "PR_fan": float(tf.PR_fan), "SM_fan_pct": float(tf.SM_fan),
                     "W_kg_s": float(tf.W), "recovery": float(tf.recovery),
                     "motor1_torque_Nm": float(res.inputs.tailfan.tau_motor_1),

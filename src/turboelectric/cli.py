@@ -24,6 +24,7 @@ from typing import Optional
 import typer
 
 from turboelectric import __version__
+from turboelectric.errors import TurboelectricError
 from turboelectric.report import writer
 from turboelectric.report.progress import StageLog, collect_notes
 from turboelectric.units import FT
@@ -32,9 +33,13 @@ from turboelectric.units import FT
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Dynamic simulation and control design of turboelectric propulsion (NASA STARC-ABL).")
 
-# What the commands catch and turn into their error line: bad input, a failed solve, a
-# model that went non-finite.
-USER_ERRORS = (ValueError, RuntimeError, ArithmeticError)
+# What the commands catch and turn into their error line: what the package raises on
+# purpose (a bad input, a failed solve, a model that went non-finite), and nothing else,
+# so that a bug keeps its traceback. No ValueError or ArithmeticError: typer refuses a
+# malformed option itself (exit 2, its usage line), every file the commands read is
+# parsed by the package's readers, which raise InputError, and the package's own
+# non-finite checks raise ConvergenceError.
+USER_ERRORS = (TurboelectricError,)
 
 
 def _show_version(value: bool) -> None:
@@ -395,7 +400,7 @@ def _with_controller(study, controller: Path | None, *, takes_egt_raise: bool = 
 
     try:
         spec = read_controller_file(controller)
-    except ValueError as err:
+    except TurboelectricError as err:
         _fail(str(err))
     if egt_raise_must_be is not None and spec.egt_raise != egt_raise_must_be:
         _fail(f"--controller {controller}: design.egt_raise = {spec.egt_raise:g}, but this command's findings are "
@@ -575,7 +580,7 @@ def mission(profile: Path = typer.Option(None, "--profile",
     if profile is not None:
         try:
             read_waypoints(profile)  # a bad table fails before minutes of controller design
-        except ValueError as err:
+        except TurboelectricError as err:
             _fail(str(err))
     summary = _run_study("mission", _with_controller(run_mission, controller), out, profile, force=force)
     if as_json:

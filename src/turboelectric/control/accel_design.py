@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.accel_schedule import AccelSchedule
+from turboelectric.errors import ConvergenceError
 from turboelectric.gas.atmosphere import T0
 from turboelectric.solvers.newton import newton_solve
 from turboelectric.solvers.steady import solve_steady
@@ -168,7 +169,7 @@ def design_accel_schedule(system: STARCDesign, steady_sets, pwlm=None, *, SM_flo
             b = acceleration_budget(system, st.gtf.inputs, nfc, SM_floor_pct)
             bad = np.asarray(b.status) != 0
             if bad.any():
-                raise RuntimeError(f"the acceleration budget did not converge at {int(bad.sum())} envelope points")
+                raise ConvergenceError(f"the acceleration budget did not converge at {int(bad.sum())} envelope points")
             rates.append(np.asarray(to_grid(b.Ndot_max_corrected)))
         else:
             rates.append(linear_budget(pwlm, st, SM_floor_pct) / np.asarray(to_grid(Pt2 / 101325.0)))

@@ -35,6 +35,7 @@ from turboelectric.control.gain_design import FADECTable, GainTable, scheduled_f
 from turboelectric.gas.atmosphere import P0, isa
 from turboelectric.control.power_management import PowerManagement, gtf_nfc_command, gtf_nfc_demand  # noqa: F401
 from turboelectric.control.schedules import Schedules, schedule_at, scheduled_starc_inputs
+from turboelectric.errors import ConvergenceError, InputError
 from turboelectric.solvers.pwlm import PWLM
 from turboelectric.solvers.batches import pad_last, stack
 from turboelectric.solvers.kept import kept
@@ -175,6 +176,70 @@ def _apply(base: STARCInputs, row, cmd) -> STARCInputs:
     return STARCInputs(gtf1=gtf(base.gtf1, 0), gtf2=gtf(base.gtf2, 1), tailfan=tf, connected=row["connected"])
 
 
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class ControlStep:
+    """What the controllers decide at one sample: the FADECs' and the tail-fan controller's
+    new states, the plant's command vector (`_commands`), each GTF's fuel flow Wf [kg/s]
+    and its regulators' candidates Wf_reg, the regulator in control of each (`active`,
+    `tailfan_active`), the total motor torque tau_tailfan [N·m], the Nfc and Nc commands
+    [%] and the scheduled VBV of each GTF."""
+
+    fadecs: fadec.FADECState
+    tailfan: fadec.TailFanControllerState
+    cmd: jax.Array
+    Wf: jax.Array
+    Wf_reg: jax.Array
+    active: jax.Array
+    tailfan_active: jax.Array
+    tau_tailfan: jax.Array
+    Nfc_cmd: jax.Array
+    Nc_cmd: jax.Array
+    VBV: jax.Array
+
+
+def control_step(ctrl: ControllerDesign, state: LoopState, row, dt) -> ControlStep:
+    """The controllers of one sample from the last sample's measurements (`state`) and the
+    profile's row; the plant is not evaluated."""
+    alt, mach = row["alt_m"], row["mach"]
+    pla_gtf = row["pla_deg"] + row["pla_offset_gtf_deg"]
+    pla_tf = row["pla_deg"] + row["pla_offset_tailfan_deg"]
+    nfc_cmd = gtf_nfc_demand(ctrl.power, pla_gtf, alt, mach)
+    m = state.measured_gtf  # (2, 5)
+    # The tail fan's speed command follows the extraction schedule on the GTFs' measured
+    # corrected fan speed, shifted by the difference the two levers' offsets command: in
+    # steady state this is the schedule at the tail fan's own PLA, and in a transient the
+    # generators are never asked for more than the spooling GTFs' schedule allows (a
+    # command on the lever alone would load idling engines with full tail-fan power).
+    conn = row["connected"]
+    sensed_nfc = state.fadecs.sensed.Nfc_pct
+    nfc_level = jnp.sum(conn * sensed_nfc) / jnp.maximum(jnp.sum(conn), 1e-12)
+    offset = gtf_nfc_demand(ctrl.power, pla_tf, alt, mach) - nfc_cmd
+    nc_cmd = schedule_at(ctrl.schedules, alt, mach, nfc_level + offset).tailfan_nc_pct
+
+    delta = air_data_delta(alt, mach)
+
+    def one_fadec(fs, m_i, limits):
+        meas = GTFSensed(*[m_i[j] for j in range(5)])
+        limits = scheduled_limits(ctrl.accel, limits, alt, mach, row["dT_isa"], fs.sensed.N_H)
+        gains = scheduled_loop_gains(ctrl, alt, mach, fs.sensed.Nfc_pct)
+        return fadec.fadec_step(fs, meas, nfc_cmd, gains, limits, delta, dt=dt, tau_sensor=ctrl.tau_sensor,
+                                tau_fuel=ctrl.tau_fuel, omega_accel=ctrl.omega_accel)
+
+    fadecs, Wf, active, Wf_reg = jax.vmap(one_fadec)(state.fadecs, m, ctrl.gtf_limits)
+    sched1 = schedule_at(ctrl.schedules, alt, mach, fadecs.sensed.Nfc_pct[0])
+    sched2 = schedule_at(ctrl.schedules, alt, mach, fadecs.sensed.Nfc_pct[1])
+    sched_tf = schedule_at(ctrl.schedules, alt, mach, 0.5 * (fadecs.sensed.Nfc_pct[0] + fadecs.sensed.Nfc_pct[1]))
+    mt = state.measured_tailfan
+    Kp_t, Ki_t, dNc_dN = scheduled_tailfan_gains(ctrl.tailfan_gains, alt, mach, state.tailfan.sensed[0])
+    tfc, tau, tf_active = fadec.tailfan_step(state.tailfan, mt[0], mt[1], nc_cmd, Kp_t, Ki_t, dNc_dN,
+                                             ctrl.tailfan_limits, dt=dt, tau_sensor=ctrl.tau_sensor,
+                                             tau_torque=ctrl.tau_torque)
+    return ControlStep(fadecs=fadecs, tailfan=tfc, cmd=_commands(row, Wf, sched1, sched2, sched_tf, tau), Wf=Wf,
+                       Wf_reg=Wf_reg, active=active, tailfan_active=tf_active, tau_tailfan=tau, Nfc_cmd=nfc_cmd,
+                       Nc_cmd=nc_cmd, VBV=jnp.stack([sched1.VBV, sched2.VBV]))
+
+
 def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInputs, dt: float = DT, *,
                    method: str = "euler", batch_axis=None, differentiable: bool = False):
     """step(LoopState, profile row) -> (LoopState, record) for `lax.scan`; a row's dt_s,
@@ -189,47 +254,13 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
 
     def step(state: LoopState, row):
         dt = dt_fixed if row.get("dt_s") is None else row["dt_s"]
-        alt, mach = row["alt_m"], row["mach"]
-        pla_gtf = row["pla_deg"] + row["pla_offset_gtf_deg"]
-        pla_tf = row["pla_deg"] + row["pla_offset_tailfan_deg"]
-        nfc_cmd = gtf_nfc_demand(ctrl.power, pla_gtf, alt, mach)
-        m = state.measured_gtf  # (2, 5)
-        # The tail fan's speed command follows the extraction schedule on the GTFs' measured
-        # corrected fan speed, shifted by the difference the two levers' offsets command: in
-        # steady state this is the schedule at the tail fan's own PLA, and in a transient the
-        # generators are never asked for more than the spooling GTFs' schedule allows (a
-        # command on the lever alone would load idling engines with full tail-fan power).
-        conn = row["connected"]
-        sensed_nfc = state.fadecs.sensed.Nfc_pct
-        nfc_level = jnp.sum(conn * sensed_nfc) / jnp.maximum(jnp.sum(conn), 1e-12)
-        offset = gtf_nfc_demand(ctrl.power, pla_tf, alt, mach) - nfc_cmd
-        nc_cmd = schedule_at(ctrl.schedules, alt, mach, nfc_level + offset).tailfan_nc_pct
-
-        delta = air_data_delta(alt, mach)
-
-        def one_fadec(fs, m_i, limits):
-            meas = GTFSensed(*[m_i[j] for j in range(5)])
-            limits = scheduled_limits(ctrl.accel, limits, alt, mach, row["dT_isa"], fs.sensed.N_H)
-            gains = scheduled_loop_gains(ctrl, alt, mach, fs.sensed.Nfc_pct)
-            return fadec.fadec_step(fs, meas, nfc_cmd, gains, limits, delta, dt=dt, tau_sensor=ctrl.tau_sensor,
-                                    tau_fuel=ctrl.tau_fuel, omega_accel=ctrl.omega_accel)
-
-        fadecs, Wf, active, Wf_reg = jax.vmap(one_fadec)(state.fadecs, m, ctrl.gtf_limits)
-        sched1 = schedule_at(ctrl.schedules, alt, mach, fadecs.sensed.Nfc_pct[0])
-        sched2 = schedule_at(ctrl.schedules, alt, mach, fadecs.sensed.Nfc_pct[1])
-        sched_tf = schedule_at(ctrl.schedules, alt, mach, 0.5 * (fadecs.sensed.Nfc_pct[0] + fadecs.sensed.Nfc_pct[1]))
-        mt = state.measured_tailfan
-        Kp_t, Ki_t, dNc_dN = scheduled_tailfan_gains(ctrl.tailfan_gains, alt, mach, state.tailfan.sensed[0])
-        tfc, tau, tf_active = fadec.tailfan_step(state.tailfan, mt[0], mt[1], nc_cmd, Kp_t, Ki_t, dNc_dN,
-                                                 ctrl.tailfan_limits, dt=dt, tau_sensor=ctrl.tau_sensor,
-                                                 tau_torque=ctrl.tau_torque)
-        cmd = _commands(row, Wf, sched1, sched2, sched_tf, tau)
-        plant, rec = plant_step(state.plant, _apply(base, row, cmd), dt)
+        c = control_step(ctrl, state, row, dt)
+        plant, rec = plant_step(state.plant, _apply(base, row, c.cmd), dt)
         g, t = rec.measured
-        new = LoopState(plant=plant, fadecs=fadecs, tailfan=tfc, measured_gtf=g, measured_tailfan=t)
-        out = {"t_states": rec.s, "x": rec.x, "commands": cmd, "Wf": Wf, "Wf_reg": Wf_reg, "active": active,
-               "tailfan_active": tf_active, "tau_tailfan": tau, "Nfc_cmd": nfc_cmd, "Nc_cmd": nc_cmd,
-               "VBV": jnp.stack([sched1.VBV, sched2.VBV]), "converged": rec.converged,
+        new = LoopState(plant=plant, fadecs=c.fadecs, tailfan=c.tailfan, measured_gtf=g, measured_tailfan=t)
+        out = {"t_states": rec.s, "x": rec.x, "commands": c.cmd, "Wf": c.Wf, "Wf_reg": c.Wf_reg, "active": c.active,
+               "tailfan_active": c.tailfan_active, "tau_tailfan": c.tau_tailfan, "Nfc_cmd": c.Nfc_cmd,
+               "Nc_cmd": c.Nc_cmd, "VBV": c.VBV, "converged": rec.converged,
                "residual_norm": rec.residual_norm, "worst_residual": rec.worst_residual,
                "start_converged": rec.start_converged, "iterations": rec.iterations, "jacobians": rec.jacobians}
         return new, out
@@ -252,7 +283,7 @@ class ClosedLoopResult:
     fail_residual: jax.Array
 
 
-class ClosedLoopError(RuntimeError):
+class ClosedLoopError(ConvergenceError):
     """The closed-loop run stopped: a step's flow balance did not converge."""
 
 
@@ -369,6 +400,11 @@ def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopSta
 # the FADEC differentiates the HP speed over the sample).
 CASE_BATCH = 3
 CHUNK_STEPS = 2048
+# Hundreds of cases (a fleet, a Monte Carlo) are cheaper per case-step in a wider program
+# of their own: XLA spreads its larger kernels over the machine's cores and pays each
+# kernel's launch once for more lanes (benchmarks/bench_step_cost.py measures both). It is
+# one more program to compile, so the studies' few cases keep CASE_BATCH.
+WIDE_BATCH = 16
 
 
 # A step whose inputs equal the last step's, taken from a state that the last step did not
@@ -445,15 +481,18 @@ def _lane_rows(profile: Profile, n_pad: int) -> dict:
 
 
 def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases: list, profiles: list,
-              method: str = "euler", progress=None) -> list[ClosedLoopResult]:
+              method: str = "euler", progress=None, lanes: int = CASE_BATCH) -> list[ClosedLoopResult]:
     """Fly each (trimmed state, base inputs, profile) in the compiled closed loop of
-    CASE_BATCH cases by CHUNK_STEPS steps (notes above); profiles of one call may differ
-    in length. Eager. progress(done, total) is told after every call. Returns a
-    ClosedLoopResult per case, records as numpy arrays."""
+    `lanes` cases by CHUNK_STEPS steps (notes above: CASE_BATCH, or WIDE_BATCH for many
+    cases); profiles of one call may differ in length. Eager. progress(done, total) is told
+    after every call. Returns a ClosedLoopResult per case, records as numpy arrays."""
+    if isinstance(lanes, bool) or not isinstance(lanes, (int, np.integer)) or lanes < 1:
+        raise InputError(f"lanes {lanes!r} is not a whole number of cases side by side (1 or more)")
+    width = int(lanes)
     results = []
-    for g in range(0, len(profiles), CASE_BATCH):
-        group = list(range(g, min(g + CASE_BATCH, len(profiles))))
-        lanes = group + [group[-1]] * (CASE_BATCH - len(group))
+    for g in range(0, len(profiles), width):
+        group = list(range(g, min(g + width, len(profiles))))
+        lanes = group + [group[-1]] * (width - len(group))
         lengths = [int(profiles[i].pla_deg.shape[0]) for i in group]
         n_max = max(lengths)
         n_pad = -(-n_max // CHUNK_STEPS) * CHUNK_STEPS
@@ -467,7 +506,8 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
             state, rec = _chunk(system, ctrl, state, base, part, method=method)
             chunks.append(jax.tree_util.tree_map(np.asarray, rec))
             if progress is not None:
-                progress(g * n_pad + k + CHUNK_STEPS, -(-len(profiles) // CASE_BATCH) * CASE_BATCH * n_pad)
+                # lane-steps flown so far, of all the groups' (padded lanes included)
+                progress(g * n_pad + (k + CHUNK_STEPS) * width, -(-len(profiles) // width) * width * n_pad)
         rec = jax.tree_util.tree_map(lambda *v: np.concatenate(v, axis=1), *chunks)
         for j, i in enumerate(group):
             n = lengths[j]
@@ -491,15 +531,16 @@ def check_closed_loop(result: ClosedLoopResult) -> None:
 
 
 def simulate_cases(system: STARCDesign, ctrl: ControllerDesign, profiles: list, healths: list,
-                   method: str = "euler", check: bool = True) -> list[ClosedLoopResult]:
-    """Trim each case at its first sample and fly them together (`run_cases`); health a
-    (GTF1, GTF2) pair per case. Inputs are checked eagerly."""
+                   method: str = "euler", check: bool = True, lanes: int = CASE_BATCH) -> list[ClosedLoopResult]:
+    """Trim each case at its first sample and fly them together (`run_cases`, `lanes` side
+    by side); health a (GTF1, GTF2) pair per case. Inputs are checked eagerly."""
     from turboelectric.control.power_management import check_pla  # noqa: PLC0415
 
     for p in profiles:
         check_pla(p.pla_deg)
     trims = [trim(system, ctrl, p, h)[:2] for p, h in zip(profiles, healths, strict=True)]
-    results = run_cases(system, ctrl, [s for s, _ in trims], [b for _, b in trims], profiles, method=method)
+    results = run_cases(system, ctrl, [s for s, _ in trims], [b for _, b in trims], profiles, method=method,
+                        lanes=lanes)
     if check:
         for r in results:
             check_closed_loop(r)
@@ -513,7 +554,7 @@ def simulate_closed_loop(system: STARCDesign, ctrl: ControllerDesign, profile: P
     Inputs are checked eagerly. dt is the controller's sample time DT (a profile with
     its own dt_s sets the length of each sample)."""
     if dt != DT:
-        raise ValueError(f"the closed loop runs at the controller's sample time {DT} s, not dt = {dt}; give the "
+        raise InputError(f"the closed loop runs at the controller's sample time {DT} s, not dt = {dt}; give the "
                          "profile a dt_s to take other step lengths")
     return simulate_cases(system, ctrl, [profile], [health], method=method, check=check)[0]
 

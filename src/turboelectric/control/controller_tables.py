@@ -31,6 +31,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from turboelectric.errors import InputError
+
 FORMAT = "turboelectric controller tables 1"
 PACKAGE = "turboelectric."
 # significant digits of the system's numbers the fingerprint keeps: enough to tell any
@@ -38,7 +40,7 @@ PACKAGE = "turboelectric."
 FINGERPRINT_DIGITS = 9
 
 
-class ControllerTablesError(ValueError):
+class ControllerTablesError(InputError):
     """A tables file that cannot be read as a controller of this system; the message says why."""
 
 

@@ -50,6 +50,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.errors import ConvergenceError
 from turboelectric.gas.station import T_STD
 from turboelectric.solvers.linearize import LinearModel, linearize
 from turboelectric.solvers.pwlm import PWLM, corner_weights
@@ -145,7 +146,7 @@ class GainTable:
     meets_spec: jax.Array
 
 
-class GainDesignError(RuntimeError):
+class GainDesignError(ConvergenceError):
     """Some node's loop misses a requirement even at the lowest crossover; the message names it."""
 
 

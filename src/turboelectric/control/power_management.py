@@ -40,6 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.schedules import Schedules, schedule_at
+from turboelectric.errors import InputError, LimitError
 from turboelectric.systems.envelope import flight_condition_weights
 from turboelectric.systems.input_checks import first_bad
 
@@ -59,7 +60,7 @@ def check_pla(pla) -> None:
     v = np.asarray(pla, float)
     first_bad("PLA", v, ~np.isfinite(v) | (v < PLA_IDLE_DEG) | (v > PLA_MAX_DEG),
               f"deg is not within the power lever's {PLA_IDLE_DEG:g}..{PLA_MAX_DEG:g}° "
-              f"(flight idle {PLA_IDLE_DEG:g}° to maximum {PLA_MAX_DEG:g}°)")
+              f"(flight idle {PLA_IDLE_DEG:g}° to maximum {PLA_MAX_DEG:g}°)", LimitError)
 
 
 @jax.tree_util.register_dataclass
@@ -116,7 +117,7 @@ def build_power_management(sched: Schedules, gtf_nfc_idle_pct=None, gtf_nfc_max_
     top = jnp.broadcast_to(jnp.asarray(sched.nfc_pct[-1] if gtf_nfc_max_pct is None else gtf_nfc_max_pct,
                                        float), shape)
     if not bool(jnp.all(top > idle)):
-        raise ValueError("gtf_nfc_max_pct must exceed gtf_nfc_idle_pct at every flight condition")
+        raise InputError("gtf_nfc_max_pct must exceed gtf_nfc_idle_pct at every flight condition")
     alt = jnp.broadcast_to(sched.alt_m[:, None], shape)
     tail_nc = jax.vmap(lambda a, m, n: schedule_at(sched, a, m, n).tailfan_nc_pct)
     flat = lambda v: v.reshape(-1)  # noqa: E731

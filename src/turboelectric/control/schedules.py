@@ -92,15 +92,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.electrical.network import MOTOR_RATED_W, TAIL_FAN_RATED_W, StringParams, solve_string
+from turboelectric.errors import ConvergenceError, InputError, LimitError
 from turboelectric.notes import ModelNote
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.newton import failed_points
 from turboelectric.solvers.steady import SteadyResult
 from turboelectric.solvers.tailfan_steady import TailFanSteady, solve_tailfan
-from turboelectric.systems.envelope import FT, corner_weights, envelope_points, grid_axes, to_grid
+from turboelectric.units import FT, HP, RANKINE, RPM
+from turboelectric.systems.envelope import corner_weights, envelope_points, grid_axes, to_grid
 from turboelectric.systems.gtf import GTFDesign
 from turboelectric.systems.operating import baseline_VAFN, baseline_VBV, baseline_starc_inputs
-from turboelectric.systems.parameters import HP, NEW_ENGINE, RANKINE, RPM, VAFN_RANGE, VBV_MAX, GTFDesignInputs, GTFHealth
+from turboelectric.systems.parameters import NEW_ENGINE, VAFN_RANGE, VBV_MAX, GTFDesignInputs, GTFHealth
 from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs
 from turboelectric.systems.tailfan_parameters import VAFN_RANGE as TAILFAN_VAFN_RANGE
 
@@ -376,8 +378,8 @@ def raise_to_floor(evaluate, x_rule, x_max, tol, slope_guess, *, guess=None, fir
         unmet |= newly_unmet
         active &= ~(done | newly_unmet)
     if active.any():
-        raise RuntimeError(f"{what} iterations did not converge in {_SM_FLOOR_ITERATIONS} steps "
-                           f"at {int(active.sum())} envelope points")
+        raise ConvergenceError(f"{what} iterations did not converge in {_SM_FLOOR_ITERATIONS} steps "
+                               f"at {int(active.sum())} envelope points")
     return np.where(unmet, x_max, x_now), unmet, f_unmet
 
 
@@ -418,8 +420,8 @@ def _solve_with_T4_ceiling(design, health, VBV, demand, T4_max_K, VAFN=None):
         f_hi = np.where(~above & (side == -1), 0.5 * f_hi, f_hi)
         side = np.where(above, 1, -1)
     else:
-        raise RuntimeError(f"T4 ceiling iterations did not converge in {_T4_CEILING_ITERATIONS} steps "
-                           f"(largest miss {np.max(np.abs(f[limited])):.2f} K)")
+        raise ConvergenceError(f"T4 ceiling iterations did not converge in {_T4_CEILING_ITERATIONS} steps "
+                               f"(largest miss {np.max(np.abs(f[limited])):.2f} K)")
     return env, d, limited, unmet, T_zero
 
 
@@ -449,9 +451,9 @@ def solve_schedule_points(design_gtf: GTFDesign, design_tailfan: TailFanDesign,
     nozzle are opened to [%] (None: their rules alone).
     """
     if not 0.0 <= vbv_idle_opening <= VBV_MAX:
-        raise ValueError(f"vbv_idle_opening = {vbv_idle_opening:g} is outside 0..{VBV_MAX:g} (the VBV range)")
+        raise LimitError(f"vbv_idle_opening = {vbv_idle_opening:g} is outside 0..{VBV_MAX:g} (the VBV range)")
     if SM_LPC_floor_pct is not None and not np.isfinite(SM_LPC_floor_pct):
-        raise ValueError(f"SM_LPC_floor_pct = {SM_LPC_floor_pct:g} is not finite (None turns the floor off)")
+        raise InputError(f"SM_LPC_floor_pct = {SM_LPC_floor_pct:g} is not finite (None turns the floor off)")
     string = StringParams.starc_abl() if string is None else string
     pts = envelope_points()
     alt, mach, nfc = (jnp.asarray(pts[k]) for k in ("alt_m", "mach", "nfc_pct"))
@@ -478,8 +480,8 @@ def solve_schedule_points(design_gtf: GTFDesign, design_tailfan: TailFanDesign,
             break
     else:
         miss = SM_LPC_floor_pct - SM[~SM_unmet].min()
-        raise RuntimeError(f"the VBV floor and the T4 ceiling did not settle in {_FLOOR_CEILING_PASSES} passes "
-                           f"(LPC stall margin up to {miss:.2f} % points below the floor)")
+        raise ConvergenceError(f"the VBV floor and the T4 ceiling did not settle in {_FLOOR_CEILING_PASSES} passes "
+                               f"(LPC stall margin up to {miss:.2f} % points below the floor)")
     demand = d
     if SM_unmet.any():
         i = int(np.flatnonzero(SM_unmet)[np.argmin(SM_at_max[SM_unmet])])

@@ -26,6 +26,8 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
+from turboelectric.errors import InputError
+
 # what a factor may be: beyond these the designed loops' margins and the schedule's budget
 # mean nothing any more
 FACTOR_RANGE = (0.2, 5.0)
@@ -75,7 +77,7 @@ def write_controller_file(path: Path, tuning: Tuning, *, egt_raise: float, note:
     their atomic output folder. tables: the tables' file name, relative to this file's
     folder; system: their system's fingerprint (both or neither)."""
     if (tables is None) != (system is None):
-        raise ValueError("a controller file's tables need the fingerprint of their system, and only they do")
+        raise InputError("a controller file's tables need the fingerprint of their system, and only they do")
     import json  # noqa: PLC0415 (a JSON string is a TOML basic string)
     import os  # noqa: PLC0415
 
@@ -92,54 +94,54 @@ def write_controller_file(path: Path, tuning: Tuning, *, egt_raise: float, note:
 
 
 def read_controller_file(path) -> ControllerFile:
-    """The ControllerFile a file says; a clear ValueError naming the file, the key and the
+    """The ControllerFile a file says; a clear InputError naming the file, the key and the
     limit for anything else."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
     except OSError as e:
-        raise ValueError(f"--controller {path}: cannot be read ({e.strerror})") from None
+        raise InputError(f"--controller {path}: cannot be read ({e.strerror})") from None
     except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"--controller {path}: not a TOML file ({e})") from None
+        raise InputError(f"--controller {path}: not a TOML file ({e})") from None
     if data.get("kind") != FILE_KIND:
-        raise ValueError(f'--controller {path}: kind must be "{FILE_KIND}", not {data.get("kind")!r}')
+        raise InputError(f'--controller {path}: kind must be "{FILE_KIND}", not {data.get("kind")!r}')
     unknown = set(data) - {"kind", "design", "factors"}
     factors, design = data.get("factors", {}), data.get("design", {})
     names = [f.name for f in dataclasses.fields(Tuning)]
     unknown |= {f"factors.{k}" for k in set(factors) - set(names)} | {f"design.{k}" for k in set(design) - set(DESIGN_KEYS)}
     if unknown:
-        raise ValueError(f"--controller {path}: unknown keys {', '.join(sorted(unknown))} "
+        raise InputError(f"--controller {path}: unknown keys {', '.join(sorted(unknown))} "
                          f"(factors: {', '.join(names)}; design: {', '.join(DESIGN_KEYS)})")
     lo, hi = FACTOR_RANGE
     values = {}
     for k in names:
         v = factors.get(k, 1.0)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
-            raise ValueError(f"--controller {path}: factors.{k} = {v!r} is not a number within {lo:g}..{hi:g}")
+            raise InputError(f"--controller {path}: factors.{k} = {v!r} is not a number within {lo:g}..{hi:g}")
         values[k] = float(v)
     egt_raise = design.get("egt_raise", 0.05)
     lo, hi = EGT_RAISE_RANGE
     if isinstance(egt_raise, bool) or not isinstance(egt_raise, (int, float)) or not lo <= egt_raise <= hi:
-        raise ValueError(f"--controller {path}: design.egt_raise = {egt_raise!r} is not a number within {lo:g}..{hi:g}")
+        raise InputError(f"--controller {path}: design.egt_raise = {egt_raise!r} is not a number within {lo:g}..{hi:g}")
     tables, system = design.get("tables"), design.get("system")
     if (tables is None) != (system is None):
-        raise ValueError(f"--controller {path}: design.tables and design.system come together (the tables hold only "
+        raise InputError(f"--controller {path}: design.tables and design.system come together (the tables hold only "
                          "for the system they were designed on)")
     for key, v in (("tables", tables), ("system", system)):
         if v is not None and not (isinstance(v, str) and v):
-            raise ValueError(f"--controller {path}: design.{key} = {v!r} is not a file name / fingerprint string")
+            raise InputError(f"--controller {path}: design.{key} = {v!r} is not a file name / fingerprint string")
     where = None
     if tables is not None:
         from turboelectric.control.controller_tables import read_manifest  # noqa: PLC0415
 
         where = (path.parent / tables).resolve()
         if not where.is_file():
-            raise ValueError(f"--controller {path}: design.tables = {tables!r} names {where}, which does not exist")
+            raise InputError(f"--controller {path}: design.tables = {tables!r} names {where}, which does not exist")
         manifest = read_manifest(where)
         # the file and its tables must tell one story: the raise and the system the tables
         # were designed with are the ones the file states
         for key, mine in (("system", system), ("egt_raise", float(egt_raise))):
             if manifest.get(key) != mine:
-                raise ValueError(f"--controller {path}: design.{key} = {mine!r}, but its tables {where.name} were "
+                raise InputError(f"--controller {path}: design.{key} = {mine!r}, but its tables {where.name} were "
                                  f"designed with {key} {manifest.get(key)!r}")
     return ControllerFile(Tuning(**values), float(egt_raise), where, system)

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
+from turboelectric.errors import InputError
+
 FRICTION_SPEED_SCALE = 1.0e-3  # [rad/s]
 
 
@@ -184,7 +186,7 @@ def size_pmsm(P_rated_W: float, N_rated_rpm: float, V_dc: float = 1000.0, rule: 
     J = rule.rotor_density * volume * D ** 2 / 8.0
     v = math.hypot(R * i_q + E, w_e * L_q * i_q)
     if v > V_max:
-        raise ValueError(f"PM machine sizing: rated voltage {v:.0f} V exceeds the converter's {V_max:.0f} V peak "
+        raise InputError(f"PM machine sizing: rated voltage {v:.0f} V exceeds the converter's {V_max:.0f} V peak "
                          f"phase voltage on a {V_dc:g} V bus; lower back_emf_fraction or q_reactance_pu")
     return PMSMParams(R_s=R, L_d=L_d, L_q=L_q, psi_pm=psi, pole_pairs=p, J=J, B=B, T_coulomb=T_c,
                       P_rated_W=P_rated_W, omega_rated=omega, I_max=rule.current_margin * i_q, V_max=V_max)

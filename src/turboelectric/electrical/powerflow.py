@@ -25,6 +25,8 @@ from enum import IntEnum
 import jax
 import jax.numpy as jnp
 
+from turboelectric.errors import ConvergenceError
+
 
 class BusType(IntEnum):
     """MATPOWER bus type codes."""
@@ -311,11 +313,11 @@ def solve_power_flow(problem: PowerFlowProblem, v0=None, delta0=None, *, tol=1e-
 
 
 def check_converged(result: PowerFlowResult) -> PowerFlowResult:
-    """Raise RuntimeError unless every lane of `result` converged (outside jit only)."""
+    """Raise ConvergenceError unless every lane of `result` converged (outside jit only)."""
     status = jnp.atleast_1d(result.status)
     bad = [int(s) for s in status if int(s) != PowerFlowStatus.CONVERGED]
     if bad:
         worst = float(jnp.max(jnp.atleast_1d(result.mismatch_norm)))
-        raise RuntimeError(f"power flow failed in {len(bad)} of {status.size} cases: "
-                           f"{PowerFlowStatus(bad[0]).message()} (largest mismatch {worst:.3g} pu)")
+        raise ConvergenceError(f"power flow failed in {len(bad)} of {status.size} cases: "
+                               f"{PowerFlowStatus(bad[0]).message()} (largest mismatch {worst:.3g} pu)")
     return result

@@ -33,11 +33,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.errors import InputError, LimitError
 from turboelectric.gas import thermo
+from turboelectric.units import FT
 
-# The gas layer imports nothing from turboelectric outside gas/, so the foot is
-# restated here rather than taken from turboelectric.units (tests keep them equal).
-_FT = 0.3048  # [m]
 
 # ISO 2533 / ICAO 1993 primary constants.
 G0 = 9.80665
@@ -193,7 +192,7 @@ def _as_checked_array(name: str, value, unit: str) -> np.ndarray:
     bad = ~np.isfinite(arr)
     if bad.any():
         idx, v = _first_offender(arr, bad)
-        raise ValueError(f"{name}{idx} {v}{unit} is not a finite number")
+        raise InputError(f"{name}{idx} {v}{unit} is not a finite number")
     return arr
 
 
@@ -213,8 +212,8 @@ def check_flight_condition(alt_m, mach, dT_isa=0.0) -> None:
     arrays the message reports the first offending element and its index.
 
     Raises:
-        ValueError: an input is non-finite, out of range, or the shapes do not
-            broadcast.
+        InputError (a ValueError): an input is non-finite or the shapes do not
+            broadcast; LimitError (an InputError) for a value out of range.
         TypeError: an input is not numeric, or is a JAX tracer (this check is
             eager: it cannot run under jit).
     """
@@ -224,7 +223,7 @@ def check_flight_condition(alt_m, mach, dT_isa=0.0) -> None:
     try:
         np.broadcast_shapes(alt.shape, mn.shape, dT.shape)
     except ValueError as err:
-        raise ValueError(
+        raise InputError(
             f"altitude shape {alt.shape}, Mach shape {mn.shape} and dT_isa shape "
             f"{dT.shape} do not broadcast together"
         ) from err
@@ -233,10 +232,10 @@ def check_flight_condition(alt_m, mach, dT_isa=0.0) -> None:
     # would look at, not whichever numpy happened to flag.
     checks = (
         (alt, alt > ALT_MAX,
-         lambda i, v: f"altitude{i} {v} m ({v / _FT:.0f} ft) is above the atmosphere "
+         lambda i, v: f"altitude{i} {v} m ({v / FT:.0f} ft) is above the atmosphere "
                       f"model's {ALT_MAX:.0f} m ceiling"),
         (alt, alt < ALT_MIN,
-         lambda i, v: f"altitude{i} {v} m ({v / _FT:.0f} ft) is below the atmosphere "
+         lambda i, v: f"altitude{i} {v} m ({v / FT:.0f} ft) is below the atmosphere "
                       f"model's {ALT_MIN:.0f} m floor (sea level)"),
         (mn, mn < 0.0, lambda i, v: f"Mach{i} {v} must be >= 0"),
         (mn, mn > MACH_MAX,
@@ -247,7 +246,7 @@ def check_flight_condition(alt_m, mach, dT_isa=0.0) -> None:
     )
     for values, bad, message in checks:
         if bad.any():
-            raise ValueError(message(*_first_offender(values, bad)))
+            raise LimitError(message(*_first_offender(values, bad)))
 
     # A cold day in the isothermal layer (dT_isa < -16.65 K) falls below the
     # range of the NASA polynomials behind flight_totals, so the gas, not the
@@ -259,7 +258,7 @@ def check_flight_condition(alt_m, mach, dT_isa=0.0) -> None:
     if cold.any():
         idx, T_bad = _first_offender(Ts, cold)
         where = tuple(int(i) for i in np.argwhere(cold)[0])
-        raise ValueError(
+        raise LimitError(
             f"static temperature{idx} {T_bad:.2f} K (altitude {float(alt_b[where])} m, "
             f"dT_isa {float(dT_b[where])} K) is below the {thermo.T_MIN:.0f} K lower "
             "limit of the gas properties"

@@ -41,6 +41,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.errors import LimitError
+
 __all__ = [
     "SPECIES",
     "FUEL_N_CARBON",
@@ -470,7 +472,7 @@ def _worst(v, lo, hi):
 
 
 def check_state(T, FAR, where=""):
-    """Raise ValueError if T [K] or FAR [kg fuel/kg air] is outside the property range.
+    """Raise LimitError if T [K] or FAR [kg fuel/kg air] is outside the property range.
 
     Eager Python for the API edge (not for use under jit). Limits: T_MIN..T_MAX
     = 200..2500 K, 0..FAR_MAX = 0..0.05. `where` names the station in the message,
@@ -484,9 +486,9 @@ def check_state(T, FAR, where=""):
     at = f" at {where}" if where else ""
     bad = _worst(T_np, T_MIN, T_MAX)
     if bad is not None:
-        raise ValueError(f"T = {bad} K{at} is outside the gas-property range "
+        raise LimitError(f"T = {bad} K{at} is outside the gas-property range "
                          f"{T_MIN:g}-{T_MAX:g} K")
     bad = _worst(F_np, 0.0, FAR_MAX)
     if bad is not None:
-        raise ValueError(f"FAR = {bad}{at} is outside the gas-property range "
+        raise LimitError(f"FAR = {bad}{at} is outside the gas-property range "
                          f"0-{FAR_MAX:g} (kg fuel/kg air)")

@@ -7,6 +7,7 @@ pyCycle by `tools/convert_pycycle_maps.py`.
 from functools import lru_cache
 from importlib import resources
 
+from turboelectric.errors import InputError
 from turboelectric.maps.npss import read_npss_map
 from turboelectric.maps.types import CompressorMap, TurbineMap
 
@@ -22,7 +23,7 @@ def load_map(name: str) -> CompressorMap | TurbineMap:
     Maps are immutable, so sharing the cached object is safe.
     """
     if name not in MAP_NAMES:
-        raise ValueError(f"unknown map {name!r}; expected one of {', '.join(MAP_NAMES)}")
+        raise InputError(f"unknown map {name!r}; expected one of {', '.join(MAP_NAMES)}")
     res = resources.files("turboelectric.maps").joinpath("data", f"{name}.map")
     return read_npss_map(res.read_text(), source=f"turboelectric/maps/data/{name}.map",
                          name=name)

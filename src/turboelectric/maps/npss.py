@@ -58,12 +58,13 @@ from pathlib import Path
 
 import numpy as np
 
+from turboelectric.errors import InputError
 from turboelectric.maps.types import CompressorMap, TurbineMap
 
 __all__ = ["MapFormatError", "read_npss_map", "write_npss_map", "format_npss_map"]
 
 
-class MapFormatError(ValueError):
+class MapFormatError(InputError):
     """A map file could not be read: `source` (file or '<text>'), `line` (1-based), `reason`."""
 
     def __init__(self, source, line, reason):

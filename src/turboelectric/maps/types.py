@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, fields
 import jax
 import numpy as np
 
+from turboelectric.errors import InputError
 from turboelectric.maps.interp import interp1d
 
 __all__ = ["CompressorMap", "TurbineMap"]
@@ -52,7 +53,7 @@ class _Checker:
         self.prefix = f"{kind} {name!r}"
 
     def fail(self, fld, msg):
-        raise ValueError(f"{self.prefix}: field {fld!r} {msg}")
+        raise InputError(f"{self.prefix}: field {fld!r} {msg}")
 
     def finite(self, fld, a):
         if not np.all(np.isfinite(a)):

@@ -3,8 +3,9 @@
 import numpy as np
 
 from turboelectric.systems.gtf import GTFOutputs
+from turboelectric.units import RPM
 
-RAD_S_TO_RPM = 60.0 / (2.0 * np.pi)
+RAD_S_TO_RPM = 1.0 / RPM
 
 
 def _pick(value, index):

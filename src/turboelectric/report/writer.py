@@ -27,10 +27,12 @@ import tempfile
 import threading
 from pathlib import Path
 
+from turboelectric.errors import InputError
+
 MANIFEST = ".turboelectric-output.json"
 
 
-class OutputFolderError(ValueError):
+class OutputFolderError(InputError):
     """The output folder cannot be written, or would replace what this package did not write."""
 
 

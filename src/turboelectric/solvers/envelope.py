@@ -11,6 +11,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from turboelectric.errors import InputError
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.steady import SteadyResult, check_converged, initial_guess, solve_point
 from turboelectric.systems.envelope import POWER_SETTINGS_NFC_PCT, envelope_points
@@ -63,7 +64,7 @@ def solve_envelope(design: GTFDesign, health: GTFHealth = NEW_ENGINE, *, VBV=Non
     overrides = {k: jnp.asarray(v, float) for k, v in (("VBV", VBV), ("P_LP_ext", P_LP_ext), ("VAFN", VAFN)) if v is not None}
     for k, v in overrides.items():
         if v.shape != (pts["nfc_pct"].size,):
-            raise ValueError(f"{k} override has shape {v.shape}; the envelope needs one value per point, "
+            raise InputError(f"{k} override has shape {v.shape}; the envelope needs one value per point, "
                              f"shape ({pts['nfc_pct'].size},) in envelope_points order")
     inputs = dataclasses.replace(inputs, **overrides)
     check_gtf_inputs(inputs, fuel_given=False)

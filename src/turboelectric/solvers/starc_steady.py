@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.errors import ConvergenceError, InputError
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.newton import NewtonResult, NewtonStatus, newton_solve
 from turboelectric.solvers.steady import solve_steady
@@ -39,7 +40,7 @@ class STARCSteady:
     outputs: STARCOutputs
 
 
-class STARCSteadyError(RuntimeError):
+class STARCSteadyError(ConvergenceError):
     """The STARC-ABL steady state did not converge."""
 
 
@@ -147,7 +148,7 @@ def solve_starc_steady(design: STARCDesign, inputs: STARCInputs, *, gtf_nfc_pct=
                  demand onto the other string.
     """
     if tf_power_W is not None and tf_nc_pct is not None:
-        raise ValueError("give at most one of tf_power_W and tf_nc_pct")
+        raise InputError("give at most one of tf_power_W and tf_nc_pct")
     tf_target = "power" if tf_power_W is not None else ("nc_pct" if tf_nc_pct is not None else None)
     tf_value = jnp.asarray(tf_power_W if tf_power_W is not None else (tf_nc_pct if tf_nc_pct is not None else 0.0), float)
     gtf_target = gtf_nfc_pct is not None
@@ -163,7 +164,7 @@ def solve_starc_steady(design: STARCDesign, inputs: STARCInputs, *, gtf_nfc_pct=
     else:
         share = jnp.asarray(motor_share, float)
         if share.shape != (2,) or not bool(jnp.all((share >= 0.0) & (share <= 1.0))):
-            raise ValueError(f"motor_share {np.asarray(share).tolist()} must be two fractions in 0..1")
+            raise InputError(f"motor_share {np.asarray(share).tolist()} must be two fractions in 0..1")
     res = _solve(design, inputs, z0, nfc, tf_value, share, gtf_target=gtf_target, tf_target=tf_target)
     if check:
         n = float(res.newton.residual_norm)

@@ -15,11 +15,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.errors import ConvergenceError, LimitError
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.newton import NewtonResult, first_failure, newton_solve
 from turboelectric.systems.gtf import (FLOW_INDEPENDENTS, FLOW_RESIDUALS, GTFDesign, GTFInputs,
                                        GTFOutputs, check_gtf_inputs, evaluate, inlet_state)
 from turboelectric.systems.gtf_design import design_guess
+from turboelectric.units import FT
 
 UNKNOWNS = FLOW_INDEPENDENTS + ("N_L", "N_H")
 RESIDUALS = FLOW_RESIDUALS + ("LP_torque", "HP_torque")
@@ -124,17 +126,17 @@ def check_nfc_target(nfc_target) -> None:
     bad = ~np.isfinite(v) | (v < lo) | (v > hi)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"corrected fan speed target{'' if v.size == 1 else f'[{i}]'} = {v[i]:g} % "
+        raise LimitError(f"corrected fan speed target{'' if v.size == 1 else f'[{i}]'} = {v[i]:g} % "
                          f"is outside {lo:g}..{hi:g} % of design")
 
 
-class SteadyStateError(RuntimeError):
+class SteadyStateError(ConvergenceError):
     """An operating point did not converge; the message names it and its residual."""
 
 
 def describe_point(inputs: GTFInputs, i=None) -> str:
     pick = (lambda v: np.asarray(v).reshape(-1)[i]) if i is not None else (lambda v: np.asarray(v).item())
-    ft = pick(inputs.alt_m) / 0.3048
+    ft = pick(inputs.alt_m) / FT
     return (f"alt {pick(inputs.alt_m):.0f} m ({ft:.0f} ft), Mach {pick(inputs.mach):.3f}, "
             f"dT_isa {pick(inputs.dT_isa):+.1f} K, Wf {pick(inputs.Wf):.4f} kg/s")
 

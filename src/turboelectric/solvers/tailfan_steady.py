@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.errors import ConvergenceError, InputError
 from turboelectric.gas.station import T_STD
 from turboelectric.solvers.batches import pad_last
 from turboelectric.solvers.newton import NewtonResult, first_failure, newton_solve
@@ -41,7 +42,7 @@ class TailFanSteady:
     outputs: TailFanOutputs
 
 
-class TailFanSolveError(RuntimeError):
+class TailFanSolveError(ConvergenceError):
     """A tail-fan operating point did not converge; the message names it and its residual."""
 
 
@@ -130,7 +131,7 @@ def solve_tailfan(design: TailFanDesign, inputs: TailFanInputs, N=None, P_shaft=
     """
     given = {k: v for k, v in (("speed", N), ("power", P_shaft), ("corrected", Nc_pct)) if v is not None}
     if len(given) != 1:
-        raise ValueError("solve_tailfan needs exactly one of N, P_shaft, Nc_pct; got "
+        raise InputError("solve_tailfan needs exactly one of N, P_shaft, Nc_pct; got "
                          + (", ".join({"speed": "N", "power": "P_shaft", "corrected": "Nc_pct"}[k]
                                       for k in given) or "none"))
     (mode, target), = given.items()

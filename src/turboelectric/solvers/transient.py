@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.errors import ConvergenceError, InputError
 from turboelectric.solvers.chord import chord_solve, chord_solve_implicit
 
 
@@ -47,7 +48,7 @@ class TransientResult:
     fail_residual: jax.Array
 
 
-class TransientError(RuntimeError):
+class TransientError(ConvergenceError):
     """The algebraic solve of a transient step did not converge."""
 
 
@@ -109,7 +110,7 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
     differentiable: each solve's root carries reverse-mode derivatives too
     (`solvers.chord.chord_solve_implicit`: one more plant evaluation per solve)."""
     if method not in ("rk4", "euler"):
-        raise ValueError(f"integrator {method!r} is not one of 'rk4', 'euler'")
+        raise InputError(f"integrator {method!r} is not one of 'rk4', 'euler'")
 
     def solve(u, s, x, J_inv, need):
         def fn(x):

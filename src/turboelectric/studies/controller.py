@@ -29,7 +29,7 @@ import numpy as np
 
 from turboelectric.control.schedules import plot_schedules, schedule_table
 from turboelectric.studies.tables import write_rows
-from turboelectric.systems.envelope import FT
+from turboelectric.units import FT, RPM
 
 TABLES_FILE = "controller.npz"
 CONTROLLER_FILE = "controller.toml"
@@ -77,7 +77,6 @@ TAILFAN_LIMIT_RULES = {
 }
 SHOWN_UNIT = {"rpm": "rpm", "Pa": "Pa", "K": "K", "kg_s_per_Pa": "kg/(s·Pa)", "rad_s2": "rad/s²", "kg_s": "kg/s",
               "Nm": "N·m", "W": "W"}
-_RPM = 60.0 / (2.0 * np.pi)
 
 
 def _node_rows(ctrl, report) -> list[dict]:
@@ -105,11 +104,11 @@ def _limit_rows(ctrl) -> list[dict]:
     rows = []
     lim = jax.tree_util.tree_map(lambda v: float(np.asarray(v)[0]), ctrl.gtf_limits)
     for name, (unit, rule) in _limit_rules().items():
-        v = getattr(lim, name) * (_RPM if unit == "rpm" else 1.0)
+        v = getattr(lim, name) * (1.0 / RPM if unit == "rpm" else 1.0)
         rows.append({"what": f"GTF {name}", "value": f"{v:.6g} {SHOWN_UNIT[unit]}", "assumed": rule})
     tl = ctrl.tailfan_limits
     for name, (unit, rule) in TAILFAN_LIMIT_RULES.items():
-        v = float(np.asarray(getattr(tl, name))) * (_RPM if unit == "rpm" else 1.0)
+        v = float(np.asarray(getattr(tl, name))) * (1.0 / RPM if unit == "rpm" else 1.0)
         rows.append({"what": f"tail fan {name}", "value": f"{v:.6g} {SHOWN_UNIT[unit]}", "assumed": rule})
     return rows
 
@@ -118,10 +117,10 @@ def _limits_json(ctrl) -> dict:
     lim = ctrl.gtf_limits
     out = {}
     for name, (unit, _) in _limit_rules().items():
-        factor = _RPM if unit == "rpm" else 1.0
+        factor = 1.0 / RPM if unit == "rpm" else 1.0
         out[f"GTF_{name}_{unit}"] = float(np.asarray(getattr(lim, name))[0]) * factor
     for name, (unit, _) in TAILFAN_LIMIT_RULES.items():
-        factor = _RPM if unit == "rpm" else 1.0
+        factor = 1.0 / RPM if unit == "rpm" else 1.0
         out[f"tailfan_{name}_{unit}"] = float(np.asarray(getattr(ctrl.tailfan_limits, name))) * factor
     return out
 
@@ -225,9 +224,9 @@ def _figures(folder: Path, ctrl, rows) -> list[str]:
             ia = int(np.argmin(np.abs(a_alts - alt_ft)))
             im = int(np.argmin(np.abs(a_machs[ia] - mach)))
             label = f"{a_alts[ia]:,.0f} ft, M {a_machs[ia, im]:.2f}"
-            ax.plot(knots[ia, im] * _RPM, rates[ia, im] * float(np.asarray(acc.scale)), "-o", ms=3, color=f"C{c}",
+            ax.plot(knots[ia, im] / RPM, rates[ia, im] * float(np.asarray(acc.scale)), "-o", ms=3, color=f"C{c}",
                     label=label + " scheduled")
-            ax.plot(knots[ia, im] * _RPM, rates[ia, im] / frac, ":", color=f"C{c}")
+            ax.plot(knots[ia, im] / RPM, rates[ia, im] / frac, ":", color=f"C{c}")
         ax.set_xlabel("corrected HP spool speed N_H/√θ2 [rpm]")
         ax.set_ylabel("corrected acceleration Ndot/δ2 [rad/s²]")
         ax.set_title(f"Acceleration schedule (solid) and the HPC stall-margin budget to {float(acc.SM_floor_pct):g} % "
@@ -275,7 +274,7 @@ def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progres
     its loops, and write the page, its tables (CSV) and the controller file into `out`
     (atomically). Returns the summary (keys points, GM_dB_min, PM_deg_min,
     crossover_rad_s {min, median, max}, limits, ...)."""
-    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.controller_tables import save_tables, system_fingerprint  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.control.gain_design import loop_report  # noqa: PLC0415

@@ -45,8 +45,10 @@ from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, si
 from turboelectric.electrical.detailed import (DT_S, DetailedInputs, DetailedSystem, settle, simulate,
                                                starc_abl_detailed)
 from turboelectric.electrical.network import MOTOR_RATED_W
+from turboelectric.errors import ConvergenceError, InputError
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
-from turboelectric.systems.parameters import RPM, GTFDesignInputs
+from turboelectric.systems.parameters import GTFDesignInputs
+from turboelectric.units import RPM
 
 GENERATOR_RATED_W = 1.44e6  # [SPEC §1.1]: each GTF supplies up to 1.44 MW to its generator
 STEADY_WINDOW_S = 1.0
@@ -125,7 +127,7 @@ def speed_command_of(result, speed_command: str = "transient") -> np.ndarray:
         return N_tf
     if speed_command == "controller":
         return np.asarray(result.records["Nc_cmd"]) * N_tf / tf[:, TAILFAN_RECORDED.index("Nc_pct")]
-    raise ValueError(f"speed command {speed_command!r} is not one of {', '.join(SPEED_COMMANDS)}")
+    raise InputError(f"speed command {speed_command!r} is not one of {', '.join(SPEED_COMMANDS)}")
 
 
 def transient_inputs(system, result, table, speed_command: str = "transient") -> DetailedInputs:
@@ -194,8 +196,8 @@ def compare(system, ctrl, result, dsys: DetailedSystem | None = None, *, profile
               "motor_power": np.asarray(rec["P_motor_elec"])[:, 0], SPEED: np.asarray(rec["omega"])}
     for q, v in detail.items():
         if not np.all(np.isfinite(v)):
-            raise FloatingPointError(f"electrical comparison: the detailed model's {q} is not finite "
-                                     f"(first at t = {t[~np.isfinite(v)][0]:.3f} s)")
+            raise ConvergenceError(f"electrical comparison: the detailed model's {q} is not finite "
+                                   f"(first at t = {t[~np.isfinite(v)][0]:.3f} s)")
     diff = {q: 100.0 * (detail[q] / flow[q] - 1.0) for q in (*QUANTITIES, SPEED)}
     summary = {q: _stats(t, diff[q]) for q in (*QUANTITIES, SPEED)}
     # the fan's map at the transient's own speed against the power flow's shaft balance: what
@@ -264,7 +266,7 @@ def run_electrical_compare(out: Path, *, system=None, ctrl=None, progress=None, 
     index.html."""
     import csv  # noqa: PLC0415
 
-    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
     from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415

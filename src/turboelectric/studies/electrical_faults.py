@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.electrical.detailed import DetailedInputs, settle, simulate
+from turboelectric.errors import ConvergenceError, InputError
 from turboelectric.units import RPM
 
 KINDS = ("generator-trip", "string-open", "dc-short-limited")
@@ -57,7 +58,7 @@ def cruise_inputs(system, ctrl) -> DetailedInputs:
     """The detailed model's drive at the cruise point (module notes), constant."""
     from turboelectric.control.power_management import gtf_nfc_demand, tailfan_nc_command  # noqa: PLC0415
     from turboelectric.studies.powersplit import ScheduledPoint  # noqa: PLC0415
-    from turboelectric.systems.envelope import FT  # noqa: PLC0415
+    from turboelectric.units import FT  # noqa: PLC0415
     from turboelectric.systems.parameters import NEW_ENGINE  # noqa: PLC0415
 
     alt, mach, pla = CRUISE["alt_ft"] * FT, CRUISE["mach"], CRUISE["pla_deg"]
@@ -73,9 +74,9 @@ def cruise_inputs(system, ctrl) -> DetailedInputs:
 def fault_inputs(u: DetailedInputs, kind: str, at_s: float, dsys, duration_s: float):
     """Time series of the drive on the SAMPLE_S grid with the event on string 1 at at_s."""
     if kind not in KINDS:
-        raise ValueError(f"fault kind {kind!r} is not one of {', '.join(KINDS)}")
+        raise InputError(f"fault kind {kind!r} is not one of {', '.join(KINDS)}")
     if not (0.0 < at_s < duration_s):
-        raise ValueError(f"fault time {at_s:g} s is not inside the run's 0..{duration_s:g} s")
+        raise InputError(f"fault time {at_s:g} s is not inside the run's 0..{duration_s:g} s")
     t = np.arange(int(round(duration_s / SAMPLE_S)) + 1) * SAMPLE_S
     n = t.size
     series = jax.tree_util.tree_map(lambda v: jnp.broadcast_to(v, (n,) + jnp.shape(v)), u)
@@ -118,7 +119,7 @@ def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration
     t = t[1:]
     bad = [k for k, v in rec.items() if not np.all(np.isfinite(v))]
     if bad:
-        raise FloatingPointError(f"fault {kind} at {at_s:g} s: the detailed model's {', '.join(bad)} went non-finite")
+        raise ConvergenceError(f"fault {kind} at {at_s:g} s: the detailed model's {', '.join(bad)} went non-finite")
     before = t < at_s
     after = t >= at_s
     tail = t >= t[-1] - 0.25
@@ -178,7 +179,7 @@ def run_fault_study(out: Path, kind: str, at_s: float = 0.5, *, system=None, ctr
     """One event into `out` (atomically): figure, records (CSV), summary.json, index.html."""
     import csv  # noqa: PLC0415
 
-    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
     from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
@@ -186,9 +187,9 @@ def run_fault_study(out: Path, kind: str, at_s: float = 0.5, *, system=None, ctr
 
     out = check_output(out, force=force)
     if kind not in KINDS:
-        raise ValueError(f"fault kind {kind!r} is not one of {', '.join(KINDS)}")
+        raise InputError(f"fault kind {kind!r} is not one of {', '.join(KINDS)}")
     if not AT_S_MIN <= at_s <= AT_S_MAX:
-        raise ValueError(f"fault time {at_s:g} s is outside {AT_S_MIN:g}..{AT_S_MAX:g} s (the response is measured "
+        raise InputError(f"fault time {at_s:g} s is outside {AT_S_MIN:g}..{AT_S_MAX:g} s (the response is measured "
                          "against the settled cruise before the event)")
     say = progress or (lambda s: None)
     system = default_system() if system is None else system

@@ -40,9 +40,11 @@ from turboelectric.control.accel_schedule import scheduled_limits
 from turboelectric.control.closed_loop import DT, ControllerDesign, air_data_delta, scheduled_loop_gains
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command, gtf_nfc_demand
 from turboelectric.control.schedules import schedule_at
+from turboelectric.errors import ConvergenceError
 from turboelectric.solvers.pwlm import interpolate
-from turboelectric.systems.envelope import FT, envelope_points
+from turboelectric.systems.envelope import envelope_points
 from turboelectric.systems.gtf_dynamics import LINEAR_OUTPUTS
+from turboelectric.units import FT
 
 STEP_FRACTION = 0.10
 DURATION_S = 15.0
@@ -179,8 +181,8 @@ def envelope_response(ctrl: ControllerDesign, duration_s: float = DURATION_S, dt
     bad = ~np.isfinite(nfc).all(axis=1)
     if bad.any():
         i = int(np.argmax(bad))
-        raise RuntimeError(f"PWLM step response not finite at point {i} (alt {pts['alt_m'][i]:.0f} m, Mach "
-                           f"{pts['mach'][i]:.2f}, Nfc {pts['nfc_pct'][i]:.0f} %)")
+        raise ConvergenceError(f"PWLM step response not finite at point {i} (alt {pts['alt_m'][i]:.0f} m, Mach "
+                               f"{pts['mach'][i]:.2f}, Nfc {pts['nfc_pct'][i]:.0f} %)")
     return EnvelopeResponse(alt_m=pts["alt_m"], mach=pts["mach"], nfc_point_pct=pts["nfc_pct"], nfc0_pct=nfc0_np,
                             pla0_deg=np.asarray(pla0),
                             pla1_deg=np.asarray(pla1), nfc_cmd_pct=cmd_np, rise_time_s=rise,
@@ -308,7 +310,7 @@ def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=
     """The study into `out` (atomically): figures, per-point CSV, summary.json, index.html."""
     import csv  # noqa: PLC0415
 
-    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
     from turboelectric.report.writer import atomic_folder, check_output  # noqa: PLC0415

@@ -76,12 +76,14 @@ import numpy as np
 from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, Profile, limit_violations
 from turboelectric.control.closed_loop import run_cases, trim
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, check_pla, gtf_nfc_demand, tailfan_nc_command
+from turboelectric.errors import ConvergenceError, InputError
 from turboelectric.gas.atmosphere import isa
 from turboelectric.report.writer import release_memory
 from turboelectric.studies.powersplit import ScheduledPoint
 from turboelectric.studies.tables import TableError, read_table
-from turboelectric.systems.envelope import FT, flight_conditions
+from turboelectric.systems.envelope import flight_conditions
 from turboelectric.systems.parameters import HEALTH, NEW_ENGINE
+from turboelectric.units import FT
 
 PROFILE_FILE = Path(__file__).parent / "data" / "mission_900nmi.csv"
 COLUMNS = ("t_s", "alt_ft", "mach", "PLA_deg", "GTF_PLA_offset_deg", "tailfan_PLA_offset_deg", "phase")
@@ -124,7 +126,7 @@ class Waypoints:
     phase: tuple[str, ...]
 
 
-class ProfileError(ValueError):
+class ProfileError(InputError):
     """A mission table that cannot be flown as written (the message names row and column)."""
 
 
@@ -287,8 +289,8 @@ def _trim_one(system, ctrl, wp, i, rule, health, tf_offset):
         if b == hi and fb < 0.0:
             return b, -100.0 * fb  # short of thrust at the lever's maximum
     if abs(fb) > THRUST_MATCH_RTOL:
-        raise RuntimeError(f"mission waypoint {i + 1} (t {wp.t_s[i]:g} s): no lever offset within "
-                           f"{lo:+.1f}..{hi:+.1f} deg matches the nominal thrust (off by {100 * fb:+.3g} %)")
+        raise ConvergenceError(f"mission waypoint {i + 1} (t {wp.t_s[i]:g} s): no lever offset within "
+                               f"{lo:+.1f}..{hi:+.1f} deg matches the nominal thrust (off by {100 * fb:+.3g} %)")
     return b, 0.0
 
 
@@ -307,7 +309,7 @@ def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES), progress=None):
 
     for c in cases:
         if c not in CASES:
-            raise ValueError(f"mission case {c!r} is not one of {', '.join(CASES)}")
+            raise InputError(f"mission case {c!r} is not one of {', '.join(CASES)}")
     t, h = sample_times(wp)
     levers = {c: lever_trims(system, ctrl, wp, CASES[c][1], HEALTH[CASES[c][0][0]]) for c in cases}
     profiles = [mission_profile(wp, (levers[c]["gtf_deg"], levers[c]["tailfan_deg"]), t, h) for c in cases]
@@ -510,7 +512,7 @@ def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ct
     skips the design."""
     import time  # noqa: PLC0415
 
-    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
     from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415

@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.api import default_design, design_point
+from turboelectric.errors import InputError
 from turboelectric.report import figures
 from turboelectric.report.html import write_report
 from turboelectric.report.progress import collect_notes
@@ -30,12 +30,14 @@ from turboelectric.report.writer import atomic_folder, check_output, release_mem
 from turboelectric.solvers.batches import stack
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.steady import solve_steady
+from turboelectric.studies.design_point import design_point
 from turboelectric.studies.tables import write_rows
+from turboelectric.systems.defaults import default_design
 from turboelectric.systems.envelope import envelope_points
+from turboelectric.units import FT
 from turboelectric.systems.operating import baseline_inputs
 from turboelectric.systems.parameters import HEALTH, GTFDesignInputs
 
-FT = 0.3048
 STAGES = ("steady", "validation", "controller", "takeoff", "electrical", "envelope", "powersplit", "mission")
 TABLE1_FINDING = "mean |difference| vs the truth model: core W / Pt / Tt, bypass W / Pt / Tt [%]"
 EXTRACTION_SWEEP = {"alt_m": 35000 * FT, "mach": 0.78, "Nfc_pct": 90.0}
@@ -383,7 +385,7 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
     (report.writer.check_output). The model's notes met on the way (report.progress.
     collect_notes) are summary["notes"] and a section of the front page. validate_live > 0
     adds that many live pyCycle points to the validation stage (turboelectric[validate])."""
-    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.writer import write_json  # noqa: PLC0415
     from turboelectric.studies.electrical_compare import run_electrical_compare  # noqa: PLC0415
@@ -398,7 +400,7 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
     stages = STAGES if stages is None else tuple(stages)
     unknown = [s for s in stages if s not in STAGES]
     if unknown:
-        raise ValueError(f"paper stages {', '.join(unknown)} are not among {', '.join(STAGES)}")
+        raise InputError(f"paper stages {', '.join(unknown)} are not among {', '.join(STAGES)}")
     out = check_output(out, force=force)
     timings = {}
     summary = {}

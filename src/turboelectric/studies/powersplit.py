@@ -43,8 +43,8 @@ from turboelectric.electrical.network import StringParams
 from turboelectric.solvers.kept import SHORT_RUN
 from turboelectric.solvers.newton import NewtonStatus, newton_solve
 from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady, system_residual_and_state
-from turboelectric.systems.envelope import FT
-from turboelectric.systems.parameters import END_OF_LIFE, HP, NEW_ENGINE
+from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
+from turboelectric.units import FT, HP
 
 CRUISE_PLA_DEG = 72.0
 CRUISE_CONDITIONS = ((35000 * FT, 0.72), (35000 * FT, 0.75), (35000 * FT, 0.78), (35000 * FT, 0.80))
@@ -300,7 +300,7 @@ def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS,
     """The study into `out` (atomically): figures, the sweeps as CSV, summary.json, index.html."""
     import csv  # noqa: PLC0415
 
-    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
     from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415

@@ -15,14 +15,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.errors import InputError, LimitError
 from turboelectric.report.writer import atomic_folder, check_output
 from turboelectric.solvers.starc_steady import solve_starc_steady
 from turboelectric.solvers.transient import check_transient, simulate
 from turboelectric.studies.tables import read_table
 from turboelectric.systems.operating import baseline_starc_inputs
 from turboelectric.systems.starc_abl import STARCDesign, starc_plant
+from turboelectric.units import FT, RPM
 
-FT = 0.3048
 COLUMNS = {  # name: (default, what it is)
     "alt_ft": (0.0, "pressure altitude [ft]"),
     "mach": (0.0, "flight Mach number [-]"),
@@ -62,9 +63,9 @@ def _check_value(table, row, name, x, limits) -> None:
     lo, hi, unit, why = limits
     if hi is None:
         if not x > lo:
-            raise ValueError(f"{table.where(row, name)}: {row.fields[name]}{unit} must be > {lo:g}{why}")
+            raise InputError(f"{table.where(row, name)}: {row.fields[name]}{unit} must be > {lo:g}{why}")
     elif not lo <= x <= hi:
-        raise ValueError(f"{table.where(row, name)}: {row.fields[name]}{unit} is outside {lo:,.6g}..{hi:,.6g}{unit}"
+        raise LimitError(f"{table.where(row, name)}: {row.fields[name]}{unit} is outside {lo:,.6g}..{hi:,.6g}{unit}"
                          f"{why}")
 
 
@@ -78,12 +79,12 @@ def read_inputs(path: Path, design: STARCDesign | None = None) -> dict[str, np.n
     header = set(table.columns)
     unknown = header - set(COLUMNS) - {"t_s"}
     if unknown:
-        raise ValueError(f"input table {table.path}: unknown column(s) {sorted(unknown)}; known: t_s, "
+        raise InputError(f"input table {table.path}: unknown column(s) {sorted(unknown)}; known: t_s, "
                          f"{', '.join(COLUMNS)}")
     if "t_s" not in header:
-        raise ValueError(f"input table {table.path}: the time column t_s is missing")
+        raise InputError(f"input table {table.path}: the time column t_s is missing")
     if not table.rows:
-        raise ValueError(f"input table {table.path}: no rows")
+        raise InputError(f"input table {table.path}: no rows")
     limits = _column_limits()
     if design is not None:
         tau = float(design.tailfan.torque_motor_max)
@@ -94,7 +95,7 @@ def read_inputs(path: Path, design: STARCDesign | None = None) -> dict[str, np.n
         default = COLUMNS.get(name, (None,))[0]
         if name not in header:
             if default is None:
-                raise ValueError(f"input table {table.path}: required column {name} ({COLUMNS[name][1]}) is missing")
+                raise InputError(f"input table {table.path}: required column {name} ({COLUMNS[name][1]}) is missing")
             out[name] = np.full(len(table.rows), default)
             continue
         vals = []
@@ -108,7 +109,7 @@ def read_inputs(path: Path, design: STARCDesign | None = None) -> dict[str, np.n
     back = np.flatnonzero(np.diff(t) <= 0)
     if back.size:
         row = table.rows[int(back[0]) + 1]
-        raise ValueError(f"{table.where(row, 't_s')}: {row.fields['t_s']} s does not increase on the line before "
+        raise InputError(f"{table.where(row, 't_s')}: {row.fields['t_s']} s does not increase on the line before "
                          f"({table.rows[int(back[0])].fields['t_s']} s)")
     return out
 
@@ -151,7 +152,7 @@ def run_simulation(design: STARCDesign, table: dict[str, np.ndarray], dt: float 
 
 def timeseries_rows(t, res) -> list[dict]:
     o = res.outputs
-    to_rpm = 60.0 / (2.0 * np.pi)
+    to_rpm = 1.0 / RPM
     cols = {"t_s": t, "GTF1_N_L_rpm": res.states[:, 0] * to_rpm, "GTF1_N_H_rpm": res.states[:, 1] * to_rpm,
             "GTF2_N_L_rpm": res.states[:, 2] * to_rpm, "GTF2_N_H_rpm": res.states[:, 3] * to_rpm,
             "tailfan_N_rpm": res.states[:, 4] * to_rpm, "Fn_total_N": o.Fn_total, "GTF1_Fn_N": o.gtf1.Fn,

@@ -13,8 +13,10 @@ import csv
 from dataclasses import dataclass
 from pathlib import Path
 
+from turboelectric.errors import InputError
 
-class TableError(ValueError):
+
+class TableError(InputError):
     """A user's table that cannot be read as asked; the message names the file and line."""
 
 

@@ -40,6 +40,7 @@ from turboelectric.control.closed_loop import constant_profile
 from turboelectric.control.closed_loop import simulate_cases, simulate_closed_loop
 from turboelectric.report.names import GTF_SIGNALS, TAILFAN_SIGNALS
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
+from turboelectric.errors import InputError
 from turboelectric.report.writer import jsonable, write_json  # noqa: F401  (the studies' JSON writers)
 from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
 
@@ -271,7 +272,7 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     designed with the same `egt_raise`, skips the design."""
     import csv  # noqa: PLC0415
 
-    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
     from turboelectric.report.writer import atomic_folder, check_output  # noqa: PLC0415
@@ -280,7 +281,7 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     say = progress or (lambda s: None)
     for c in cases:
         if c not in CASES:
-            raise ValueError(f"takeoff case {c!r} is not one of {', '.join(CASES)}")
+            raise InputError(f"takeoff case {c!r} is not one of {', '.join(CASES)}")
     system = default_system() if system is None else system
     if ctrl is None:
         ctrl = design_controller(system, egt_raise=egt_raise, progress=say)

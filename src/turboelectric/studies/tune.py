@@ -38,6 +38,7 @@ import numpy as np
 
 from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, run_closed_loop, simulate_cases, trim
 from turboelectric.control.tuning import FACTOR_RANGE, Tuning, tuned, write_controller_file
+from turboelectric.errors import ConvergenceError
 from turboelectric.studies.takeoff import CASES, EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize
 from turboelectric.studies.takeoff import takeoff_profile
 
@@ -166,7 +167,7 @@ def tune(system, ctrl, *, iterations: int = 8, rated=None, say=lambda s: None):
             grad += np.asarray(g)
             parts += np.asarray([float(aux[0]), float(aux[1])])
         if not np.isfinite(total) or not np.all(np.isfinite(grad)):
-            raise ArithmeticError(f"the tuning objective is not finite at factors {np.exp(z).tolist()}")
+            raise ConvergenceError(f"the tuning objective is not finite at factors {np.exp(z).tolist()}")
         history.append({"factors": np.exp(z).tolist(), "objective": total, "shortfall_s": float(parts[0]),
                         "penalty": float(parts[1])})
         say(f"tuning: evaluation {len(history)}, objective {total:.4f} (shortfall {parts[0]:.4f} s)")
@@ -192,7 +193,7 @@ def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_rais
     """Tune, fly both controllers, write summary.json, controller.toml with its tables
     controller.npz (the tuned controller, for `--controller`) and a page into `out`
     (atomically)."""
-    from turboelectric.api import default_system  # noqa: PLC0415
+    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.controller_tables import save_tables, system_fingerprint  # noqa: PLC0415
     from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415

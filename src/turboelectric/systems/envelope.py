@@ -19,7 +19,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-FT = 0.3048
+from turboelectric.units import FT
+
 
 # altitude [ft] → six Mach numbers
 _FLIGHT_CONDITIONS_FT = {

@@ -19,13 +19,15 @@ import jax
 import jax.numpy as jnp
 
 from turboelectric.components import area_at_mach, burner, convergent_nozzle, duct, mix, ram_inlet, split
+from turboelectric.errors import ConvergenceError
 from turboelectric.gas import thermo
 from turboelectric.gas.atmosphere import flight_totals
 from turboelectric.gas.station import FlowStation, T_STD
 from turboelectric.maps.library import load_map
 from turboelectric.maps.scaling import compressor_scalars, turbine_scalars
 from turboelectric.systems.gtf import GTFDesign, GTFInputs
-from turboelectric.systems.parameters import RPM, GTFDesignInputs
+from turboelectric.systems.parameters import GTFDesignInputs
+from turboelectric.units import RPM
 
 
 def _compress(flow: FlowStation, PR, eff):
@@ -126,7 +128,7 @@ def design_BPR(p: GTFDesignInputs) -> float:
         b0, b1, e0 = b1, b1 - e1 * (b1 - b0) / (e1 - e0), e1
         e1 = lpt_pr_error(b1)
     if not abs(e1) < 1e-10:
-        raise RuntimeError(f"design bypass ratio did not converge: LPT PR error {e1:.2e} at BPR {b1:.4f}")
+        raise ConvergenceError(f"design bypass ratio did not converge: LPT PR error {e1:.2e} at BPR {b1:.4f}")
     return float(b1)
 
 

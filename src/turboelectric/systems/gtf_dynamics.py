@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 
 from turboelectric.systems.gtf import GTFDesign, GTFInputs, evaluate
-from turboelectric.systems.parameters import LBM
+from turboelectric.units import LBM
 
 AGTF30_FAN_INERTIA = 131.7  # [kg·m²] at fan speed
 AGTF30_LP_INERTIA = 23.6  # [kg·m²] whole LP spool referred to LP speed

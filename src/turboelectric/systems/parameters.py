@@ -16,9 +16,10 @@ from dataclasses import dataclass, field
 import jax
 
 from turboelectric.components.health import TurbomachineHealth
+from turboelectric.errors import InputError
 # the English units the sources quote, from their exact definitions (re-exported: the
 # systems and studies that read this module's numbers convert with the same constants)
-from turboelectric.units import FT, HP, LBM, RANKINE, RPM  # noqa: F401
+from turboelectric.units import FT, HP, LBM, RANKINE
 
 
 # Generator shaft → motor shaft efficiency of one string at rating [P Table 2]: generator
@@ -117,6 +118,14 @@ END_OF_LIFE = GTFHealth(
 )
 
 HEALTH = {"new": NEW_ENGINE, "eol": END_OF_LIFE}
+
+
+def health_named(name: str) -> GTFHealth:
+    """Health by name ('new' or 'eol')."""
+    try:
+        return HEALTH[name]
+    except KeyError:
+        raise InputError(f"health {name!r} is not one of {sorted(HEALTH)}") from None
 
 # Limits on inputs, checked at the API edge.
 VBV_MAX = 0.40  # largest bleed fraction of LPC exit flow the valve passes [-], *assumed*

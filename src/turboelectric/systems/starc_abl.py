@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 
 from turboelectric.electrical.network import StringParams, StringState, string_residual, string_solution
+from turboelectric.errors import InputError, LimitError
 from turboelectric.systems.gtf import GTFDesign, GTFInputs, GTFOutputs, evaluate
 from turboelectric.systems.gtf_dynamics import SpoolInertias, scaled_inertias
 from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs, TailFanOutputs, evaluate_tailfan
@@ -136,11 +137,11 @@ def check_starc_request(nfc_pct, tailfan_power_W, tailfan_nc_pct, string_open) -
     from turboelectric.electrical.network import MOTOR_RATED_W  # noqa: PLC0415
 
     if tailfan_power_W is not None and tailfan_nc_pct is not None:
-        raise ValueError("give at most one of the tail-fan power and the tail-fan corrected speed")
+        raise InputError("give at most one of the tail-fan power and the tail-fan corrected speed")
     if tailfan_power_W is not None and not 0.0 <= float(tailfan_power_W) <= 2 * MOTOR_RATED_W:
-        raise ValueError(f"tail-fan power {float(tailfan_power_W):g} W is outside 0..{2 * MOTOR_RATED_W:g} W "
+        raise LimitError(f"tail-fan power {float(tailfan_power_W):g} W is outside 0..{2 * MOTOR_RATED_W:g} W "
                          "(two motors at their rating)")
     if tailfan_nc_pct is not None and not 30.0 <= float(tailfan_nc_pct) <= 110.0:
-        raise ValueError(f"tail-fan corrected speed {float(tailfan_nc_pct):g} % is outside 30..110 %")
+        raise LimitError(f"tail-fan corrected speed {float(tailfan_nc_pct):g} % is outside 30..110 %")
     if string_open is not None and int(string_open) not in (1, 2):
-        raise ValueError(f"string {string_open} does not exist: the strings are 1 and 2")
+        raise InputError(f"string {string_open} does not exist: the strings are 1 and 2")

@@ -24,7 +24,7 @@ from turboelectric.gas.atmosphere import flight_totals
 from turboelectric.gas.station import FlowStation, T_STD
 from turboelectric.maps.library import load_map
 from turboelectric.maps.scaling import compressor_scalars
-from turboelectric.systems.parameters import RPM
+from turboelectric.units import RPM
 from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs
 from turboelectric.systems.tailfan_parameters import (MOTOR_TORQUE_MAX_OVER_DESIGN, N_MAX_OVER_DESIGN,
                                                       TailFanDesignInputs)

@@ -10,7 +10,8 @@ Sources (as in parameters.py):
 
 from dataclasses import dataclass
 
-from turboelectric.systems.parameters import FT, HP, GTFDesignInputs
+from turboelectric.systems.parameters import GTFDesignInputs
+from turboelectric.units import FT, HP
 
 _GTF = GTFDesignInputs()
 

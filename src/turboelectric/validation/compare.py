@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from turboelectric.errors import InputError
 from turboelectric.gas.station import P_STD, T_STD
-from turboelectric.systems.parameters import GTFDesignInputs
+from turboelectric.systems.parameters import GTFDesignInputs, health_named
 from turboelectric.validation.pycycle_gtf import (BYPASS_STATIONS, CORE_STATIONS, OffDesignPoint, PycycleError,
                                                   PycycleOffDesign, design_pycycle)
+from turboelectric.units import FT, RPM
 
-RPM = 60.0 / (2.0 * np.pi)
 QUANTITIES = ("W", "Pt", "Tt")
 
 
@@ -28,14 +29,14 @@ def sample_points(n: int | None) -> np.ndarray:
     if n is None or n >= total:
         return np.arange(total)
     if n < 1:
-        raise ValueError(f"points {n} must be at least 1 (or all {total})")
+        raise InputError(f"points {n} must be at least 1 (or all {total})")
     return np.unique(np.round(np.linspace(0, total - 1, n)).astype(int))
 
 
 def our_envelope(health: str):
     """Our 726 steady envelope points (baseline rules) on the default design."""
-    from turboelectric.api import default_design, health_named  # noqa: PLC0415
     from turboelectric.solvers.envelope import solve_envelope  # noqa: PLC0415
+    from turboelectric.systems.defaults import default_design  # noqa: PLC0415
 
     design = default_design()
     return design, solve_envelope(design, health_named(health))
@@ -55,7 +56,7 @@ def _point_inputs(res, i, fuel_scale=1.0, design_ram_recovery=0.998) -> OffDesig
     return OffDesignPoint(
         alt_m=g(u.alt_m), mach=g(u.mach), dT_isa=g(u.dT_isa), Wf_kg_s=g(u.Wf) * fuel_scale, VBV=g(u.VBV), VAFN=g(u.VAFN),
         P_LP_ext_W=g(o.P_LP_ext), P_HP_ext_W=g(o.P_HP_ext), health=hs,
-        guess={"W": g(o.stations["2"].W), "BPR": g(o.BPR), "N_L_rpm": g(o.N_L) * RPM, "N_H_rpm": g(o.N_H) * RPM,
+        guess={"W": g(o.stations["2"].W), "BPR": g(o.BPR), "N_L_rpm": g(o.N_L) / RPM, "N_H_rpm": g(o.N_H) / RPM,
                "FAR": g(st4.FAR), "Tt_K": {k: g(v.Tt) for k, v in o.stations.items()},
                "Pt_Pa": {k: g(v.Pt) for k, v in o.stations.items()},
                "Rline": {"fan": g(o.Rline_fan), "lpc": g(o.Rline_LPC), "hpc": g(o.Rline_HPC)},
@@ -88,7 +89,7 @@ def cruise_index() -> int:
     from turboelectric.systems.envelope import envelope_points  # noqa: PLC0415
 
     pts = envelope_points()
-    d = np.abs(pts["alt_m"] - 35000.0 * 0.3048) / 1000.0 + np.abs(pts["mach"] - 0.78) * 10.0 - pts["nfc_pct"] / 1e4
+    d = np.abs(pts["alt_m"] - 35000.0 * FT) / 1000.0 + np.abs(pts["mach"] - 0.78) * 10.0 - pts["nfc_pct"] / 1e4
     return int(np.argmin(d))
 
 
@@ -126,7 +127,7 @@ def run_validation(points: int | None = 12, health: str = "new", thermo: str = "
     Jet-A(g) its own heat of reaction, and that fuel-chemistry difference (reported under
     `gas`) is a property difference like cp's, not a modeling one. "mass" hands the same kg/s."""
     if fuel not in ("heat", "mass"):
-        raise ValueError(f"fuel {fuel!r} is not one of 'heat', 'mass'")
+        raise InputError(f"fuel {fuel!r} is not one of 'heat', 'mass'")
     import time  # noqa: PLC0415
 
     say = progress or (lambda s: None)

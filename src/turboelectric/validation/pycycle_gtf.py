@@ -31,14 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from turboelectric.errors import ConvergenceError, InputError
 from turboelectric.systems.parameters import GTFDesignInputs
-
-LBM = 0.45359237  # kg
-LBF = 4.4482216152605  # N
-PSI = 6894.757293168  # Pa
-RANKINE = 5.0 / 9.0  # K per degR
-HP = 745.69987158227  # W
-FT = 0.3048  # m
+from turboelectric.units import FT, HP, LBF, LBM, PSI, RANKINE
 
 COMPRESSORS = ("fan", "lpc", "hpc")
 TURBINES = ("hpt", "lpt")
@@ -84,7 +79,7 @@ def _thermo(pyc, method):
         return pyc.species_data.janaf, "Jet-A(g)"
     if method == "TABULAR":
         return pyc.AIR_JETA_TAB_SPEC, "FAR"
-    raise ValueError(f"pyCycle thermo {method!r} is not one of 'CEA', 'TABULAR'")
+    raise InputError(f"pyCycle thermo {method!r} is not one of 'CEA', 'TABULAR'")
 
 
 def use_newton(om, cycle, *, atol, maxiter):
@@ -347,7 +342,7 @@ def design_pycycle(p: GTFDesignInputs, design_W_kg_s: float, design_BPR: float, 
         stations=_stations(prob), thermo=thermo, seconds=time.perf_counter() - t0)
 
 
-class PycycleError(RuntimeError):
+class PycycleError(ConvergenceError):
     """pyCycle did not converge at a point; the message names it."""
 
 

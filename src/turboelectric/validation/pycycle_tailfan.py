@@ -13,7 +13,8 @@ import time
 
 import numpy as np
 
-from turboelectric.validation.pycycle_gtf import FT, _check, _require_pycycle, _set_flight, _thermo, use_newton
+from turboelectric.units import FT, RPM
+from turboelectric.validation.pycycle_gtf import _check, _require_pycycle, _set_flight, _thermo, use_newton
 
 # (pyCycle element, our station)
 TAILFAN_STATIONS = (("inlet", "2"), ("fan", "13"), ("duct", "18"))
@@ -94,7 +95,7 @@ def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None) -> di
     say = progress or (lambda s: None)
     p = TailFanDesignInputs()
     d = design_tailfan(p)
-    rpm = 60.0 / (2.0 * np.pi)
+    rpm = 1.0 / RPM
     # design: our flow, FPR, efficiency, speed and fan-face recovery at the design point
     des = solve_tailfan(d, TailFanInputs(alt_m=jnp.asarray(p.alt_m), mach=jnp.asarray(p.mach)), N=float(d.N_des))
     t0 = time.perf_counter()
