@@ -114,7 +114,7 @@ if any(k >= wide_lanes for k in cases):
     wide = {str(k): fly(k, wide_lanes) for k in cases if k >= wide_lanes}
 out["batched"], out["batched_wide"] = batched, wide
 out["closed_loop_rt_factor_batched_case_batch"] = {c: b["rt_factor_aggregate"] for c, b in batched.items()}
-# each batch by the program the package offers for it
+# each batch by the fastest program run_cases offers for it (the wide one when asked)
 out["closed_loop_rt_factor_batched"] = {c: (wide.get(c) or b)["rt_factor_aggregate"] for c, b in batched.items()}
 print(json.dumps(out))
 """

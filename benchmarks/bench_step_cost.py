@@ -5,19 +5,20 @@ kernels: the plant's evaluation (the flow balance of two GTFs, the tail fan and 
 strings, with what the controllers measure), the chord solve that calls it, now and then
 the plant's Jacobian and its inverse, the controllers (schedules, two FADECs, the tail-fan
 controller), and after the scan the recorded signals at every step's solved state. This
-script compiles each part on its own as a scan of `--steps` steps, vmapped over 1, 3 and
-64 lanes (cases side by side), and times it; then it times the loop program itself on
+script compiles each part on its own as a scan of `--steps` steps, vmapped over 1, CASE_BATCH,
+WIDE_BATCH and 64 lanes (cases side by side), and times it; then it times the loop program itself on
 the takeoff, whose settled steps are held (no plant evaluated). Each part's inputs move
-from step to step (a relative 1e-9 that XLA cannot fold), as a loop's do.
+from step to step (a relative 1e-9 that XLA cannot fold), as a loop's do; that scaling and
+the sum of each part's outputs are timed with it.
 
 From the parts it writes a cost model of a stepped step (plant evaluations per step ×
 plant + Jacobians per step × Jacobian + controllers + records) next to the loop's measured
-cost, and the real-time factor each lane count could reach at the loop's sample time if a
-step cost one plant evaluation and nothing else: the floor that no change of the loop's
-structure gets under without a cheaper plant. It also counts the XLA:CPU thunks (kernel
+cost, and the real-time factor each lane count would reach at the loop's sample time if
+every step cost one plant evaluation and nothing else (held steps, which cost none,
+raise what the loop can reach above that by the inverse of the stepped fraction). It also counts the XLA:CPU thunks (kernel
 launches) of one plant evaluation, from a profiler trace of a short scan.
 
-Run with `.venv/bin/python benchmarks/bench_step_cost.py [--steps N] [--lanes 1,3,64] [--out FILE]`.
+Run with `.venv/bin/python benchmarks/bench_step_cost.py [--steps N] [--lanes 1,3,16,64] [--out FILE]`.
 --smoke: 32 steps of each part but the Jacobian and one chunk of the loop, 3 lanes (the
 studies' program), on the test session's compilation cache.
 """
@@ -137,8 +138,8 @@ def _thunks_per_call(f, steps: int = 16) -> float:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1024)
-    ap.add_argument("--lanes", default="1,3,64")
-    ap.add_argument("--out", type=Path, default=Path("out/bench/step_cost.json"))
+    ap.add_argument("--lanes", default=f"1,{cl.CASE_BATCH},{cl.WIDE_BATCH},64")
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/step_cost.json"))
     add_smoke(ap)
     args = ap.parse_args(argv)
     start_smoke(args.smoke)
@@ -169,7 +170,7 @@ def main(argv=None) -> None:
 
     us = {name: {} for name in parts}
     for name, f in parts.items():
-        # a Jacobian costs about six evaluations: fewer steps of it keep the run short
+        # a Jacobian carries 18 tangents through the plant: fewer steps of it keep the run short
         n = max(steps // 8, 8) if name == "jacobian" else steps
         for lane in lanes:
             prog, arg = _scan_program(f, n, lane)

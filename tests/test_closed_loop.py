@@ -334,13 +334,13 @@ def test_run_cases_refuses_a_lane_count_that_is_not_a_count():
 @pytest.mark.slow
 def test_progress_of_a_batch_counts_every_lane_step_to_the_end(system, ctrl):
     # run_cases tells progress(done, total) after each call: done grows to total, also when
-    # the last group is padded (5 cases in groups of 3)
+    # the last group is padded (5 cases in groups of 3) and longer than the first (two chunks)
     from turboelectric.control.closed_loop import CASE_BATCH, CHUNK_STEPS, constant_profile, run_cases, trim  # noqa: PLC0415
 
-    prof = constant_profile(40, pla_deg=51.0)
-    state0, base, _ = trim(system, ctrl, prof)
+    short, long = constant_profile(40, pla_deg=51.0), constant_profile(CHUNK_STEPS + 10, pla_deg=51.0)
+    state0, base, _ = trim(system, ctrl, short)
     told = []
-    run_cases(system, ctrl, [state0] * 5, [base] * 5, [prof] * 5, progress=lambda k, n: told.append((k, n)))
-    done = [k for k, _ in told]
-    assert len(told) == 2 and done == sorted(done)
-    assert told[-1][0] == told[-1][1] == 2 * CASE_BATCH * CHUNK_STEPS
+    run_cases(system, ctrl, [state0] * 5, [base] * 5, [short] * 4 + [long], progress=lambda k, n: told.append((k, n)))
+    done, totals = [k for k, _ in told], {n for _, n in told}
+    assert len(told) == 3 and done == sorted(done) and len(totals) == 1
+    assert done[-1] == totals.pop() == CASE_BATCH * (CHUNK_STEPS + 2 * CHUNK_STEPS)

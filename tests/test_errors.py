@@ -61,6 +61,10 @@ def test_each_error_keeps_the_builtin_it_replaced():
     # existing `except ValueError` / `pytest.raises(RuntimeError)` go on catching them
     assert issubclass(LimitError, InputError) and issubclass(InputError, ValueError)
     assert issubclass(ConvergenceError, RuntimeError) and not issubclass(ConvergenceError, ValueError)
+    # the non-finite checks raised FloatingPointError (an ArithmeticError) before the base
+    from turboelectric.errors import NonFiniteError  # noqa: PLC0415
+
+    assert issubclass(NonFiniteError, ConvergenceError) and issubclass(NonFiniteError, FloatingPointError)
     for name, cls in CLASSES.items():
         if issubclass(cls, TurboelectricError) and cls is not TurboelectricError:
             assert issubclass(cls, InputError) or issubclass(cls, ConvergenceError), name
@@ -202,7 +206,18 @@ def test_a_bug_is_not_turned_into_an_error_line(monkeypatch, tmp_path, module, n
     assert r.exception is raised and "error:" not in r.output, r.output
 
 
-def test_the_cli_turns_only_the_package_errors_into_its_error_line():
-    from turboelectric.cli import USER_ERRORS
+def test_a_binary_file_given_for_text_is_a_users_mistake(tmp_path):
+    # the .npz a controller design writes beside its .toml, given in its place: one error
+    # line, no traceback (a UnicodeDecodeError is a ValueError, which the CLI lets through)
+    from turboelectric.control.tuning import read_controller_file  # noqa: PLC0415
+    from turboelectric.maps.npss import MapFormatError, read_npss_map  # noqa: PLC0415
 
-    assert USER_ERRORS == (TurboelectricError,)
+    binary = tmp_path / "controller.npz"
+    binary.write_bytes(b"PK\x03\x04\xff\xfe\x00\x81" * 64)
+    with pytest.raises(InputError, match="not a UTF-8 TOML file"):
+        read_controller_file(binary)
+    with pytest.raises(MapFormatError, match="not a text map file"):
+        read_npss_map(binary)
+    r = runner.invoke(app, ["takeoff", "--controller", str(binary), "--out", str(tmp_path / "out")])
+    assert r.exit_code != 0 and r.output.count("error:") == 1 and "Traceback" not in r.output, r.output
+    assert "not a UTF-8 TOML file" in r.output and not (tmp_path / "out").exists()

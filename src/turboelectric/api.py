@@ -7,7 +7,6 @@ import dataclasses
 from functools import lru_cache
 
 import jax.numpy as jnp
-import numpy as np
 
 from turboelectric.errors import InputError
 from turboelectric.report.records import gtf_point_record

@@ -31,3 +31,9 @@ class LimitError(InputError):
 class ConvergenceError(TurboelectricError, RuntimeError):
     """A solver did not converge, or its result went non-finite; the message names where
     (the point, case or time) and by how much when that is known."""
+
+
+# FloatingPointError (an ArithmeticError) as a second base: the checks it replaced raised that.
+class NonFiniteError(ConvergenceError, FloatingPointError):
+    """A model's result went non-finite (NaN or inf) where it must not; the message names
+    the quantity and where."""

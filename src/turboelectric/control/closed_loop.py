@@ -401,9 +401,9 @@ def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopSta
 CASE_BATCH = 3
 CHUNK_STEPS = 2048
 # Hundreds of cases (a fleet, a Monte Carlo) are cheaper per case-step in a wider program
-# of their own: XLA spreads its larger kernels over the machine's cores and pays each
-# kernel's launch once for more lanes (benchmarks/bench_step_cost.py measures both). It is
-# one more program to compile, so the studies' few cases keep CASE_BATCH.
+# of their own, which a caller asks for (run_cases(lanes=WIDE_BATCH)): each kernel's launch
+# is paid once for more lanes (benchmarks/bench_step_cost.py, cost per lane-step against the
+# width). It is one more program to compile, so the studies' few cases keep CASE_BATCH.
 WIDE_BATCH = 16
 
 
@@ -489,17 +489,18 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
     if isinstance(lanes, bool) or not isinstance(lanes, (int, np.integer)) or lanes < 1:
         raise InputError(f"lanes {lanes!r} is not a whole number of cases side by side (1 or more)")
     width = int(lanes)
+    groups = [list(range(g, min(g + width, len(profiles)))) for g in range(0, len(profiles), width)]
+    # each group flies its longest profile in whole chunks, every lane of it
+    pads = [-(-max(int(profiles[i].pla_deg.shape[0]) for i in group) // CHUNK_STEPS) * CHUNK_STEPS
+            for group in groups]
+    total, before = width * sum(pads), 0
     results = []
-    for g in range(0, len(profiles), width):
-        group = list(range(g, min(g + width, len(profiles))))
-        lanes = group + [group[-1]] * (width - len(group))
+    for group, n_pad in zip(groups, pads, strict=True):
+        picked = group + [group[-1]] * (width - len(group))
         lengths = [int(profiles[i].pla_deg.shape[0]) for i in group]
-        n_max = max(lengths)
-        n_pad = -(-n_max // CHUNK_STEPS) * CHUNK_STEPS
-
-        rows = stack([_lane_rows(profiles[i], n_pad) for i in lanes])
-        state = stack([states0[i] for i in lanes])
-        base = stack([bases[i] for i in lanes])
+        rows = stack([_lane_rows(profiles[i], n_pad) for i in picked])
+        state = stack([states0[i] for i in picked])
+        base = stack([bases[i] for i in picked])
         chunks = []
         for k in range(0, n_pad, CHUNK_STEPS):
             part = jax.tree_util.tree_map(lambda v, k=k: v[:, k:k + CHUNK_STEPS], rows)
@@ -507,7 +508,8 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
             chunks.append(jax.tree_util.tree_map(np.asarray, rec))
             if progress is not None:
                 # lane-steps flown so far, of all the groups' (padded lanes included)
-                progress(g * n_pad + (k + CHUNK_STEPS) * width, -(-len(profiles) // width) * width * n_pad)
+                progress(before + (k + CHUNK_STEPS) * width, total)
+        before += width * n_pad
         rec = jax.tree_util.tree_map(lambda *v: np.concatenate(v, axis=1), *chunks)
         for j, i in enumerate(group):
             n = lengths[j]

@@ -101,6 +101,8 @@ def read_controller_file(path) -> ControllerFile:
         data = tomllib.loads(path.read_text())
     except OSError as e:
         raise InputError(f"--controller {path}: cannot be read ({e.strerror})") from None
+    except UnicodeDecodeError as e:  # a binary file (the .npz beside the .toml, say)
+        raise InputError(f"--controller {path}: not a UTF-8 TOML file ({e.reason})") from None
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"--controller {path}: not a TOML file ({e})") from None
     if data.get("kind") != FILE_KIND:

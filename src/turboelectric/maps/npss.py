@@ -534,7 +534,11 @@ def read_npss_map(path_or_text, *, source=None, name=None) -> CompressorMap | Tu
         name = name or "map"
     else:
         path = Path(os.fspath(path_or_text))
-        text = path.read_text()
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError as e:
+            line = e.object[:e.start].count(b"\n") + 1
+            raise MapFormatError(str(path), line, f"not a text map file ({e.reason})") from None
         source = source or str(path)
         name = name or path.stem
     toks, header = _tokenize(text, source)

@@ -45,7 +45,7 @@ from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, si
 from turboelectric.electrical.detailed import (DT_S, DetailedInputs, DetailedSystem, settle, simulate,
                                                starc_abl_detailed)
 from turboelectric.electrical.network import MOTOR_RATED_W
-from turboelectric.errors import ConvergenceError, InputError
+from turboelectric.errors import InputError, NonFiniteError
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
 from turboelectric.systems.parameters import GTFDesignInputs
 from turboelectric.units import RPM
@@ -196,7 +196,7 @@ def compare(system, ctrl, result, dsys: DetailedSystem | None = None, *, profile
               "motor_power": np.asarray(rec["P_motor_elec"])[:, 0], SPEED: np.asarray(rec["omega"])}
     for q, v in detail.items():
         if not np.all(np.isfinite(v)):
-            raise ConvergenceError(f"electrical comparison: the detailed model's {q} is not finite "
+            raise NonFiniteError(f"electrical comparison: the detailed model's {q} is not finite "
                                    f"(first at t = {t[~np.isfinite(v)][0]:.3f} s)")
     diff = {q: 100.0 * (detail[q] / flow[q] - 1.0) for q in (*QUANTITIES, SPEED)}
     summary = {q: _stats(t, diff[q]) for q in (*QUANTITIES, SPEED)}

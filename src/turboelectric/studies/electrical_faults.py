@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.electrical.detailed import DetailedInputs, settle, simulate
-from turboelectric.errors import ConvergenceError, InputError
+from turboelectric.errors import InputError, NonFiniteError
 from turboelectric.units import RPM
 
 KINDS = ("generator-trip", "string-open", "dc-short-limited")
@@ -119,7 +119,7 @@ def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration
     t = t[1:]
     bad = [k for k, v in rec.items() if not np.all(np.isfinite(v))]
     if bad:
-        raise ConvergenceError(f"fault {kind} at {at_s:g} s: the detailed model's {', '.join(bad)} went non-finite")
+        raise NonFiniteError(f"fault {kind} at {at_s:g} s: the detailed model's {', '.join(bad)} went non-finite")
     before = t < at_s
     after = t >= at_s
     tail = t >= t[-1] - 0.25

@@ -38,7 +38,7 @@ import numpy as np
 
 from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, run_closed_loop, simulate_cases, trim
 from turboelectric.control.tuning import FACTOR_RANGE, Tuning, tuned, write_controller_file
-from turboelectric.errors import ConvergenceError
+from turboelectric.errors import NonFiniteError
 from turboelectric.studies.takeoff import CASES, EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize
 from turboelectric.studies.takeoff import takeoff_profile
 
@@ -167,7 +167,7 @@ def tune(system, ctrl, *, iterations: int = 8, rated=None, say=lambda s: None):
             grad += np.asarray(g)
             parts += np.asarray([float(aux[0]), float(aux[1])])
         if not np.isfinite(total) or not np.all(np.isfinite(grad)):
-            raise ConvergenceError(f"the tuning objective is not finite at factors {np.exp(z).tolist()}")
+            raise NonFiniteError(f"the tuning objective is not finite at factors {np.exp(z).tolist()}")
         history.append({"factors": np.exp(z).tolist(), "objective": total, "shortfall_s": float(parts[0]),
                         "penalty": float(parts[1])})
         say(f"tuning: evaluation {len(history)}, objective {total:.4f} (shortfall {parts[0]:.4f} s)")

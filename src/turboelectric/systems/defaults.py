@@ -14,7 +14,7 @@ from turboelectric.systems.parameters import GTFDesignInputs
 
 @lru_cache(maxsize=4)
 def default_design(p: GTFDesignInputs = GTFDesignInputs()) -> GTFDesign:
-    """The designed STARC-ABL GTF (cached: designing costs a second)."""
+    """The designed STARC-ABL GTF (cached: a design is a Newton solve of its own)."""
     return design_gtf(p)
 
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from turboelectric.errors import ConvergenceError, InputError
 from turboelectric.systems.parameters import GTFDesignInputs
-from turboelectric.units import FT, HP, LBF, LBM, PSI, RANKINE
+from turboelectric.units import FT, RANKINE
 
 COMPRESSORS = ("fan", "lpc", "hpc")
 TURBINES = ("hpt", "lpt")
