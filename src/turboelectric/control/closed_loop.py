@@ -490,14 +490,13 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
         raise InputError(f"lanes {lanes!r} is not a whole number of cases side by side (1 or more)")
     width = int(lanes)
     groups = [list(range(g, min(g + width, len(profiles)))) for g in range(0, len(profiles), width)]
+    length = [int(p.pla_deg.shape[0]) for p in profiles]
     # each group flies its longest profile in whole chunks, every lane of it
-    pads = [-(-max(int(profiles[i].pla_deg.shape[0]) for i in group) // CHUNK_STEPS) * CHUNK_STEPS
-            for group in groups]
+    pads = [-(-max(length[i] for i in group) // CHUNK_STEPS) * CHUNK_STEPS for group in groups]
     total, before = width * sum(pads), 0
     results = []
     for group, n_pad in zip(groups, pads, strict=True):
         picked = group + [group[-1]] * (width - len(group))
-        lengths = [int(profiles[i].pla_deg.shape[0]) for i in group]
         rows = stack([_lane_rows(profiles[i], n_pad) for i in picked])
         state = stack([states0[i] for i in picked])
         base = stack([bases[i] for i in picked])
@@ -512,7 +511,7 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
         before += width * n_pad
         rec = jax.tree_util.tree_map(lambda *v: np.concatenate(v, axis=1), *chunks)
         for j, i in enumerate(group):
-            n = lengths[j]
+            n = length[i]
             r = jax.tree_util.tree_map(lambda v, j=j, n=n: v[j, :n], rec)
             h = np.asarray(rows["dt_s"][j, :n])
             t = np.concatenate([[0.0], np.cumsum(h)])

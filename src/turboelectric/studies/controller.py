@@ -100,15 +100,20 @@ def _where(row) -> dict:
     return {"alt_ft": row["alt_ft"], "mach": row["mach"], "Nfc_pct": row["Nfc_pct"]}
 
 
+def _shown(value, unit: str) -> float:
+    """A limit in the unit the page and the JSON give it (speeds in rpm, the rest in SI)."""
+    return value * (1.0 / RPM if unit == "rpm" else 1.0)
+
+
 def _limit_rows(ctrl) -> list[dict]:
     rows = []
     lim = jax.tree_util.tree_map(lambda v: float(np.asarray(v)[0]), ctrl.gtf_limits)
     for name, (unit, rule) in _limit_rules().items():
-        v = getattr(lim, name) * (1.0 / RPM if unit == "rpm" else 1.0)
+        v = _shown(getattr(lim, name), unit)
         rows.append({"what": f"GTF {name}", "value": f"{v:.6g} {SHOWN_UNIT[unit]}", "assumed": rule})
     tl = ctrl.tailfan_limits
     for name, (unit, rule) in TAILFAN_LIMIT_RULES.items():
-        v = float(np.asarray(getattr(tl, name))) * (1.0 / RPM if unit == "rpm" else 1.0)
+        v = _shown(float(np.asarray(getattr(tl, name))), unit)
         rows.append({"what": f"tail fan {name}", "value": f"{v:.6g} {SHOWN_UNIT[unit]}", "assumed": rule})
     return rows
 
@@ -117,11 +122,9 @@ def _limits_json(ctrl) -> dict:
     lim = ctrl.gtf_limits
     out = {}
     for name, (unit, _) in _limit_rules().items():
-        factor = 1.0 / RPM if unit == "rpm" else 1.0
-        out[f"GTF_{name}_{unit}"] = float(np.asarray(getattr(lim, name))[0]) * factor
+        out[f"GTF_{name}_{unit}"] = _shown(float(np.asarray(getattr(lim, name))[0]), unit)
     for name, (unit, _) in TAILFAN_LIMIT_RULES.items():
-        factor = 1.0 / RPM if unit == "rpm" else 1.0
-        out[f"tailfan_{name}_{unit}"] = float(np.asarray(getattr(ctrl.tailfan_limits, name))) * factor
+        out[f"tailfan_{name}_{unit}"] = _shown(float(np.asarray(getattr(ctrl.tailfan_limits, name))), unit)
     return out
 
 
