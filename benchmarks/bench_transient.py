@@ -25,7 +25,7 @@ import turboelectric  # noqa: F401  (x64)
 from _common import add_smoke, finish, start_smoke
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.pwlm import build_pwlm
-from turboelectric.solvers.starc_steady import solve_starc_steady
+from turboelectric.solvers.starc_steady import plant_unknowns, solve_starc_steady
 from turboelectric.solvers.steady import solve_steady
 from turboelectric.solvers.transient import check_transient, simulate
 from turboelectric.systems.gtf_design import design_gtf
@@ -64,7 +64,7 @@ def main(argv=None) -> None:
     system = build_starc_design(gtf, design_tailfan())
     inp = baseline_starc_inputs(10668.0, 0.78, 90.0, P_LP_ext_guess=2.0e6 / 2 / 0.88)
     ss = solve_starc_steady(system, inp, gtf_nfc_pct=[90.0, 90.0], tf_power_W=2.0e6)
-    u, s0, x0 = ss.inputs, ss.states, ss.newton.x[:18]
+    u, s0, x0 = ss.inputs, ss.states, plant_unknowns(ss.newton.x)
     stepped = dataclasses.replace(u, gtf1=dataclasses.replace(u.gtf1, Wf=u.gtf1.Wf * 1.03),
                                   gtf2=dataclasses.replace(u.gtf2, Wf=u.gtf2.Wf * 1.03))
     result = {"dt_s": DT, "simulated_s": seconds, "steps": n}

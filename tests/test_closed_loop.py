@@ -8,11 +8,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, simulate_closed_loop
+from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, RECORDED_COLUMN, simulate_closed_loop
 from turboelectric.control.design import with_limits
 from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, run_takeoff, summarize, takeoff_profile
 
-COL = {k: i for i, k in enumerate(RECORDED)}
+COL = RECORDED_COLUMN
 CRUISE_ALT_M, CRUISE_MACH = 10668.0, 0.78
 WHERE = [(0.0, 0.0), (CRUISE_ALT_M, CRUISE_MACH)]
 

@@ -23,7 +23,7 @@ SRC = Path(turboelectric.__file__).parent
 runner = CliRunner()
 
 # Exception classes allowed off the base: what they are instead, checked below.
-NOT_ERRORS = {"turboelectric.cli.Interrupted"}  # a BaseException, like KeyboardInterrupt, for SIGINT/SIGTERM
+NOT_ERRORS = {"turboelectric.cli.shell.Interrupted"}  # a BaseException, like KeyboardInterrupt, for SIGINT/SIGTERM
 
 
 def _package_exception_classes() -> dict:
@@ -77,7 +77,7 @@ PLAIN_RAISES = {
     "report/writer.py": 1,  # a bare ValueError caught on the next line: "not our manifest"
     "report/html.py": 1,  # a report page linking to ids it lacks: the package's own bug
     "studies/paper.py": 1,  # the front page linking to what the study pages lack: the same
-    "gas/thermo.py": 1,  # the shipped nasa9.json not on the 200/1000/6000 K ranges
+    "gas/thermo_tables.py": 1,  # the shipped nasa9.json not on the 200/1000/6000 K ranges
 }
 BUILTINS = {"ValueError", "RuntimeError", "ArithmeticError", "FloatingPointError"}
 

@@ -18,3 +18,22 @@ def test_the_layers_contract_is_kept():
     # a missing import-linter (the `test` extra) fails here too, with its ImportError in the report
     assert run.returncode == 0, f"the layers contract is broken (broken chains below):\n{report}"
     assert "turboelectric layers KEPT" in report, report
+
+
+SRC = ROOT / "src" / "turboelectric"
+# a module is one job a reader takes in at once (issue 19: "none over ~400 lines")
+MODULE_LINES_MAX = 400
+
+
+def test_no_module_is_longer_than_one_job():
+    long = {str(p.relative_to(SRC)): n for p in SRC.rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > MODULE_LINES_MAX}
+    assert not long, f"modules over {MODULE_LINES_MAX} lines, to split by job: {long}"
+
+
+def test_every_module_says_its_job():
+    import ast
+
+    silent = [str(p.relative_to(SRC)) for p in SRC.rglob("*.py")
+              if ast.get_docstring(ast.parse(p.read_text())) is None]
+    assert not silent, f"modules without a docstring: {silent}"

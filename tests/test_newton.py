@@ -1,10 +1,14 @@
-"""Newton solver against problems with known roots."""
+"""Newton and chord solvers against problems with known roots, and the status codes, norm and
+step limit they share."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.solvers.newton import NewtonStatus, newton_solve
+from turboelectric.electrical.powerflow import PowerFlowStatus
+from turboelectric.solvers.chord import chord_solve, chord_solve_implicit
+from turboelectric.solvers.newton import NewtonStatus, limit_step, newton_solve
+from turboelectric.status import SolverStatus, residual_norm, solve_status
 
 
 def circle_line(x, c):
@@ -41,3 +45,47 @@ def test_step_limit_keeps_iterates_in_domain():
     res = newton_solve(lambda x: jnp.log(x), jnp.array([10.0]), max_step=0.5, tol=1e-12)
     assert int(res.status) == NewtonStatus.CONVERGED
     np.testing.assert_allclose(np.asarray(res.x), [1.0], atol=1e-12)
+
+
+def test_one_status_enumeration_for_every_solver():
+    # the names callers use are the one enumeration, with the codes they always had
+    assert NewtonStatus is SolverStatus and PowerFlowStatus is SolverStatus
+    assert [(s.name, int(s)) for s in SolverStatus] == [
+        ("CONVERGED", 0), ("MAX_ITERATIONS", 1), ("NONFINITE", 2), ("STALLED", 3)]
+    assert all(s.message() for s in SolverStatus)
+
+
+def test_chord_reports_the_same_status_codes_as_newton():
+    def chord(fn, x0, **kw):
+        return chord_solve(lambda x: (fn(x), None), jnp.asarray(x0), None, need_jacobian=True, **kw)
+
+    # log(x) from 10 with a long step limit: chord has no backtracking, so its first step
+    # lands at x < 0, where Newton's line search would have halved it
+    for fn, x0, kw, status in ((lambda x: circle_line(x, 1.5), [1.0, 2.0], {}, SolverStatus.CONVERGED),
+                               (lambda x: x**2 + 1.0, [0.3], {}, SolverStatus.MAX_ITERATIONS),
+                               (jnp.log, [10.0], {"max_step": 20.0}, SolverStatus.NONFINITE)):
+        c = chord(fn, x0, **kw)
+        assert int(c.status) == status and bool(c.converged) == (status == SolverStatus.CONVERGED)
+    assert int(newton_solve(lambda x: x**2 + 1.0, jnp.array([0.3])).status) == SolverStatus.MAX_ITERATIONS
+    # the implicit variant carries the code through custom_root's float diagnostics
+    implicit = chord_solve_implicit(lambda x: (circle_line(x, 1.5), None), jnp.array([1.0, 2.0]), None,
+                                    need_jacobian=True)
+    assert int(implicit.status) == SolverStatus.CONVERGED and bool(implicit.converged)
+
+
+def test_residual_norm_judges_a_non_finite_residual_failed():
+    r = jnp.array([3.0, -4.0])
+    assert float(residual_norm(r)) == 4.0 and float(residual_norm(r, ord=2)) == 5.0
+    for bad in (jnp.nan, jnp.inf):
+        assert float(residual_norm(r.at[0].set(bad))) == np.inf
+        assert int(solve_status(r.at[0].set(bad), 1e-10)) == SolverStatus.NONFINITE
+    assert int(solve_status(r, 1e-10)) == SolverStatus.MAX_ITERATIONS
+    assert int(solve_status(r, 1e-10, stopped=jnp.asarray(SolverStatus.STALLED))) == SolverStatus.STALLED
+    assert int(solve_status(1e-12 * r, 1e-10, stopped=jnp.asarray(SolverStatus.STALLED))) == SolverStatus.CONVERGED
+
+
+def test_step_limit_shortens_long_steps_keeps_short_ones_and_has_a_tangent_at_zero():
+    np.testing.assert_array_equal(limit_step(jnp.array([1.0, -0.5]), 0.25), [0.25, -0.125])
+    np.testing.assert_array_equal(limit_step(jnp.array([0.1, jnp.nan]), 0.25), [0.1, 0.0])
+    tangent = jax.jacfwd(lambda d: limit_step(d, 0.25))(jnp.zeros(2))
+    assert np.all(np.isfinite(np.asarray(tangent)))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from turboelectric.electrical.network import MOTOR_RATED_W
-from turboelectric.solvers.starc_steady import solve_starc_steady
+from turboelectric.solvers.starc_steady import plant_unknowns, solve_starc_steady
 from turboelectric.solvers.transient import check_transient, simulate
 from turboelectric.systems.gtf_design import design_gtf
 from turboelectric.systems.envelope import POWER_SETTINGS_NFC_PCT
@@ -117,7 +117,7 @@ def _series(u, n):
 def test_system_steady_state_stays_put_and_fuel_step_settles(design, cruise):
     u = cruise.inputs
     s0 = cruise.states
-    x0 = cruise.newton.x[:18]
+    x0 = plant_unknowns(cruise.newton.x)
     res = _sim(design, s0, x0, _series(u, N))
     check_transient(res)
     assert np.max(np.abs(np.asarray(res.states) / np.asarray(s0) - 1.0)) < 1e-6

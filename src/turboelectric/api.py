@@ -12,25 +12,35 @@ from turboelectric.errors import InputError
 from turboelectric.report.records import gtf_point_record
 from turboelectric.solvers.steady import solve_steady
 from turboelectric.studies.design_point import design_point  # noqa: F401  (re-exported)
-from turboelectric.systems.defaults import default_design, default_system  # noqa: F401  (re-exported)
+from turboelectric.systems.defaults import build_system, default_design, default_system  # noqa: F401  (re-exported)
+from turboelectric.systems.gtf import GTFDesign
+from turboelectric.systems.system_file import dump_system, read_system_file  # noqa: F401  (re-exported)
 from turboelectric.systems.operating import baseline_inputs
 from turboelectric.systems.parameters import TABLE2_CHAIN_EFFICIENCY, GTFDesignInputs, health_named  # noqa: F401  (re-exported)
 from turboelectric.units import RPM
 
 
+def _gtf_of(system) -> GTFDesign:
+    return default_design() if system is None else system.gtf
+
+
 def steady_point(alt_m, mach, *, nfc_pct=None, Wf=None, health="new", P_LP_ext=None, dT_isa=0.0,
-                 VBV=None, VAFN=None, p: GTFDesignInputs = GTFDesignInputs()) -> dict:
-    """Solve one operating point on the baseline operating rules, overriding any of fuel flow,
-    LP extraction, VBV and VAFN; returns its record (with stations)."""
+                 VBV=None, VAFN=None, system=None) -> dict:
+    """Solve one operating point of a GTF of `system` (default the embedded STARC-ABL; a
+    STARCDesign, e.g. `build_system(read_system_file(path))`) on the baseline operating
+    rules, overriding any of fuel flow, LP extraction, VBV and VAFN; returns its record
+    (with stations)."""
     if (nfc_pct is None) == (Wf is None):
         raise InputError("give exactly one of nfc_pct (corrected fan speed target) or Wf (fuel flow)")
-    inputs = baseline_inputs(alt_m, mach, 100.0 if nfc_pct is None else nfc_pct, dT_isa, health_named(health), p)
+    design = _gtf_of(system)
+    inputs = baseline_inputs(alt_m, mach, 100.0 if nfc_pct is None else nfc_pct, dT_isa, health_named(health),
+                             design.inputs)
     overrides = {k: jnp.asarray(v, float) for k, v in
                  {"Wf": Wf, "P_LP_ext": P_LP_ext, "VBV": VBV, "VAFN": VAFN}.items() if v is not None}
     if P_LP_ext is not None:
         overrides["LP_ext_max_fraction"] = jnp.asarray(1.0)
     inputs = dataclasses.replace(inputs, **overrides)
-    res = solve_steady(default_design(p), inputs, nfc_target=nfc_pct)
+    res = solve_steady(design, inputs, nfc_target=nfc_pct)
     rec = {"alt_m": float(alt_m), "mach": float(mach), "dT_isa_K": float(dT_isa), "health": health,
            "VBV": float(res.inputs.VBV), "VAFN": float(res.inputs.VAFN)}
     rec.update(gtf_point_record(res.outputs))
@@ -39,17 +49,22 @@ def steady_point(alt_m, mach, *, nfc_pct=None, Wf=None, health="new", P_LP_ext=N
     return rec
 
 
-@lru_cache(maxsize=4)
-def _egt_limit_K(p: GTFDesignInputs = GTFDesignInputs()) -> float:
+def _egt_limit_K(system=None) -> float:
     """The FADEC's EGT limit by its rule (control.limits.egt_limit): the new engine's EGT at
     sea-level static, maximum power. One point of the speed-target solve steady compiles anyway."""
     from turboelectric.control.limits import egt_limit  # noqa: PLC0415
 
-    return float(egt_limit(steady_point(0.0, 0.0, nfc_pct=100.0, p=p)["EGT_K"]))
+    if system is None:
+        return _embedded_egt_limit_K()
+    return float(egt_limit(steady_point(0.0, 0.0, nfc_pct=100.0, system=system)["EGT_K"]))
 
 
-def operability_warnings(alt_m, mach, nfc_pct=None, *, gtfs=(), tailfan=None,
-                         p: GTFDesignInputs = GTFDesignInputs()) -> list[str]:
+@lru_cache(maxsize=1)
+def _embedded_egt_limit_K() -> float:
+    return _egt_limit_K(default_system())
+
+
+def operability_warnings(alt_m, mach, nfc_pct=None, *, gtfs=(), tailfan=None, system=None) -> list[str]:
     """What is wrong with a solved steady point for an engine to run there, one line each:
     a stall margin below zero or below the controller's floor (control.limits.SM_FLOOR_PCT),
     T4 above the schedules' ceiling (control.schedules.T4_MAX_K), EGT above the FADEC's
@@ -80,7 +95,7 @@ def operability_warnings(alt_m, mach, nfc_pct=None, *, gtfs=(), tailfan=None,
         margins(name, rec, (("SM_fan_pct", "fan"), ("SM_LPC_pct", "LPC"), ("SM_HPC_pct", "HPC")))
         if rec["T4_K"] > T4_MAX_K:
             notes.append(f"{name} T4 {rec['T4_K']:,.0f} K is above the schedules' ceiling {T4_MAX_K:,.0f} K")
-        egt_max = _egt_limit_K(p) if egt_max is None else egt_max
+        egt_max = _egt_limit_K(system) if egt_max is None else egt_max
         if rec["EGT_K"] > egt_max:
             notes.append(f"{name} EGT {rec['EGT_K']:,.0f} K is above the FADEC's limit {egt_max:,.0f} K")
     if tailfan is not None:
@@ -99,7 +114,7 @@ def _string_record(st) -> dict:
 
 
 def starc_steady_point(alt_m, mach, nfc_pct, *, tailfan_power_W=None, tailfan_nc_pct=None, health1="new",
-                       health2="new", string_open=None, dT_isa=0.0) -> dict:
+                       health2="new", string_open=None, dT_isa=0.0, system=None) -> dict:
     """Solve the whole STARC-ABL system at one point: both GTFs at corrected fan speed
     nfc_pct [%], the tail fan at a motor power [W] or corrected speed [%] (default: the
     baseline rule, the GTF's baseline extraction carried through the rated chain), one
@@ -114,14 +129,20 @@ def starc_steady_point(alt_m, mach, nfc_pct, *, tailfan_power_W=None, tailfan_nc
     if string_open is not None:
         connected[int(string_open) - 1] = 0.0
     if tailfan_power_W is None and tailfan_nc_pct is None:
-        baseline = steady_point(alt_m, mach, nfc_pct=nfc_pct, health=health1, dT_isa=dT_isa)
-        tailfan_power_W = 2.0 * baseline["LP_extraction_W"] * RATED_CHAIN_EFFICIENCY
+        baseline = steady_point(alt_m, mach, nfc_pct=nfc_pct, health=health1, dT_isa=dT_isa, system=system)
+        if system is None or system.string == default_system().string:
+            tailfan_power_W = 2.0 * baseline["LP_extraction_W"] * RATED_CHAIN_EFFICIENCY
+        else:  # a system file's strings: their own chain, as the schedules carry it
+            from turboelectric.control.schedule_points import motor_power_for_extraction  # noqa: PLC0415
+
+            tailfan_power_W = 2.0 * float(motor_power_for_extraction(system.string, baseline["LP_extraction_W"]))
     if tailfan_power_W is not None:
         tailfan_power_W = min(float(tailfan_power_W), MOTOR_RATED_W * sum(connected))
     guess = (tailfan_power_W or 2.0e6) / 2.0 / RATED_CHAIN_EFFICIENCY
+    system = default_system() if system is None else system
     inputs = baseline_starc_inputs(alt_m, mach, nfc_pct, dT_isa, health_named(health1), health_named(health2),
-                                   connected=connected, P_LP_ext_guess=guess)
-    res = solve_starc_steady(default_system(), inputs, gtf_nfc_pct=[nfc_pct, nfc_pct], tf_power_W=tailfan_power_W,
+                                   connected=connected, P_LP_ext_guess=guess, p=system.gtf.inputs)
+    res = solve_starc_steady(system, inputs, gtf_nfc_pct=[nfc_pct, nfc_pct], tf_power_W=tailfan_power_W,
                              tf_nc_pct=tailfan_nc_pct)
     o = res.outputs
     tf = o.tailfan

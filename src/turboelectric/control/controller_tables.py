@@ -174,7 +174,8 @@ def load_tables(path: Path, system_id: str):
     if manifest.get("system") != system_id:
         raise ControllerTablesError(
             f"{where}: designed for system {manifest.get('system')}, not this one ({system_id}); a controller's "
-            "tables hold only for the plant they were designed on: redesign with `turboelectric controller`")
+            "tables hold only for the plant they were designed on (the same --system-file, or none): redesign with "
+            "`turboelectric controller`")
     tree = manifest.get("tree")
     root = f"{ControllerDesign.__module__}.{ControllerDesign.__qualname__}"
     if not isinstance(tree, dict) or tree.get("class") != root:

@@ -21,13 +21,15 @@ from turboelectric.electrical.powerflow import (BusType, Branches, PowerFlowProb
                                                 bus_injections, check_converged, make_branches,
                                                 solve_power_flow)
 from turboelectric.electrical.network import (MOTOR_RATED_W, TAIL_FAN_RATED_W, Cable, DCBus,
-                                              Generator, Inverter, Motor, Rectifier, StringParams,
+                                              Generator, Inverter, Motor, Rectifier, StringEfficiencies,
+                                              StringParams,
                                               StringState, receiving_voltage, share_demand,
                                               solve_string, string_residual, string_solution)
 
 __all__ = [
     "BusType", "Branches", "PowerFlowProblem", "PowerFlowResult", "PowerFlowStatus", "build_ybus",
     "bus_injections", "check_converged", "make_branches", "solve_power_flow",
-    "MOTOR_RATED_W", "TAIL_FAN_RATED_W", "Cable", "DCBus", "Generator", "Inverter", "Motor", "Rectifier", "StringParams", "StringState",
+    "MOTOR_RATED_W", "TAIL_FAN_RATED_W", "Cable", "DCBus", "Generator", "Inverter", "Motor", "Rectifier", "StringEfficiencies",
+    "StringParams", "StringState",
     "receiving_voltage", "share_demand", "solve_string", "string_residual", "string_solution",
 ]

@@ -135,6 +135,30 @@ class StringParams:
                    inverter=Inverter(eff_converter), motor=Motor(eff_machine))
 
 
+@dataclass(frozen=True)
+class StringEfficiencies:
+    """The five efficiencies of a STARC-ABL string at its rating [-], each its own (Table 2
+    ties generator to motor and rectifier to inverter; a user's system need not). The cable
+    is sized as in `StringParams.starc_abl`: its efficiency at the current the rated motor
+    shaft power draws."""
+
+    eff_generator: float = 0.96
+    eff_rectifier: float = 0.98
+    eff_cable: float = 0.996
+    eff_inverter: float = 0.98
+    eff_motor: float = 0.96
+
+    def params(self, P_motor_rated_W: float = MOTOR_RATED_W, V_nominal: float = 1000.0) -> StringParams:
+        """The string (`StringParams.starc_abl`'s sizing with each efficiency its own)."""
+        # motor, inverter, cable: the same product in the same order as starc_abl's, so the
+        # Table 2 efficiencies give its cable to the last bit
+        P_cable_in = P_motor_rated_W / (self.eff_motor * self.eff_inverter * self.eff_cable)
+        return StringParams(generator=Generator(self.eff_generator), rectifier=Rectifier(self.eff_rectifier),
+                            bus=DCBus(V_nominal),
+                            cable=Cable.for_efficiency(self.eff_cable, P_rated_W=P_cable_in, V=V_nominal),
+                            inverter=Inverter(self.eff_inverter), motor=Motor(self.eff_motor))
+
+
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class StringState:

@@ -26,6 +26,11 @@ import jax
 import jax.numpy as jnp
 
 from turboelectric.errors import ConvergenceError
+from turboelectric.status import SolverStatus, residual_norm, solve_status
+
+__all__ = ["Branches", "BusType", "PowerFlowProblem", "PowerFlowResult", "PowerFlowStatus", "build_ybus",
+           "bus_injections", "check_converged", "flat_start", "make_branches", "power_flow_jacobian",
+           "power_flow_residual", "solve_power_flow"]
 
 
 class BusType(IntEnum):
@@ -36,22 +41,8 @@ class BusType(IntEnum):
     SLACK = 3
 
 
-class PowerFlowStatus(IntEnum):
-    CONVERGED = 0
-    MAX_ITERATIONS = 1
-    NONFINITE = 2
-    STALLED = 3
-
-    def message(self) -> str:
-        return {
-            PowerFlowStatus.CONVERGED: "converged",
-            PowerFlowStatus.MAX_ITERATIONS: "reached the iteration limit without meeting the tolerance",
-            PowerFlowStatus.NONFINITE: "non-finite mismatch or Newton step (bad input data or a "
-            "singular Jacobian, e.g. an island without a slack bus)",
-            PowerFlowStatus.STALLED: "no step along the Newton direction lowers the mismatch: the "
-            "Jacobian is (nearly) singular at a nonzero mismatch, typically a loading beyond the "
-            "network's maximum transfer (no solution exists)",
-        }[self]
+# the name the power-flow callers and tests have always used for the shared codes
+PowerFlowStatus = SolverStatus
 
 
 @jax.tree_util.register_dataclass
@@ -168,7 +159,7 @@ class PowerFlowProblem:
 class PowerFlowResult:
     """v [pu] and delta [rad] at every bus; p, q the injections they give [pu] (slack P and PV
     Q included); mismatch_norm the largest absolute residual [pu] (power mismatch or set-point
-    error); iterations used; status a `PowerFlowStatus` code (0 converged). When not converged
+    error); iterations used; status a `SolverStatus` code (0 converged). When not converged
     v, delta are the last accepted iterate (finite whenever the inputs are) and are no answer."""
 
     v: jax.Array
@@ -228,16 +219,6 @@ def flat_start(problem: PowerFlowProblem):
     return v, delta
 
 
-def _inf_norm(r):
-    m = jnp.max(jnp.abs(r))
-    return jnp.where(jnp.isfinite(m), m, jnp.inf)
-
-
-def _two_norm(r):
-    m = jnp.linalg.norm(r)
-    return jnp.where(jnp.isfinite(m), m, jnp.inf)
-
-
 def solve_power_flow(problem: PowerFlowProblem, v0=None, delta0=None, *, tol=1e-10, max_iter=30,
                      max_step=0.5, max_backtracks=30) -> PowerFlowResult:
     """Newton-Raphson power flow with a backtracking line search; jit- and vmap-safe.
@@ -268,7 +249,7 @@ def solve_power_flow(problem: PowerFlowProblem, v0=None, delta0=None, *, tol=1e-
 
     def not_done(state):
         _, r, k, stop = state
-        return (stop == 0) & (_inf_norm(r) >= tol) & (k < max_iter)
+        return (stop == 0) & (residual_norm(r) >= tol) & (k < max_iter)
 
     def iterate(state):
         x, r, k, _ = state
@@ -276,7 +257,8 @@ def solve_power_flow(problem: PowerFlowProblem, v0=None, delta0=None, *, tol=1e-
         finite_step = jnp.all(jnp.isfinite(dx))
         dx = jnp.where(finite_step, dx, 0.0)
         dx = dx * jnp.minimum(1.0, max_step / (jnp.max(jnp.abs(dx)) + 1e-300))
-        n0 = _two_norm(r)
+        # the 2-norm, not max |r|: see `residual_norm`
+        n0 = residual_norm(r, ord=2)
 
         def insufficient(s):
             alpha, _, n_try, i = s
@@ -286,14 +268,13 @@ def solve_power_flow(problem: PowerFlowProblem, v0=None, delta0=None, *, tol=1e-
             alpha, _, _, i = s
             alpha = 0.5 * alpha
             r_try = fn(x + alpha * dx)
-            return alpha, r_try, _two_norm(r_try), i + 1
+            return alpha, r_try, residual_norm(r_try, ord=2), i + 1
 
         r_full = fn(x + dx)
         alpha, r_try, n_try, _ = jax.lax.while_loop(insufficient, halve,
-                                                    (1.0, r_full, _two_norm(r_full), 0))
+                                                    (1.0, r_full, residual_norm(r_full, ord=2), 0))
         accepted = finite_step & (n_try <= (1.0 - armijo * alpha) * n0)
-        stop = jnp.where(finite_step, jnp.where(accepted, 0, PowerFlowStatus.STALLED),
-                         PowerFlowStatus.NONFINITE)
+        stop = jnp.where(finite_step, jnp.where(accepted, 0, SolverStatus.STALLED), SolverStatus.NONFINITE)
         x = jnp.where(accepted, x + alpha * dx, x)
         r = jnp.where(accepted, r_try, r)
         return x, r, k + 1, stop
@@ -301,23 +282,18 @@ def solve_power_flow(problem: PowerFlowProblem, v0=None, delta0=None, *, tol=1e-
     x0 = jnp.concatenate([delta0, v0])
     state = (x0, fn(x0), jnp.asarray(0), jnp.asarray(0))
     x, r, k, stop = jax.lax.while_loop(not_done, iterate, state)
-    mismatch = _inf_norm(r)
-    status = jnp.where(mismatch < tol, PowerFlowStatus.CONVERGED,
-                       jnp.where(stop != 0, stop,
-                                 jnp.where(jnp.isfinite(mismatch), PowerFlowStatus.MAX_ITERATIONS,
-                                           PowerFlowStatus.NONFINITE)))
     delta, v = x[:n], x[n:]
     p, q = bus_injections(problem.ybus, v, delta)
-    return PowerFlowResult(v=v, delta=delta, p=p, q=q, mismatch_norm=mismatch, iterations=k,
-                           status=status)
+    return PowerFlowResult(v=v, delta=delta, p=p, q=q, mismatch_norm=residual_norm(r), iterations=k,
+                           status=solve_status(r, tol, stopped=stop))
 
 
 def check_converged(result: PowerFlowResult) -> PowerFlowResult:
     """Raise ConvergenceError unless every lane of `result` converged (outside jit only)."""
     status = jnp.atleast_1d(result.status)
-    bad = [int(s) for s in status if int(s) != PowerFlowStatus.CONVERGED]
+    bad = [int(s) for s in status if int(s) != SolverStatus.CONVERGED]
     if bad:
         worst = float(jnp.max(jnp.atleast_1d(result.mismatch_norm)))
         raise ConvergenceError(f"power flow failed in {len(bad)} of {status.size} cases: "
-                               f"{PowerFlowStatus(bad[0]).message()} (largest mismatch {worst:.3g} pu)")
+                               f"{SolverStatus(bad[0]).message()} (largest mismatch {worst:.3g} pu)")
     return result

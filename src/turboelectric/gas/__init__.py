@@ -1,9 +1,10 @@
 """Working-fluid properties: air and lean kerosene combustion products.
 
 gas/ is the lowest layer of turboelectric and imports nothing from the layers above it
-(maps, components, ...). thermo.py holds the frozen-composition ideal-gas mixture as a
-function of temperature and fuel-air ratio, on NASA Glenn 9-coefficient polynomials
-stored in data/nasa9.json.
+(maps, components, ...). thermo.py is the face of the frozen-composition ideal-gas mixture
+as a function of temperature and fuel-air ratio, on NASA Glenn 9-coefficient polynomials
+stored in data/nasa9.json: its tables (thermo_tables.py), properties
+(thermo_properties.py) and inverse solves (thermo_inverse.py).
 """
 
 from turboelectric.gas.thermo import (

@@ -4,12 +4,25 @@ A transient solves nearly the same algebraic system at every step: the Jacobian 
 previous step is a good one, and re-using it turns most steps into one or two residual
 evaluations. The Jacobian is recomputed whenever an iteration fails to shrink the residual
 by `refresh_ratio`, so accuracy never depends on a stale matrix — only the speed does.
+
+The step limit, the loop's start, the norm and the status are `solvers.newton`'s and
+`turboelectric.status`'s. The loop itself is not newton_solve's with a flag: Newton
+evaluates value and Jacobian together at every trial point (one forward-mode call site,
+backtracking on the 2-norm), chord evaluates the value alone and the Jacobian only on a
+refresh (a cond), steps with a carried inverse and judges contraction on max |r|. One loop
+for both would carry a Jacobian evaluation into every chord iteration of the transient or
+change the floats of one of them.
 """
 
 from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
+
+from turboelectric.solvers.newton import blank_evaluation, limit_step, select
+from turboelectric.status import SolverStatus, residual_norm, solve_status
+
+__all__ = ["ChordResult", "chord_solve", "chord_solve_implicit"]
 
 
 @jax.tree_util.register_dataclass
@@ -18,7 +31,8 @@ class ChordResult:
     """x solution; aux what fn returned beside the residual at x; J_inv the inverse of the
     Jacobian used last (to carry to the next solve); jacobian_current whether it may be carried (False when the
     last iteration asked for a fresh one that was never computed); residual_norm the
-    max-norm of the residual at x; iterations; jacobians evaluated; converged flag."""
+    max-norm of the residual at x; iterations; jacobians evaluated; status a `SolverStatus`
+    code (0 converged; `converged` is that as a flag)."""
 
     x: jax.Array
     aux: object
@@ -27,7 +41,11 @@ class ChordResult:
     residual_norm: jax.Array
     iterations: jax.Array
     jacobians: jax.Array
-    converged: jax.Array
+    status: jax.Array
+
+    @property
+    def converged(self) -> jax.Array:
+        return self.status == SolverStatus.CONVERGED
 
 
 def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, refresh_ratio=0.25,
@@ -51,13 +69,9 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
     """
     jac = jax.jacfwd(lambda x: fn(x)[0])
 
-    def norm(r):
-        n = jnp.max(jnp.abs(r))
-        return jnp.where(jnp.isfinite(n), n, jnp.inf)
-
     def not_done(s):
         x, r, aux, J_inv, need, k, nj, started = s
-        return ~started | ((norm(r) >= tol) & (k < max_iter))
+        return ~started | ((residual_norm(r) >= tol) & (k < max_iter))
 
     def iterate(s):
         # The first pass only evaluates the start (no step), so the residual has one call
@@ -70,34 +84,25 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
         if batch_axis is not None:
             refresh = jax.lax.psum(refresh.astype(jnp.int32), batch_axis) > 0
         J_inv = jax.lax.cond(refresh, lambda: jnp.linalg.inv(jac(x)), lambda: J_inv)
-        dx = jnp.where(started, -J_inv @ r, 0.0)
-        dx = jnp.where(jnp.isfinite(dx), dx, 0.0)
-        # the same numbers as min(1, max_step / max|dx|), with a finite tangent at dx = 0
-        # (forward-mode derivatives through the loop: 0 * inf would be nan)
-        dx = dx * (max_step / jnp.maximum(jnp.max(jnp.abs(dx)), max_step))
-        x_new = x + dx
+        x_new = x + limit_step(jnp.where(started, -J_inv @ r, 0.0), max_step)
         r_new, aux_new = fn(x_new)
-        good = (norm(r_new) <= refresh_ratio * norm(r)) | (norm(r_new) < tol) | ~started
+        n_new = residual_norm(r_new)
+        good = (n_new <= refresh_ratio * residual_norm(r)) | (n_new < tol) | ~started
         # A stale Jacobian that stops contracting: undo the step, retry with a fresh one.
         # A fresh Jacobian that contracts slowly (far from the root): keep going, refreshed.
         retry = ~good & ~refresh
-        x_next = jnp.where(retry, x, x_new)
-        r_next = jnp.where(retry, r, r_new)
-        aux_next = jax.tree_util.tree_map(lambda a, b: jnp.where(retry, a, b), aux, aux_new)
+        x_next, r_next, aux_next = select(retry, (x, r, aux), (x_new, r_new, aux_new))
         return (x_next, r_next, aux_next, J_inv, jnp.where(started, ~good, need), k + started.astype(k.dtype),
                 nj + refresh.astype(nj.dtype), jnp.asarray(True))
 
     x0 = jnp.asarray(x0, float)
-    zeros = lambda a: jnp.zeros(a.shape, a.dtype)  # noqa: E731
-    r_shape, aux_shape = jax.eval_shape(fn, x0)
-    aux0 = jax.tree_util.tree_map(zeros, aux_shape)
-    J_inv0 = jnp.zeros((x0.shape[0], r_shape.shape[0]), dtype=float) if J_inv0 is None else J_inv0
+    r0, aux0 = blank_evaluation(fn, x0)
+    J_inv0 = jnp.zeros((x0.shape[0], r0.shape[0]), dtype=float) if J_inv0 is None else J_inv0
     x, r, aux, J_inv, need, k, nj, _ = jax.lax.while_loop(
-        not_done, iterate, (x0, zeros(r_shape), aux0, J_inv0, jnp.asarray(need_jacobian), jnp.asarray(0),
-                            jnp.asarray(0), jnp.asarray(False)))
-    n = norm(r)
-    return ChordResult(x=x, aux=aux, J_inv=J_inv, jacobian_current=~need, residual_norm=n, iterations=k, jacobians=nj,
-                       converged=n < tol)
+        not_done, iterate, (x0, r0, aux0, J_inv0, jnp.asarray(need_jacobian), jnp.asarray(0), jnp.asarray(0),
+                            jnp.asarray(False)))
+    return ChordResult(x=x, aux=aux, J_inv=J_inv, jacobian_current=~need, residual_norm=residual_norm(r),
+                       iterations=k, jacobians=nj, status=solve_status(r, tol))
 
 
 def chord_solve_implicit(fn, x0, J_inv0, **kwargs) -> ChordResult:
@@ -112,7 +117,7 @@ def chord_solve_implicit(fn, x0, J_inv0, **kwargs) -> ChordResult:
         # the diagnostics as floats: custom_root gives its aux (zero) tangents, which a
         # bool or an int cannot carry
         return sol.x, (sol.J_inv, jnp.stack([sol.jacobian_current, sol.residual_norm, sol.iterations, sol.jacobians,
-                                             sol.converged]).astype(float))
+                                             sol.status]).astype(float))
 
     def tangent_solve(linear, y):
         # the systems are small (tens of unknowns): the linearised residual as a matrix
@@ -125,4 +130,4 @@ def chord_solve_implicit(fn, x0, J_inv0, **kwargs) -> ChordResult:
     count = lambda v: jnp.round(v).astype(jnp.int32)  # noqa: E731
     return ChordResult(x=x, aux=aux, J_inv=jax.lax.stop_gradient(J_inv), jacobian_current=diag[0] > 0.5,
                        residual_norm=diag[1], iterations=count(diag[2]), jacobians=count(diag[3]),
-                       converged=diag[4] > 0.5)
+                       status=count(diag[4]))

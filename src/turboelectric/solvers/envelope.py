@@ -15,7 +15,7 @@ from turboelectric.errors import InputError
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.steady import SteadyResult, check_converged, initial_guess, solve_point
 from turboelectric.systems.envelope import POWER_SETTINGS_NFC_PCT, envelope_points
-from turboelectric.systems.gtf import GTFDesign, GTFInputs, check_gtf_inputs
+from turboelectric.systems.gtf import GTFDesign, GTFInputs, check_gtf_inputs, design_inputs_of
 from turboelectric.systems.operating import baseline_inputs
 from turboelectric.systems.parameters import NEW_ENGINE, GTFHealth
 
@@ -60,7 +60,8 @@ def solve_envelope(design: GTFDesign, health: GTFHealth = NEW_ENGINE, *, VBV=Non
     """
     pts = envelope_points()
     n_ps = POWER_SETTINGS_NFC_PCT.size
-    inputs = baseline_inputs(pts["alt_m"], pts["mach"], pts["nfc_pct"], health=health)
+    # the design's own extraction and HP offtake
+    inputs = baseline_inputs(pts["alt_m"], pts["mach"], pts["nfc_pct"], health=health, p=design_inputs_of(design))
     overrides = {k: jnp.asarray(v, float) for k, v in (("VBV", VBV), ("P_LP_ext", P_LP_ext), ("VAFN", VAFN)) if v is not None}
     for k, v in overrides.items():
         if v.shape != (pts["nfc_pct"].size,):

@@ -44,6 +44,12 @@ class STARCSteadyError(ConvergenceError):
     """The STARC-ABL steady state did not converge."""
 
 
+def plant_unknowns(z):
+    """The plant's algebraic independents x (`systems.starc_abl`'s N_UNKNOWNS) of the
+    system Newton's unknowns z, which lead them (module notes)."""
+    return z[:N_UNKNOWNS]
+
+
 def unpack_unknowns(design: STARCDesign, inputs: STARCInputs, z, gtf_target: bool, tf_target, share=None):
     """The system Newton's unknowns z as (inputs with the targeted fuel flows and motor
     torques filled in, the plant's algebraic independents x, the spool speeds s [rad/s])."""
@@ -53,7 +59,7 @@ def unpack_unknowns(design: STARCDesign, inputs: STARCInputs, z, gtf_target: boo
     _, Tt2_t, _ = tf_inlet_state(t, inputs.tailfan)
     th1, th2 = jnp.sqrt(Tt2_1 / g.Tt2_des), jnp.sqrt(Tt2_2 / g.Tt2_des)
     n = N_UNKNOWNS
-    x = z[:n]
+    x = plant_unknowns(z)
     s = jnp.stack([z[n] * g.N_L_des * th1, z[n + 1] * g.N_H_des * th1, z[n + 2] * g.N_L_des * th2,
                    z[n + 3] * g.N_H_des * th2, z[n + 4] * t.N_des * jnp.sqrt(Tt2_t / t.Tt2_des)])
     k = n + 5

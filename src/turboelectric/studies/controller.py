@@ -30,6 +30,7 @@ import numpy as np
 from turboelectric.control.schedules import plot_schedules, schedule_table
 from turboelectric.studies.tables import write_rows
 from turboelectric.units import FT, RPM
+from turboelectric.studies.runner import EGT_RAISE, study_setup
 
 TABLES_FILE = "controller.npz"
 CONTROLLER_FILE = "controller.toml"
@@ -277,21 +278,15 @@ def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progres
     its loops, and write the page, its tables (CSV) and the controller file into `out`
     (atomically). Returns the summary (keys points, GM_dB_min, PM_deg_min,
     crossover_rad_s {min, median, max}, limits, ...)."""
-    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.controller_tables import save_tables, system_fingerprint  # noqa: PLC0415
-    from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.control.gain_design import loop_report  # noqa: PLC0415
     from turboelectric.control.tuning import Tuning, write_controller_file  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
-    from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
 
     egt_raise = EGT_RAISE if egt_raise is None else egt_raise
-    out = check_output(out, force=force)
-    say = progress or (lambda s: None)
-    system = default_system() if system is None else system
-    if ctrl is None:
-        ctrl = design_controller(system, egt_raise=egt_raise, progress=say)
+    run = study_setup(out, system=system, ctrl=ctrl, egt_raise=egt_raise, progress=progress, force=force)
+    out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     say("loop margins at every PWLM node (python-control)")
     summary, rows = controller_summary(ctrl, loop_report(ctrl.gtf_gains, ctrl.pwlm))
     summary["egt_raise"] = egt_raise

@@ -41,14 +41,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, simulate_closed_loop
+from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, Command
+from turboelectric.control.closed_loop import simulate_closed_loop
 from turboelectric.electrical.detailed import (DT_S, DetailedInputs, DetailedSystem, settle, simulate,
                                                starc_abl_detailed)
 from turboelectric.electrical.network import MOTOR_RATED_W
 from turboelectric.errors import InputError, NonFiniteError
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
-from turboelectric.systems.parameters import GTFDesignInputs
+from turboelectric.systems.gtf import design_inputs_of
 from turboelectric.units import RPM
+from turboelectric.studies.runner import study_setup
 
 GENERATOR_RATED_W = 1.44e6  # [SPEC §1.1]: each GTF supplies up to 1.44 MW to its generator
 STEADY_WINDOW_S = 1.0
@@ -75,7 +77,8 @@ def detailed_system(system, ctrl) -> DetailedSystem:
     motor_rpm = float(lim.P_max / lim.torque_max) / RPM
     J_motor = 0.5 * float(tf.inertia_motors)
     J_fan = float(tf.inertia) - float(tf.inertia_motors)
-    d = starc_abl_detailed(GENERATOR_RATED_W, GTFDesignInputs().N_L_rpm, MOTOR_RATED_W, motor_rpm, J_fan, 1.0, 1.0,
+    d = starc_abl_detailed(GENERATOR_RATED_W, design_inputs_of(system.gtf).N_L_rpm, MOTOR_RATED_W, motor_rpm, J_fan,
+                           1.0, 1.0,
                            motor_J=J_motor)
     m = d.strings.motor
     slope = float(jnp.sum(1.5 * m.pole_pairs * m.psi_pm * m.I_max)) / float(d.J_shaft)
@@ -86,7 +89,7 @@ def fan_torque_of(system, result) -> np.ndarray:
     """The fan's absorbed (aerodynamic) torque along a closed-loop result [N·m]: the motors'
     torque less what accelerated the shaft, J·dN/dt (the plant's shaft equation)."""
     tf = np.asarray(result.records["tailfan"])
-    tcol = {k: i for i, k in enumerate(TAILFAN_RECORDED)}
+    tcol = TAILFAN_RECORDED_COLUMN
     N = tf[:, tcol["N"]]
     return tf[:, tcol["P_motors"]] / N - float(system.tailfan.inertia) * np.gradient(N, np.asarray(result.t))
 
@@ -101,11 +104,11 @@ def fan_map_table(system, result, profile, points: int = FAN_TABLE_POINTS):
     from turboelectric.systems.tailfan import TailFanInputs  # noqa: PLC0415
 
     tf = np.asarray(result.records["tailfan"])
-    N_tf = tf[:, TAILFAN_RECORDED.index("N")]
+    N_tf = tf[:, TAILFAN_RECORDED_COLUMN["N"]]
     n = N_tf.size
-    # the closed loop's commands carry the tail-fan nozzle's area in their seventh column
+    VAFN_tailfan = Command.from_vector(np.asarray(result.records["commands"])).VAFN_tailfan
     cond = np.column_stack([np.broadcast_to(np.asarray(getattr(profile, k), float), (n,))
-                            for k in ("alt_m", "mach", "dT_isa")] + [np.asarray(result.records["commands"])[:, 6]])
+                            for k in ("alt_m", "mach", "dT_isa")] + [VAFN_tailfan])
     unique, which = np.unique(cond, axis=0, return_inverse=True)
     lo, hi = FAN_TABLE_SPAN
     N = np.linspace(lo * N_tf.min(), min(hi * N_tf.max(), float(system.tailfan.N_max)), points)
@@ -122,11 +125,11 @@ def speed_command_of(result, speed_command: str = "transient") -> np.ndarray:
     corrected-speed command as a shaft speed (at each sample's fan-face temperature, which
     the recorded speed over the recorded corrected speed carries)."""
     tf = np.asarray(result.records["tailfan"])
-    N_tf = tf[:, TAILFAN_RECORDED.index("N")]
+    N_tf = tf[:, TAILFAN_RECORDED_COLUMN["N"]]
     if speed_command == "transient":
         return N_tf
     if speed_command == "controller":
-        return np.asarray(result.records["Nc_cmd"]) * N_tf / tf[:, TAILFAN_RECORDED.index("Nc_pct")]
+        return np.asarray(result.records["Nc_cmd"]) * N_tf / tf[:, TAILFAN_RECORDED_COLUMN["Nc_pct"]]
     raise InputError(f"speed command {speed_command!r} is not one of {', '.join(SPEED_COMMANDS)}")
 
 
@@ -137,8 +140,7 @@ def transient_inputs(system, result, table, speed_command: str = "transient") ->
     speed (omega_load and T_load, the transient's speed and load, ride along unused)."""
     g = np.asarray(result.records["gtf"])
     tf = np.asarray(result.records["tailfan"])
-    col = {k: i for i, k in enumerate(RECORDED)}
-    tcol = {k: i for i, k in enumerate(TAILFAN_RECORDED)}
+    col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
     n = g.shape[0]
     N_tf = tf[:, tcol["N"]]
     omega_cmd = speed_command_of(result, speed_command)
@@ -184,8 +186,7 @@ def compare(system, ctrl, result, dsys: DetailedSystem | None = None, *, profile
     wall = time.perf_counter() - t0
     g = np.asarray(result.records["gtf"])[1:]
     tf = np.asarray(result.records["tailfan"])[1:]
-    col = {k: i for i, k in enumerate(RECORDED)}
-    tcol = {k: i for i, k in enumerate(TAILFAN_RECORDED)}
+    col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
     eta_motor = float(system.string.motor.eff)
     t = np.asarray(result.t)[1:]
     N_tf = tf[:, tcol["N"]]
@@ -266,17 +267,11 @@ def run_electrical_compare(out: Path, *, system=None, ctrl=None, progress=None, 
     index.html."""
     import csv  # noqa: PLC0415
 
-    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
-    from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
-    from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
 
-    out = check_output(out, force=force)
-    say = progress or (lambda s: None)
-    system = default_system() if system is None else system
-    if ctrl is None:
-        ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
+    run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
+    out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     say("electrical comparison: the takeoff on the power-flow strings")
     result = simulate_closed_loop(system, ctrl, takeoff_profile())
     say("electrical comparison: the detailed model through it (RK4 at 20 µs)")

@@ -35,6 +35,7 @@ import numpy as np
 from turboelectric.electrical.detailed import DetailedInputs, settle, simulate
 from turboelectric.errors import InputError, NonFiniteError
 from turboelectric.units import RPM
+from turboelectric.studies.runner import study_setup
 
 KINDS = ("generator-trip", "string-open", "dc-short-limited")
 SAMPLE_S = 1e-3
@@ -179,22 +180,16 @@ def run_fault_study(out: Path, kind: str, at_s: float = 0.5, *, system=None, ctr
     """One event into `out` (atomically): figure, records (CSV), summary.json, index.html."""
     import csv  # noqa: PLC0415
 
-    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
-    from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
-    from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
 
-    out = check_output(out, force=force)
     if kind not in KINDS:
         raise InputError(f"fault kind {kind!r} is not one of {', '.join(KINDS)}")
     if not AT_S_MIN <= at_s <= AT_S_MAX:
         raise InputError(f"fault time {at_s:g} s is outside {AT_S_MIN:g}..{AT_S_MAX:g} s (the response is measured "
                          "against the settled cruise before the event)")
-    say = progress or (lambda s: None)
-    system = default_system() if system is None else system
-    if ctrl is None:
-        ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
+    run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
+    out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     say(f"fault: {kind} at {at_s:g} s on the detailed model")
     r = run_fault(system, ctrl, kind, at_s)
     with atomic_folder(out, force=force) as tmp:

@@ -45,6 +45,7 @@ from turboelectric.solvers.pwlm import interpolate
 from turboelectric.systems.envelope import envelope_points
 from turboelectric.systems.gtf_dynamics import LINEAR_OUTPUTS
 from turboelectric.units import FT
+from turboelectric.studies.runner import study_setup
 
 STEP_FRACTION = 0.10
 DURATION_S = 15.0
@@ -234,10 +235,10 @@ def nonlinear_comparison(system, ctrl: ControllerDesign, resp: EnvelopeResponse,
     """The same step on the nonlinear closed-loop STARC-ABL (both GTFs new) at a few points:
     rise time and minimum HPC SM of GTF1 beside the PWLM's, the points flown side by side
     in the package's one compiled closed loop (control.closed_loop.run_cases)."""
-    from turboelectric.control.closed_loop import RECORDED, constant_profile, simulate_cases  # noqa: PLC0415
+    from turboelectric.control.closed_loop import RECORDED_COLUMN, constant_profile, simulate_cases  # noqa: PLC0415
     from turboelectric.systems.parameters import NEW_ENGINE  # noqa: PLC0415
 
-    col = {k: i for i, k in enumerate(RECORDED)}
+    col = RECORDED_COLUMN
     n = int(round(duration_s / DT))
     t = DT * np.arange(n)
     after = t >= step_time_s
@@ -310,21 +311,12 @@ def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=
     """The study into `out` (atomically): figures, per-point CSV, summary.json, index.html."""
     import csv  # noqa: PLC0415
 
-    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
-    from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, check_output  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder  # noqa: PLC0415
     from turboelectric.report.writer import write_json  # noqa: PLC0415
 
-    out = check_output(out, force=force)
-    say = progress or (lambda s: None)
-    system = default_system() if system is None else system
-    if ctrl is None:
-        # the paper's later studies fly the EGT limit raised 5 % (studies.takeoff), and so
-        # does this one, alone or in the paper's run: the same controller gives the same figures
-        from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
-
-        ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
+    run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
+    out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     say("10 % PLA steps at 726 points on the PWLM")
     resp = envelope_response(ctrl)
     summary = summarize(resp)

@@ -24,12 +24,12 @@ The profile is a waypoint table (`data/mission_900nmi.csv`, or the user's with t
 columns): time, altitude, Mach, PLA, the GTF and tail-fan lever offsets, the phase name;
 linear in time between waypoints. It is sampled at DT_COARSE = 0.05 s, and at the
 controller's own 0.015 s for FINE_WINDOW_S after every waypoint where the lever starts to
-move faster than FAST_LEVER_DEG_S (a takeoff slam). Why 0.05 s: on the FAA takeoff, the
-loop at 0.05 s gives t95 within 0.075 s of the 0.015 s run (the step quantizes it), peak
-EGT within 0.003 K and LPC margin within 0.03 points; at 0.1 s the loop goes unstable
-(the acceleration regulator's integration, ω·dt = 0.8). The controller's discrete
-filters are exact at any step; its gains were designed at 0.015 s, and the long step
-costs phase only where nothing moves fast.
+move faster than FAST_LEVER_DEG_S (a takeoff slam). Why 0.05 s: on the FAA takeoff the
+coarse step changes t95, peak EGT and the LPC margin by less than the fine step's own
+quantization (tests/test_mission.py), while twice that step destabilizes the acceleration
+regulator's integration. The controller's discrete filters are exact at any step; its
+gains were designed at 0.015 s, and the long step costs phase only where nothing moves
+fast.
 
 Reported per case (`summary`):
 - cruise_TSFC_change_pct: system TSFC (fuel of both GTFs / total net thrust, the tail
@@ -45,52 +45,36 @@ Reported per case (`summary`):
   SM_HPC_min_pct, EGT_max_K with where they occur, the time the LPC spends below the
   10 % design floor, fuel burned, still-air range.
 
-Where ours differs from the paper (DIFFERENCES, also on the report's page); the figures
-are those of the default table on the default controller:
-- The deteriorated case loses 2.0 % of its mean HPC margin (paper: −8.2 %) and extracts
-  1.4 % more over the flight, 2.4 % more at cruise (paper: +2.6 %). Two model decisions
-  give both signs: the autothrottle (a worn GTF gives 2.9 % less thrust at the same
-  Nfc, so it needs about 0.35° more lever at cruise, which raises the tail-fan command
-  and so the extraction), and a worn compressor's surge line held at the new one's
-  (components.compressor). T-MATS, and our model before that decision, move the line
-  with the flow scalar, and the worn HPC then gains margin (23.8 → 29.1 % at cruise).
-  The rest of the gap is the HPT's 2 % more flow capacity in our assumed health, which
-  lowers the HPC operating line; the paper does not publish its scalars.
-- The optimized case: −0.62 % cruise TSFC (paper −0.58 %) with the GTF lever +1.06°
-  (not the paper's +2°: that is more than the thrust-matched trim) and 12.9 % less
-  cruise extraction (paper −8.5 %).
-- Before the altitude idle (control.power_management) the end-of-life LPC went 5 % past
-  its surge line for a minute after the top-of-descent chop: the envelope's 60 % Nfc at
-  35,000 ft, M 0.78 has no margin with the VBV fully open.
+Where ours differs from the paper, and why, is DIFFERENCES (also on the report's page,
+with the figures of the default table beside the paper's): the deteriorated case's
+autothrottle and the worn compressor's surge line held at the new one's
+(components.compressor) set the signs of its margin and extraction changes, and our
+assumed health scalars (which the paper does not publish) their size; the optimized
+case's GTF lever is the thrust-matched trim, not the paper's +2°; the altitude idle
+(control.power_management) keeps the end-of-life LPC off its surge line after the
+top-of-descent chop.
 """
 
 from __future__ import annotations
 
-import csv
-from dataclasses import dataclass
 from pathlib import Path
 
-import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, Profile, limit_violations
+from turboelectric.control.closed_loop import limit_violations
 from turboelectric.control.closed_loop import run_cases, trim
-from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, check_pla, gtf_nfc_demand, tailfan_nc_command
+from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_demand, tailfan_nc_command
 from turboelectric.errors import ConvergenceError, InputError
-from turboelectric.gas.atmosphere import isa
 from turboelectric.report.writer import release_memory
 from turboelectric.studies.powersplit import ScheduledPoint
-from turboelectric.studies.tables import TableError, read_table
-from turboelectric.systems.envelope import flight_conditions
 from turboelectric.systems.parameters import HEALTH, NEW_ENGINE
-from turboelectric.units import FT
+from turboelectric.studies.mission_profile import (COLUMNS, DT_COARSE, FAST_LEVER_DEG_S, FINE_WINDOW_S,  # noqa: F401
+                                                   PROFILE_FILE, ProfileError, Waypoints, mission_profile, phase_at,
+                                                   read_waypoints, sample_times)  # (re-exported: the mission's table)
+from turboelectric.studies.mission_figures import (mission_signals, still_air_range_nmi, write_figures,
+                                                   write_timeseries)
+from turboelectric.studies.runner import study_setup
 
-PROFILE_FILE = Path(__file__).parent / "data" / "mission_900nmi.csv"
-COLUMNS = ("t_s", "alt_ft", "mach", "PLA_deg", "GTF_PLA_offset_deg", "tailfan_PLA_offset_deg", "phase")
-DT_COARSE = 0.05
-FINE_WINDOW_S = 30.0
-FAST_LEVER_DEG_S = 1.0
-NMI = 1852.0
 SM_FLOOR_PCT = 10.0  # the stall-margin design floor [P §V.B.1]
 
 DIFFERENCES = (
@@ -109,125 +93,6 @@ CASES = {"nominal": (("new", "new"), "table"),
          "optimized": (("new", "new"), "split")}
 THRUST_MATCH_RTOL = 1e-6
 _TRIM_ITERATIONS = 12
-
-
-@dataclass(frozen=True)
-class Waypoints:
-    """The mission table in SI: t_s [s], alt_m [m], mach [-], pla_deg, offset_gtf_deg,
-    offset_tailfan_deg [deg] (the optimized case's), phase (name of the segment starting
-    at each row)."""
-
-    t_s: np.ndarray
-    alt_m: np.ndarray
-    mach: np.ndarray
-    pla_deg: np.ndarray
-    offset_gtf_deg: np.ndarray
-    offset_tailfan_deg: np.ndarray
-    phase: tuple[str, ...]
-
-
-class ProfileError(InputError):
-    """A mission table that cannot be flown as written (the message names row and column)."""
-
-
-def read_waypoints(path: Path | str = PROFILE_FILE) -> Waypoints:
-    """Read and check a mission table (CSV; lines starting with '#' are comments).
-
-    Read as studies.tables reads (a byte-order mark and spaces after commas are fine).
-    Checked, each error naming the file, the line in it, the column and the text written
-    there: the header holds exactly COLUMNS; numbers parse and are finite; times start at
-    0 and increase strictly; altitude within 0..40,000 ft and Mach within 0..0.85 (the
-    envelope the controller is scheduled on); PLA and PLA + offset within the lever's
-    51..80°."""
-    try:
-        table = read_table(path, "mission profile")
-    except TableError as err:
-        raise ProfileError(str(err)) from None
-    path = table.path
-    missing = [c for c in COLUMNS if c not in table.columns]
-    extra = [c for c in table.columns if c not in COLUMNS]
-    if missing or extra:
-        raise ProfileError(f"mission profile {path}: header must be {','.join(COLUMNS)}"
-                           + (f"; missing {', '.join(missing)}" if missing else "")
-                           + (f"; unknown {', '.join(extra)}" if extra else ""))
-    data = {c: [] for c in COLUMNS}
-    for row in table.rows:
-        for c in COLUMNS:
-            if c == "phase":
-                data[c].append(row.fields[c])
-                continue
-            try:
-                data[c].append(table.number(row, c))
-            except TableError as err:
-                raise ProfileError(f"mission profile {err}") from None
-    if len(data["t_s"]) < 2:
-        raise ProfileError(f"mission profile {path}: needs at least two rows, has {len(data['t_s'])}")
-    a = {c: np.asarray(v, float) for c, v in data.items() if c != "phase"}
-    alt_max_ft = float(flight_conditions()[0].max() / FT)
-    mach_max = float(flight_conditions()[1].max())
-
-    def bad(column, mask, limit):
-        if mask.any():
-            row = table.rows[int(np.flatnonzero(mask)[0])]
-            raise ProfileError(f"mission profile {table.where(row, column)}: {row.fields[column]} {limit}")
-
-    bad("t_s", (np.arange(a["t_s"].size) == 0) & (a["t_s"][0] != 0.0), "must be 0 (the mission starts at its first row)")
-    bad("t_s", np.concatenate([[False], np.diff(a["t_s"]) <= 0.0]), "does not increase on the row before")
-    bad("alt_ft", (a["alt_ft"] < 0.0) | (a["alt_ft"] > alt_max_ft),
-        f"ft is outside the envelope's 0..{alt_max_ft:,.0f} ft")
-    bad("mach", (a["mach"] < 0.0) | (a["mach"] > mach_max), f"is outside the envelope's Mach 0..{mach_max:g}")
-    lever = f"deg is outside the power lever's {PLA_IDLE_DEG:g}..{PLA_MAX_DEG:g}°"
-    bad("PLA_deg", (a["PLA_deg"] < PLA_IDLE_DEG) | (a["PLA_deg"] > PLA_MAX_DEG), lever)
-    for off in ("GTF_PLA_offset_deg", "tailfan_PLA_offset_deg"):
-        total = a["PLA_deg"] + a[off]
-        bad(off, (total < PLA_IDLE_DEG - 1e-9) | (total > PLA_MAX_DEG + 1e-9),
-            f"deg puts PLA + offset outside the power lever's {PLA_IDLE_DEG:g}..{PLA_MAX_DEG:g}°")
-    return Waypoints(t_s=a["t_s"], alt_m=a["alt_ft"] * FT, mach=a["mach"], pla_deg=a["PLA_deg"],
-                     offset_gtf_deg=a["GTF_PLA_offset_deg"], offset_tailfan_deg=a["tailfan_PLA_offset_deg"],
-                     phase=tuple(data["phase"]))
-
-
-def sample_times(wp: Waypoints, dt_fine: float = DT, dt_coarse: float = DT_COARSE) -> tuple[np.ndarray, np.ndarray]:
-    """(t, h): the start time and length [s] of every sample of the mission; h = dt_fine
-    within FINE_WINDOW_S after each waypoint where the lever starts moving faster than
-    FAST_LEVER_DEG_S, dt_coarse elsewhere (each interval's step evened out to fit it)."""
-    rate = np.abs(np.diff(wp.pla_deg)) / np.diff(wp.t_s)
-    starts = wp.t_s[:-1][rate > FAST_LEVER_DEG_S]
-    end = float(wp.t_s[-1])
-    edges = np.unique(np.concatenate([[0.0, end], starts, np.minimum(starts + FINE_WINDOW_S, end)]))
-    fine = np.zeros(edges.size - 1, bool)
-    for s in starts:
-        fine |= (edges[:-1] >= s) & (edges[:-1] < s + FINE_WINDOW_S)
-    t, h = [], []
-    for a, b, f in zip(edges[:-1], edges[1:], fine):
-        n = max(1, int(np.ceil((b - a) / (dt_fine if f else dt_coarse) - 1e-9)))
-        t.append(a + (b - a) * np.arange(n) / n)
-        h.append(np.full(n, (b - a) / n))
-    return np.concatenate(t), np.concatenate(h)
-
-
-def phase_at(wp: Waypoints, t) -> np.ndarray:
-    """The phase name at each time (the segment of the last waypoint at or before it)."""
-    k = np.clip(np.searchsorted(wp.t_s, t, side="right") - 1, 0, len(wp.phase) - 1)
-    return np.asarray(wp.phase)[k]
-
-
-def mission_profile(wp: Waypoints, offsets=None, t=None, h=None) -> Profile:
-    """The closed loop's Profile of the table at its samples (sample_times unless given).
-    offsets: (GTF, tail-fan) lever offsets [deg] at each waypoint, interpolated like the
-    table (`lever_trims`); None flies the lever alone."""
-    if t is None:
-        t, h = sample_times(wp)
-    f = lambda v: jnp.asarray(np.interp(t, wp.t_s, v))  # noqa: E731
-    zero = jnp.zeros(t.size)
-    p = Profile(pla_deg=f(wp.pla_deg), alt_m=f(wp.alt_m), mach=f(wp.mach), dT_isa=zero,
-                pla_offset_gtf_deg=zero if offsets is None else f(offsets[0]),
-                pla_offset_tailfan_deg=zero if offsets is None else f(offsets[1]),
-                connected=jnp.ones((t.size, 2)), dt_s=jnp.asarray(h))
-    check_pla(p.pla_deg + p.pla_offset_gtf_deg)
-    check_pla(p.pla_deg + p.pla_offset_tailfan_deg)
-    return p
-
 
 def _steady_thrust(point, ctrl, wp, i, pla_gtf, pla_tf):
     alt, mach = float(wp.alt_m[i]), float(wp.mach[i])
@@ -294,11 +159,6 @@ def _trim_one(system, ctrl, wp, i, rule, health, tf_offset):
     return b, 0.0
 
 
-def still_air_range_nmi(t, h, alt_m, mach) -> float:
-    """Distance flown in still air, ∫ Mach·a(alt) dt [nmi] (ISA speed of sound)."""
-    return float(np.sum(np.asarray(mach) * np.asarray(isa(jnp.asarray(alt_m)).a) * h) / NMI)
-
-
 def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES), progress=None):
     """Find each case's lever offsets (`lever_trims`), trim it at the table's first row and
     fly them side by side in the package's closed loop (control.closed_loop.run_cases;
@@ -327,19 +187,6 @@ def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES), progress=None):
     return t, h, results, levers
 
 
-def _signals(result) -> dict[str, np.ndarray]:
-    g = np.asarray(result.records["gtf"])
-    tf = np.asarray(result.records["tailfan"])
-    col = {k: i for i, k in enumerate(RECORDED)}
-    tcol = {k: i for i, k in enumerate(TAILFAN_RECORDED)}
-    Wf = g[:, :, col["Wf"]].sum(axis=1)
-    Fn = g[:, :, col["Fn"]].sum(axis=1) + tf[:, tcol["Fn"]]
-    return {"SM_HPC_pct": g[:, :, col["SM_HPC"]], "SM_LPC_pct": g[:, :, col["SM_LPC"]], "EGT_K": g[:, :, col["EGT"]],
-            "P_LP_ext_W": g[:, :, col["P_LP_ext"]].sum(axis=1), "Wf_kg_s": Wf, "Fn_N": Fn,
-            "TSFC_kg_per_N_s": Wf / np.maximum(Fn, 1.0), "Nfc_pct": g[:, :, col["Nfc_pct"]],
-            "tailfan_P_W": tf[:, tcol["P_motors"]], "tailfan_Fn_N": tf[:, tcol["Fn"]]}
-
-
 def cruise_window(wp: Waypoints, t) -> np.ndarray:
     """Cruise-phase samples where the table's offsets are on (all of cruise if none are)."""
     cruise = phase_at(wp, t) == "cruise"
@@ -349,7 +196,7 @@ def cruise_window(wp: Waypoints, t) -> np.ndarray:
 
 def summarize(wp: Waypoints, t, h, results: dict, ctrl, levers: dict | None = None) -> dict:
     """The per-case figures of the module notes; `levers` the cases' `lever_trims`."""
-    sig = {c: _signals(r) for c, r in results.items()}
+    sig = {c: mission_signals(r) for c, r in results.items()}
     win = cruise_window(wp, t)
     mean = lambda v, m=slice(None): float(np.sum(v[m] * h[m]) / np.sum(h[m]))  # noqa: E731
     phases = phase_at(wp, t)
@@ -406,90 +253,6 @@ def summarize(wp: Waypoints, t, h, results: dict, ctrl, levers: dict | None = No
     return out
 
 
-PLOT_STEP_S = 1.0  # the figures' and the CSV's time grid
-
-
-def _resampled(t, v, grid):
-    v = np.asarray(v)
-    if v.ndim == 1:
-        return np.interp(grid, t, v)
-    return np.stack([np.interp(grid, t, v[:, i]) for i in range(v.shape[1])], axis=1)
-
-
-def _figures(folder: Path, wp: Waypoints, t, results, paper_profile: bool = True) -> list[str]:
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415
-
-    grid = np.arange(0.0, t[-1], PLOT_STEP_S)
-    minutes = grid / 60.0
-    fig, axes = plt.subplots(3, 1, figsize=(9.0, 6.4), sharex=True)
-    for ax, (v, label) in zip(axes, ((wp.alt_m / FT, "altitude [ft]"), (wp.mach, "Mach [-]"),
-                                     (wp.pla_deg, "PLA [deg]")), strict=True):
-        ax.plot(minutes, np.interp(grid, wp.t_s, v), color="k")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    if np.any(wp.offset_tailfan_deg) or np.any(wp.offset_gtf_deg):
-        axes[2].plot(minutes, np.interp(grid, wp.t_s, wp.pla_deg + wp.offset_gtf_deg), "b--", lw=0.9,
-                     label="optimized: GTF lever")
-        axes[2].plot(minutes, np.interp(grid, wp.t_s, wp.pla_deg + wp.offset_tailfan_deg), "m--", lw=0.9,
-                     label="optimized: tail-fan lever")
-        axes[2].legend(fontsize=8)
-    axes[-1].set_xlabel("time [min]")
-    fig.suptitle(f"Mission profile{' (Fig. 15)' if paper_profile else ''}, still-air range "
-                 f"{still_air_range_nmi(grid, np.full(grid.size, PLOT_STEP_S), np.interp(grid, wp.t_s, wp.alt_m), np.interp(grid, wp.t_s, wp.mach)):.0f} nmi")
-    fig.tight_layout()
-    save(fig, folder / "mission_profile.png")
-
-    sig = {c: {k: _resampled(t, v, grid) for k, v in _signals(r).items()} for c, r in results.items()}
-    rows = (("SM_HPC_pct", "HPC SM [%]", lambda s: s[:, 0]), ("SM_LPC_pct", "LPC SM [%]", lambda s: s[:, 0]),
-            ("EGT_K", "EGT [K]", lambda s: s[:, 0]), ("P_LP_ext_W", "power extracted [MW]", lambda s: s / 1e6),
-            ("TSFC_kg_per_N_s", "TSFC [mg/(N·s)]", lambda s: s * 1e6))
-    style = {"nominal": "k-", "deteriorated": "r-", "optimized": "b-"}
-    fig, axes = plt.subplots(len(rows), 2, figsize=(12.0, 11.0), sharex=True)
-    for i, (k, label, pick) in enumerate(rows):
-        for c, s in sig.items():
-            # nominal drawn wider so the optimized case, on top of it outside cruise, leaves it visible
-            axes[i, 0].plot(minutes, pick(s[k]), style.get(c, "-"), lw=2.0 if c == "nominal" else 0.8, label=c)
-            if c != "nominal" and "nominal" in sig:
-                ref = pick(sig["nominal"][k])
-                axes[i, 1].plot(minutes, 100.0 * (pick(s[k]) - ref) / np.where(np.abs(ref) > 1e-12, ref, np.nan),
-                                style.get(c, "-"), lw=0.8, label=c)
-        axes[i, 0].set_ylabel(label)
-        axes[i, 1].set_ylabel("difference to nominal [%]")
-        for ax in axes[i]:
-            ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
-    axes[0, 1].legend(fontsize=8)
-    axes[len(rows) - 1, 1].set_ylim(-5, 10)
-    if "nominal" in sig:  # idle descent at near-zero thrust sends TSFC off the scale: show cruise's
-        cruise_tsfc = np.median(sig["nominal"]["TSFC_kg_per_N_s"]) * 1e6
-        axes[len(rows) - 1, 0].set_ylim(0.0, 3.0 * cruise_tsfc)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [min]")
-    fig.suptitle("Operability over the mission (Fig. 16); GTF1 shown, both GTFs of a case have the same health")
-    fig.tight_layout()
-    save(fig, folder / "mission_operability.png")
-    return ["mission_profile.png", "mission_operability.png"]
-
-
-def _write_timeseries(folder: Path, wp: Waypoints, t, results) -> None:
-    grid = np.arange(0.0, t[-1], PLOT_STEP_S)
-    cols = {"t_s": grid, "alt_ft": np.interp(grid, wp.t_s, wp.alt_m) / FT, "mach": np.interp(grid, wp.t_s, wp.mach),
-            "PLA_deg": np.interp(grid, wp.t_s, wp.pla_deg)}
-    for c, r in results.items():
-        s = _signals(r)
-        for k in ("SM_HPC_pct", "SM_LPC_pct", "EGT_K", "Nfc_pct"):
-            v = _resampled(t, s[k], grid)
-            cols[f"{c}_GTF1_{k}"] = v[:, 0]
-            cols[f"{c}_GTF2_{k}"] = v[:, 1]
-        for k, name in (("P_LP_ext_W", "P_LP_ext_total_W"), ("Wf_kg_s", "Wf_total_kg_s"), ("Fn_N", "Fn_total_N"),
-                        ("TSFC_kg_per_N_s", "TSFC_kg_per_N_s"), ("tailfan_P_W", "tailfan_P_shaft_W")):
-            cols[f"{c}_{name}"] = _resampled(t, s[k], grid)
-    with open(folder / "mission_timeseries.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(list(cols))
-        w.writerows(np.column_stack(list(cols.values())).tolist())
-
-
 PAPER = {"optimized": {"cruise_TSFC_change_pct": -0.58, "power_extracted_cruise_change_pct": -8.5},
          "deteriorated": {"SM_HPC_mean_change_pct": -8.2, "power_extracted_mean_change_pct": 2.6}}
 
@@ -512,18 +275,12 @@ def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ct
     skips the design."""
     import time  # noqa: PLC0415
 
-    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
-    from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
-    from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
 
-    out = check_output(out, force=force)
-    say = progress or (lambda s: None)
     wp = read_waypoints(PROFILE_FILE if profile is None else profile)
-    system = default_system() if system is None else system
-    if ctrl is None:
-        ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
+    run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
+    out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     say("mission: three cases side by side in the closed loop")
     t0 = time.perf_counter()
     t, h, results, levers = fly_mission(system, ctrl, wp,
@@ -536,8 +293,8 @@ def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ct
     summary["differences"] = DIFFERENCES
     say("mission: figures and report")
     with atomic_folder(out, force=force) as tmp:
-        figs = _figures(tmp, wp, t, results, paper_profile=profile is None)
-        _write_timeseries(tmp, wp, t, results)
+        figs = write_figures(tmp, wp, t, results, paper_profile=profile is None)
+        write_timeseries(tmp, wp, t, results)
         (tmp / "mission_profile.csv").write_text((PROFILE_FILE if profile is None else Path(profile)).read_text())
         cases = [{"case": c, **{k: v for k, v in s.items() if not isinstance(v, (list, dict))},
                   "limit violations": len(s["limit_violations"])} for c, s in summary["cases"].items()]

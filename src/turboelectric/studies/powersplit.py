@@ -45,6 +45,7 @@ from turboelectric.solvers.newton import NewtonStatus, newton_solve
 from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady, system_residual_and_state
 from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
 from turboelectric.units import FT, HP
+from turboelectric.studies.runner import study_setup
 
 CRUISE_PLA_DEG = 72.0
 CRUISE_CONDITIONS = ((35000 * FT, 0.72), (35000 * FT, 0.75), (35000 * FT, 0.78), (35000 * FT, 0.80))
@@ -130,7 +131,8 @@ def optimum(baseline, rows):
 def _constrained_inputs(system, ctrl, alt_m, mach, health, nfc):
     """Both GTFs at Nfc on the schedules (VBV, VAFN, the tail-fan nozzle, the extraction
     as the network's first guess). Traceable."""
-    return scheduled_starc_inputs(ctrl.schedules, alt_m, mach, nfc, health1=health, health2=health)
+    return scheduled_starc_inputs(ctrl.schedules, alt_m, mach, nfc, health1=health, health2=health,
+                                  p=system.gtf.inputs)
 
 
 def _thrust_constrained(system, ctrl, alt_m, mach, health, Fn_target, w, pla_tf):
@@ -300,20 +302,11 @@ def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS,
     """The study into `out` (atomically): figures, the sweeps as CSV, summary.json, index.html."""
     import csv  # noqa: PLC0415
 
-    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
-    from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
 
-    out = check_output(out, force=force)
-    say = progress or (lambda s: None)
-    system = default_system() if system is None else system
-    if ctrl is None:
-        # the paper's later studies fly the EGT limit raised 5 % (studies.takeoff), and so
-        # does this one, alone or in the paper's run: the same controller gives the same figures
-        from turboelectric.studies.takeoff import EGT_RAISE  # noqa: PLC0415
-
-        ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=say)
+    run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
+    out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     results = run_sweeps(system, ctrl, conditions, cases, say=say)
     summary = {"cruise_pla_deg": CRUISE_PLA_DEG, "sweep_step_deg": SWEEP_STEP_DEG,
                "cases": {c: {k: {"optimum": e["optimum"], "baseline_TSFC_vs_nominal_pct": e["baseline_TSFC_vs_nominal_pct"],

@@ -17,7 +17,7 @@ import numpy as np
 
 from turboelectric.errors import InputError, LimitError
 from turboelectric.report.writer import atomic_folder, check_output
-from turboelectric.solvers.starc_steady import solve_starc_steady
+from turboelectric.solvers.starc_steady import plant_unknowns, solve_starc_steady
 from turboelectric.solvers.transient import check_transient, simulate
 from turboelectric.studies.tables import read_table
 from turboelectric.systems.operating import baseline_starc_inputs
@@ -114,9 +114,9 @@ def read_inputs(path: Path, design: STARCDesign | None = None) -> dict[str, np.n
     return out
 
 
-def _inputs_at(table: dict[str, np.ndarray], t: np.ndarray):
+def _inputs_at(table: dict[str, np.ndarray], t: np.ndarray, p=None):
     v = {k: np.interp(t, table["t_s"], table[k]) for k in COLUMNS}
-    base = baseline_starc_inputs(v["alt_ft"] * FT, v["mach"], np.full(t.shape, 100.0), v["dT_isa_K"])
+    base = baseline_starc_inputs(v["alt_ft"] * FT, v["mach"], np.full(t.shape, 100.0), v["dT_isa_K"], p=p)
 
     def gtf(u, i):
         return dataclasses.replace(u, Wf=jnp.asarray(v[f"GTF{i}_Wf_kg_s"]), VBV=jnp.asarray(v[f"GTF{i}_VBV"]),
@@ -138,14 +138,14 @@ def run_simulation(design: STARCDesign, table: dict[str, np.ndarray], dt: float 
     t_end = float(table["t_s"][-1] - table["t_s"][0])
     n = max(1, int(round(t_end / dt)))
     t = table["t_s"][0] + dt * np.arange(n)
-    series = _inputs_at(table, t)
+    series = _inputs_at(table, t, design.gtf.inputs)
     first = jax.tree_util.tree_map(lambda a: a[0], series)
     from turboelectric.systems.gtf import check_gtf_inputs  # noqa: PLC0415
 
     check_gtf_inputs(series.gtf1)
     check_gtf_inputs(series.gtf2)
     ss = solve_starc_steady(design, first)
-    res = _simulate(design, ss.states, ss.newton.x[:18], series, dt)
+    res = _simulate(design, ss.states, plant_unknowns(ss.newton.x), series, dt)
     check_transient(res)
     return table["t_s"][0] + np.asarray(res.t), res
 

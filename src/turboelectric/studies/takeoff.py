@@ -36,6 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, TAILFAN_ACTIVE_NAMES, TAILFAN_RECORDED
+from turboelectric.control.closed_loop import RECORDED_COLUMN
 from turboelectric.control.closed_loop import constant_profile
 from turboelectric.control.closed_loop import simulate_cases, simulate_closed_loop
 from turboelectric.report.names import GTF_SIGNALS, TAILFAN_SIGNALS
@@ -43,8 +44,8 @@ from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
 from turboelectric.report.writer import jsonable, write_json  # noqa: F401  (the studies' JSON writers)
 from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
+from turboelectric.studies.runner import EGT_RAISE, study_setup
 
-EGT_RAISE = 0.05  # [P §V.B.1]: the EGT limit raised 5 % after the end-of-life takeoff
 
 STEP_TIME_S = 1.0
 DURATION_S = 10.0
@@ -85,7 +86,7 @@ def limit_use(result, limits) -> dict:
     largest value over the limit [%, 100 = on the limit]; `limits` the controller's
     GTFLimits (leading axis 2)."""
     gtf = np.asarray(result.records["gtf"])
-    col = {k: i for i, k in enumerate(RECORDED)}
+    col = RECORDED_COLUMN
     return {f"GTF{i + 1}": {name: float(gtf[:, i, col[name]].max() / np.asarray(getattr(limits, f"{name}_max"))[i]
                                         * 100.0) for name in ("N_L", "N_H", "Ps3", "EGT")} for i in range(2)}
 
@@ -96,7 +97,7 @@ def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=S
     t = np.asarray(result.t)
     rec = {k: np.asarray(v) for k, v in result.records.items()}
     gtf = rec["gtf"]  # (n, 2, len(RECORDED))
-    col = {k: i for i, k in enumerate(RECORDED)}
+    col = RECORDED_COLUMN
     Fn = gtf[:, :, col["Fn"]]
     Fn_tf = rec["tailfan"][:, 4]
     total = Fn.sum(axis=1) + Fn_tf
@@ -180,7 +181,7 @@ def findings(system, ctrl, rated, egt_raise, *, say=lambda s: None):
 def _findings_figure(folder: Path, results, reference, rated):
     from turboelectric.report.figures import plt, save  # noqa: PLC0415
 
-    col = {k: i for i, k in enumerate(RECORDED)}
+    col = RECORDED_COLUMN
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.0, 4.2))
     for name, res, ls in (("EGT limit raised 5 %", reference, "-"), ("EGT limit as designed", results["egt_designed"], "--")):
         t, g = np.asarray(res.t), np.asarray(res.records["gtf"])
@@ -211,7 +212,7 @@ def _figures(folder: Path, name: str, result, rated, step_time_s=STEP_TIME_S):
     t = np.asarray(result.t)
     rec = {k: np.asarray(v) for k, v in result.records.items()}
     gtf = rec["gtf"]
-    col = {k: i for i, k in enumerate(RECORDED)}
+    col = RECORDED_COLUMN
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     ax.plot(t, gtf[:, 0, col["Fn"]] / 1e3, label="GTF1 Fn")
     ax.plot(t, gtf[:, 1, col["Fn"]] / 1e3, label="GTF2 Fn")
@@ -272,19 +273,14 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     designed with the same `egt_raise`, skips the design."""
     import csv  # noqa: PLC0415
 
-    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
-    from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, check_output  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder  # noqa: PLC0415
 
-    out = check_output(out, force=force)
-    say = progress or (lambda s: None)
     for c in cases:
         if c not in CASES:
             raise InputError(f"takeoff case {c!r} is not one of {', '.join(CASES)}")
-    system = default_system() if system is None else system
-    if ctrl is None:
-        ctrl = design_controller(system, egt_raise=egt_raise, progress=say)
+    run = study_setup(out, system=system, ctrl=ctrl, egt_raise=egt_raise, progress=progress, force=force)
+    out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     rated = rated_thrust(system, ctrl)
     summary = {"cases": {}, "step_time_s": STEP_TIME_S, "pla_deg": [PLA_IDLE_DEG, PLA_MAX_DEG],
                "egt_raise": egt_raise}

@@ -36,19 +36,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.control.closed_loop import DT, RECORDED, TAILFAN_RECORDED, run_closed_loop, simulate_cases, trim
+from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, run_closed_loop
+from turboelectric.control.closed_loop import simulate_cases, trim
 from turboelectric.control.tuning import FACTOR_RANGE, Tuning, tuned, write_controller_file
 from turboelectric.errors import NonFiniteError
 from turboelectric.studies.takeoff import CASES, EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize
 from turboelectric.studies.takeoff import takeoff_profile
+from turboelectric.studies.runner import study_setup
 
 TUNED_CASES = ("new", "eol")
 SM_FLOOR_PCT = 10.0
 PENALTY_WEIGHT = 10.0
 GM_MIN_DB, PM_MIN_DEG = 6.0, 60.0
 LIMITED = ("N_L", "N_H", "Ps3", "EGT")
-_COL = {k: i for i, k in enumerate(RECORDED)}
-_TF_SM, _TF_FN = TAILFAN_RECORDED.index("SM_fan"), TAILFAN_RECORDED.index("Fn")
+_COL = RECORDED_COLUMN
+_TF_SM, _TF_FN = TAILFAN_RECORDED_COLUMN["SM_fan"], TAILFAN_RECORDED_COLUMN["Fn"]
 
 
 def _factors(z) -> Tuning:
@@ -193,17 +195,12 @@ def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_rais
     """Tune, fly both controllers, write summary.json, controller.toml with its tables
     controller.npz (the tuned controller, for `--controller`) and a page into `out`
     (atomically)."""
-    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
     from turboelectric.control.controller_tables import save_tables, system_fingerprint  # noqa: PLC0415
-    from turboelectric.control.design import design_controller  # noqa: PLC0415
     from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
+    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
 
-    out = check_output(out, force=force)
-    say = progress or (lambda s: None)
-    system = default_system() if system is None else system
-    if ctrl is None:
-        ctrl = design_controller(system, egt_raise=egt_raise, progress=say)
+    run = study_setup(out, system=system, ctrl=ctrl, egt_raise=egt_raise, progress=progress, force=force)
+    out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     rated = rated_thrust(system, ctrl)
     tuning, record = tune(system, ctrl, iterations=iterations, rated=rated, say=say)
     say("flying the designed and the tuned controller")

@@ -49,7 +49,8 @@ def _table_rows(ours: dict, paper: dict, label: str) -> list[dict]:
             for path in ("core", "bypass") for src, vals in ((label, ours[path]), ("T-MATS vs NPSS (paper)", paper[path]))]
 
 
-def run_table1(folder: Path, envelopes: dict, tailfan_design, *, live_points: int = 0, progress=None) -> dict:
+def run_table1(folder: Path, envelopes: dict, tailfan_design, *, live_points: int = 0, progress=None,
+               system=None) -> dict:
     """Write the page into `folder` (inside the report's atomic folder). `envelopes`:
     {"new", "eol": our 726-point steady envelope on the baseline rules}; live_points > 0
     adds that many live pyCycle points (needs turboelectric[validate]). Returns the summary
@@ -107,7 +108,7 @@ def run_table1(folder: Path, envelopes: dict, tailfan_design, *, live_points: in
         from turboelectric.validation.compare import run_validation  # noqa: PLC0415
 
         say(f"{live_points} live pyCycle points")
-        live = run_validation(live_points, "new", "CEA", say)
+        live = run_validation(live_points, "new", "CEA", say, system=system)
         summary["live"] = {"points": len(live["points"]), "failed_points": len(live["failed_points"]),
                            "core": live["core"], "bypass": live["bypass"],
                            "per_point_s": live["seconds_per_point"]}

@@ -15,7 +15,7 @@ closed by the net torques, a transient integrates them as states (paper Eq. 1).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
@@ -23,10 +23,10 @@ import jax.numpy as jnp
 from turboelectric.components import (bleed, burner, compressor, convergent_nozzle, duct, mix,
                                       ram_inlet, split, static_state_at_area, turbine)
 from turboelectric.gas.atmosphere import flight_totals
-from turboelectric.gas.station import FlowStation, P_STD, T_STD
+from turboelectric.gas.station import P_STD, T_STD
 from turboelectric.maps.scaling import MapScalars
 from turboelectric.maps.types import CompressorMap, TurbineMap
-from turboelectric.systems.parameters import GTFHealth, NEW_ENGINE
+from turboelectric.systems.parameters import GTFDesignInputs, GTFHealth, NEW_ENGINE
 
 FLOW_INDEPENDENTS = ("Wc2", "BPR", "Rline_fan", "Rline_LPC", "Rline_HPC", "PR_HPT", "PR_LPT")
 FLOW_RESIDUALS = ("fan_flow", "LPC_flow", "HPC_flow", "HPT_flow", "LPT_flow", "core_nozzle_flow",
@@ -91,6 +91,16 @@ class GTFDesign:
     W_bypass_nozzle_des: jax.Array
     torque_L_des: jax.Array  # LPT torque at design [N·m]
     torque_H_des: jax.Array  # HPT torque at design [N·m]
+    # What the design was sized from, static (not a leaf): whatever needs a design input
+    # later (the schedules' extraction, the paper's sweeps) reads it here instead of the
+    # embedded defaults, so a system from a user's file stays one system throughout.
+    inputs: GTFDesignInputs | None = field(default=None, metadata=dict(static=True))
+
+
+def design_inputs_of(design: GTFDesign) -> GTFDesignInputs:
+    """What `design` was sized from: its `inputs`, or the embedded inputs for a design put
+    together by hand (which records none)."""
+    return GTFDesignInputs() if design.inputs is None else design.inputs
 
 
 @jax.tree_util.register_dataclass

@@ -13,6 +13,7 @@ efficiency, the burner from T4, turbines from the power their spool needs.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass, field
 from functools import partial
 
 import jax
@@ -25,8 +26,10 @@ from turboelectric.gas.atmosphere import flight_totals
 from turboelectric.gas.station import FlowStation, T_STD
 from turboelectric.maps.library import load_map
 from turboelectric.maps.scaling import compressor_scalars, turbine_scalars
+from turboelectric.maps.types import CompressorMap, TurbineMap
 from turboelectric.systems.gtf import GTFDesign, GTFInputs
 from turboelectric.systems.parameters import GTFDesignInputs
+from turboelectric.systems.spec import recorded_inputs
 from turboelectric.units import RPM
 
 
@@ -132,10 +135,22 @@ def design_BPR(p: GTFDesignInputs) -> float:
     return float(b1)
 
 
-def design_gtf(p: GTFDesignInputs = GTFDesignInputs()) -> GTFDesign:
-    """Size and design one GTF; see the module docstring for what is fixed here."""
-    fan_map, lpc_map, hpc_map = load_map("fan"), load_map("lpc"), load_map("hpc")
-    hpt_map, lpt_map = load_map("hpt"), load_map("lpt")
+@dataclass(frozen=True)
+class GTFMaps:
+    """The five maps a GTF is designed on (default the shipped ones, `maps.library`)."""
+
+    fan: CompressorMap = field(default_factory=lambda: load_map("fan"))
+    lpc: CompressorMap = field(default_factory=lambda: load_map("lpc"))
+    hpc: CompressorMap = field(default_factory=lambda: load_map("hpc"))
+    hpt: TurbineMap = field(default_factory=lambda: load_map("hpt"))
+    lpt: TurbineMap = field(default_factory=lambda: load_map("lpt"))
+
+
+def design_gtf(p: GTFDesignInputs = GTFDesignInputs(), maps: GTFMaps | None = None) -> GTFDesign:
+    """Size and design one GTF on `maps` (default the shipped ones); see the module
+    docstring for what is fixed here."""
+    maps = GTFMaps() if maps is None else maps
+    fan_map, lpc_map, hpc_map, hpt_map, lpt_map = maps.fan, maps.lpc, maps.hpc, maps.hpt, maps.lpt
     fs = flight_totals(jnp.asarray(p.alt_m), jnp.asarray(p.mach), jnp.asarray(p.dT_isa))
     gear_ratio = p.N_L_rpm / p.N_fan_rpm
     N_fan, N_L, N_H = p.N_fan_rpm * RPM, p.N_L_rpm * RPM, p.N_H_rpm * RPM
@@ -174,7 +189,7 @@ def design_gtf(p: GTFDesignInputs = GTFDesignInputs()) -> GTFDesign:
         Tt2_des=f(st2.Tt), Pt2_des=f(st2.Pt), Wf_des=f(Wf), Nfc_des=f(corrected_speed(N_fan, st2)),
         Wc_LPC_des=f(st23.Wc()), Wc_HPC_des=f(st25.Wc()), Wp_HPT_des=f(st41.Wc()),
         Wp_LPT_des=f(st45.Wc()), W_core_nozzle_des=f(st7.W), W_bypass_nozzle_des=f(st17.W),
-        torque_L_des=f(P_LPT / N_L), torque_H_des=f(P_HPT / N_H),
+        torque_L_des=f(P_LPT / N_L), torque_H_des=f(P_HPT / N_H), inputs=recorded_inputs(p),
     )
 
 

@@ -47,7 +47,9 @@ def baseline_VAFN(mach):
 def baseline_inputs(alt_m, mach, nfc_pct, dT_isa=0.0, health: GTFHealth = NEW_ENGINE,
                     p: GTFDesignInputs = GTFDesignInputs()) -> GTFInputs:
     """GTFInputs of the baseline rules at (alt_m [m], mach [-], nfc_pct [%]); Wf is left at
-    zero for a solver that targets nfc_pct."""
+    zero for a solver that targets nfc_pct. p None: the embedded design inputs (a design
+    built by hand carries none: `GTFDesign.inputs`)."""
+    p = GTFDesignInputs() if p is None else p
     alt_m, mach, nfc_pct = (jnp.asarray(v, float) for v in (alt_m, mach, nfc_pct))
     z = jnp.zeros_like(alt_m + mach + nfc_pct)
     return GTFInputs(alt_m=alt_m + z, mach=mach + z, dT_isa=jnp.asarray(dT_isa, float) + z, Wf=z,
@@ -57,18 +59,19 @@ def baseline_inputs(alt_m, mach, nfc_pct, dT_isa=0.0, health: GTFHealth = NEW_EN
                      health=jax.tree_util.tree_map(lambda v: v + z, health))
 
 
-@jax.jit
+@partial(jax.jit, static_argnames=("p",))
 def baseline_starc_inputs(alt_m, mach, nfc_pct, dT_isa=0.0, health1: GTFHealth = NEW_ENGINE,
                           health2: GTFHealth = NEW_ENGINE, connected=(1.0, 1.0), tailfan_VAFN=1.0,
-                          P_LP_ext_guess=None):
+                          P_LP_ext_guess=None, p: GTFDesignInputs = GTFDesignInputs()):
     """STARCInputs on the baseline rules for both GTFs at nfc_pct [%]. The GTFs' P_LP_ext is
     only a starting guess (the network sets it); the motor torques are left to a solver
-    target or to the caller."""
+    target or to the caller. p: the GTF's design inputs (its HP extraction and extraction
+    cap)."""
     from turboelectric.systems.starc_abl import STARCInputs  # noqa: PLC0415 (same layer)
     from turboelectric.systems.tailfan import TailFanInputs  # noqa: PLC0415
 
     def gtf(h):
-        u = baseline_inputs(alt_m, mach, nfc_pct, dT_isa, h)
+        u = baseline_inputs(alt_m, mach, nfc_pct, dT_isa, h, p)
         if P_LP_ext_guess is not None:
             u = dataclasses.replace(u, P_LP_ext=jnp.asarray(P_LP_ext_guess, float),
                                     LP_ext_max_fraction=jnp.asarray(1.0))

@@ -27,7 +27,7 @@ from turboelectric.gas.station import FlowStation, P_STD, T_STD
 from turboelectric.maps.scaling import MapScalars
 from turboelectric.maps.types import CompressorMap
 from turboelectric.systems.input_checks import finite_in
-from turboelectric.systems.tailfan_parameters import VAFN_RANGE
+from turboelectric.systems.tailfan_parameters import VAFN_RANGE, TailFanDesignInputs
 
 FLOW_INDEPENDENTS = ("Wc2", "Rline_fan")
 FLOW_RESIDUALS = ("fan_flow", "nozzle_flow")
@@ -70,6 +70,8 @@ class TailFanDesign:
     inertia: jax.Array
     N_max: jax.Array
     torque_motor_max: jax.Array
+    # what it was sized from, static (systems.gtf.GTFDesign.inputs says why)
+    inputs: TailFanDesignInputs | None = field(default=None, metadata=dict(static=True))
 
 
 @jax.tree_util.register_dataclass

@@ -24,10 +24,12 @@ from turboelectric.gas.atmosphere import flight_totals
 from turboelectric.gas.station import FlowStation, T_STD
 from turboelectric.maps.library import load_map
 from turboelectric.maps.scaling import compressor_scalars
+from turboelectric.maps.types import CompressorMap
 from turboelectric.units import RPM
 from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs
 from turboelectric.systems.tailfan_parameters import (MOTOR_TORQUE_MAX_OVER_DESIGN, N_MAX_OVER_DESIGN,
                                                       TailFanDesignInputs)
+from turboelectric.systems.spec import recorded_inputs
 
 
 def tip_diameter(area, hub_tip_ratio):
@@ -49,9 +51,10 @@ def motor_rotor_inertia(torque, p: TailFanDesignInputs = TailFanDesignInputs()):
     return 0.5 * p.motor_rotor_density * volume * (0.5 * diameter) ** 2
 
 
-def design_tailfan(p: TailFanDesignInputs = TailFanDesignInputs()) -> TailFanDesign:
-    """Size and design the tail fan; see the module docstring for what is fixed here."""
-    fan_map = load_map("fan")
+def design_tailfan(p: TailFanDesignInputs = TailFanDesignInputs(), fan_map: CompressorMap | None = None) -> TailFanDesign:
+    """Size and design the tail fan on `fan_map` (default the shipped fan map, the GTF
+    fan's); see the module docstring for what is fixed here."""
+    fan_map = load_map("fan") if fan_map is None else fan_map
     fs = flight_totals(jnp.asarray(p.alt_m), jnp.asarray(p.mach), jnp.asarray(p.dT_isa))
 
     # Specific work of the fan from FPR and efficiency; the shaft power then sets the flow.
@@ -83,7 +86,7 @@ def design_tailfan(p: TailFanDesignInputs = TailFanDesignInputs()) -> TailFanDes
         P_des=f(p.shaft_power_W), torque_des=f(torque), diameter=f(D), hub_tip_ratio=f(p.hub_tip_ratio),
         inertia_fan=f(inertia_fan), inertia_motors=f(inertia_motors),
         inertia=f(inertia_fan + inertia_motors), N_max=f(N * N_MAX_OVER_DESIGN),
-        torque_motor_max=f(0.5 * torque * MOTOR_TORQUE_MAX_OVER_DESIGN),
+        torque_motor_max=f(0.5 * torque * MOTOR_TORQUE_MAX_OVER_DESIGN), inputs=recorded_inputs(p),
     )
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from turboelectric.errors import InputError
+from turboelectric.systems.gtf import design_inputs_of
 from turboelectric.gas.station import P_STD, T_STD
 from turboelectric.systems.parameters import GTFDesignInputs, health_named
 from turboelectric.validation.pycycle_gtf import (BYPASS_STATIONS, CORE_STATIONS, OffDesignPoint, PycycleError,
@@ -33,12 +34,12 @@ def sample_points(n: int | None) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, total - 1, n)).astype(int))
 
 
-def our_envelope(health: str):
-    """Our 726 steady envelope points (baseline rules) on the default design."""
+def our_envelope(health: str, design=None):
+    """Our 726 steady envelope points (baseline rules) on `design` (default the embedded GTF)."""
     from turboelectric.solvers.envelope import solve_envelope  # noqa: PLC0415
     from turboelectric.systems.defaults import default_design  # noqa: PLC0415
 
-    design = default_design()
+    design = default_design() if design is None else design
     return design, solve_envelope(design, health_named(health))
 
 
@@ -118,23 +119,26 @@ POINTS_CSV_COLUMNS = ("index", "alt_m", "mach", "Nfc_pct", "station", "W_diff_pc
 
 
 def run_validation(points: int | None = 12, health: str = "new", thermo: str = "CEA", progress=None, *,
-                   fuel: str = "heat") -> dict:
+                   fuel: str = "heat", system=None) -> dict:
     """Design both models, compare at the design point and at the sampled envelope points.
     Returns {design, points: [...], core, bypass, gas, seconds_per_point: {ours, pycycle}}.
 
     fuel: how our fuel flow is handed to pyCycle. "heat" (default) scales it by the two
     models' fuel flows for the same design T4: our burner releases LHV·η_b per kg, CEA's
     Jet-A(g) its own heat of reaction, and that fuel-chemistry difference (reported under
-    `gas`) is a property difference like cp's, not a modeling one. "mass" hands the same kg/s."""
+    `gas`) is a property difference like cp's, not a modeling one. "mass" hands the same kg/s.
+    system: the STARCDesign whose GTF is compared (default the embedded one); pyCycle is
+    built from the same design inputs, on its own copy of the NASA generic maps."""
     if fuel not in ("heat", "mass"):
         raise InputError(f"fuel {fuel!r} is not one of 'heat', 'mass'")
     import time  # noqa: PLC0415
 
     say = progress or (lambda s: None)
-    p = GTFDesignInputs()
+    design = None if system is None else _on_shipped_maps(system).gtf
+    p = GTFDesignInputs() if design is None else design_inputs_of(design)
     say("designing both models")
     t0 = time.perf_counter()
-    design, res = our_envelope(health)
+    design, res = our_envelope(health, design)
     ours_s = time.perf_counter() - t0
     W_des = float(design.Wc2_des) * float(design.Pt2_des) / P_STD / np.sqrt(float(design.Tt2_des) / T_STD)
     pd = design_pycycle(p, W_des, float(design.BPR_des), thermo)
@@ -218,8 +222,24 @@ EOL_NOTE = (" End of life: both models carry the same health scalars (pyCycle's 
 PAPER_TABLE_A1 = {"W_pct": 2.62, "Pt_pct": 0.67, "Tt_pct": 0.11}
 
 
+def _on_shipped_maps(system):
+    """The system, if its maps are pyCycle's: pyCycle runs on its own copy of the NASA
+    generic maps, so a system on other maps would be compared map against map."""
+    from turboelectric.maps.library import load_map  # noqa: PLC0415
+
+    g = system.gtf
+    for role, m, shipped in zip(("fan", "lpc", "hpc", "hpt", "lpt", "tailfan"),
+                                (g.fan_map, g.lpc_map, g.hpc_map, g.hpt_map, g.lpt_map, system.tailfan.fan_map),
+                                ("fan", "lpc", "hpc", "hpt", "lpt", "fan")):
+        if m != load_map(shipped):
+            raise InputError(f"validate compares against pyCycle on the shipped NASA generic maps, but the system "
+                             f"file's maps.{role} names another map ({m.source}); pyCycle has nothing to compare it "
+                             "with")
+    return system
+
+
 def run_validation_study(out, points: int | None = 12, health: str = "new", thermo: str = "CEA",
-                         progress=None, *, tailfan_speeds: int = 2, force: bool = False) -> dict:
+                         progress=None, *, tailfan_speeds: int = 2, force: bool = False, system=None) -> dict:
     """`run_validation` written atomically into `out`: validation.json, the per-point and
     per-station differences (points.csv), Fig. A.1's bars at cruise and index.html with
     Table 1's layout beside the paper's; with tailfan_speeds > 0 also the tail fan against
@@ -227,16 +247,16 @@ def run_validation_study(out, points: int | None = 12, health: str = "new", ther
     from turboelectric.validation.pycycle_tailfan import compare_tailfan  # noqa: PLC0415
 
     import csv  # noqa: PLC0415
-    from pathlib import Path  # noqa: PLC0415
 
     from turboelectric.report.html import write_report  # noqa: PLC0415
     from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
     from turboelectric.validation.pycycle_gtf import MODEL_DIFFERENCES  # noqa: PLC0415
 
     out = check_output(out, force=force)
-    result = run_validation(points, health, thermo, progress)
+    result = run_validation(points, health, thermo, progress, system=system)
     if tailfan_speeds > 0:
-        result["tailfan"] = compare_tailfan(tailfan_speeds, thermo, progress)
+        result["tailfan"] = compare_tailfan(tailfan_speeds, thermo, progress,
+                                            p=None if system is None else system.tailfan.inputs)
     with atomic_folder(out, force=force) as folder:
         write_json(folder / "validation.json", result)
         with open(folder / "points.csv", "w", newline="") as f:

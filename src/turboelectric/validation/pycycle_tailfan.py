@@ -78,7 +78,7 @@ def tailfan_design_record(d) -> dict:
     return rec
 
 
-def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None) -> dict:
+def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None, p=None) -> dict:
     """Our tail fan against pyCycle's at every envelope flight condition and n_speeds
     corrected speeds (100 % down to 70 %), nozzle at its design area: per point the %
     differences of W, Pt, Tt at stations 2, 13, 18, and their mean absolute values
@@ -93,7 +93,7 @@ def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None) -> di
     from turboelectric.systems.tailfan_parameters import TailFanDesignInputs  # noqa: PLC0415
 
     say = progress or (lambda s: None)
-    p = TailFanDesignInputs()
+    p = TailFanDesignInputs() if p is None else p  # the design inputs: a system file's, or the embedded
     d = design_tailfan(p)
     rpm = 1.0 / RPM
     # design: our flow, FPR, efficiency, speed and fan-face recovery at the design point

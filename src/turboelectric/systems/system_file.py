@@ -1,0 +1,263 @@
+"""The system as a file a user can read and edit: a `SystemSpec` written to TOML
+(`turboelectric config dump`) and read back (`--system-file FILE` on every command).
+
+    kind = "turboelectric system"
+    [gtf]      GTFDesignInputs (systems/parameters.py): one GTF at its design point
+    [tailfan]  TailFanDesignInputs (systems/tailfan_parameters.py)
+    [strings]  StringEfficiencies (electrical/network.py): each string at its rating
+    [maps]     fan, lpc, hpc, hpt, lpt, tailfan: "embedded" or an NPSS/T-MATS map file,
+               a path relative to the system file's folder
+
+The dump writes every value in SI with its unit, the range a file may give it and its
+source as a comment on its line. A key left out keeps the embedded value; an unknown key, a
+value that is not a number, or one outside its range is refused with the file, the line,
+the key, the value and the range. The ranges bound what the models are built for (an
+efficiency in 0.5..1, a design altitude inside the atmosphere model), not what converges:
+a design that cannot be closed is refused by the design itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import json
+import math
+import re
+import tomllib
+from pathlib import Path
+from typing import NamedTuple
+
+from turboelectric.errors import InputError
+from turboelectric.gas.atmosphere import ALT_MAX, ALT_MIN
+from turboelectric.systems.spec import EMBEDDED, MapFiles, SystemSpec
+
+__all__ = ["FIELDS", "FILE_KIND", "SECTIONS", "dump_system", "read_system_file", "spec_differences"]
+
+FILE_KIND = "turboelectric system"
+
+
+class Field(NamedTuple):
+    unit: str
+    lo: float
+    hi: float
+    note: str
+
+
+_EFF = (0.5, 1.0)
+_LOSS = (0.0, 0.2)
+_ALT = (ALT_MIN, ALT_MAX)  # the design point must lie in the atmosphere model
+
+
+def _f(unit, bounds, note):
+    return Field(unit, bounds[0], bounds[1], note)
+
+
+# every field of each section: its unit, its range and where its embedded value comes from
+# ([N3] NASA N+3 reference cycle, [P] the paper, [SPEC] ../shared/SPEC.md, [AGTF30],
+# *assumed*: see the parameter modules for the reasoning behind each)
+FIELDS: dict[str, dict[str, Field]] = {
+    "gtf": {
+        "alt_m": _f("m", _ALT, "design altitude, top of climb 35,000 ft [N3]"),
+        "mach": _f("-", (0.0, 0.95), "design flight Mach number [N3]"),
+        "dT_isa": _f("K", (-40.0, 40.0), "design day ISA deviation [N3]"),
+        "FPR": _f("-", (1.05, 2.5), "fan pressure ratio [SPEC]/[N3]"),
+        "LPC_PR": _f("-", (1.0, 8.0), "LPC pressure ratio [N3]"),
+        "HPC_PR": _f("-", (2.0, 40.0), "HPC pressure ratio [N3]"),
+        "T4_K": _f("K", (1000.0, 2200.0), "burner exit temperature, 3150 degR [N3]"),
+        "BPR": _f("-", (1.0, 50.0), "bypass ratio of the [N3] cycle without extraction; with it, solved [N3]"),
+        "N_fan_rpm": _f("rpm", (500.0, 10000.0), "fan speed at design [N3]"),
+        "N_L_rpm": _f("rpm", (1000.0, 30000.0), "LP spool speed at design [N3]"),
+        "N_H_rpm": _f("rpm", (5000.0, 60000.0), "HP spool speed at design [N3]"),
+        "eff_fan": _f("-", _EFF, "fan adiabatic efficiency (0.97 polytropic) [N3]"),
+        "eff_LPC": _f("-", _EFF, "LPC adiabatic efficiency (0.905 polytropic) [N3]"),
+        "eff_HPC": _f("-", _EFF, "HPC adiabatic efficiency (0.91 polytropic) *assumed*"),
+        "eff_HPT": _f("-", _EFF, "HPT adiabatic efficiency (0.91 polytropic) [N3]"),
+        "eff_LPT": _f("-", _EFF, "LPT adiabatic efficiency (0.92 polytropic) [N3]"),
+        "ram_recovery": _f("-", (0.9, 1.0), "inlet total-pressure recovery [N3]"),
+        "dPqP_core_duct": _f("-", _LOSS, "splitter to LPC pressure loss [N3]"),
+        "dPqP_LPC_HPC": _f("-", _LOSS, "LPC to HPC duct pressure loss [N3]"),
+        "dPqP_burner": _f("-", _LOSS, "burner pressure loss [N3]"),
+        "dPqP_HPT_LPT": _f("-", _LOSS, "HPT to LPT duct pressure loss [N3]"),
+        "dPqP_LPT_exit": _f("-", _LOSS, "LPT exit duct pressure loss [N3]"),
+        "dPqP_bypass": _f("-", _LOSS, "bypass duct pressure loss [N3]"),
+        "Cv_core": _f("-", (0.9, 1.0), "core nozzle velocity coefficient [N3]"),
+        "Cv_bypass": _f("-", (0.9, 1.0), "bypass nozzle velocity coefficient [N3]"),
+        "LHV_J_kg": _f("J/kg", (1.0e7, 1.5e8), "fuel lower heating value, Jet-A (CRC handbook)"),
+        "burner_eff": _f("-", (0.9, 1.0), "combustion efficiency *assumed*"),
+        "cool_HPT_inlet": _f("-", (0.0, 0.3), "HPT nozzle cooling, of HPC exit flow [N3]"),
+        "cool_HPT_exit": _f("-", (0.0, 0.3), "HPT rotor cooling, of HPC exit flow [N3]"),
+        "bleed_LPT_exit": _f("-", (0.0, 0.2), "HPC bleed to LPT exit, of HPC exit flow [N3]"),
+        "customer_bleed": _f("-", (0.0, 0.2), "customer bleed, of HPC exit flow [N3]"),
+        "gear_eff": _f("-", (0.9, 1.0), "fan gearbox efficiency [N3]"),
+        "HP_extraction_W": _f("W", (0.0, 2.0e6), "HP spool cabin generator, 350 hp [N3]"),
+        "LP_extraction_W": _f("W", (0.0, 2.0e6), "LP generator shaft power: half of 3,500 hp over the Table 2 chain [P]"),
+        "LP_extraction_ratio": _f("-", (0.01, 0.9), "LP extraction over LPT power at design, sizes the core [P §V.C]"),
+        "mach_HPC_exit": _f("-", (0.05, 0.6), "HPC exit Mach number, for Ps3 [N3]"),
+        "W_if_no_extraction_kg_s": _f("kg/s", (10.0, 2000.0), "inlet flow when LP_extraction_W is 0 [N3]"),
+    },
+    "tailfan": {
+        "alt_m": _f("m", _ALT, "design altitude, top of climb [P §V.D]"),
+        "mach": _f("-", (0.0, 0.95), "design flight Mach number [N3]"),
+        "dT_isa": _f("K", (-40.0, 40.0), "design day ISA deviation"),
+        # up to a little past the two motors' 2.6 MW rating (electrical/network.py), which
+        # the controller's limits cap the motors at: the embedded design power is already
+        # just past it
+        "shaft_power_W": _f("W", (1.0e5, 3.0e6), "both motors' shaft power at design, 3,500 hp [P §V.D]"),
+        "FPR": _f("-", (1.05, 2.0), "fan pressure ratio [SPEC §1.2] *assumed*"),
+        "eff_fan": _f("-", _EFF, "fan adiabatic efficiency, the GTF fan's [N3]"),
+        "k_BLI": _f("-", (0.0, 0.6), "ingested impact-pressure deficit, 1/7-power boundary layer *assumed*"),
+        "dPqP_duct": _f("-", _LOSS, "fan exit to nozzle pressure loss [N3] duct17"),
+        "Cv": _f("-", (0.9, 1.0), "nozzle velocity coefficient [N3]"),
+        "fan_face_mach": _f("-", (0.3, 0.8), "fan face Mach number the annulus is sized with [N3]"),
+        "hub_tip_ratio": _f("-", (0.1, 0.8), "hub/tip radius ratio, the tail cone *assumed*"),
+        "reference_W_kg_s": _f("kg/s", (10.0, 2000.0), "reference [N3] fan flow, sets tip speed and inertia"),
+        "reference_ram_recovery": _f("-", (0.9, 1.0), "reference fan's inlet recovery [N3]"),
+        "reference_hub_tip_ratio": _f("-", (0.1, 0.8), "reference fan's hub/tip ratio [N3]"),
+        "reference_N_rpm": _f("rpm", (500.0, 10000.0), "reference fan's speed [N3]"),
+        "reference_inertia_kg_m2": _f("kg*m^2", (1.0, 2000.0), "reference fan's inertia [AGTF30]"),
+        "motor_torque_per_rotor_volume": _f("N*m/m^3", (1.0e3, 5.0e5), "motor rotor torque density *assumed*"),
+        "motor_length_over_diameter": _f("-", (0.1, 10.0), "motor rotor length over diameter *assumed*"),
+        "motor_rotor_density": _f("kg/m^3", (1000.0, 20000.0), "motor rotor density, iron and NdFeB *assumed*"),
+    },
+    "strings": {
+        "eff_generator": _f("-", _EFF, "generator, electrical out over shaft in [P Table 2]"),
+        "eff_rectifier": _f("-", _EFF, "rectifier, DC out over AC in [P Table 2]"),
+        "eff_cable": _f("-", (0.9, 1.0), "DC cable at the rated motor's current [P Table 2]"),
+        "eff_inverter": _f("-", _EFF, "inverter, AC out over DC in [P Table 2]"),
+        "eff_motor": _f("-", _EFF, "motor, shaft out over electrical in [P Table 2]"),
+    },
+}
+SECTIONS = {"gtf": "GTF design inputs (systems/parameters.py: GTFDesignInputs)",
+            "tailfan": "tail-fan design inputs (systems/tailfan_parameters.py: TailFanDesignInputs)",
+            "strings": "each generator-to-motor string at its rating (electrical/network.py: StringEfficiencies)",
+            "maps": '"embedded" (the shipped NASA generic map) or an NPSS/T-MATS map file, relative to this file'}
+_MAP_ROLES = tuple(f.name for f in dataclasses.fields(MapFiles))
+
+
+def dump_system(spec: SystemSpec = SystemSpec()) -> str:
+    """The TOML text of a spec (module notes); reads back to an equal spec."""
+    lines = ["# A turboelectric system: every input its design is built from, SI units. Edit any value",
+             "# and pass the file to a command with --system-file; a key left out keeps the embedded value.",
+             "# Each line says [unit] range; meaning [source].",
+             f"kind = {json.dumps(FILE_KIND)}"]
+    for section, fields in FIELDS.items():
+        values = getattr(spec, section)
+        lines += ["", f"[{section}]", f"# {SECTIONS[section]}"]
+        for name, fd in fields.items():
+            lines.append(f"{name} = {float(getattr(values, name))!r}  # [{fd.unit}] {fd.lo:g}..{fd.hi:g}; {fd.note}")
+    lines += ["", "[maps]", f"# {SECTIONS['maps']}"]
+    lines += [f"{role} = {json.dumps(getattr(spec.maps, role))}" for role in _MAP_ROLES]
+    return "\n".join(lines) + "\n"
+
+
+def _key_lines(text: str) -> dict[tuple[str, str], int]:
+    """Line of each `key =` under its [section], for messages (tomllib gives no positions)."""
+    where, section = {}, ""
+    for n, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("#", 1)[0].strip()
+        head = re.fullmatch(r"\[\s*([^\[\]]+?)\s*\]", line)
+        if head:
+            section = head.group(1)
+            where.setdefault((section, ""), n)
+            continue
+        key = re.match(r"([A-Za-z0-9_\-]+|\"[^\"]*\")\s*=", line)
+        if key:
+            where.setdefault((section, key.group(1).strip('"')), n)
+    return where
+
+
+def read_system_file(path) -> SystemSpec:
+    """The SystemSpec a file says; an InputError naming the file, line, key, value and range
+    for anything else (module notes)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+        data = tomllib.loads(text)
+    except OSError as e:
+        raise InputError(f"--system-file {path}: cannot be read ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"--system-file {path}: not a UTF-8 TOML file ({e.reason})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"--system-file {path}: not a TOML file ({e})") from None
+    lines = _key_lines(text)
+
+    def at(section, key=""):
+        n = lines.get((section, key))
+        return f"--system-file {path}" + (f", line {n}" if n else "")
+
+    if data.get("kind") != FILE_KIND:
+        raise InputError(f'{at("", "kind")}: kind must be "{FILE_KIND}", not {data.get("kind")!r} '
+                         "(turboelectric config dump writes a system file)")
+    sections = {*FIELDS, "maps"}
+    for key in data:
+        if key != "kind" and key not in sections:
+            where = at(key) if isinstance(data[key], dict) else at("", key)  # a [table] or a bare key
+            raise InputError(f"{where}: unknown section or key {key!r}{_did_you_mean(key, sections)} "
+                             f"(the sections are {', '.join(sorted(sections))})")
+        if key != "kind" and not isinstance(data[key], dict):
+            raise InputError(f"{at('', key)}: {key} must be a [{key}] table")
+    spec = SystemSpec()
+    changes = {}
+    for section, fields in FIELDS.items():
+        given = data.get(section, {})
+        for key in given:
+            if key not in fields:
+                raise InputError(f"{at(section, key)}: unknown key {section}.{key}{_did_you_mean(key, fields)} "
+                                 f"(the keys of [{section}] are {', '.join(fields)})")
+        values = {}
+        for key, v in given.items():
+            fd = fields[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise InputError(f"{at(section, key)}: {section}.{key} = {v!r} is not a finite number "
+                                 f"[{fd.unit}] within {fd.lo:g}..{fd.hi:g}")
+            if not fd.lo <= v <= fd.hi:
+                raise InputError(f"{at(section, key)}: {section}.{key} = {v!r} [{fd.unit}] is outside its range "
+                                 f"{fd.lo:g}..{fd.hi:g} ({fd.note})")
+            values[key] = float(v)
+        changes[section] = dataclasses.replace(getattr(spec, section), **values)
+    changes["maps"] = _read_maps(data.get("maps", {}), path, at)
+    return _checked(dataclasses.replace(spec, **changes), at)
+
+
+def _read_maps(given: dict, path: Path, at) -> MapFiles:
+    for key in given:
+        if key not in _MAP_ROLES:
+            raise InputError(f"{at('maps', key)}: unknown key maps.{key}{_did_you_mean(key, _MAP_ROLES)} "
+                             f"(the keys of [maps] are {', '.join(_MAP_ROLES)})")
+    files = {}
+    for role, v in given.items():
+        if not isinstance(v, str) or not v:
+            raise InputError(f'{at("maps", role)}: maps.{role} = {v!r} is not "{EMBEDDED}" or a map file name')
+        if v != EMBEDDED:
+            where = (path.parent / v).resolve()
+            if not where.is_file():
+                raise InputError(f"{at('maps', role)}: maps.{role} = {v!r} names {where}, which does not exist")
+            v = str(where)
+        files[role] = v
+    return MapFiles(**files)
+
+
+def _checked(spec: SystemSpec, at) -> SystemSpec:
+    """What no single range can say: the flows bled off the HPC exit must leave a core."""
+    g = spec.gtf
+    bled = g.cool_HPT_inlet + g.cool_HPT_exit + g.bleed_LPT_exit + g.customer_bleed
+    if bled >= 0.5:
+        raise InputError(f"{at('gtf')}: the HPC exit bleeds add up to {bled:g} of its flow (cool_HPT_inlet + "
+                         "cool_HPT_exit + bleed_LPT_exit + customer_bleed), which must stay below 0.5")
+    return spec
+
+
+def _did_you_mean(key: str, choices) -> str:
+    close = difflib.get_close_matches(key, list(choices), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def spec_differences(spec: SystemSpec, base: SystemSpec = SystemSpec()) -> list[str]:
+    """Each input where `spec` differs from `base`, as 'section.key: base -> value'."""
+    out = []
+    for section in (*FIELDS, "maps"):
+        a, b = getattr(base, section), getattr(spec, section)
+        for f in dataclasses.fields(a):
+            if getattr(a, f.name) != getattr(b, f.name):
+                out.append(f"{section}.{f.name}: {getattr(a, f.name)!r} -> {getattr(b, f.name)!r}")
+    return out
