@@ -46,19 +46,17 @@ def design_controller(system: STARCDesign, *, vbv_idle_opening: float = VBV_IDLE
     (the paper's 5 % after the end-of-life takeoff); progress(str) is told each stage."""
     say = progress or (lambda s: None)
     say("schedules on the envelope")
-    # the schedules' extraction follows the system's own strings and design extraction, so a
-    # system from a user's file is scheduled as itself, not as the embedded one
-    built_from = {"string": system.string}
-    if system.gtf.inputs is not None:
-        built_from["p"] = system.gtf.inputs
+    # the schedules' extraction follows the system's own strings (and, through the design,
+    # its own design extraction), so a system from a user's file is scheduled as itself
     # The VBV must hold the LPC stall-margin floor over the engine's whole life: the
     # end-of-life engine, whose LPC runs closer to stall, sets the bleed; the new engine's
     # schedules are then built on that bleed.
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # its flagged points are reported by the new-engine build
-        worn = solve_schedule_points(system.gtf, system.tailfan, END_OF_LIFE, vbv_idle_opening, **built_from)
+        worn = solve_schedule_points(system.gtf, system.tailfan, END_OF_LIFE, vbv_idle_opening,
+                                     string=system.string)
     steady = solve_schedule_points(system.gtf, system.tailfan, NEW_ENGINE, vbv_idle_opening, VBV_at_least=worn.VBV,
-                                   **built_from)
+                                   string=system.string)
     sched = schedules_from_steady(steady)
     say("piecewise linear model")
     pwlm = build_pwlm(system.gtf, envelope=steady.gtf)
