@@ -24,7 +24,7 @@ import jax.numpy as jnp
 from turboelectric.control import fadec
 from turboelectric.control.accel_schedule import AccelSchedule, scheduled_limits
 from turboelectric.control.fadec import GTFLimits, GTFLoopGains, GTFSensed, TailFanLimits
-from turboelectric.control.gain_design import FADECTable, GainTable, TailFanGainTable, scheduled_fadec
+from turboelectric.control.gain_design import FADEC_COLUMN, FADECTable, GainTable, TailFanGainTable, scheduled_fadec
 from turboelectric.control.gain_design import scheduled_tailfan_gains
 from turboelectric.control.power_management import PowerManagement, gtf_nfc_demand
 from turboelectric.control.schedules import Schedules, schedule_at
@@ -158,8 +158,10 @@ def _measure(y):
 
 def scheduled_loop_gains(ctrl: ControllerDesign, alt, mach, nfc) -> GTFLoopGains:
     """The FADEC's scheduled gains at (alt [m], Mach [-], sensed Nfc [%]); traceable."""
-    v = scheduled_fadec(ctrl.fadec_table, alt, mach, nfc)  # gain_design.FADEC_COLUMNS
-    return GTFLoopGains(Kp=v[0], Ki=v[1], scale=v[2:7], b_Ndot=v[7])
+    v = scheduled_fadec(ctrl.fadec_table, alt, mach, nfc)
+    c = FADEC_COLUMN
+    return GTFLoopGains(Kp=v[c["Kp"]], Ki=v[c["Ki"]], scale=v[c["scale_Nfc"]:c["scale_EGT"] + 1],
+                        b_Ndot=v[c["b_Ndot"]])
 
 
 def air_data_delta(alt_m, mach):
@@ -280,7 +282,7 @@ def control_step(ctrl: ControllerDesign, state: LoopState, row, dt) -> ControlSt
     sched_tf = schedule_at(ctrl.schedules, alt, mach, 0.5 * (fadecs.sensed.Nfc_pct[0] + fadecs.sensed.Nfc_pct[1]))
     mt = state.measured_tailfan
     # the tail-fan controller's filtered measurements are (Nc_pct, N): fadec.tailfan_step
-    Kp_t, Ki_t, dNc_dN = scheduled_tailfan_gains(ctrl.tailfan_gains, alt, mach, state.tailfan.sensed[0])
+    Kp_t, Ki_t, dNc_dN = scheduled_tailfan_gains(ctrl.tailfan_gains, alt, mach, state.tailfan.sensed_Nc_pct)
     tfc, tau, tf_active = fadec.tailfan_step(state.tailfan, mt.Nc_pct, mt.N, nc_cmd, Kp_t, Ki_t, dNc_dN,
                                              ctrl.tailfan_limits, dt=dt, tau_sensor=ctrl.tau_sensor,
                                              tau_torque=ctrl.tau_torque)

@@ -216,6 +216,11 @@ class TailFanControllerState:
     tau_cmd: jax.Array
     tau_act: jax.Array
 
+    @property
+    def sensed_Nc_pct(self):
+        """The sensed corrected speed [%] (the first of `sensed`)."""
+        return self.sensed[0]
+
 
 def tailfan_init(tau, Nc_pct, N) -> TailFanControllerState:
     tau = jnp.asarray(tau, float)

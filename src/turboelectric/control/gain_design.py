@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import partial
+from types import MappingProxyType
 
 import jax
 import jax.numpy as jnp
@@ -52,7 +53,7 @@ __all__ = [
     # the PI gains of every node
     "GainTable", "GainDesignError", "design_gains", "check_gains", "scheduled_gains",
     # the FADEC's schedule
-    "FADEC_REGULATED", "FADEC_COLUMNS", "FADECTable", "fadec_table", "scheduled_fadec",
+    "FADEC_REGULATED", "FADEC_COLUMN", "FADEC_COLUMNS", "FADECTable", "fadec_table", "scheduled_fadec",
     # the tail fan's plant and gains
     "TAILFAN_POWER_LEVELS_PCT", "TailFanPlant", "build_tailfan_plant", "TailFanGainTable", "design_tailfan_gains",
     "scheduled_tailfan_gains",
@@ -187,6 +188,7 @@ def scheduled_gains(table: GainTable, pwlm: PWLM, alt_m, mach, power_pct):
 FADEC_REGULATED = (("y", 0), ("x", 0), ("x", 1), ("y", 7), ("y", 6))  # Nfc_pct, N_L, N_H, Ps3, EGT
 # columns of FADECTable.values
 FADEC_COLUMNS = ("Kp", "Ki", "scale_Nfc", "scale_N_L", "scale_N_H", "scale_Ps3", "scale_EGT", "b_Ndot")
+FADEC_COLUMN = MappingProxyType({k: i for i, k in enumerate(FADEC_COLUMNS)})
 
 
 @jax.tree_util.register_dataclass

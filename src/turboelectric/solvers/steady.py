@@ -24,6 +24,7 @@ from turboelectric.systems.gtf_design import design_guess
 from turboelectric.units import FT
 
 UNKNOWNS = FLOW_INDEPENDENTS + ("N_L", "N_H")
+_N_L, _N_H = UNKNOWNS.index("N_L"), UNKNOWNS.index("N_H")
 RESIDUALS = FLOW_RESIDUALS + ("LP_torque", "HP_torque")
 
 
@@ -41,12 +42,13 @@ class SteadyResult:
 def _physical(design: GTFDesign, inputs: GTFInputs, x, nfc_target):
     _, Tt2, Pt2 = inlet_state(design, inputs)
     theta = jnp.sqrt(Tt2 / design.Tt2_des)
-    N_L = x[7] * design.N_L_des * theta
-    N_H = x[8] * design.N_H_des * theta
+    N_L = x[_N_L] * design.N_L_des * theta
+    N_H = x[_N_H] * design.N_H_des * theta
     if nfc_target is not None:
-        Wf = x[9] * design.Wf_des * (Pt2 / design.Pt2_des) * theta
+        # a speed target adds Wf after the named unknowns
+        Wf = x[len(UNKNOWNS)] * design.Wf_des * (Pt2 / design.Pt2_des) * theta
         inputs = dataclasses.replace(inputs, Wf=Wf)
-    return inputs, x[:7], N_L, N_H
+    return inputs, x[:len(FLOW_INDEPENDENTS)], N_L, N_H
 
 
 def _residual(design, inputs, x, nfc_target):

@@ -21,7 +21,7 @@ from turboelectric.solvers.starc_steady import plant_unknowns, solve_starc_stead
 from turboelectric.solvers.transient import check_transient, simulate
 from turboelectric.studies.tables import read_table
 from turboelectric.systems.operating import baseline_starc_inputs
-from turboelectric.systems.starc_abl import STARCDesign, starc_plant
+from turboelectric.systems.starc_abl import STATE_NAMES, STARCDesign, starc_plant
 from turboelectric.units import FT, RPM
 
 COLUMNS = {  # name: (default, what it is)
@@ -153,9 +153,10 @@ def run_simulation(design: STARCDesign, table: dict[str, np.ndarray], dt: float 
 def timeseries_rows(t, res) -> list[dict]:
     o = res.outputs
     to_rpm = 1.0 / RPM
-    cols = {"t_s": t, "GTF1_N_L_rpm": res.states[:, 0] * to_rpm, "GTF1_N_H_rpm": res.states[:, 1] * to_rpm,
-            "GTF2_N_L_rpm": res.states[:, 2] * to_rpm, "GTF2_N_H_rpm": res.states[:, 3] * to_rpm,
-            "tailfan_N_rpm": res.states[:, 4] * to_rpm, "Fn_total_N": o.Fn_total, "GTF1_Fn_N": o.gtf1.Fn,
+    speed = {name: res.states[:, i] * to_rpm for i, name in enumerate(STATE_NAMES)}
+    cols = {"t_s": t, "GTF1_N_L_rpm": speed["N_L1"], "GTF1_N_H_rpm": speed["N_H1"],
+            "GTF2_N_L_rpm": speed["N_L2"], "GTF2_N_H_rpm": speed["N_H2"],
+            "tailfan_N_rpm": speed["N_tail"], "Fn_total_N": o.Fn_total, "GTF1_Fn_N": o.gtf1.Fn,
             "GTF2_Fn_N": o.gtf2.Fn, "tailfan_Fn_N": o.tailfan.Fn, "Wf_total_kg_s": o.Wf_total,
             "TSFC_kg_per_N_s": o.TSFC, "GTF1_Nfc_pct": o.gtf1.Nfc_pct, "GTF2_Nfc_pct": o.gtf2.Nfc_pct,
             "tailfan_Nc_pct": o.tailfan.Nc_pct, "GTF1_SM_LPC_pct": o.gtf1.SM_LPC, "GTF1_SM_HPC_pct": o.gtf1.SM_HPC,

@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, TAILFAN_ACTIVE_NAMES, TAILFAN_RECORDED
-from turboelectric.control.closed_loop import RECORDED_COLUMN
+from turboelectric.control.closed_loop import RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
 from turboelectric.control.closed_loop import constant_profile
 from turboelectric.control.closed_loop import simulate_cases, simulate_closed_loop
 from turboelectric.report.names import GTF_SIGNALS, TAILFAN_SIGNALS
@@ -99,7 +99,7 @@ def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=S
     gtf = rec["gtf"]  # (n, 2, len(RECORDED))
     col = RECORDED_COLUMN
     Fn = gtf[:, :, col["Fn"]]
-    Fn_tf = rec["tailfan"][:, 4]
+    Fn_tf = rec["tailfan"][:, TAILFAN_RECORDED_COLUMN["Fn"]]
     total = Fn.sum(axis=1) + Fn_tf
     after = t >= step_time_s
     out = {
@@ -216,7 +216,7 @@ def _figures(folder: Path, name: str, result, rated, step_time_s=STEP_TIME_S):
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     ax.plot(t, gtf[:, 0, col["Fn"]] / 1e3, label="GTF1 Fn")
     ax.plot(t, gtf[:, 1, col["Fn"]] / 1e3, label="GTF2 Fn")
-    ax.plot(t, rec["tailfan"][:, 4] / 1e3, label="tail fan Fn")
+    ax.plot(t, rec["tailfan"][:, TAILFAN_RECORDED_COLUMN["Fn"]] / 1e3, label="tail fan Fn")
     ax.axhline(0.95 * rated[0] / 1e3, color="0.4", ls=":", lw=1, label="95 % rated (GTF)")
     ax.axvspan(step_time_s, step_time_s + 5.0, color="tab:green", alpha=0.08, label="FAA 5 s")
     ax2 = ax.twinx()
