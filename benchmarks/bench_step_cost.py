@@ -150,7 +150,7 @@ def main(argv=None) -> None:
     ctrl = design_controller(system, egt_raise=EGT_RAISE)
     prof = takeoff_profile(duration_s=cl.CHUNK_STEPS * cl.DT, step_time_s=1.0)
     state, base, _ = cl.trim(system, ctrl, prof)
-    row = jax.tree_util.tree_map(lambda v: v[0], cl._lane_rows(prof, cl.CHUNK_STEPS))
+    row = jax.tree_util.tree_map(lambda v: v[0], cl.lane_rows(prof, cl.CHUNK_STEPS))
     parts, chord = _parts(system, ctrl, state, base, row)
     solve_counts = None
     if args.smoke:
@@ -181,7 +181,7 @@ def main(argv=None) -> None:
     loop = {}
     n_loop = cl.CHUNK_STEPS
     for lane in lanes:
-        rows = stack([cl._lane_rows(prof, n_loop)] * lane)
+        rows = stack([cl.lane_rows(prof, n_loop)] * lane)
         states, bases = stack([state] * lane), stack([base] * lane)
         # the compiled program run_cases calls (one per width)
         out = jax.block_until_ready(cl._chunk(system, ctrl, states, bases, rows, method="euler"))

@@ -162,13 +162,22 @@ def check_step_cost(r):
         _rate(r["dt_s"] * 1e6, loop["us_per_lane_step"], loop["rt_factor_aggregate"])
 
 
+def check_montecarlo(r):
+    f = r["fleet"]
+    assert f["cases"] == 20 and f["failed_cases"] <= f["cases"]
+    _rate(f["cases"], f["fleet_wall_s"], f["cases_per_s"])
+    assert f["command_wall_s"] > f["fleet_wall_s"] and f["peak_tree_rss_MiB"] > 0.0
+    assert 0.0 <= f["p_fail_any"]["ci95"][0] <= f["p_fail_any"]["p"] <= f["p_fail_any"]["ci95"][1] <= 1.0
+
+
 # in the order that shares the most compiled programs (module notes)
 CHECKS = {"bench_steady.py": check_steady, "bench_gain_design.py": check_gain_design,
           "bench_transient.py": check_transient, "bench_validation.py": check_validation,
           "bench_paper.py": check_paper, "bench_closed_loop.py": check_closed_loop,
           "bench_step_cost.py": check_step_cost,
           "bench_performance.py": check_performance, "bench_studies.py": check_studies,
-          "bench_electrical.py": check_electrical, "bench_compile.py": check_compile}
+          "bench_electrical.py": check_electrical, "bench_compile.py": check_compile,
+          "bench_montecarlo.py": check_montecarlo}
 NEEDS_PYCYCLE = {"bench_validation.py"}
 
 

@@ -18,7 +18,7 @@ from turboelectric.control.closed_loop_records import (LIMIT_TOLERANCE, RECORDED
                                                       TAILFAN_RECORDED_COLUMN, ClosedLoopError, ClosedLoopResult,
                                                       check_closed_loop, limit_violations, recorded_at)
 from turboelectric.control.closed_loop_runs import (CASE_BATCH, CHUNK_STEPS, QUIET_ATOL, QUIET_RTOL, RECORD_CHUNK,
-                                                   WIDE_BATCH, run_cases, run_closed_loop, simulate_cases,
+                                                   WIDE_BATCH, fly_lanes, lane_rows, run_cases, run_closed_loop, simulate_cases,
                                                    simulate_closed_loop, trim)
 from turboelectric.control.closed_loop_step import (ACTIVE_NAMES, CMD_WIDTH, DT, GTF_SIGNALS, LOOP_TOL,
                                                    TAILFAN_ACTIVE_NAMES, Command, ControllerDesign, ControlStep,
@@ -28,7 +28,7 @@ from turboelectric.control.closed_loop_step import (ACTIVE_NAMES, CMD_WIDTH, DT,
 
 # the parts benchmarks/bench_step_cost.py times one by one, under their names there
 from turboelectric.control.closed_loop_records import recorded_at as _recorded_at  # noqa: F401
-from turboelectric.control.closed_loop_runs import _chunk, _lane_rows  # noqa: F401
+from turboelectric.control.closed_loop_runs import _chunk  # noqa: F401
 from turboelectric.control.closed_loop_step import _measure  # noqa: F401
 
 __all__ = [
@@ -71,6 +71,8 @@ __all__ = [
     "trim",
     "run_closed_loop",
     "run_cases",
+    "fly_lanes",
+    "lane_rows",
     "simulate_cases",
     "simulate_closed_loop",
 ]

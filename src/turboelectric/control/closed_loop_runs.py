@@ -36,6 +36,8 @@ __all__ = [
     "QUIET_ATOL",
     "trim",
     "run_closed_loop",
+    "fly_lanes",
+    "lane_rows",
     "run_cases",
     "simulate_cases",
     "simulate_closed_loop",
@@ -216,13 +218,32 @@ def _run_chunk(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, b
 _chunk = kept(jax.jit(_run_chunk, static_argnames=("method",)))
 
 
-def _lane_rows(profile: Profile, n_pad: int) -> dict:
+def lane_rows(profile: Profile, n_pad: int) -> dict:
     """A case's profile rows as the compiled loop takes them: strong float64, every sample's
     length given, n_pad long (the last row repeated)."""
     row = profile_rows(profile)
     n = int(profile.pla_deg.shape[0])
     row["dt_s"] = np.full(n, DT) if profile.dt_s is None else profile.dt_s
     return {k: pad_last(np.asarray(v, float), n_pad) for k, v in row.items()}
+
+
+def fly_lanes(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, bases: STARCInputs, rows: dict, *,
+              chunk_steps: int = CHUNK_STEPS, method: str = "euler", progress=None) -> dict:
+    """Fly cases side by side, already stacked (a leading lane axis on every leaf; rows as
+    `lane_rows` makes them, every lane as long, a whole number of chunk_steps): the
+    compiled loop of that many lanes by chunk_steps steps, called until the rows end.
+    progress(steps done) after every call. Returns the records, numpy, (lanes, steps, ...)."""
+    n = int(rows["pla_deg"].shape[1])
+    if n % chunk_steps:
+        raise InputError(f"rows of {n} steps are not a whole number of chunks of {chunk_steps} steps")
+    chunks = []
+    for k in range(0, n, chunk_steps):
+        part = jax.tree_util.tree_map(lambda v, k=k: v[:, k:k + chunk_steps], rows)
+        states, rec = _chunk(system, ctrl, states, bases, part, method=method)
+        chunks.append(jax.tree_util.tree_map(np.asarray, rec))
+        if progress is not None:
+            progress(k + chunk_steps)
+    return jax.tree_util.tree_map(lambda *v: np.concatenate(v, axis=1), *chunks)
 
 
 def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases: list, profiles: list,
@@ -242,19 +263,13 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
     results = []
     for group, n_pad in zip(groups, pads, strict=True):
         picked = group + [group[-1]] * (width - len(group))
-        rows = stack([_lane_rows(profiles[i], n_pad) for i in picked])
-        state = stack([states0[i] for i in picked])
-        base = stack([bases[i] for i in picked])
-        chunks = []
-        for k in range(0, n_pad, CHUNK_STEPS):
-            part = jax.tree_util.tree_map(lambda v, k=k: v[:, k:k + CHUNK_STEPS], rows)
-            state, rec = _chunk(system, ctrl, state, base, part, method=method)
-            chunks.append(jax.tree_util.tree_map(np.asarray, rec))
-            if progress is not None:
-                # lane-steps flown so far, of all the groups' (padded lanes included)
-                progress(before + (k + CHUNK_STEPS) * width, total)
+        rows = stack([lane_rows(profiles[i], n_pad) for i in picked])
+        told = None if progress is None else (
+            # lane-steps flown so far, of all the groups' (padded lanes included)
+            lambda done, before=before: progress(before + done * width, total))
+        rec = fly_lanes(system, ctrl, stack([states0[i] for i in picked]), stack([bases[i] for i in picked]), rows,
+                        method=method, progress=told)
         before += width * n_pad
-        rec = jax.tree_util.tree_map(lambda *v: np.concatenate(v, axis=1), *chunks)
         for j, i in enumerate(group):
             n = length[i]
             r = jax.tree_util.tree_map(lambda v, j=j, n=n: v[j, :n], rec)

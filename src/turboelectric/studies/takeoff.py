@@ -20,12 +20,11 @@ in the summary):
   opens the VBV 10 % at idle. The cases above run on the designed schedule (that opening
   and the stall-margin floor of `control.schedules`); the finding reruns the Fig. 12 case
   with the VBV on its baseline rule alone (`baseline_vbv`), everything else the same
-  (gains designed on the scheduled bleed). In this model the margin does not dip right
-  after the step on the baseline rule: it rises at first (18 -> 24 % on the new engine) and
-  falls as the engine approaches full power, to 7 % (new) and 1 % (end of life) at
-  sea-level static maximum power, where the baseline rule has the valve shut. The
-  schedule's floor, not the idle opening, is what keeps ours above 10 % (module notes of
-  `control.schedules`); the idle opening raises the idle margin (to 41 % and 38 %).
+  (gains designed on the scheduled bleed); the summary's `findings` give its minimum LPC
+  and HPC margins, the report's findings figure where in the run they fall (right after
+  the step, as in the paper, or near full power, where the baseline rule has the valve
+  shut). The schedule's floor, not the idle opening, is what holds ours above 10 % near
+  full power (module notes of `control.schedules`).
 """
 
 from __future__ import annotations

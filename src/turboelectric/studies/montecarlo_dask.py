@@ -1,0 +1,77 @@
+"""The fleet's blocks spread over Dask workers (`dask.distributed`): a LocalCluster of N
+worker processes on this machine, or an existing cluster by its scheduler's address (a
+Slurm or Kubernetes deployment through dask-jobqueue or dask-kubernetes works unchanged:
+it is only an address here).
+
+A task is a run of whole blocks (`studies.montecarlo_fleet`: a case's results depend on
+the block it is flown in, never on the task), so any split gives the single process's
+results to the last bit. The system and the controller go to every worker once
+(`Client.scatter(broadcast=True)`); each worker compiles the programs once and keeps them
+(the compiled-program cache on disk, TURBOELECTRIC_JAX_CACHE as the command sets it,
+is shared by workers on one file system). A worker that dies loses its running task;
+Dask hands that task to another worker, and its blocks are counted once because the
+results are gathered by task, not appended as they arrive.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from turboelectric.errors import InputError
+from turboelectric.studies.montecarlo_fleet import BLOCK, Nominal, fly_blocks
+from turboelectric.studies.montecarlo_inputs import FleetSamples
+
+__all__ = ["BLOCKS_PER_TASK", "fly_on_cluster"]
+
+# Blocks per task: a few seconds of work each, so that a lost worker costs little and the
+# progress moves, while the per-task overhead (shipping samples, one result) stays small.
+BLOCKS_PER_TASK = 4
+
+
+def _task(system, ctrl, nominal: Nominal, part: FleetSamples, first_case: int, cache: str | None) -> dict:
+    if cache:
+        from turboelectric import use_compilation_cache  # noqa: PLC0415 (on the worker, before its first compile)
+
+        use_compilation_cache(cache)
+    cols = fly_blocks(system, ctrl, nominal, part, range(-(-part.n // BLOCK)))
+    cols["case"] = cols["case"] + first_case
+    return cols
+
+
+def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, workers: int | None = None,
+                   scheduler: str | None = None, blocks_per_task: int = BLOCKS_PER_TASK, progress=None) -> dict:
+    """Every case's figures (as `fly_blocks` gives them, in case order), flown on a
+    LocalCluster of `workers` processes or on the cluster at `scheduler`; progress(cases
+    done) as tasks finish."""
+    from dask.distributed import Client, LocalCluster, as_completed  # noqa: PLC0415 (only for a cluster run)
+
+    if (workers is None) == (scheduler is None):
+        raise InputError("give either a number of workers or a scheduler address")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InputError(f"--workers {workers!r} is not a whole number of worker processes (1 or more)")
+    cache = os.environ.get("TURBOELECTRIC_JAX_CACHE")
+    step = BLOCK * int(blocks_per_task)
+    starts = list(range(0, samples.n, step))
+    cluster = None
+    if workers is not None:
+        # one thread per worker: each worker's XLA already uses the cores it is given
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    try:
+        with Client(cluster if cluster is not None else scheduler) as client:
+            sys_f, ctrl_f, nom_f = client.scatter([system, ctrl, nominal], broadcast=True)
+            futures = {client.submit(_task, sys_f, ctrl_f, nom_f, samples.take(slice(s, s + step)), s, cache,
+                                     key=f"montecarlo-cases-{s}", pure=False): s for s in starts}
+            parts, done = {}, 0
+            for fut in as_completed(futures):
+                s = futures[fut]
+                parts[s] = fut.result()
+                done += len(parts[s]["case"])
+                if progress is not None:
+                    progress(done)
+    finally:
+        if cluster is not None:
+            cluster.close()
+    ordered = [parts[s] for s in starts]
+    return {k: np.concatenate([p[k] for p in ordered]) for k in ordered[0]}

@@ -1,0 +1,207 @@
+"""A fleet through the FAA takeoff, block by block: the cases of a Monte Carlo study flown
+in blocks of BLOCK cases side by side, each block trimmed in one program, flown in one
+(the closed loop of BLOCK lanes, `control.closed_loop_runs.fly_lanes`) and reduced to one
+row of figures per case at once, so that ten thousand cases never hold their time series
+together.
+
+Why blocks of a fixed size, numbered from the first case: the cases flown side by side
+share the chord solver's Jacobian refreshes and the quiet-step holding (a step is held
+only when every lane may hold), so a case's last digits depend on its neighbours. With
+the blocks fixed by case number, a case has the same neighbours however the work is split
+(one process, or any number of Dask workers, each handed whole blocks), and the results
+are the same to the last bit.
+
+The requirement a case is held to is the takeoff study's (`studies.takeoff`): 95 % of
+rated takeoff thrust within 5 s of the lever's step from idle to maximum, the rated thrust
+that of the all-new system at maximum power on the same day and at the same field, in
+steady state (`rated_thrust` of the takeoff study, at the case's ambient); the stall
+margins' floor and the limits are the controller's.
+
+A case that does not converge (its trim, or a step of its flight) is an outcome: its row
+says so (`failure`), its figures are NaN in the table, and the study counts it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from turboelectric.control.closed_loop import (ACTIVE_NAMES, DT, RECORDED_COLUMN, TAILFAN_ACTIVE_NAMES,
+                                               TAILFAN_RECORDED_COLUMN, WIDE_BATCH, ClosedLoopResult, Profile,
+                                               fly_lanes, lane_rows, limit_violations, trim)
+from turboelectric.control.closed_loop_trims import trim_batch
+from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
+from turboelectric.solvers.batches import stack
+from turboelectric.studies.montecarlo_inputs import FleetSamples
+from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile, time_to_fraction
+from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
+
+__all__ = ["BLOCK", "CASE_FIGURES", "N_STEPS", "WINDOW_S", "Nominal", "fly_blocks", "nominal_trims", "takeoff_rows"]
+
+BLOCK = WIDE_BATCH  # cases side by side (module notes)
+# How long after the lever's step a case is flown: the requirement's 5 s and one more, so
+# that a slow case's t95 is still measured; the takeoff study's longer run adds only the
+# settled seconds at full power, which cost a fleet as much as the acceleration.
+WINDOW_S = 6.0
+# the rated thrust's search for the corner below the maximum lever's Nfc [%]: its first
+# step, how far below it may go, the secant iterations and the tolerance on the nearest
+# limit (a fraction of it: 1e-6 of an EGT limit is a thousandth of a kelvin)
+RATED_FIRST_STEP_PCT = 3.0
+RATED_SEARCH_PCT = 20.0
+RATED_SECANTS = 5
+RATED_TOL = 1e-6
+N_STEPS = int(round((STEP_TIME_S + WINDOW_S) / DT))
+
+# the figures of each case, in the per-case table's order
+CASE_FIGURES = ("t95_s", "SM_LPC_min_pct", "SM_HPC_min_pct", "SM_fan_min_pct", "SM_tailfan_min_pct", "EGT_max_K",
+                "N_H_max_rad_s", "Ps3_max_Pa", "Fn_rated_N")
+
+
+@dataclass(frozen=True)
+class Nominal:
+    """The nominal case's trims every case starts its Newton from: the system Newton's
+    unknowns at idle (the takeoff's first sample) and at maximum power (the rated thrust),
+    both of the all-new system at sea-level static on a standard day."""
+
+    z_idle: np.ndarray
+    z_max: np.ndarray
+
+
+def nominal_trims(system, ctrl) -> Nominal:
+    """The Nominal starts, from the eager trim (`control.closed_loop_runs.trim`)."""
+    idle = trim(system, ctrl, takeoff_profile(duration_s=2 * DT, step_time_s=10.0, pla_from=PLA_IDLE_DEG))[2]
+    top = trim(system, ctrl, takeoff_profile(duration_s=2 * DT, step_time_s=0.0, pla_from=PLA_MAX_DEG))[2]
+    return Nominal(z_idle=np.asarray(idle.newton.x), z_max=np.asarray(top.newton.x))
+
+
+def takeoff_rows(elevation_m: np.ndarray, dT_isa_K: np.ndarray) -> dict:
+    """The takeoff profile of each case (lane) at its field and day, as the loop takes its
+    rows: (lanes, N_STEPS) each."""
+    t = DT * np.arange(N_STEPS)
+    pla = np.where(t >= STEP_TIME_S, PLA_MAX_DEG, PLA_IDLE_DEG)
+    rows = []
+    for alt, dT in zip(np.asarray(elevation_m, float), np.asarray(dT_isa_K, float), strict=True):
+        full = lambda v: jnp.full(N_STEPS, float(v))  # noqa: E731
+        rows.append(lane_rows(Profile(pla_deg=jnp.asarray(pla), alt_m=full(alt), mach=full(0.0), dT_isa=full(dT),
+                                      pla_offset_gtf_deg=full(0.0), pla_offset_tailfan_deg=full(0.0),
+                                      connected=jnp.ones((N_STEPS, 2))), N_STEPS))
+    return stack(rows)
+
+
+def _padded(samples: FleetSamples, start: int) -> FleetSamples:
+    """The block of cases from `start`, the last case repeated to fill it."""
+    idx = np.minimum(np.arange(start, start + BLOCK), samples.n - 1)
+    return samples.take(idx)
+
+
+def _limit_excess(ctrl, o):
+    """How far a steady state of both GTFs (equal health) lies beyond the nearest of the
+    FADEC's maxima, as a fraction of it (negative: inside every one)."""
+    L = jax.tree_util.tree_map(lambda v: np.asarray(v)[0], ctrl.gtf_limits)
+    g = o.gtf1
+    return np.max([np.asarray(g.EGT) / L.EGT_max, np.asarray(g.N_L) / L.N_L_max, np.asarray(g.N_H) / L.N_H_max,
+                   np.asarray(g.Ps3) / L.Ps3_max], axis=0) - 1.0
+
+
+def _rated(system, ctrl, nominal: Nominal, alt, dT):
+    """The rated takeoff thrust of each case's day and field: the all-new system in steady
+    state at maximum lever, or, where that lies beyond a FADEC maximum (a hot day, a high
+    field), at the corrected fan speed that puts it on the nearest maximum, where the
+    closed loop settles there: the flat rating's corner. Found by secant iterations on
+    Nfc, every case of the block at once, each trim started from the last."""
+    new = jax.tree_util.tree_map(lambda v: np.full(BLOCK, float(v)), NEW_ENGINE)
+    at = dict(alt_m=alt, mach=np.zeros(BLOCK), dT_isa=dT, health1=new, health2=new)
+    top = trim_batch(system, ctrl, nominal.z_max, pla_deg=np.full(BLOCK, PLA_MAX_DEG), **at)
+    g0 = _limit_excess(ctrl, top.outputs)
+    inside = (g0 <= 0.0) & np.asarray(top.converged)
+    if inside.all():
+        return top
+    x0 = x_top = np.asarray(top.outputs.gtf1.Nfc_pct, float)
+    x1 = x0 - RATED_FIRST_STEP_PCT
+    m = trim_batch(system, ctrl, top.z, nfc_pct=x1, **at)
+    g1 = _limit_excess(ctrl, m.outputs)
+    for _ in range(RATED_SECANTS):
+        slope = (g1 - g0) / np.where(x1 == x0, 1.0, x1 - x0)
+        x2 = np.clip(x1 - g1 / np.where(slope > 0.0, slope, np.inf), x_top - RATED_SEARCH_PCT, x_top)
+        x0, g0, x1 = x1, g1, np.where(np.abs(g1) < RATED_TOL, x1, x2)
+        m = trim_batch(system, ctrl, m.z, nfc_pct=x1, **at)
+        g1 = _limit_excess(ctrl, m.outputs)
+    return jax.tree_util.tree_map(lambda a, b: np.where(inside.reshape((-1,) + (1,) * (np.ndim(a) - 1)), a, b),
+                                  top, m)
+
+
+def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
+    """Every case's figures and outcome for one block of BLOCK cases (module notes)."""
+    alt, dT = block.elevation_m, block.dT_isa_K
+    h1, h2 = block.health(END_OF_LIFE)
+    zeros = np.zeros(BLOCK)
+    start = trim_batch(system, ctrl, nominal.z_idle, alt_m=alt, mach=zeros, dT_isa=dT,
+                       pla_deg=np.full(BLOCK, PLA_IDLE_DEG), health1=h1, health2=h2)
+    rated = _rated(system, ctrl, nominal, alt, dT)
+    rec = fly_lanes(system, ctrl, start.state, start.base, takeoff_rows(alt, dT), chunk_steps=N_STEPS)
+    t = DT * np.arange(N_STEPS)
+    after = t >= STEP_TIME_S
+    col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
+    g, tf = rec["gtf"], rec["tailfan"]  # (lanes, steps, 2, signals), (lanes, steps, signals)
+    total = g[:, :, :, col["Fn"]].sum(axis=2) + tf[:, :, tcol["Fn"]]
+    Fn_rated = np.asarray(rated.outputs.Fn_total)
+    out = {
+        "t95_s": np.array([time_to_fraction(t, total[j], 0.95 * Fn_rated[j], STEP_TIME_S) for j in range(BLOCK)]),
+        "SM_LPC_min_pct": g[:, after][..., col["SM_LPC"]].min(axis=(1, 2)),
+        "SM_HPC_min_pct": g[:, after][..., col["SM_HPC"]].min(axis=(1, 2)),
+        "SM_fan_min_pct": g[:, after][..., col["SM_fan"]].min(axis=(1, 2)),
+        "SM_tailfan_min_pct": tf[:, after, tcol["SM_fan"]].min(axis=1),
+        "EGT_max_K": g[..., col["EGT"]].max(axis=(1, 2)),
+        "N_H_max_rad_s": g[..., col["N_H"]].max(axis=(1, 2)),
+        "Ps3_max_Pa": g[..., col["Ps3"]].max(axis=(1, 2)),
+        "Fn_rated_N": Fn_rated,
+    }
+    # which regulator took the fuel flow from the speed loop (index 0), on either GTF,
+    # and the tail fan's from its Nc loop
+    for k, name in enumerate(ACTIVE_NAMES[1:], start=1):
+        out[f"GTF_{name}_took_control"] = (rec["active"] == k).any(axis=(1, 2))
+    for k, name in enumerate(TAILFAN_ACTIVE_NAMES[1:], start=1):
+        out[f"tailfan_{name}_took_control"] = (rec["tailfan_active"] == k).any(axis=1)
+    exceeded, failure = [], []
+    trimmed, rated_ok = np.asarray(start.converged), np.asarray(rated.converged)
+    for j in range(BLOCK):
+        lane = {k: v[j] for k, v in rec.items()}
+        flown = bool(lane["converged"].all())
+        result = ClosedLoopResult(t=t, records=lane, failed=np.asarray(not flown), fail_time=np.asarray(0.0),
+                                  fail_residual=np.asarray(0.0))
+        exceeded.append(", ".join(f"{v['engine']} {v['quantity']}" for v in limit_violations(result, ctrl))
+                        if flown else "")
+        if not trimmed[j]:
+            failure.append(f"trim at idle did not converge (residual {float(start.residual_norm[j]):.2e})")
+        elif not rated_ok[j]:
+            failure.append(f"rated-thrust trim did not converge (residual {float(rated.residual_norm[j]):.2e})")
+        elif not flown:
+            k = int(np.argmax(~lane["converged"].astype(bool)))
+            failure.append(f"flow balance did not converge at t = {t[k]:.3f} s")
+        else:
+            failure.append("")
+    out["limits_exceeded"] = np.array(exceeded, dtype=object)
+    out["failure"] = np.array(failure, dtype=object)
+    bad = out["failure"] != ""
+    for name in CASE_FIGURES:
+        out[name] = np.where(bad, np.nan, np.asarray(out[name], float))
+    return out
+
+
+def fly_blocks(system, ctrl, nominal: Nominal, samples: FleetSamples, blocks, progress=None) -> dict:
+    """The figures of the cases of `blocks` (block numbers: block b holds cases b*BLOCK to
+    (b+1)*BLOCK - 1), as columns in case order, with a `case` column; progress(cases done)
+    after each block."""
+    parts, done = [], 0
+    for b in blocks:
+        start = int(b) * BLOCK
+        n = min(BLOCK, samples.n - start)
+        figs = _block_figures(system, ctrl, nominal, _padded(samples, start))
+        parts.append({"case": np.arange(start, start + n), **{k: v[:n] for k, v in figs.items()}})
+        done += n
+        if progress is not None:
+            progress(done)
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

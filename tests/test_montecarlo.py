@@ -1,0 +1,203 @@
+"""The fleet study (issue 21): the batched trim against the eager one, a case flown in a
+block against the same case flown alone through the takeoff study's own path, the rated
+thrust on the flat rating's corner, the results' independence of how the blocks are
+split (one process, a Dask cluster of two workers, one of them killed mid-run), failures
+counted and never dropped, and the command's refusals."""
+
+import dataclasses
+import json
+import math
+import os
+import signal
+
+import jax
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from turboelectric.cli import app
+from turboelectric.control.closed_loop import RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, Profile, simulate_cases, trim
+from turboelectric.control.closed_loop_trims import trim_batch
+from turboelectric.studies import montecarlo_fleet as mf
+from turboelectric.studies.montecarlo import _requirements, fleet_summary
+from turboelectric.studies.montecarlo_inputs import MonteCarloSpec, draw_samples
+from turboelectric.report.writer import jsonable
+from turboelectric.studies.takeoff import STEP_TIME_S, time_to_fraction
+from turboelectric.systems.parameters import END_OF_LIFE
+
+runner = CliRunner()
+N = 40  # cases: three blocks, the last one padded
+
+
+@pytest.fixture(scope="module")
+def samples():
+    return draw_samples(MonteCarloSpec(), N)
+
+
+@pytest.fixture(scope="module")
+def nominal(system, ctrl):
+    return mf.nominal_trims(system, ctrl)
+
+
+@pytest.fixture(scope="module")
+def fleet(system, ctrl, nominal, samples):
+    """Every case of the three blocks, flown on this process."""
+    return mf.fly_blocks(system, ctrl, nominal, samples, range(3))
+
+
+def _one(tree, j):
+    return jax.tree_util.tree_map(lambda v: float(np.asarray(v)[j]), tree)
+
+
+def _profile(alt, dT):
+    n = mf.N_STEPS
+    t = mf.DT * np.arange(n)
+    full = lambda v: np.full(n, float(v))  # noqa: E731
+    return Profile(pla_deg=np.where(t >= STEP_TIME_S, 80.0, 51.0), alt_m=full(alt), mach=full(0.0), dT_isa=full(dT),
+                   pla_offset_gtf_deg=full(0.0), pla_offset_tailfan_deg=full(0.0), connected=np.ones((n, 2)))
+
+
+@pytest.mark.slow
+def test_batched_trim_solves_the_eager_trims_system(system, ctrl, nominal, samples):
+    """Two solvers from different starts (the eager one from the parts solved alone, the
+    batch from the nominal case) find the same steady state: the system has one."""
+    b = samples.take(np.arange(16))
+    h1, h2 = b.health(END_OF_LIFE)
+    tb = trim_batch(system, ctrl, nominal.z_idle, alt_m=b.elevation_m, mach=np.zeros(16), dT_isa=b.dT_isa_K,
+                    pla_deg=np.full(16, 51.0), health1=h1, health2=h2)
+    assert np.asarray(tb.converged).all()
+    for j in (0, 5, 11):
+        ss = trim(system, ctrl, _profile(b.elevation_m[j], b.dT_isa_K[j]), (_one(h1, j), _one(h2, j)))[2]
+        np.testing.assert_allclose(np.asarray(tb.z[j]), np.asarray(ss.newton.x), rtol=0, atol=1e-9)
+        assert float(tb.outputs.Fn_total[j]) == pytest.approx(float(ss.outputs.Fn_total), rel=1e-9)
+
+
+@pytest.mark.slow
+def test_a_case_in_its_block_flies_as_the_same_case_alone(system, ctrl, samples, fleet):
+    """The block's padding, slicing and figures against the takeoff path (one case, the
+    study's simulate_cases and time_to_fraction): the same t95 and stall margins."""
+    j = 3
+    b = samples.take(np.arange(16))
+    h1, h2 = b.health(END_OF_LIFE)
+    r = simulate_cases(system, ctrl, [_profile(b.elevation_m[j], b.dT_isa_K[j])], [(_one(h1, j), _one(h2, j))])[0]
+    g, tf = np.asarray(r.records["gtf"]), np.asarray(r.records["tailfan"])
+    col = RECORDED_COLUMN
+    total = g[:, :, col["Fn"]].sum(axis=1) + tf[:, TAILFAN_RECORDED_COLUMN["Fn"]]
+    t = np.asarray(r.t)
+    after = t >= STEP_TIME_S
+    # lanes flown side by side share the chord solver's Jacobian refreshes: the same
+    # trajectory within the loop's tolerance, not to the last bit
+    assert fleet["t95_s"][j] == time_to_fraction(t, total, 0.95 * fleet["Fn_rated_N"][j], STEP_TIME_S)
+    assert fleet["SM_LPC_min_pct"][j] == pytest.approx(g[after, :, col["SM_LPC"]].min(), abs=1e-4)
+    assert fleet["SM_HPC_min_pct"][j] == pytest.approx(g[after, :, col["SM_HPC"]].min(), abs=1e-4)
+    assert fleet["EGT_max_K"][j] == pytest.approx(g[:, :, col["EGT"]].max(), rel=1e-7)
+
+
+@pytest.mark.slow
+def test_rated_thrust_sits_on_the_flat_ratings_corner(system, ctrl, nominal):
+    """A cold day is rated at maximum lever, below every limit; a hot high one at the
+    highest Nfc within the EGT limit: its EGT on the limit within the search's tolerance."""
+    alt = np.array([0.0] * 8 + [2000.0] * 8)
+    dT = np.array([-20.0] * 8 + [35.0] * 8)
+    rated = mf._rated(system, ctrl, nominal, alt, dT)
+    EGT_max = float(np.asarray(ctrl.gtf_limits.EGT_max)[0])
+    egt = np.asarray(rated.outputs.gtf1.EGT)
+    nfc = np.asarray(rated.outputs.gtf1.Nfc_pct)
+    assert (egt[:8] < EGT_max).all() and nfc[0] == pytest.approx(100.0, abs=1e-6)
+    np.testing.assert_allclose(egt[8:] / EGT_max, 1.0, rtol=0, atol=mf.RATED_TOL)
+    assert (nfc[8:] < 100.0).all()
+
+
+@pytest.mark.slow
+def test_the_split_of_the_blocks_changes_nothing(system, ctrl, nominal, samples, fleet):
+    alone = mf.fly_blocks(system, ctrl, nominal, samples, [2])
+    for k, v in alone.items():
+        np.testing.assert_array_equal(v, fleet[k][32:], err_msg=k)
+
+
+@pytest.mark.slow
+def test_two_dask_workers_one_killed_give_the_single_process_results(system, ctrl, nominal, samples, fleet):
+    """A LocalCluster of two workers, one task per block; the first worker to finish a
+    task is killed (SIGKILL) and Dask hands its work to the one restarted: the results are
+    the single process's to the last bit, every case once."""
+    distributed = pytest.importorskip("distributed")
+    from turboelectric.studies.montecarlo_dask import fly_on_cluster
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        pids = client.run(os.getpid)
+        killed = []
+
+        def kill_one(done):
+            if not killed:
+                pid = next(iter(pids.values()))
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        cols = fly_on_cluster(system, ctrl, nominal, samples, scheduler=cluster.scheduler_address,
+                              blocks_per_task=1, progress=kill_one)
+    assert killed
+    np.testing.assert_array_equal(cols["case"], np.arange(N))
+    for k, v in fleet.items():
+        np.testing.assert_array_equal(cols[k], v, err_msg=k)
+
+
+@pytest.mark.slow
+def test_a_case_that_does_not_converge_is_counted_with_its_inputs(system, ctrl, nominal, samples):
+    """Trims started from nonsense cannot converge: each case is a failure with its
+    reason, NaN figures in the table, and every requirement counts it as failed."""
+    bad = dataclasses.replace(nominal, z_idle=np.full_like(nominal.z_idle, np.nan))
+    cols = mf.fly_blocks(system, ctrl, bad, samples.take(np.arange(16)), [0])
+    assert (cols["failure"] != "").all() and all("trim at idle" in f for f in cols["failure"])
+    assert np.isnan(cols["t95_s"]).all()
+    s = fleet_summary(cols, samples.take(np.arange(16)))
+    assert s["failed_cases"] == 16 and s["p_fail"]["not_converged"]["p"] == 1.0
+    assert all(v["cases"] == 16 for v in s["p_fail"].values())
+    # no figure is made of them: their rows say why, their figures are null in the JSON
+    assert "t95_s" not in s and all(w["failure"] for w in s["worst_cases"])
+    json.dumps(jsonable(s), allow_nan=False)
+
+
+def test_requirements_follow_their_definitions():
+    """The counts against the requirements written out by hand on five made-up cases."""
+    cols = {"t95_s": np.array([2.0, 5.0, 5.01, np.inf, np.nan]),
+            "SM_LPC_min_pct": np.array([12.0, 9.99, 15.0, 15.0, np.nan]),
+            "SM_HPC_min_pct": np.array([20.0, 20.0, 10.0, 20.0, np.nan]),
+            "limits_exceeded": np.array(["", "", "GTF1 EGT max", "", ""], dtype=object),
+            "failure": np.array(["", "", "", "", "trim at idle did not converge"], dtype=object)}
+    r = _requirements(cols)
+    assert r["t95_over_5s"].tolist() == [False, False, True, True, True]
+    assert r["SM_LPC_HPC_below_10pct"].tolist() == [False, True, False, False, True]
+    assert r["limit_exceeded"].tolist() == [False, False, True, False, True]
+    assert r["any"].tolist() == [False, True, True, True, True]
+    assert r["not_converged"].tolist() == [False, False, False, False, True]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--cases", "0"], "--cases 0 is outside 1..1,000,000"),
+    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:8786"], "not both"),
+    (["--workers", "0"], "--workers 0"),
+])
+def test_the_command_refuses_bad_arguments_before_any_solve(tmp_path, args, message):
+    r = runner.invoke(app, ["montecarlo", "--out", str(tmp_path / "mc"), *args])
+    assert r.exit_code != 0 and message in r.output
+    assert not (tmp_path / "mc").exists()
+
+
+def test_a_study_file_with_a_typo_is_refused_naming_it(tmp_path):
+    f = tmp_path / "fleet.toml"
+    f.write_text('kind = "turboelectric monte carlo"\n[scatter]\nfan_flw_sd = 0.003\n')
+    r = runner.invoke(app, ["montecarlo", "--study-file", str(f), "--out", str(tmp_path / "mc")])
+    assert r.exit_code != 0 and "line 3" in r.output and "fan_flow_sd" in r.output
+    assert not (tmp_path / "mc").exists()
+
+
+def test_the_default_study_file_reads_back(tmp_path):
+    r = runner.invoke(app, ["montecarlo", "--dump-study"])
+    assert r.exit_code == 0
+    from turboelectric.studies.montecarlo_inputs import read_study_file
+
+    f = tmp_path / "fleet.toml"
+    f.write_text(r.stdout)
+    assert read_study_file(f) == MonteCarloSpec()
+    assert math.isfinite(MonteCarloSpec().elevation_high_m)
