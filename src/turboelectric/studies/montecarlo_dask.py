@@ -7,15 +7,13 @@ A task is a run of whole blocks (`studies.montecarlo_fleet`: a case's results de
 the block it is flown in, never on the task), so any split gives the single process's
 results to the last bit. The system and the controller go to every worker once
 (`Client.scatter(broadcast=True)`); each worker compiles the programs once and keeps them
-(the compiled-program cache on disk, TURBOELECTRIC_JAX_CACHE as the command sets it,
-is shared by workers on one file system). A worker that dies loses its running task;
+(the compiled-program cache on disk this process uses, which the command sets from
+TURBOELECTRIC_JAX_CACHE, is shared by workers on one file system). A worker that dies loses its running task;
 Dask hands that task to another worker, and its blocks are counted once because the
 results are gathered by task, not appended as they arrive.
 """
 
 from __future__ import annotations
-
-import os
 
 import numpy as np
 
@@ -51,7 +49,11 @@ def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, wor
         raise InputError("give either a number of workers or a scheduler address")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise InputError(f"--workers {workers!r} is not a whole number of worker processes (1 or more)")
-    cache = os.environ.get("TURBOELECTRIC_JAX_CACHE")
+    import jax  # noqa: PLC0415
+
+    # the folder this process compiles into (the command sets it from TURBOELECTRIC_JAX_CACHE
+    # or its default), for the workers to share
+    cache = jax.config.jax_compilation_cache_dir
     step = BLOCK * int(blocks_per_task)
     starts = list(range(0, samples.n, step))
     cluster = None

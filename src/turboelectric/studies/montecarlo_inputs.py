@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import tomllib
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +37,7 @@ from scipy.stats import qmc
 from turboelectric.components.health import TurbomachineHealth
 from turboelectric.errors import InputError
 from turboelectric.systems.parameters import END_OF_LIFE, GTFHealth
-from turboelectric.systems.system_file import _did_you_mean, _key_lines
+from turboelectric.systems.system_file import _did_you_mean, read_user_toml
 from turboelectric.units import FT
 
 __all__ = ["COMPONENTS", "ENGINES", "N_UNIFORMS", "SAMPLING", "SCALARS", "STUDY_FILE_KIND", "FleetSamples",
@@ -328,24 +327,7 @@ def read_study_file(path) -> MonteCarloSpec:
     """The MonteCarloSpec a study file says; an InputError naming the file, line, key, value
     and range for anything else (module notes)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-        data = tomllib.loads(text)
-    except OSError as e:
-        raise InputError(f"study file {path}: cannot be read ({e.strerror})") from None
-    except UnicodeDecodeError as e:
-        raise InputError(f"study file {path}: not a UTF-8 TOML file ({e.reason})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"study file {path}: not a TOML file ({e})") from None
-    lines = _key_lines(text)
-
-    def at(section, key=""):
-        n = lines.get((section, key))
-        return f"study file {path}" + (f", line {n}" if n else "")
-
-    if data.get("kind") != STUDY_FILE_KIND:
-        raise InputError(f'{at("", "kind")}: kind must be "{STUDY_FILE_KIND}", not {data.get("kind")!r} '
-                         "(dump_study_file writes a study file)")
+    data, at = read_user_toml(path, f"study file {path}", STUDY_FILE_KIND, "dump_study_file writes a study file")
     top = ("kind", "seed", "sampling")
     names = (*top, *FILE_KEYS)
     for key, v in data.items():

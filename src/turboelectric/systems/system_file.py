@@ -31,7 +31,7 @@ from turboelectric.errors import InputError
 from turboelectric.gas.atmosphere import ALT_MAX, ALT_MIN
 from turboelectric.systems.spec import EMBEDDED, MapFiles, SystemSpec
 
-__all__ = ["FIELDS", "FILE_KIND", "SECTIONS", "dump_system", "read_system_file", "spec_differences"]
+__all__ = ["FIELDS", "FILE_KIND", "SECTIONS", "dump_system", "read_system_file", "read_user_toml", "spec_differences"]
 
 FILE_KIND = "turboelectric system"
 
@@ -166,28 +166,35 @@ def _key_lines(text: str) -> dict[tuple[str, str], int]:
     return where
 
 
-def read_system_file(path) -> SystemSpec:
-    """The SystemSpec a file says; an InputError naming the file, line, key, value and range
-    for anything else (module notes)."""
-    path = Path(path)
+def read_user_toml(path: Path, label: str, kind: str, hint: str):
+    """A user's TOML file of `kind` read: (its data, at(section, key) naming the file as
+    `label` and the key's line, for messages). An InputError naming the file for one that
+    cannot be read, is not UTF-8 or TOML, or is of another kind (hint: what writes one)."""
     try:
-        text = path.read_text()
+        text = Path(path).read_text()
         data = tomllib.loads(text)
     except OSError as e:
-        raise InputError(f"--system-file {path}: cannot be read ({e.strerror})") from None
+        raise InputError(f"{label}: cannot be read ({e.strerror})") from None
     except UnicodeDecodeError as e:
-        raise InputError(f"--system-file {path}: not a UTF-8 TOML file ({e.reason})") from None
+        raise InputError(f"{label}: not a UTF-8 TOML file ({e.reason})") from None
     except tomllib.TOMLDecodeError as e:
-        raise InputError(f"--system-file {path}: not a TOML file ({e})") from None
+        raise InputError(f"{label}: not a TOML file ({e})") from None
     lines = _key_lines(text)
 
     def at(section, key=""):
         n = lines.get((section, key))
-        return f"--system-file {path}" + (f", line {n}" if n else "")
+        return label + (f", line {n}" if n else "")
 
-    if data.get("kind") != FILE_KIND:
-        raise InputError(f'{at("", "kind")}: kind must be "{FILE_KIND}", not {data.get("kind")!r} '
-                         "(turboelectric config dump writes a system file)")
+    if data.get("kind") != kind:
+        raise InputError(f'{at("", "kind")}: kind must be "{kind}", not {data.get("kind")!r} ({hint})')
+    return data, at
+
+
+def read_system_file(path) -> SystemSpec:
+    """The SystemSpec a file says; an InputError naming the file, line, key, value and range
+    for anything else (module notes)."""
+    path = Path(path)
+    data, at = read_user_toml(path, f"--system-file {path}", FILE_KIND, "turboelectric config dump writes a system file")
     sections = {*FIELDS, "maps"}
     for key in data:
         if key != "kind" and key not in sections:
