@@ -41,8 +41,11 @@ def nominal(system, ctrl):
 
 @pytest.fixture(scope="module")
 def fleet(system, ctrl, nominal, samples):
-    """Every case of the three blocks, flown on this process."""
-    return mf.fly_blocks(system, ctrl, nominal, samples, range(3))
+    """Every case of the three blocks, flown on this process (nearly all of them converge:
+    the comparisons below are of numbers, not of NaN with NaN)."""
+    cols = mf.fly_blocks(system, ctrl, nominal, samples, range(3))
+    assert (cols["failure"] == "").sum() >= N - 2
+    return cols
 
 
 def _one(tree, j):
@@ -99,7 +102,8 @@ def test_rated_thrust_sits_on_the_flat_ratings_corner(system, ctrl, nominal):
     highest Nfc within the EGT limit: its EGT on the limit within the search's tolerance."""
     alt = np.array([0.0] * 8 + [2000.0] * 8)
     dT = np.array([-20.0] * 8 + [35.0] * 8)
-    rated = mf._rated(system, ctrl, nominal, alt, dT)
+    rated, miss = mf._rated(system, ctrl, nominal, alt, dT)
+    assert (np.abs(miss) <= mf.RATED_TOL).all() and (miss[:8] == 0.0).all()
     EGT_max = float(np.asarray(ctrl.gtf_limits.EGT_max)[0])
     egt = np.asarray(rated.outputs.gtf1.EGT)
     nfc = np.asarray(rated.outputs.gtf1.Nfc_pct)
@@ -117,9 +121,10 @@ def test_the_split_of_the_blocks_changes_nothing(system, ctrl, nominal, samples,
 
 @pytest.mark.slow
 def test_two_dask_workers_one_killed_give_the_single_process_results(system, ctrl, nominal, samples, fleet):
-    """A LocalCluster of two workers, one task per block; the first worker to finish a
-    task is killed (SIGKILL) and Dask hands its work to the one restarted: the results are
-    the single process's to the last bit, every case once."""
+    """A LocalCluster of two workers, one task per block; when the first task is done, a
+    worker that is running another is killed (SIGKILL): Dask runs its task again on the
+    other or on the restarted one, and the results are the single process's to the last
+    bit, every case once."""
     distributed = pytest.importorskip("distributed")
     from turboelectric.studies.montecarlo_dask import fly_on_cluster
 
@@ -129,10 +134,10 @@ def test_two_dask_workers_one_killed_give_the_single_process_results(system, ctr
         killed = []
 
         def kill_one(done):
-            if not killed:
-                pid = next(iter(pids.values()))
-                os.kill(pid, signal.SIGKILL)
-                killed.append(pid)
+            busy = [w for w, tasks in client.processing().items() if tasks and w in pids]
+            if not killed and busy:
+                os.kill(pids[busy[0]], signal.SIGKILL)
+                killed.append(busy[0])
 
         cols = fly_on_cluster(system, ctrl, nominal, samples, scheduler=cluster.scheduler_address,
                               blocks_per_task=1, progress=kill_one)
@@ -181,6 +186,17 @@ def test_requirements_follow_their_definitions():
 def test_the_command_refuses_bad_arguments_before_any_solve(tmp_path, args, message):
     r = runner.invoke(app, ["montecarlo", "--out", str(tmp_path / "mc"), *args])
     assert r.exit_code != 0 and message in r.output
+    assert not (tmp_path / "mc").exists()
+
+
+@pytest.mark.slow
+def test_a_scheduler_that_does_not_answer_is_refused_before_the_design(tmp_path, monkeypatch):
+    from turboelectric.control import design
+
+    monkeypatch.setattr(design, "design_controller", lambda *a, **k: pytest.fail("designed before the check"))
+    monkeypatch.setattr("turboelectric.studies.montecarlo_dask.CONNECT_TIMEOUT_S", 2)
+    r = runner.invoke(app, ["montecarlo", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "mc")])
+    assert r.exit_code != 0 and "--scheduler tcp://127.0.0.1:9: no Dask scheduler answers there" in r.output
     assert not (tmp_path / "mc").exists()
 
 

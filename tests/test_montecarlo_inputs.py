@@ -152,14 +152,25 @@ def test_no_wear_is_a_new_engine_full_wear_end_of_life_and_the_deviation_adds():
     assert list(cols)[:3] == ["wear_GTF1", "wear_GTF2", "GTF1_fan_flow"] and "elevation_ft" in cols
 
 
-def test_the_regression_inputs_are_the_twenty_multipliers_and_the_day(many):
+def test_the_regression_inputs_are_the_independent_draws_and_the_day(many):
     inputs = many.regression_inputs()
-    assert tuple(inputs) == many.input_names and len(inputs) == 22
+    assert tuple(inputs) == many.input_names and len(inputs) == 24
     assert inputs["dT_isa_K"] is many.dT_isa_K and inputs["elevation_m"] is many.elevation_m
+    assert np.array_equal(inputs["wear_GTF2"], many.wear[:, 1])
+    assert np.array_equal(inputs["GTF2_lpt_eff_scatter"], many.lpt_eff[:, 1])
+    # drawn independently: no two inputs correlated beyond sampling noise (20,000 cases),
+    # except each component's flow with its efficiency, correlated by the spec
+    r = np.corrcoef(np.stack(list(inputs.values())))
+    names = list(inputs)
+    for i in range(len(names)):
+        for j in range(i):
+            a, b = names[i].rsplit("_", 2)[0], names[j].rsplit("_", 2)[0]
+            if not (a == b and names[i].endswith("_scatter")):
+                assert abs(r[i, j]) < 0.03, (names[i], names[j])
     gtf1, gtf2 = many.health()
-    assert np.array_equal(inputs["GTF2_lpt_eff"], gtf2.lpt.eff)
-    assert np.array_equal(inputs["GTF1_fan_flow"], gtf1.fan.flow)
-    assert np.allclose(many.columns()["elevation_ft"] * FT, many.elevation_m)
+    cols = many.columns()
+    assert np.array_equal(cols["GTF2_lpt_eff"], gtf2.lpt.eff) and np.array_equal(cols["GTF1_fan_flow"], gtf1.fan.flow)
+    assert np.allclose(cols["elevation_ft"] * FT, many.elevation_m)
 
 
 def test_the_samples_are_read_only_and_a_bad_shape_is_refused():

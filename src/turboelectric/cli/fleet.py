@@ -52,6 +52,13 @@ def montecarlo(cases: int = typer.Option(1000, "--cases", help="Aircraft to draw
         except TurboelectricError as err:
             _fail(f"--study-file: {err}")
     out = _output(out, force)
+    if scheduler is not None:
+        from turboelectric.studies.montecarlo_dask import check_scheduler
+
+        try:
+            check_scheduler(scheduler)
+        except TurboelectricError as err:
+            _fail(str(err))
     summary = _run_study("montecarlo", _flown(run_montecarlo, controller=controller, system_file=system_file),
                          out, cases, spec=spec, workers=workers, scheduler=scheduler, force=force)
     if as_json:

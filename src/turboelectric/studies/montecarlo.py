@@ -28,15 +28,15 @@ from pathlib import Path
 
 import numpy as np
 
+from turboelectric.control.closed_loop import DT
 from turboelectric.control.limits import SM_FLOOR_PCT
 from turboelectric.errors import InputError
-from turboelectric.control.closed_loop import DT
 from turboelectric.studies.montecarlo_fleet import BLOCK, CASE_FIGURES, N_STEPS, WINDOW_S, fly_blocks, nominal_trims
 from turboelectric.studies.montecarlo_inputs import FleetSamples, MonteCarloSpec, draw_samples
 from turboelectric.studies.montecarlo_stats import p_fail, quantiles, regression_sensitivities
 from turboelectric.studies.runner import study_setup
 
-__all__ = ["T95_REQUIRED_S", "WORST", "fleet_summary", "fly_fleet", "run_montecarlo"]
+__all__ = ["CASES_MAX", "T95_REQUIRED_S", "WORST", "case_table", "fleet_summary", "fly_fleet", "run_montecarlo"]
 
 T95_REQUIRED_S = 5.0  # 14 CFR 33.73: idle to 95 % of rated takeoff thrust within 5 s
 WORST = 20  # worst cases listed with their inputs
@@ -105,8 +105,9 @@ def fleet_summary(cols: dict, samples: FleetSamples) -> dict:
             sens[figure] = {"error": str(err)}
             continue
         ranked = sorted(r.coefficients.items(), key=lambda kv: -abs(kv[1]))
+        # the cases left out: not converged, or (t95) never reaching 95 % in the window
         sens[figure] = {"method": "standardized linear regression over the samples", "r2": r.r2,
-                        "cases": r.cases, "coefficients": dict(ranked)}
+                        "cases": r.cases, "cases_left_out": int(samples.n - r.cases), "coefficients": dict(ranked)}
     summary["sensitivities"] = sens
     order = np.argsort(-_severity(cols), kind="stable")[:WORST]
     table = samples.columns()
@@ -172,7 +173,15 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
     say(f"flying {cases:,} takeoffs in blocks of {BLOCK}"
         + (f" on {workers} Dask workers" if workers else f" on the cluster at {scheduler}" if scheduler else ""))
     t0 = time.perf_counter()
-    cols = fly_fleet(system, ctrl, samples, workers=workers, scheduler=scheduler)
+    tenth = max(1, int(cases) // 10)
+    told = [0]
+
+    def flown(done):
+        if done >= told[0] + tenth or done == cases:  # a line per tenth of the fleet, not per block
+            told[0] = done
+            say(f"flown {done:,} of {cases:,} takeoffs")
+
+    cols = fly_fleet(system, ctrl, samples, workers=workers, scheduler=scheduler, progress=flown)
     wall = time.perf_counter() - t0
     summary = fleet_summary(cols, samples)
     simulated = float(cases) * N_STEPS * DT

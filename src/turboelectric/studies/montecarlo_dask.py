@@ -5,7 +5,8 @@ it is only an address here).
 
 A task is a run of whole blocks (`studies.montecarlo_fleet`: a case's results depend on
 the block it is flown in, never on the task), so any split gives the single process's
-results to the last bit. The system and the controller go to every worker once
+results to the last bit (on workers of the same CPU and build: the last bits of floating
+point differ between instruction sets). The system and the controller go to every worker once
 (`Client.scatter(broadcast=True)`); each worker compiles the programs once and keeps them
 (the compiled-program cache on disk this process uses, which the command sets from
 TURBOELECTRIC_JAX_CACHE, is shared by workers on one file system). A worker that dies loses its running task;
@@ -15,17 +16,25 @@ results are gathered by task, not appended as they arrive.
 
 from __future__ import annotations
 
+import uuid
+
 import numpy as np
 
 from turboelectric.errors import InputError
 from turboelectric.studies.montecarlo_fleet import BLOCK, Nominal, fly_blocks
 from turboelectric.studies.montecarlo_inputs import FleetSamples
 
-__all__ = ["BLOCKS_PER_TASK", "fly_on_cluster"]
+__all__ = ["BLOCKS_PER_TASK", "CONNECT_TIMEOUT_S", "ClusterError", "check_scheduler", "fly_on_cluster"]
 
 # Blocks per task: a few seconds of work each, so that a lost worker costs little and the
 # progress moves, while the per-task overhead (shipping samples, one result) stays small.
 BLOCKS_PER_TASK = 4
+CONNECT_TIMEOUT_S = 30
+
+
+class ClusterError(InputError):
+    """The Dask cluster given could not run the fleet: no scheduler at its address, or a
+    task that killed every worker it was given (the workers' memory, say)."""
 
 
 def _task(system, ctrl, nominal: Nominal, part: FleetSamples, first_case: int, cache: str | None) -> dict:
@@ -38,12 +47,24 @@ def _task(system, ctrl, nominal: Nominal, part: FleetSamples, first_case: int, c
     return cols
 
 
+def check_scheduler(scheduler: str) -> None:
+    """Refuse (ClusterError) an address no Dask scheduler answers at: before minutes of
+    controller design, not after."""
+    from dask.distributed import Client  # noqa: PLC0415
+
+    try:
+        Client(scheduler, timeout=CONNECT_TIMEOUT_S).close()
+    except (OSError, TimeoutError, ValueError) as err:
+        raise ClusterError(f"--scheduler {scheduler}: no Dask scheduler answers there ({err})") from None
+
+
 def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, workers: int | None = None,
                    scheduler: str | None = None, blocks_per_task: int = BLOCKS_PER_TASK, progress=None) -> dict:
     """Every case's figures (as `fly_blocks` gives them, in case order), flown on a
     LocalCluster of `workers` processes or on the cluster at `scheduler`; progress(cases
     done) as tasks finish."""
     from dask.distributed import Client, LocalCluster, as_completed  # noqa: PLC0415 (only for a cluster run)
+    from distributed.scheduler import KilledWorker  # noqa: PLC0415
 
     if (workers is None) == (scheduler is None):
         raise InputError("give either a number of workers or a scheduler address")
@@ -61,14 +82,24 @@ def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, wor
         # one thread per worker: each worker's XLA already uses the cores it is given
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
     try:
-        with Client(cluster if cluster is not None else scheduler) as client:
+        try:
+            client = Client(cluster if cluster is not None else scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError) as err:
+            raise ClusterError(f"--scheduler {scheduler}: no Dask scheduler answers there ({err})") from None
+        with client:
             sys_f, ctrl_f, nom_f = client.scatter([system, ctrl, nominal], broadcast=True)
+            # keys of this run alone: a shared cluster takes a known key for the same task
+            run = uuid.uuid4().hex[:12]
             futures = {client.submit(_task, sys_f, ctrl_f, nom_f, samples.take(slice(s, s + step)), s, cache,
-                                     key=f"montecarlo-cases-{s}", pure=False): s for s in starts}
+                                     key=f"montecarlo-{run}-cases-{s}", pure=False): s for s in starts}
             parts, done = {}, 0
             for fut in as_completed(futures):
                 s = futures[fut]
-                parts[s] = fut.result()
+                try:
+                    parts[s] = fut.result()
+                except KilledWorker as err:
+                    raise ClusterError(f"the cases from {s} killed every worker that ran them ({err}); a worker "
+                                       "may lack the memory a task needs") from None
                 done += len(parts[s]["case"])
                 if progress is not None:
                     progress(done)

@@ -34,12 +34,14 @@ from turboelectric.control.closed_loop import (ACTIVE_NAMES, DT, RECORDED_COLUMN
                                                fly_lanes, lane_rows, limit_violations, trim)
 from turboelectric.control.closed_loop_trims import trim_batch
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
+from turboelectric.errors import InputError
 from turboelectric.solvers.batches import stack
 from turboelectric.studies.montecarlo_inputs import FleetSamples
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile, time_to_fraction
 from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
 
-__all__ = ["BLOCK", "CASE_FIGURES", "N_STEPS", "WINDOW_S", "Nominal", "fly_blocks", "nominal_trims", "takeoff_rows"]
+__all__ = ["BLOCK", "CASE_FIGURES", "N_STEPS", "RATED_FIRST_STEP_PCT", "RATED_SEARCH_PCT", "RATED_SECANTS",
+           "RATED_TOL", "WINDOW_S", "Nominal", "fly_blocks", "nominal_trims", "takeoff_rows"]
 
 BLOCK = WIDE_BATCH  # cases side by side (module notes)
 # How long after the lever's step a case is flown: the requirement's 5 s and one more, so
@@ -111,14 +113,16 @@ def _rated(system, ctrl, nominal: Nominal, alt, dT):
     state at maximum lever, or, where that lies beyond a FADEC maximum (a hot day, a high
     field), at the corrected fan speed that puts it on the nearest maximum, where the
     closed loop settles there: the flat rating's corner. Found by secant iterations on
-    Nfc, every case of the block at once, each trim started from the last."""
+    Nfc, every case of the block at once, each trim started from the last. Returns the
+    steady states and how far each lies from its corner (0 where it is rated at maximum
+    lever; beyond RATED_TOL: not found, which the case's row says)."""
     new = jax.tree_util.tree_map(lambda v: np.full(BLOCK, float(v)), NEW_ENGINE)
     at = dict(alt_m=alt, mach=np.zeros(BLOCK), dT_isa=dT, health1=new, health2=new)
     top = trim_batch(system, ctrl, nominal.z_max, pla_deg=np.full(BLOCK, PLA_MAX_DEG), **at)
     g0 = _limit_excess(ctrl, top.outputs)
     inside = (g0 <= 0.0) & np.asarray(top.converged)
     if inside.all():
-        return top
+        return top, np.zeros(BLOCK)
     x0 = x_top = np.asarray(top.outputs.gtf1.Nfc_pct, float)
     x1 = x0 - RATED_FIRST_STEP_PCT
     m = trim_batch(system, ctrl, top.z, nfc_pct=x1, **at)
@@ -129,8 +133,9 @@ def _rated(system, ctrl, nominal: Nominal, alt, dT):
         x0, g0, x1 = x1, g1, np.where(np.abs(g1) < RATED_TOL, x1, x2)
         m = trim_batch(system, ctrl, m.z, nfc_pct=x1, **at)
         g1 = _limit_excess(ctrl, m.outputs)
-    return jax.tree_util.tree_map(lambda a, b: np.where(inside.reshape((-1,) + (1,) * (np.ndim(a) - 1)), a, b),
-                                  top, m)
+    rated = jax.tree_util.tree_map(lambda a, b: np.where(inside.reshape((-1,) + (1,) * (np.ndim(a) - 1)), a, b),
+                                   top, m)
+    return rated, np.where(inside, 0.0, g1)
 
 
 def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
@@ -140,8 +145,15 @@ def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
     zeros = np.zeros(BLOCK)
     start = trim_batch(system, ctrl, nominal.z_idle, alt_m=alt, mach=zeros, dT_isa=dT,
                        pla_deg=np.full(BLOCK, PLA_IDLE_DEG), health1=h1, health2=h2)
-    rated = _rated(system, ctrl, nominal, alt, dT)
-    rec = fly_lanes(system, ctrl, start.state, start.base, takeoff_rows(alt, dT), chunk_steps=N_STEPS)
+    rated, rated_miss = _rated(system, ctrl, nominal, alt, dT)
+    trimmed = np.asarray(start.converged)
+    # A lane whose trim failed flies a converged neighbour's start instead (its own row is
+    # a failure either way): a lane of NaNs would make the chord refresh every lane's
+    # Jacobian at every iteration and keep the block from ever holding a quiet step.
+    stand_in = np.where(trimmed, np.arange(BLOCK), int(np.argmax(trimmed)) if trimmed.any() else 0)
+    flown_from = jax.tree_util.tree_map(lambda v: np.asarray(v)[stand_in], (start.state, start.base))
+    rows = takeoff_rows(alt[stand_in], dT[stand_in])
+    rec = fly_lanes(system, ctrl, *flown_from, rows, chunk_steps=N_STEPS)
     t = DT * np.arange(N_STEPS)
     after = t >= STEP_TIME_S
     col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
@@ -166,7 +178,8 @@ def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
     for k, name in enumerate(TAILFAN_ACTIVE_NAMES[1:], start=1):
         out[f"tailfan_{name}_took_control"] = (rec["tailfan_active"] == k).any(axis=1)
     exceeded, failure = [], []
-    trimmed, rated_ok = np.asarray(start.converged), np.asarray(rated.converged)
+    rated_ok = np.asarray(rated.converged)
+    finite = np.all([np.isfinite(np.asarray(out[k], float)) | (k == "t95_s") for k in CASE_FIGURES], axis=0)
     for j in range(BLOCK):
         lane = {k: v[j] for k, v in rec.items()}
         flown = bool(lane["converged"].all())
@@ -178,9 +191,13 @@ def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
             failure.append(f"trim at idle did not converge (residual {float(start.residual_norm[j]):.2e})")
         elif not rated_ok[j]:
             failure.append(f"rated-thrust trim did not converge (residual {float(rated.residual_norm[j]):.2e})")
+        elif abs(rated_miss[j]) > RATED_TOL:
+            failure.append(f"rated-thrust corner not found (nearest limit missed by {rated_miss[j]:.2e} of it)")
         elif not flown:
             k = int(np.argmax(~lane["converged"].astype(bool)))
             failure.append(f"flow balance did not converge at t = {t[k]:.3f} s")
+        elif not finite[j]:
+            failure.append("a figure of the run is not a finite number")
         else:
             failure.append("")
     out["limits_exceeded"] = np.array(exceeded, dtype=object)
@@ -198,6 +215,8 @@ def fly_blocks(system, ctrl, nominal: Nominal, samples: FleetSamples, blocks, pr
     parts, done = [], 0
     for b in blocks:
         start = int(b) * BLOCK
+        if not 0 <= start < samples.n:
+            raise InputError(f"block {b} holds no case of the {samples.n} drawn (blocks 0..{-(-samples.n // BLOCK) - 1})")
         n = min(BLOCK, samples.n - start)
         figs = _block_figures(system, ctrl, nominal, _padded(samples, start))
         parts.append({"case": np.arange(start, start + n), **{k: v[:n] for k, v in figs.items()}})

@@ -37,7 +37,7 @@ from scipy.stats import qmc
 from turboelectric.components.health import TurbomachineHealth
 from turboelectric.errors import InputError
 from turboelectric.systems.parameters import END_OF_LIFE, GTFHealth
-from turboelectric.systems.system_file import _did_you_mean, read_user_toml
+from turboelectric.systems.system_file import did_you_mean, read_user_toml
 from turboelectric.units import FT
 
 __all__ = ["COMPONENTS", "ENGINES", "N_UNIFORMS", "SAMPLING", "SCALARS", "STUDY_FILE_KIND", "FleetSamples",
@@ -102,7 +102,7 @@ def _seed_problem(v) -> str | None:
 
 def _sampling_problem(v) -> str | None:
     if v not in SAMPLING:
-        return f"sampling = {v!r} is not one of {', '.join(map(repr, SAMPLING))}{_did_you_mean(str(v), SAMPLING)}"
+        return f"sampling = {v!r} is not one of {', '.join(map(repr, SAMPLING))}{did_you_mean(str(v), SAMPLING)}"
     return None
 
 
@@ -243,23 +243,28 @@ class FleetSamples:
                                   for c in COMPONENTS})
                      for e in range(len(ENGINES)))
 
-    def regression_inputs(self, eol: GTFHealth = END_OF_LIFE) -> dict[str, np.ndarray]:
-        """The per-case inputs a regression of sensitivities is made on: each engine's twenty
-        health multipliers (`GTF1_fan_flow` ...), `dT_isa_K` and `elevation_m`, each (N,)."""
-        out = {f"{name}_{s}": self.multiplier(e, s, eol) for e, name in enumerate(ENGINES) for s in SCALARS}
+    def regression_inputs(self) -> dict[str, np.ndarray]:
+        """The per-case inputs a regression of sensitivities is made on, as they were drawn,
+        independent of one another (the multipliers are not: all of an engine's move with
+        its wear, and a regression on them would share the credit between them): each
+        engine's wear (`wear_GTF1`), its ten scatter deviations (`GTF1_fan_flow_scatter` ...),
+        `dT_isa_K` and `elevation_m`, each (N,)."""
+        out = {f"wear_{name}": self.wear[:, e] for e, name in enumerate(ENGINES)}
+        out |= {f"{name}_{s}_scatter": getattr(self, s)[:, e] for e, name in enumerate(ENGINES) for s in SCALARS}
         return out | {"dT_isa_K": self.dT_isa_K, "elevation_m": self.elevation_m}
 
     @property
     def input_names(self) -> tuple[str, ...]:
         """The names of `regression_inputs`, in its order."""
-        return tuple(f"{name}_{s}" for name in ENGINES for s in SCALARS) + ("dT_isa_K", "elevation_m")
+        return (tuple(f"wear_{name}" for name in ENGINES) + tuple(f"{name}_{s}_scatter" for name in ENGINES
+                                                                  for s in SCALARS) + ("dT_isa_K", "elevation_m"))
 
     def columns(self, eol: GTFHealth = END_OF_LIFE) -> dict[str, np.ndarray]:
         """Flat named (N,) columns for a per-case table: `wear_GTF1`, `wear_GTF2`, each engine's
         health multipliers (not the deviations), `dT_isa_K` and `elevation_ft` (feet, as
         airfields are quoted)."""
         out = {f"wear_{name}": self.wear[:, e] for e, name in enumerate(ENGINES)}
-        out |= {k: v for k, v in self.regression_inputs(eol).items() if k.startswith(ENGINES)}
+        out |= {f"{name}_{s}": self.multiplier(e, s, eol) for e, name in enumerate(ENGINES) for s in SCALARS}
         return out | {"dT_isa_K": self.dT_isa_K, "elevation_ft": self.elevation_m / FT}
 
 
@@ -333,7 +338,7 @@ def read_study_file(path) -> MonteCarloSpec:
     for key, v in data.items():
         if key not in names:
             where = at(key) if isinstance(v, dict) else at("", key)  # a [table] or a bare key
-            raise InputError(f"{where}: unknown section or key {key!r}{_did_you_mean(key, names)} "
+            raise InputError(f"{where}: unknown section or key {key!r}{did_you_mean(key, names)} "
                              f"(the keys are {', '.join(top)}; the sections {', '.join(FILE_KEYS)})")
         if key in FILE_KEYS and not isinstance(v, dict):
             raise InputError(f"{at('', key)}: {key} must be a [{key}] table")
@@ -349,7 +354,7 @@ def read_study_file(path) -> MonteCarloSpec:
         given = data.get(section, {})
         for key, v in given.items():
             if key not in keys:
-                raise InputError(f"{at(section, key)}: unknown key {section}.{key}{_did_you_mean(key, keys)} "
+                raise InputError(f"{at(section, key)}: unknown key {section}.{key}{did_you_mean(key, keys)} "
                                  f"(the keys of [{section}] are {', '.join(keys)})")
             k = keys[key]
             if (p := _value_problem(f"{section}.{key}", v, k, in_si=False)) is not None:

@@ -109,7 +109,7 @@ def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=S
         "SM_LPC_min_pct": {f"GTF{i + 1}": float(gtf[after, i, col["SM_LPC"]].min()) for i in range(2)},
         "SM_HPC_min_pct": {f"GTF{i + 1}": float(gtf[after, i, col["SM_HPC"]].min()) for i in range(2)},
         "SM_fan_min_pct": {**{f"GTF{i + 1}": float(gtf[after, i, col["SM_fan"]].min()) for i in range(2)},
-                           "tailfan": float(rec["tailfan"][after, 3].min())},
+                           "tailfan": float(rec["tailfan"][after, TAILFAN_RECORDED_COLUMN["SM_fan"]].min())},
         "EGT_max_K": {f"GTF{i + 1}": float(gtf[:, i, col["EGT"]].max()) for i in range(2)},
         "limits_active": {f"GTF{i + 1}": active_spans(t, rec["active"][:, i], ACTIVE_NAMES) for i in range(2)},
         "tailfan_limits_active": active_spans(t, rec["tailfan_active"], TAILFAN_ACTIVE_NAMES),

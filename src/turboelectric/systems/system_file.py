@@ -31,7 +31,7 @@ from turboelectric.errors import InputError
 from turboelectric.gas.atmosphere import ALT_MAX, ALT_MIN
 from turboelectric.systems.spec import EMBEDDED, MapFiles, SystemSpec
 
-__all__ = ["FIELDS", "FILE_KIND", "SECTIONS", "dump_system", "read_system_file", "read_user_toml", "spec_differences"]
+__all__ = ["FIELDS", "FILE_KIND", "SECTIONS", "did_you_mean", "dump_system", "read_system_file", "read_user_toml", "spec_differences"]
 
 FILE_KIND = "turboelectric system"
 
@@ -199,7 +199,7 @@ def read_system_file(path) -> SystemSpec:
     for key in data:
         if key != "kind" and key not in sections:
             where = at(key) if isinstance(data[key], dict) else at("", key)  # a [table] or a bare key
-            raise InputError(f"{where}: unknown section or key {key!r}{_did_you_mean(key, sections)} "
+            raise InputError(f"{where}: unknown section or key {key!r}{did_you_mean(key, sections)} "
                              f"(the sections are {', '.join(sorted(sections))})")
         if key != "kind" and not isinstance(data[key], dict):
             raise InputError(f"{at('', key)}: {key} must be a [{key}] table")
@@ -209,7 +209,7 @@ def read_system_file(path) -> SystemSpec:
         given = data.get(section, {})
         for key in given:
             if key not in fields:
-                raise InputError(f"{at(section, key)}: unknown key {section}.{key}{_did_you_mean(key, fields)} "
+                raise InputError(f"{at(section, key)}: unknown key {section}.{key}{did_you_mean(key, fields)} "
                                  f"(the keys of [{section}] are {', '.join(fields)})")
         values = {}
         for key, v in given.items():
@@ -229,7 +229,7 @@ def read_system_file(path) -> SystemSpec:
 def _read_maps(given: dict, path: Path, at) -> MapFiles:
     for key in given:
         if key not in _MAP_ROLES:
-            raise InputError(f"{at('maps', key)}: unknown key maps.{key}{_did_you_mean(key, _MAP_ROLES)} "
+            raise InputError(f"{at('maps', key)}: unknown key maps.{key}{did_you_mean(key, _MAP_ROLES)} "
                              f"(the keys of [maps] are {', '.join(_MAP_ROLES)})")
     files = {}
     for role, v in given.items():
@@ -254,7 +254,7 @@ def _checked(spec: SystemSpec, at) -> SystemSpec:
     return spec
 
 
-def _did_you_mean(key: str, choices) -> str:
+def did_you_mean(key: str, choices) -> str:
     close = difflib.get_close_matches(key, list(choices), n=1)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
