@@ -23,6 +23,7 @@ from turboelectric.errors import InputError
 from turboelectric.solvers.batches import pad_last, stack
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.scan import packed_scan
+from turboelectric.solvers.starc_steady import plant_unknowns
 from turboelectric.solvers.transient import initial_carry
 from turboelectric.systems.parameters import NEW_ENGINE
 from turboelectric.systems.starc_abl import STARCDesign, STARCInputs
@@ -35,6 +36,7 @@ __all__ = [
     "QUIET_RTOL",
     "QUIET_ATOL",
     "trim",
+    "steady_loop_state",
     "run_closed_loop",
     "fly_lanes",
     "lane_rows",
@@ -50,8 +52,7 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
     """Steady state at the profile's first sample, on the schedules and commands of its
     PLA: (LoopState, base STARCInputs, the STARC steady state). Eager (runs the system
     Newton)."""
-    from turboelectric.solvers.starc_steady import (  # noqa: PLC0415 (solvers → control ok)
-        plant_unknowns, solve_starc_steady)
+    from turboelectric.solvers.starc_steady import solve_starc_steady  # noqa: PLC0415 (solvers → control ok)
 
     r = jax.tree_util.tree_map(lambda v: np.asarray(v)[0], profile_rows(profile))
     alt, mach = r["alt_m"], r["mach"]
@@ -89,14 +90,20 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
                 ss = None
         if ss is None:
             raise
-    o = ss.outputs
+    return steady_loop_state(ss.inputs, ss.states, ss.newton.x, ss.outputs), ss.inputs, ss
+
+
+def steady_loop_state(inputs: STARCInputs, states, z, outputs) -> LoopState:
+    """The loop's state in equilibrium at a solved steady state (the system Newton's
+    inputs with fuel flows and torques filled in, spool speeds, unknowns z, outputs): every
+    controller at its steady command, the plant's carry from the state. Traceable."""
+    o = outputs
     g = gtf_sensed(o.gtf1, o.gtf2)
     fadecs = jax.vmap(fadec.fadec_init)(jnp.stack([o.gtf1.Wf, o.gtf2.Wf]), g)
-    tau = ss.inputs.tailfan.tau_motor_1 + ss.inputs.tailfan.tau_motor_2
+    tau = inputs.tailfan.tau_motor_1 + inputs.tailfan.tau_motor_2
     tfc = fadec.tailfan_init(tau, o.tailfan.Nc_pct, o.tailfan.N)
-    state = LoopState(plant=initial_carry(ss.states, plant_unknowns(ss.newton.x)), fadecs=fadecs, tailfan=tfc,
-                      measured_gtf=g, measured_tailfan=TailFanSensed(Nc_pct=o.tailfan.Nc_pct, N=o.tailfan.N))
-    return state, ss.inputs, ss
+    return LoopState(plant=initial_carry(states, plant_unknowns(z)), fadecs=fadecs, tailfan=tfc,
+                     measured_gtf=g, measured_tailfan=TailFanSensed(Nc_pct=o.tailfan.Nc_pct, N=o.tailfan.N))
 
 
 def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopState, base: STARCInputs,

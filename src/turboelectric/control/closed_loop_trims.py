@@ -18,15 +18,14 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from turboelectric.control import fadec
-from turboelectric.control.closed_loop_step import ControllerDesign, LoopState, TailFanSensed, gtf_sensed
+from turboelectric.control.closed_loop_runs import steady_loop_state
+from turboelectric.control.closed_loop_step import ControllerDesign, LoopState
 from turboelectric.control.power_management import gtf_nfc_demand
 from turboelectric.control.schedules import schedule_at, scheduled_starc_inputs
 from turboelectric.errors import InputError
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.newton import newton_solve
-from turboelectric.solvers.starc_steady import plant_unknowns, system_residual_and_state
-from turboelectric.solvers.transient import initial_carry
+from turboelectric.solvers.starc_steady import system_residual_and_state
 from turboelectric.status import SolverStatus
 from turboelectric.systems.parameters import GTFHealth
 from turboelectric.systems.starc_abl import STARCDesign, STARCInputs, STARCOutputs
@@ -69,12 +68,8 @@ def _trim_one(system: STARCDesign, ctrl: ControllerDesign, z0, alt_m, mach, dT_i
                                                            share),
                        z0, tol=TRIM_TOL, max_iter=80, has_aux=True)
     used, s, o = res.aux
-    g = gtf_sensed(o.gtf1, o.gtf2)
-    fadecs = jax.vmap(fadec.fadec_init)(jnp.stack([o.gtf1.Wf, o.gtf2.Wf]), g)
-    tfc = fadec.tailfan_init(used.tailfan.tau_motor_1 + used.tailfan.tau_motor_2, o.tailfan.Nc_pct, o.tailfan.N)
-    state = LoopState(plant=initial_carry(s, plant_unknowns(res.x)), fadecs=fadecs, tailfan=tfc, measured_gtf=g,
-                      measured_tailfan=TailFanSensed(Nc_pct=o.tailfan.Nc_pct, N=o.tailfan.N))
-    return TrimBatch(state=state, base=used, outputs=o, z=res.x, status=res.status, residual_norm=res.residual_norm)
+    return TrimBatch(state=steady_loop_state(used, s, res.x, o), base=used, outputs=o, z=res.x, status=res.status,
+                     residual_norm=res.residual_norm)
 
 
 @kept

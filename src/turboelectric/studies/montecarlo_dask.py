@@ -47,15 +47,21 @@ def _task(system, ctrl, nominal: Nominal, part: FleetSamples, first_case: int, c
     return cols
 
 
+def _client(where, scheduler: str | None):
+    """A Client of a LocalCluster or of the scheduler at its address; ClusterError where
+    none answers."""
+    from dask.distributed import Client  # noqa: PLC0415 (only for a cluster run)
+
+    try:
+        return Client(where, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise ClusterError(f"--scheduler {scheduler}: no Dask scheduler answers there ({err})") from None
+
+
 def check_scheduler(scheduler: str) -> None:
     """Refuse (ClusterError) an address no Dask scheduler answers at: before minutes of
     controller design, not after."""
-    from dask.distributed import Client  # noqa: PLC0415
-
-    try:
-        Client(scheduler, timeout=CONNECT_TIMEOUT_S).close()
-    except (OSError, TimeoutError, ValueError) as err:
-        raise ClusterError(f"--scheduler {scheduler}: no Dask scheduler answers there ({err})") from None
+    _client(scheduler, scheduler).close()
 
 
 def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, workers: int | None = None,
@@ -63,7 +69,7 @@ def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, wor
     """Every case's figures (as `fly_blocks` gives them, in case order), flown on a
     LocalCluster of `workers` processes or on the cluster at `scheduler`; progress(cases
     done) as tasks finish."""
-    from dask.distributed import Client, LocalCluster, as_completed  # noqa: PLC0415 (only for a cluster run)
+    from dask.distributed import LocalCluster, as_completed  # noqa: PLC0415 (only for a cluster run)
     from distributed.scheduler import KilledWorker  # noqa: PLC0415
 
     if (workers is None) == (scheduler is None):
@@ -82,11 +88,7 @@ def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, wor
         # one thread per worker: each worker's XLA already uses the cores it is given
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
     try:
-        try:
-            client = Client(cluster if cluster is not None else scheduler, timeout=CONNECT_TIMEOUT_S)
-        except (OSError, TimeoutError, ValueError) as err:
-            raise ClusterError(f"--scheduler {scheduler}: no Dask scheduler answers there ({err})") from None
-        with client:
+        with _client(cluster if cluster is not None else scheduler, scheduler) as client:
             sys_f, ctrl_f, nom_f = client.scatter([system, ctrl, nominal], broadcast=True)
             # keys of this run alone: a shared cluster takes a known key for the same task
             run = uuid.uuid4().hex[:12]
