@@ -152,9 +152,12 @@ def check_compile(r):
 
 def check_step_cost(r):
     us = r["us_per_lane_call"]
-    # a solve evaluates the plant at least once (the smoke run leaves the Jacobian out)
+    # the smoke run leaves the Jacobian out; its one-repeat timings beside the suite's other
+    # worker order nothing (a solve timed faster than the plant it calls, seen in CI), so
+    # only their presence and sign are checked, the counts below carry the facts
     lane = str(r["lanes"][0])
-    assert us["solve"][lane] > us["plant"][lane] and "jacobian" not in us
+    assert "jacobian" not in us and set(us) == {"plant", "solve", "controller"}
+    assert all(us[k][lane] > 0.0 for k in us)
     assert r["plant_thunks_per_evaluation"] >= 1.0
     for lane, loop in r["loop"].items():
         assert 0.0 < loop["stepped_fraction"] <= 1.0 and loop["plant_evaluations_per_stepped_step"] >= 1.0
