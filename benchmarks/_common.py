@@ -30,6 +30,34 @@ def start_smoke(smoke: bool) -> None:
         use_compilation_cache(cache)
 
 
+SMOKE_CONTROLLER = "TURBOELECTRIC_SMOKE_CONTROLLER"
+
+
+def smoke_controller_file(smoke: bool):
+    """In a smoke run, the controller file (with its tables) the test session hands over in
+    TURBOELECTRIC_SMOKE_CONTROLLER, if any: its controller designed once for every script
+    that only flies one. None otherwise (a benchmark proper designs its own)."""
+    path = os.environ.get(SMOKE_CONTROLLER)
+    return Path(path) if smoke and path else None
+
+
+def controller_for(system, egt_raise: float, smoke: bool):
+    """The controller a script flies: the test session's in a smoke run that has one
+    (`smoke_controller_file`, refused unless designed with this egt_raise), else designed."""
+    path = smoke_controller_file(smoke)
+    if path is None:
+        from turboelectric.control.design import design_controller  # noqa: PLC0415
+
+        return design_controller(system, egt_raise=egt_raise)
+    from turboelectric.cli.shell import controller_of  # noqa: PLC0415
+    from turboelectric.control.tuning import read_controller_file, tuned  # noqa: PLC0415
+
+    spec = read_controller_file(path)
+    if spec.egt_raise != egt_raise:
+        raise SystemExit(f"{SMOKE_CONTROLLER}={path}: designed with egt_raise {spec.egt_raise}, not {egt_raise}")
+    return tuned(controller_of(system, spec), spec.tuning)
+
+
 def peak_rss_mib() -> float:
     """Peak resident memory of this process so far [MiB] (Linux reports KiB)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

@@ -7,7 +7,7 @@ at the 0.015 s sample time after compilation (Euler and RK4 plant steps) with th
 iterations and Jacobians per step, the same loop holding idle (its floor: no iterations),
 three cases side by side with vmap, and peak resident memory. --smoke: 0.6 s of the
 takeoff (the lever moved at 0.15 s) and the Euler loop alone (RK4 runs the same code with
-another Butcher table).
+another Butcher table), no vmapped batch (one more program to compile).
 """
 
 from __future__ import annotations
@@ -72,6 +72,11 @@ def main(argv=None) -> None:
     wall = median_wall_s(lambda: jax.block_until_ready(runs["euler"](state0, hold)))
     result["closed_loop_euler_idle_hold"] = {"wall_s": wall, "real_time_factor": n * DT / wall,
                                              "us_per_step": wall / n * 1e6}
+    if args.smoke:
+        # the vmapped batch is one more program of its own to compile (the loop above,
+        # vmapped): left out of the suite's smoke run
+        finish(result, args.out, args.smoke)
+        return
     # the three takeoff cases at once
     trims = [trim(system, ctrl, prof, h)[:2] for h in CASES.values()]
     stacked = jax.tree_util.tree_map(lambda *v: jnp.stack(v), *trims)

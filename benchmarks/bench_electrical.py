@@ -17,7 +17,7 @@ from pathlib import Path
 
 import jax
 import numpy as np
-from _common import add_smoke, finish, median_wall_s, start_smoke
+from _common import add_smoke, controller_for, finish, median_wall_s, start_smoke
 
 
 def main() -> None:
@@ -31,13 +31,12 @@ def main() -> None:
 
     from turboelectric.api import default_system
     from turboelectric.control.closed_loop import DT, simulate_closed_loop
-    from turboelectric.control.design import design_controller
     from turboelectric.electrical.detailed import DT_S, settle, simulate
     from turboelectric.studies.electrical_compare import detailed_system, fan_map_table, transient_inputs
     from turboelectric.studies.takeoff import EGT_RAISE, takeoff_profile
 
     system = default_system()
-    ctrl = design_controller(system, egt_raise=EGT_RAISE)
+    ctrl = controller_for(system, EGT_RAISE, args.smoke)
     profile = takeoff_profile(**short)
     t0 = time.perf_counter()
     result = simulate_closed_loop(system, ctrl, profile)

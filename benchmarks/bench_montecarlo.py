@@ -6,8 +6,8 @@ sampled). The anchor, in the same run: the same command on one process (no Dask)
 fewer cases.
 
 Run with `.venv/bin/python benchmarks/bench_montecarlo.py [--cases 10000] [--workers 2]
-[--anchor-cases 320] [--out FILE]`. --smoke: 20 cases on one process, no anchor, on the test
-session's compilation cache.
+[--anchor-cases 320] [--out FILE]`. --smoke: 20 cases on one process, no anchor, no gradients, on the test
+session's compilation cache and controller.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import add_smoke, finish
+from _common import add_smoke, finish, smoke_controller_file
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
@@ -47,13 +47,13 @@ def _tree_rss_bytes(pid: int) -> int:
     return total
 
 
-def run_command(cases: int, workers: int | None, cache: str) -> dict:
+def run_command(cases: int, workers: int | None, cache: str, extra=()) -> dict:
     """One `turboelectric montecarlo` run in a fresh process: its summary's timing, the
-    command's wall time and the process tree's peak memory."""
+    command's wall time and the process tree's peak memory; extra: more of its options."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "mc"
         cmd = [sys.executable, "-c", "from turboelectric.cli import main; main()", "montecarlo", "--cases",
-               str(cases), "--out", str(out), "--json"] + (["--workers", str(workers)] if workers else [])
+               str(cases), "--out", str(out), "--json"] + (["--workers", str(workers)] if workers else []) + list(extra)
         env = {**os.environ, "TURBOELECTRIC_JAX_CACHE": cache}
         t = time.perf_counter()
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
@@ -69,7 +69,8 @@ def run_command(cases: int, workers: int | None, cache: str) -> dict:
     timing = summary["timing"]
     return {"cases": cases, "workers": workers or "this process", "command_wall_s": wall,
             "fleet_wall_s": timing["fleet_wall_s"], "real_time_factor": timing["real_time_factor"],
-            "cases_per_s": timing["cases_per_s"], "peak_tree_rss_MiB": peak / 2**20,
+            "cases_per_s": timing["cases_per_s"], "gradients_wall_s": timing["gradients_wall_s"],
+            "peak_tree_rss_MiB": peak / 2**20,
             "failed_cases": summary["failed_cases"], "p_fail_any": summary["p_fail"]["any"]}
 
 
@@ -84,7 +85,11 @@ def main(argv=None) -> None:
     result = {}
     if args.smoke:
         cache = os.environ.get("TURBOELECTRIC_JAX_CACHE") or tempfile.mkdtemp()
-        result["fleet"] = run_command(20, None, cache)
+        # no gradients (their program is minutes to compile; the suite tests them), the
+        # test session's controller when it hands one over
+        given = smoke_controller_file(True)
+        result["fleet"] = run_command(20, None, cache, ["--gradient-cases", "0"]
+                                      + (["--controller", str(given)] if given else []))
     else:
         with tempfile.TemporaryDirectory() as cold:
             result["fleet"] = run_command(args.cases, args.workers, cold)

@@ -19,7 +19,7 @@ raise what the loop can reach above that by the inverse of the stepped fraction)
 launches) of one plant evaluation, from a profiler trace of a short scan.
 
 Run with `.venv/bin/python benchmarks/bench_step_cost.py [--steps N] [--lanes 1,3,16,64] [--out FILE]`.
---smoke: 32 steps of each part but the Jacobian and one chunk of the loop, 3 lanes (the
+--smoke: 32 steps of each part but the Jacobian and the solve, and one chunk of the loop, 3 lanes (the
 studies' program), on the test session's compilation cache.
 """
 
@@ -39,10 +39,9 @@ import jax.numpy as jnp
 import numpy as np
 
 import turboelectric  # noqa: F401  (x64)
-from _common import add_smoke, finish, start_smoke
+from _common import add_smoke, controller_for, finish, start_smoke
 from turboelectric.api import default_system
 from turboelectric.control import closed_loop as cl
-from turboelectric.control.design import design_controller
 from turboelectric.solvers.batches import stack
 from turboelectric.solvers.chord import chord_solve
 from turboelectric.studies.takeoff import EGT_RAISE, takeoff_profile
@@ -147,15 +146,15 @@ def main(argv=None) -> None:
     steps, lanes = (32, [cl.CASE_BATCH]) if args.smoke else (args.steps, [int(v) for v in args.lanes.split(",")])
 
     system = default_system()
-    ctrl = design_controller(system, egt_raise=EGT_RAISE)
+    ctrl = controller_for(system, EGT_RAISE, args.smoke)
     prof = takeoff_profile(duration_s=cl.CHUNK_STEPS * cl.DT, step_time_s=1.0)
     state, base, _ = cl.trim(system, ctrl, prof)
     row = jax.tree_util.tree_map(lambda v: v[0], cl.lane_rows(prof, cl.CHUNK_STEPS))
     parts, chord = _parts(system, ctrl, state, base, row)
     solve_counts = None
     if args.smoke:
-        # the two programs that compile longest, left out of the suite's smoke run
-        del parts["jacobian"]
+        # the three programs that compile longest, left out of the suite's smoke run
+        del parts["jacobian"], parts["solve"]
     else:
         sols = jax.jit(jax.vmap(chord, axis_name=LANES))(jnp.arange(steps, dtype=float))
         solve_counts = {"iterations_per_solve": float(jnp.mean(sols.iterations)),

@@ -7,7 +7,8 @@ Euler, on a held steady state (one residual evaluation per stage) and through a 
 step (chord Newton iterations); the cost of recording every output; eight cases run side by
 side with vmap; the single-GTF transient for comparison; the batched linearization of the
 726 points; and peak resident memory. --smoke: 0.3 s simulated, the Euler step alone
-(RK4 runs the same code with another Butcher table), two cases side by side.
+(RK4 runs the same code with another Butcher table), no batch and no GTF alone (two
+more programs to compile, a vmap and a plant of those it runs).
 """
 
 from __future__ import annotations
@@ -83,9 +84,18 @@ def main(argv=None) -> None:
     t, res = _time(run, s0, x0, _series(stepped, n))
     result["starc_euler_fuel_step_all_outputs"] = {"wall_s": t, "real_time_factor": seconds / t,
                                                    "output_leaves": len(jax.tree_util.tree_leaves(res.outputs))}
+    env = solve_envelope(gtf)
+    t, pw = _time(lambda: build_pwlm(gtf, envelope=env))
+    result["linearize_726_points_s"] = t
+    result["linearize_s_per_point"] = t / 726
+    if args.smoke:
+        # the batch and the GTF alone are two more programs of their own to compile, each
+        # the vmap or the plant of a program above: left out of the suite's smoke run
+        finish(result, args.out, args.smoke)
+        return
     # independent cases side by side (vmap): the per-step cost is dominated by launching
     # XLA kernels, not by arithmetic, so a batch costs little more than one case
-    cases = 2 if args.smoke else 8
+    cases = 8
     scale = jnp.linspace(1.0, 1.03, cases)
     batch = jax.vmap(lambda k: dataclasses.replace(stepped, gtf1=dataclasses.replace(stepped.gtf1, Wf=u.gtf1.Wf * k),
                                                    gtf2=dataclasses.replace(stepped.gtf2, Wf=u.gtf2.Wf * k)))(scale)
@@ -101,10 +111,6 @@ def main(argv=None) -> None:
     run = jax.jit(lambda s0, x0, U: simulate(gtf_plant, plant, s0, x0, U, DT, outputs=False))
     t, _ = _time(run, jnp.stack([g.outputs.N_L, g.outputs.N_H]), g.newton.x[:7], _series(gu, n))
     result["gtf_alone_rk4_hold"] = {"wall_s": t, "real_time_factor": seconds / t}
-    env = solve_envelope(gtf)
-    t, pw = _time(lambda: build_pwlm(gtf, envelope=env))
-    result["linearize_726_points_s"] = t
-    result["linearize_s_per_point"] = t / 726
     finish(result, args.out, args.smoke)
 
 

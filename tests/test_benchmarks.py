@@ -58,8 +58,7 @@ def check_transient(r):
     # a held steady state is solved at every start; the fuel step makes the chord iterate
     assert (r["starc_euler_hold"]["newton_iterations_per_step"]
             < r["starc_euler_fuel_step"]["newton_iterations_per_step"])
-    b = r["starc_euler_fuel_step_batch"]
-    _rate(b["cases"] * r["simulated_s"], b["wall_s"], b["real_time_factor_aggregate"])
+    assert "starc_euler_fuel_step_batch" not in r  # a smoke run flies no batch (the script's notes)
     _rate(r["linearize_726_points_s"], 726, r["linearize_s_per_point"])
 
 
@@ -88,8 +87,9 @@ def check_closed_loop(r):
     _rate(r["simulated_s"], c["wall_s"], c["real_time_factor"])
     _rate(c["wall_s"] * 1e6, r["steps"], c["us_per_step"])
     assert c["chord_iterations_per_step"] > 0.0  # the lever step moves the operating point
-    v = r["closed_loop_euler_3_cases_vmap"]
-    _rate(3 * r["simulated_s"], v["wall_s"], v["real_time_factor_aggregate"])
+    h = r["closed_loop_euler_idle_hold"]
+    _rate(r["simulated_s"], h["wall_s"], h["real_time_factor"])
+    assert "closed_loop_euler_3_cases_vmap" not in r  # a smoke run flies no vmapped batch (the script's notes)
 
 
 def check_studies(r):
@@ -152,11 +152,11 @@ def check_compile(r):
 
 def check_step_cost(r):
     us = r["us_per_lane_call"]
-    # the smoke run leaves the Jacobian out; its one-repeat timings beside the suite's other
+    # the smoke run leaves the Jacobian and the solve out; its one-repeat timings beside the suite's other
     # worker order nothing (a solve timed faster than the plant it calls, seen in CI), so
     # only their presence and sign are checked, the counts below carry the facts
     lane = str(r["lanes"][0])
-    assert "jacobian" not in us and set(us) == {"plant", "solve", "controller"}
+    assert set(us) == {"plant", "controller"}
     assert all(us[k][lane] > 0.0 for k in us)
     assert r["plant_thunks_per_evaluation"] >= 1.0
     for lane, loop in r["loop"].items():
@@ -188,15 +188,38 @@ def test_every_benchmark_script_has_a_smoke_test():
     assert sorted(p.name for p in BENCH.glob("bench_*.py")) == sorted(CHECKS)
 
 
+# the scripts that fly a controller without timing its design take the session's
+# (benchmarks/_common.py, controller_for): designing it again costs each a minute or so
+GIVEN_CONTROLLER = {"bench_electrical.py", "bench_step_cost.py", "bench_montecarlo.py"}
+
+
+@pytest.fixture(scope="session")
+def controller_file(system, ctrl, tmp_path_factory):
+    """The session's controller as a controller file with its tables, as `turboelectric
+    controller` writes one."""
+    from turboelectric.control.controller_tables import save_tables, system_fingerprint
+    from turboelectric.control.tuning import Tuning, write_controller_file
+
+    folder = tmp_path_factory.mktemp("controller")
+    fingerprint = system_fingerprint(system)
+    tables = save_tables(folder / "controller.npz", ctrl, fingerprint, 0.05)
+    write_controller_file(folder / "controller.toml", Tuning(), egt_raise=0.05, tables=tables.name,
+                          system=fingerprint)
+    return folder / "controller.toml"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("script", list(CHECKS))
-def test_benchmark_smoke(script, tmp_path):
+def test_benchmark_smoke(script, tmp_path, request):
     if script in NEEDS_PYCYCLE:
         pytest.importorskip("pycycle", reason="the optional extra turboelectric[validate]")
     out = tmp_path / "figures.json"
+    env = dict(os.environ)
+    if script in GIVEN_CONTROLLER:
+        env["TURBOELECTRIC_SMOKE_CONTROLLER"] = str(request.getfixturevalue("controller_file"))
     # cwd: OpenMDAO (pyCycle) writes its reports into the working folder
     proc = subprocess.run([sys.executable, str(BENCH / script), "--smoke", "--out", str(out)], cwd=tmp_path,
-                          env=dict(os.environ), capture_output=True, text=True, timeout=TIMEOUT_S)
+                          env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
     assert proc.returncode == 0, proc.stderr[-6000:]
     result = json.loads(out.read_text())
     assert result["smoke"] is True

@@ -217,3 +217,89 @@ def test_the_default_study_file_reads_back(tmp_path):
     f.write_text(r.stdout)
     assert read_study_file(f) == MonteCarloSpec()
     assert math.isfinite(MonteCarloSpec().elevation_high_m)
+
+
+# --- sensitivities from the derivatives of the loop (studies.montecarlo_gradients) ---
+
+# the one input that varies over the one-input fleet below [-]: GTF1's HPC efficiency
+# scatter, all below GTF2's, so that GTF1's HPC holds the fleet's smallest margin throughout
+# (where the two engines' margins cross, the minimum has a kink the slope would straddle)
+HPC_EFF_SCATTER = (-0.012, -0.002)
+
+
+@pytest.fixture(scope="module")
+def one_input_fleet(system, ctrl, nominal):
+    """Sixteen aircraft alike but for GTF1's HPC efficiency scatter (mid-life wear, sea-level
+    static standard day), flown as a fleet, and the derivatives of each."""
+    from turboelectric.studies.montecarlo_gradients import case_gradients
+    from turboelectric.studies.montecarlo_inputs import SCALARS, FleetSamples
+
+    zeros = np.zeros((16, 2))
+    scatter = {s: zeros for s in SCALARS}
+    scatter["hpc_eff"] = np.column_stack([np.linspace(*HPC_EFF_SCATTER, 16), np.zeros(16)])
+    samples = FleetSamples(wear=np.full((16, 2), 0.5), **scatter, dT_isa_K=np.zeros(16), elevation_m=np.zeros(16))
+    cols = mf.fly_blocks(system, ctrl, nominal, samples, [0])
+    assert (cols["failure"] == "").all()
+    picked = np.arange(16)
+    grads = case_gradients(system, ctrl, nominal, samples, picked, cols["Fn_rated_N"][picked])
+    return samples, cols, picked, grads
+
+
+@pytest.mark.slow
+def test_differentiated_figures_are_the_fleets_and_their_derivatives_central_differences(system, ctrl, nominal,
+                                                                                          one_input_fleet):
+    """The differentiated program flies the fleet's cases (the same margins; t95 the crossing
+    interpolated within the sample the fleet reports), and its derivatives by two
+    multipliers, one of each GTF, match central differences of its own figures."""
+    from turboelectric.studies.montecarlo_gradients import MULTIPLIERS, case_gradients
+
+    samples, cols, picked, grads = one_input_fleet
+    np.testing.assert_allclose(grads.figures[:, 1], cols["SM_LPC_min_pct"][picked], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(grads.figures[:, 2], cols["SM_HPC_min_pct"][picked], rtol=0, atol=1e-5)
+    assert np.all((grads.figures[:, 0] <= cols["t95_s"][picked] + 1e-9)
+                  & (grads.figures[:, 0] > cols["t95_s"][picked] - mf.DT))
+    j = 5  # away from the kinks of the minimum over time (below)
+    m0 = np.array([samples.multiplier(e, s)[picked[j]] for e in range(2) for s in
+                   ("fan_flow", "fan_eff", "lpc_flow", "lpc_eff", "hpc_flow", "hpc_eff", "hpt_flow", "hpt_eff",
+                    "lpt_flow", "lpt_eff")])
+    which = [MULTIPLIERS.index("GTF1_hpc_eff"), MULTIPLIERS.index("GTF2_fan_flow")]
+    h = 1e-4
+    moved = np.array([m0 + sign * h * np.eye(len(m0))[k] for k in which for sign in (1.0, -1.0)])
+    cd = case_gradients(system, ctrl, nominal, samples, np.full(4, picked[j]), np.full(4, cols["Fn_rated_N"][picked[j]]),
+                        multipliers=moved).figures
+    for i, k in enumerate(which):
+        central = (cd[2 * i] - cd[2 * i + 1]) / (2 * h)
+        np.testing.assert_allclose(grads.jacobian[j, :, k], central, rtol=2e-3, atol=1e-3)
+    # a less efficient HPC sits nearer its stall line: the margin falls with the efficiency scatter taken away
+    assert grads.jacobian[j, 2, which[0]] > 0.0
+
+
+@pytest.mark.slow
+def test_mean_derivative_agrees_with_the_regression_over_the_fleet(one_input_fleet):
+    """Over a fleet where one input varies, the regression's slope of the HPC margin on it
+    (what the samples show) and the mean derivative (what the loop's tangents say) agree;
+    standardized, both name it the driver. Not to the last digit: the minimum over the
+    run moves from one sample of the acceleration to another as the efficiency changes,
+    so the margin is piecewise smooth with slopes of about 30 and 50 %/unit between its
+    kinks, and a case at a kink reports the one side's slope (Danskin), which weights the
+    steeper pieces more than the fleet's secant does (41 against 38 here)."""
+    from turboelectric.studies.montecarlo_gradients import MULTIPLIERS, mean_sensitivities
+    from turboelectric.studies.montecarlo_stats import regression_sensitivities
+
+    samples, cols, picked, grads = one_input_fleet
+    x = samples.hpc_eff[:, 0]
+    k = MULTIPLIERS.index("GTF1_hpc_eff")
+    slope = np.polyfit(x, cols["SM_HPC_min_pct"], 1)[0]
+    assert slope > 0.0 and grads.jacobian[:, 2, k].mean() == pytest.approx(slope, rel=0.15)
+    sens = mean_sensitivities(grads, samples, cols)["SM_HPC_min_pct"]
+    reg = regression_sensitivities(samples.regression_inputs(), cols["SM_HPC_min_pct"])
+    assert next(iter(sens["coefficients"])) == "GTF1_hpc_eff_scatter"
+    assert sens["coefficients"]["GTF1_hpc_eff_scatter"] == pytest.approx(reg.coefficients["GTF1_hpc_eff_scatter"],
+                                                                         rel=0.15)
+    # the summary sets both side by side and says where they agree
+    s = fleet_summary(cols, samples, {"SM_HPC_min_pct": sens})
+    entry = s["sensitivities"]["SM_HPC_min_pct"]
+    assert entry["gradient"] is sens and entry["regression"]["cases"] == 16
+    agree = entry["agreement"]
+    assert agree["largest_by_gradient"] == agree["largest_by_regression"] == "GTF1_hpc_eff_scatter"
+    json.dumps(jsonable(s), allow_nan=False)

@@ -24,6 +24,9 @@ def montecarlo(cases: int = typer.Option(1000, "--cases", help="Aircraft to draw
                                                                    "worker processes."),
                scheduler: str = typer.Option(None, "--scheduler", help="Run on the existing Dask cluster at this "
                                                                        "address (tcp://host:port)."),
+               gradient_cases: int = typer.Option(32, "--gradient-cases",
+                                                  help="Converged cases differentiated by their health scalars "
+                                                       "for the sensitivities (0: regression only)."),
                out: Path = typer.Option(Path("out/montecarlo"), "--out", help=OUT_HELP),
                force: bool = typer.Option(False, "--force", help=FORCE_HELP),
                controller: Path = typer.Option(None, "--controller", help=CONTROLLER_HELP),
@@ -43,6 +46,8 @@ def montecarlo(cases: int = typer.Option(1000, "--cases", help="Aircraft to draw
         _fail(f"--cases {cases} is outside 1..{CASES_MAX:,}")
     if workers is not None and scheduler is not None:
         _fail("give --workers or --scheduler, not both")
+    if gradient_cases < 0:
+        _fail(f"--gradient-cases {gradient_cases} is not a number of cases (0 or more)")
     if workers is not None and workers < 1:
         _fail(f"--workers {workers} is not a number of worker processes (1 or more)")
     spec = None
@@ -60,7 +65,8 @@ def montecarlo(cases: int = typer.Option(1000, "--cases", help="Aircraft to draw
         except TurboelectricError as err:
             _fail(str(err))
     summary = _run_study("montecarlo", _flown(run_montecarlo, controller=controller, system_file=system_file),
-                         out, cases, spec=spec, workers=workers, scheduler=scheduler, force=force)
+                         out, cases, spec=spec, workers=workers, scheduler=scheduler, gradient_cases=gradient_cases,
+                         force=force)
     if as_json:
         _echo_json(summary)
         return

@@ -30,7 +30,7 @@ from turboelectric.status import SolverStatus
 from turboelectric.systems.parameters import GTFHealth
 from turboelectric.systems.starc_abl import STARCDesign, STARCInputs, STARCOutputs
 
-__all__ = ["TRIM_TOL", "TrimBatch", "trim_batch"]
+__all__ = ["TRIM_TOL", "TrimBatch", "nfc_demand", "trim_batch", "trim_residual"]
 
 # The system Newton's tolerance on its scaled residuals, as the eager trim solves it.
 TRIM_TOL = 1e-10
@@ -56,17 +56,21 @@ class TrimBatch:
         return self.status == int(SolverStatus.CONVERGED)
 
 
-def _trim_one(system: STARCDesign, ctrl: ControllerDesign, z0, alt_m, mach, dT_isa, nfc, health1, health2):
-    # the trim of closed_loop_runs.trim at the GTFs' corrected fan speed nfc [%], with both
-    # strings connected and no PLA offsets
+def trim_residual(system: STARCDesign, ctrl: ControllerDesign, alt_m, mach, dT_isa, nfc, health1, health2):
+    """The system Newton's residual of one case's trim (z -> (r, (inputs used, spool
+    speeds, STARCOutputs))): the trim of closed_loop_runs.trim at the GTFs' corrected fan
+    speed nfc [%], both strings connected, no PLA offsets. Traceable in every argument."""
     nc = schedule_at(ctrl.schedules, alt_m, mach, nfc).tailfan_nc_pct
     base = scheduled_starc_inputs(ctrl.schedules, alt_m, mach, nfc, dT_isa, health1=health1, health2=health2,
                                   connected=(1.0, 1.0), p=system.gtf.inputs)
     base = jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), base)
     share = jnp.full(2, 0.5)
-    res = newton_solve(lambda z: system_residual_and_state(system, base, z, jnp.stack([nfc, nfc]), "nc_pct", nc,
-                                                           share),
-                       z0, tol=TRIM_TOL, max_iter=80, has_aux=True)
+    return lambda z: system_residual_and_state(system, base, z, jnp.stack([nfc, nfc]), "nc_pct", nc, share)
+
+
+def _trim_one(system: STARCDesign, ctrl: ControllerDesign, z0, alt_m, mach, dT_isa, nfc, health1, health2):
+    res = newton_solve(trim_residual(system, ctrl, alt_m, mach, dT_isa, nfc, health1, health2), z0, tol=TRIM_TOL,
+                       max_iter=80, has_aux=True)
     used, s, o = res.aux
     return TrimBatch(state=steady_loop_state(used, s, res.x, o), base=used, outputs=o, z=res.x, status=res.status,
                      residual_norm=res.residual_norm)
@@ -80,7 +84,9 @@ def _trims(system, ctrl, z0, alt_m, mach, dT_isa, nfc, health1, health2):
 
 @kept
 @jax.jit
-def _demand(ctrl, pla_deg, alt_m, mach):
+def nfc_demand(ctrl, pla_deg, alt_m, mach):
+    """Each case's corrected fan speed command [%] at its lever, altitude and Mach (the
+    power management's, as the loop commands it); one value per case each."""
     return jax.vmap(gtf_nfc_demand, in_axes=(None, 0, 0, 0))(ctrl.power, pla_deg, alt_m, mach)
 
 
@@ -96,6 +102,6 @@ def trim_batch(system: STARCDesign, ctrl: ControllerDesign, z0, *, alt_m, mach, 
         raise InputError("trim_batch takes either pla_deg or nfc_pct")
     f = lambda v: jnp.asarray(v, float)  # noqa: E731  (strong float64: one program whatever the caller passed)
     h1, h2 = jax.tree_util.tree_map(f, health1), jax.tree_util.tree_map(f, health2)
-    nfc = f(nfc_pct) if pla_deg is None else _demand(ctrl, f(pla_deg), f(alt_m), f(mach))
+    nfc = f(nfc_pct) if pla_deg is None else nfc_demand(ctrl, f(pla_deg), f(alt_m), f(mach))
     z0 = jnp.broadcast_to(f(z0), nfc.shape + jnp.shape(z0)[-1:])
     return _trims(system, ctrl, z0, f(alt_m), f(mach), f(dT_isa), nfc, h1, h2)

@@ -16,9 +16,12 @@ and HPC stall margins at or above the controller's 10 % floor after the step; no
 exceeded (`control.closed_loop.limit_violations`). A case that does not converge fails
 every requirement (the conservative count) and is counted on its own as well.
 
-Sensitivities here are standardized regression coefficients over the samples (what the
-samples show, not a local derivative); the gradients of the differentiable loop are the
-next step (the issue's note says which).
+Sensitivities, which input drives the stall margins and t95, come two ways, set side by
+side: the derivatives of the differentiable closed loop by each case's health scalars,
+averaged over the first `gradient_cases` converged cases (`studies.montecarlo_gradients`:
+the local slope), and a standardized linear regression over every case's samples (the
+association over the sampled ranges). Both are in the same units (the figure's standard
+deviations per standard deviation of the input), so their agreement can be read off.
 """
 
 from __future__ import annotations
@@ -36,11 +39,13 @@ from turboelectric.studies.montecarlo_inputs import FleetSamples, MonteCarloSpec
 from turboelectric.studies.montecarlo_stats import p_fail, quantiles, regression_sensitivities
 from turboelectric.studies.runner import study_setup
 
-__all__ = ["CASES_MAX", "T95_REQUIRED_S", "WORST", "case_table", "fleet_summary", "fly_fleet", "run_montecarlo"]
+__all__ = ["CASES_MAX", "GRADIENT_CASES", "fleet_gradients", "T95_REQUIRED_S", "WORST", "case_table", "fleet_summary", "fly_fleet", "run_montecarlo"]
 
 T95_REQUIRED_S = 5.0  # 14 CFR 33.73: idle to 95 % of rated takeoff thrust within 5 s
 WORST = 20  # worst cases listed with their inputs
 CASES_MAX = 1_000_000
+# cases differentiated for the sensitivities: enough for a mean slope, few beside the fleet
+GRADIENT_CASES = 32
 
 
 def fly_fleet(system, ctrl, samples: FleetSamples, *, workers: int | None = None, scheduler: str | None = None,
@@ -77,8 +82,25 @@ def _severity(cols: dict) -> np.ndarray:
     return np.where(cols["failure"] != "", np.inf, np.nan_to_num(score, nan=np.inf))
 
 
-def fleet_summary(cols: dict, samples: FleetSamples) -> dict:
-    """The JSON-ready answers (module notes) of a flown fleet."""
+def _agreement(gradient: dict, regression: dict) -> dict:
+    """How the two sensitivities of one figure compare over the inputs both give (health's:
+    wear and scatter): each one's largest driver, and the rank correlation of the
+    coefficients' magnitudes (Spearman's: 1 when both order the inputs alike)."""
+    from scipy.stats import spearmanr  # noqa: PLC0415
+
+    g, r = gradient["coefficients"], regression["coefficients"]
+    names = [k for k in g if k in r]
+    a, b = np.abs([g[k] for k in names]), np.abs([r[k] for k in names])
+    rho = float(spearmanr(a, b).statistic) if np.ptp(a) > 0 and np.ptp(b) > 0 else float("nan")
+    return {"largest_by_gradient": max(names, key=lambda k: abs(g[k])),
+            "largest_by_regression": max(names, key=lambda k: abs(r[k])), "rank_correlation": rho,
+            "inputs_compared": len(names)}
+
+
+def fleet_summary(cols: dict, samples: FleetSamples, gradients: dict | None = None) -> dict:
+    """The JSON-ready answers (module notes) of a flown fleet; gradients: the mean
+    sensitivities of the differentiated cases (`montecarlo_gradients.mean_sensitivities`),
+    or None where none were taken."""
     ok = cols["failure"] == ""
     req = _requirements(cols)
     summary = {"cases": int(samples.n), "failed_cases": int((~ok).sum()),
@@ -106,8 +128,14 @@ def fleet_summary(cols: dict, samples: FleetSamples) -> dict:
             continue
         ranked = sorted(r.coefficients.items(), key=lambda kv: -abs(kv[1]))
         # the cases left out: not converged, or (t95) never reaching 95 % in the window
-        sens[figure] = {"method": "standardized linear regression over the samples", "r2": r.r2,
-                        "cases": r.cases, "cases_left_out": int(samples.n - r.cases), "coefficients": dict(ranked)}
+        sens[figure] = {"regression": {"method": "standardized linear regression over the samples", "r2": r.r2,
+                                       "cases": r.cases, "cases_left_out": int(samples.n - r.cases),
+                                       "coefficients": dict(ranked)}}
+    for figure, g in (gradients or {}).items():
+        entry = sens.setdefault(figure, {})
+        entry["gradient"] = g
+        if "coefficients" in g and "coefficients" in entry.get("regression", {}):
+            entry["agreement"] = _agreement(g, entry["regression"])
     summary["sensitivities"] = sens
     order = np.argsort(-_severity(cols), kind="stable")[:WORST]
     table = samples.columns()
@@ -157,15 +185,48 @@ def _figures(folder: Path, cols: dict) -> list[str]:
     return ["distributions.png"]
 
 
+def fleet_gradients(system, ctrl, samples: FleetSamples, cols: dict, gradient_cases: int) -> dict | None:
+    """The mean sensitivities (`montecarlo_gradients.mean_sensitivities`) of the first
+    `gradient_cases` converged cases of a flown fleet, on this process; None for none."""
+    from turboelectric.studies.montecarlo_fleet import nominal_trims  # noqa: PLC0415
+    from turboelectric.studies.montecarlo_gradients import case_gradients, mean_sensitivities  # noqa: PLC0415
+
+    picked = np.flatnonzero(cols["failure"] == "")[:gradient_cases]
+    if picked.size == 0:
+        return None
+    grads = case_gradients(system, ctrl, nominal_trims(system, ctrl), samples, cols["case"][picked],
+                           cols["Fn_rated_N"][picked])
+    return mean_sensitivities(grads, samples, cols)
+
+
+def _sensitivity_rows(summary: dict, top: int = 5) -> list[dict]:
+    """The page's table: per figure and method, its `top` inputs by magnitude."""
+    rows = []
+    for figure, entry in summary["sensitivities"].items():
+        for method in ("gradient", "regression"):
+            m = entry.get(method)
+            if m is None:
+                continue
+            coeffs = m.get("coefficients")
+            drivers = ", ".join(f"{k} {v:+.2f}" for k, v in list(coeffs.items())[:top]) if coeffs else m["error"]
+            rows.append({"figure": figure, "method": method, "cases": m.get("cases", 0), "largest (standardized)": drivers,
+                         "rank correlation": entry.get("agreement", {}).get("rank_correlation", float("nan"))})
+    return rows
+
+
 def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None, workers: int | None = None,
-                   scheduler: str | None = None, system=None, ctrl=None, progress=None, force: bool = False) -> dict:
-    """Draw `cases` aircraft from `spec`, fly them, write summary.json, cases.parquet,
-    the figures and a page into `out` (atomically). Returns the summary."""
+                   scheduler: str | None = None, gradient_cases: int = GRADIENT_CASES, system=None, ctrl=None,
+                   progress=None, force: bool = False) -> dict:
+    """Draw `cases` aircraft from `spec`, fly them, differentiate the first
+    `gradient_cases` converged ones (0: none), write summary.json, cases.parquet, the
+    figures and a page into `out` (atomically). Returns the summary."""
     from turboelectric.report.html import write_report  # noqa: PLC0415
     from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
 
     if isinstance(cases, bool) or not isinstance(cases, (int, np.integer)) or not 1 <= cases <= CASES_MAX:
         raise InputError(f"--cases {cases!r} is not a whole number of cases in 1..{CASES_MAX:,}")
+    if isinstance(gradient_cases, bool) or not isinstance(gradient_cases, (int, np.integer)) or gradient_cases < 0:
+        raise InputError(f"--gradient-cases {gradient_cases!r} is not a whole number of cases (0 or more)")
     spec = MonteCarloSpec() if spec is None else spec
     run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
@@ -183,9 +244,17 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
 
     cols = fly_fleet(system, ctrl, samples, workers=workers, scheduler=scheduler, progress=flown)
     wall = time.perf_counter() - t0
-    summary = fleet_summary(cols, samples)
+    gradients, grad_wall = None, 0.0
+    if gradient_cases:
+        say(f"differentiating {min(gradient_cases, int((cols['failure'] == '').sum()))} converged cases by their "
+            "health scalars (forward mode through the loop; its first compilation takes minutes)")
+        t1 = time.perf_counter()
+        gradients = fleet_gradients(system, ctrl, samples, cols, int(gradient_cases))
+        grad_wall = time.perf_counter() - t1
+    summary = fleet_summary(cols, samples, gradients)
     simulated = float(cases) * N_STEPS * DT
-    summary["timing"] = {"fleet_wall_s": wall, "cases_per_s": cases / wall, "real_time_factor": simulated / wall}
+    summary["timing"] = {"fleet_wall_s": wall, "cases_per_s": cases / wall, "real_time_factor": simulated / wall,
+                         "gradients_wall_s": grad_wall}
     summary["sampling"] = {"method": spec.sampling, "seed": spec.seed}
     summary["workers"] = workers if workers else (scheduler or "this process")
     import pyarrow.parquet as pq  # noqa: PLC0415
@@ -209,11 +278,16 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
                       "measurements, so the probabilities below are those of the assumed fleet.",
                       "A probability's interval is the 95 % Wilson interval of its count: it says how sure the "
                       "count is, not how sure the model is. t95 is measured within the run's window; a case that "
-                      "does not reach 95 % of rated thrust in it has t95 = inf. Sensitivities are regression "
-                      "coefficients over the samples (standardized: the change of the figure in its standard "
-                      "deviations per standard deviation of the input): they show association over the sampled "
-                      "ranges, not a local derivative."]},
+                      "does not reach 95 % of rated thrust in it has t95 = inf.",
+                      "Sensitivities come two ways, in the same standardized units (the figure's change in its "
+                      "standard deviations per standard deviation of the input): the mean derivative of the "
+                      "differentiable loop over the differentiated cases (a local slope: it cannot see a limiter "
+                      "that takes control only on other cases), and a linear regression over all the samples (an "
+                      "association over the sampled ranges: it sees the nonlinearity and the noise of a finite "
+                      "fleet). Neither is handed the other's answer; where both name the same drivers, the ranking "
+                      "is not an artefact of either. The day and the field are regressed on, not differentiated."]},
             {"title": "Probability of failing each requirement", "tables": [rows]},
+            {"title": "Which inputs drive the margins and t95", "tables": [_sensitivity_rows(summary)]},
             {"title": "Distributions", "figures": figs},
             {"title": f"The {WORST} worst cases", "tables": [worst]}])
         write_json(tmp / "summary.json", summary)
