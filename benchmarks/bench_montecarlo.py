@@ -6,7 +6,10 @@ sampled). The anchor, in the same run: the same command on one process (no Dask)
 fewer cases.
 
 Run with `.venv/bin/python benchmarks/bench_montecarlo.py [--cases 10000] [--workers 2]
-[--anchor-cases 320] [--out FILE]`. --smoke: 20 cases on one process, no anchor, no gradients, on the test
+[--anchor-cases 320] [--cruise-step] [--gradient-cases 0] [--out FILE]`: the takeoffs alone
+unless --cruise-step adds each aircraft's cruise step and --gradient-cases the
+sensitivities' derivatives (their time recorded apart).
+--smoke: 20 cases on one process, no anchor, no gradients, on the test
 session's compilation cache and controller.
 """
 
@@ -79,6 +82,11 @@ def main(argv=None) -> None:
     ap.add_argument("--cases", type=int, default=10_000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--anchor-cases", type=int, default=320)
+    ap.add_argument("--cruise-step", action="store_true",
+                    help="fly each aircraft's cruise step too (default: the takeoffs alone, the acceptance's figure)")
+    ap.add_argument("--gradient-cases", type=int, default=0,
+                    help="cases differentiated after the fleet (default 0: the takeoffs alone are timed; the "
+                         "gradients' wall time is recorded apart, gradients_wall_s)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/montecarlo.json"))
     add_smoke(ap)
     args = ap.parse_args(argv)
@@ -92,9 +100,12 @@ def main(argv=None) -> None:
                                       + (["--controller", str(given)] if given else []))
     else:
         with tempfile.TemporaryDirectory() as cold:
-            result["fleet"] = run_command(args.cases, args.workers, cold)
+            cruise = "--cruise-step" if args.cruise_step else "--no-cruise-step"
+            result["fleet"] = run_command(args.cases, args.workers, cold,
+                                          ["--gradient-cases", str(args.gradient_cases), cruise])
         with tempfile.TemporaryDirectory() as cold:
-            result["anchor_one_process"] = run_command(args.anchor_cases, None, cold)
+            result["anchor_one_process"] = run_command(args.anchor_cases, None, cold,
+                                                       ["--gradient-cases", "0", cruise])
     finish(result, args.out, args.smoke)
 
 

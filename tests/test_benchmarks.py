@@ -6,7 +6,9 @@ its time, a designed loop meets its margins in python-control, a solve converged
 
 The scripts compile their own programs, which is most of their time: they run on this test
 session's compilation cache (tests/conftest.py), in an order that lets a later one load
-what an earlier one compiled (the envelope solve, the controller design)."""
+what an earlier one compiled (the envelope solve, the controller design). The scripts that
+fly a controller without timing its design are handed the session's as a controller file
+(GIVEN_CONTROLLER)."""
 
 import json
 import math

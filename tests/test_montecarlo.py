@@ -2,7 +2,9 @@
 block against the same case flown alone through the takeoff study's own path, the rated
 thrust on the flat rating's corner, the results' independence of how the blocks are
 split (one process, a Dask cluster of two workers, one of them killed mid-run), failures
-counted and never dropped, and the command's refusals."""
+counted and never dropped, the command's refusals, and the sensitivities' derivatives
+(against central differences and against the regression over a one-input fleet; their
+chain rule and standardization by hand)."""
 
 import dataclasses
 import json
@@ -36,7 +38,8 @@ def samples():
 
 @pytest.fixture(scope="module")
 def nominal(system, ctrl):
-    return mf.nominal_trims(system, ctrl)
+    # with the cruise step's start: every fleet below flies it too
+    return mf.nominal_trims(system, ctrl, cruise=True)
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +97,41 @@ def test_a_case_in_its_block_flies_as_the_same_case_alone(system, ctrl, samples,
     assert fleet["SM_LPC_min_pct"][j] == pytest.approx(g[after, :, col["SM_LPC"]].min(), abs=1e-4)
     assert fleet["SM_HPC_min_pct"][j] == pytest.approx(g[after, :, col["SM_HPC"]].min(), abs=1e-4)
     assert fleet["EGT_max_K"][j] == pytest.approx(g[:, :, col["EGT"]].max(), rel=1e-7)
+
+
+@pytest.mark.slow
+def test_a_cruise_step_in_its_block_flies_as_alone_and_settles_on_the_stepped_levers_trim(system, ctrl, samples,
+                                                                                           fleet):
+    """The cruise step of a case of the block against the same case flown alone through the
+    eager trim and the studies' loop: the same margins and thrust before the step; the
+    thrust it settles to is the batched trim's at the stepped lever (two solvers, one
+    steady state), and the rise time is the envelope study's rule on the alone run."""
+    from turboelectric.gas.atmosphere import isa
+    from turboelectric.gas.thermo_tables import T_MIN
+    from turboelectric.studies.envelope_response import rise_time
+    from turboelectric.studies.montecarlo_cruise import CRUISE_ALT_M, cruise_profile
+
+    b = samples.take(np.arange(16))
+    # a day colder aloft than the gas properties' floor flies a kelvin above it, and says so
+    Ts = float(isa(CRUISE_ALT_M).Ts)
+    np.testing.assert_allclose(fleet["cruise_dT_isa_K"][:16], np.maximum(b.dT_isa_K, T_MIN + 1.0 - Ts), rtol=0,
+                               atol=1e-12)
+    j = 3
+    h1, h2 = b.health(END_OF_LIFE)
+    r = simulate_cases(system, ctrl, [cruise_profile(fleet["cruise_dT_isa_K"][j])], [(_one(h1, j), _one(h2, j))])[0]
+    g, tf = np.asarray(r.records["gtf"]), np.asarray(r.records["tailfan"])
+    col = RECORDED_COLUMN
+    total = g[:, :, col["Fn"]].sum(axis=1) + tf[:, TAILFAN_RECORDED_COLUMN["Fn"]]
+    t = np.asarray(r.t)
+    after = t >= STEP_TIME_S
+    assert fleet["cruise_failure"][j] == ""
+    assert fleet["cruise_Fn_before_N"][j] == pytest.approx(total[0], rel=1e-9)
+    assert fleet["cruise_SM_LPC_min_pct"][j] == pytest.approx(g[after, :, col["SM_LPC"]].min(), abs=1e-4)
+    assert fleet["cruise_SM_HPC_min_pct"][j] == pytest.approx(g[after, :, col["SM_HPC"]].min(), abs=1e-4)
+    assert total[-1] == pytest.approx(fleet["cruise_Fn_commanded_N"][j], rel=2e-3)
+    assert total[-1] > 1.2 * total[0]  # the step commands more thrust
+    rise = rise_time(t[after] - STEP_TIME_S, total[after], total[0], fleet["cruise_Fn_commanded_N"][j])
+    assert 0.0 < rise < 5.0 and fleet["cruise_rise_s"][j] == pytest.approx(rise, abs=1e-3)
 
 
 @pytest.mark.slow
@@ -157,7 +195,10 @@ def test_a_case_that_does_not_converge_is_counted_with_its_inputs(system, ctrl, 
     assert np.isnan(cols["t95_s"]).all()
     s = fleet_summary(cols, samples.take(np.arange(16)))
     assert s["failed_cases"] == 16 and s["p_fail"]["not_converged"]["p"] == 1.0
-    assert all(v["cases"] == 16 for v in s["p_fail"].values())
+    takeoff = ("t95_over_5s", "SM_LPC_HPC_below_10pct", "limit_exceeded", "any", "not_converged")
+    assert all(s["p_fail"][k]["cases"] == 16 for k in takeoff)
+    # the cruise step started from its own trim: flown, and counted apart
+    assert (cols["cruise_failure"] == "").sum() >= 14 and s["p_fail"]["cruise_not_converged"]["p"] < 0.2
     # no figure is made of them: their rows say why, their figures are null in the JSON
     assert "t95_s" not in s and all(w["failure"] for w in s["worst_cases"])
     json.dumps(jsonable(s), allow_nan=False)
@@ -182,6 +223,7 @@ def test_requirements_follow_their_definitions():
     (["--cases", "0"], "--cases 0 is outside 1..1,000,000"),
     (["--workers", "2", "--scheduler", "tcp://127.0.0.1:8786"], "not both"),
     (["--workers", "0"], "--workers 0"),
+    (["--gradient-cases", "-1"], "--gradient-cases -1 is outside 0..1,024"),
 ])
 def test_the_command_refuses_bad_arguments_before_any_solve(tmp_path, args, message):
     r = runner.invoke(app, ["montecarlo", "--out", str(tmp_path / "mc"), *args])
@@ -265,8 +307,8 @@ def test_differentiated_figures_are_the_fleets_and_their_derivatives_central_dif
     which = [MULTIPLIERS.index("GTF1_hpc_eff"), MULTIPLIERS.index("GTF2_fan_flow")]
     h = 1e-4
     moved = np.array([m0 + sign * h * np.eye(len(m0))[k] for k in which for sign in (1.0, -1.0)])
-    cd = case_gradients(system, ctrl, nominal, samples, np.full(4, picked[j]), np.full(4, cols["Fn_rated_N"][picked[j]]),
-                        multipliers=moved).figures
+    cd = case_gradients(system, ctrl, nominal, samples, np.full(4, picked[j]),
+                        np.full(4, cols["Fn_rated_N"][picked[j]]), multipliers=moved).figures
     for i, k in enumerate(which):
         central = (cd[2 * i] - cd[2 * i + 1]) / (2 * h)
         np.testing.assert_allclose(grads.jacobian[j, :, k], central, rtol=2e-3, atol=1e-3)
@@ -303,3 +345,42 @@ def test_mean_derivative_agrees_with_the_regression_over_the_fleet(one_input_fle
     agree = entry["agreement"]
     assert agree["largest_by_gradient"] == agree["largest_by_regression"] == "GTF1_hpc_eff_scatter"
     json.dumps(jsonable(s), allow_nan=False)
+
+
+def test_mean_sensitivities_chain_rule_and_standardization_by_hand():
+    """Derivatives made up by hand on a fleet whose wear and scatter both vary: the mean
+    over the finite cases, the wear's derivative as the sum over the multipliers times
+    their worn change, the scatter's as the multiplier's, each standardized with the
+    spreads over the cases whose figure is finite; a summary puts the regression beside it."""
+    from turboelectric.studies.montecarlo_gradients import (GRADIENT_FIGURES, MULTIPLIERS, CaseGradients,
+                                                            mean_sensitivities)
+    from turboelectric.studies.montecarlo_inputs import SCALARS
+
+    samples = draw_samples(MonteCarloSpec(), 30)
+    rng = np.random.default_rng(7)
+    jac = rng.normal(size=(4, len(GRADIENT_FIGURES), len(MULTIPLIERS)))
+    jac[3] = np.nan  # a case whose run failed: left out of the mean
+    grads = CaseGradients(np.arange(4), np.ones((4, 3)), jac)
+    figures = {f: rng.normal(size=30) for f in GRADIENT_FIGURES}
+    figures["t95_s"][[2, 9]] = np.inf  # never reached: out of the spreads, as out of the regression
+    out = mean_sensitivities(grads, samples, figures)
+    i = GRADIENT_FIGURES.index("t95_s")
+    mean = jac[:3, i].mean(axis=0)
+    keep = np.isfinite(figures["t95_s"])
+    sy = figures["t95_s"][keep].std()
+    worn = {s: getattr(getattr(END_OF_LIFE, s.split("_")[0]), s.split("_")[1]) for s in SCALARS}
+    dwear = sum(mean[10 + j] * (worn[s] - 1.0) for j, s in enumerate(SCALARS))  # GTF2's block
+    t = out["t95_s"]
+    assert t["cases"] == 3 and t["cases_left_out"] == 1
+    assert t["mean_derivative"]["wear_GTF2"] == pytest.approx(dwear, rel=1e-12)
+    assert t["coefficients"]["wear_GTF2"] == pytest.approx(dwear * samples.wear[keep, 1].std() / sy, rel=1e-12)
+    k = MULTIPLIERS.index("GTF1_hpt_eff")
+    assert t["coefficients"]["GTF1_hpt_eff_scatter"] == pytest.approx(
+        mean[k] * samples.hpt_eff[keep, 0].std() / sy, rel=1e-12)
+    s = fleet_summary({"case": np.arange(30), "failure": np.array([""] * 30, dtype=object),
+                       "limits_exceeded": np.array([""] * 30, dtype=object),
+                       **{k: np.ones(30) for k in mf.CASE_FIGURES}, **figures}, samples, out)
+    entry = s["sensitivities"]["SM_HPC_min_pct"]
+    assert set(entry) == {"regression", "gradient", "agreement"}
+    assert entry["agreement"]["inputs_compared"] == 22  # wear and ten scatters per engine
+    assert -1.0 <= entry["agreement"]["rank_correlation"] <= 1.0

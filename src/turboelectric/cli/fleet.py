@@ -24,19 +24,22 @@ def montecarlo(cases: int = typer.Option(1000, "--cases", help="Aircraft to draw
                                                                    "worker processes."),
                scheduler: str = typer.Option(None, "--scheduler", help="Run on the existing Dask cluster at this "
                                                                        "address (tcp://host:port)."),
-               gradient_cases: int = typer.Option(32, "--gradient-cases",
+               gradient_cases: int = typer.Option(None, "--gradient-cases",
                                                   help="Converged cases differentiated by their health scalars "
-                                                       "for the sensitivities (0: regression only)."),
+                                                       "for the sensitivities, on this process (0: regression "
+                                                       "only; default 32)."),
+               cruise_step: bool = typer.Option(True, "--cruise-step/--no-cruise-step",
+                                                help="Fly each aircraft's cruise 10 % lever step too."),
                out: Path = typer.Option(Path("out/montecarlo"), "--out", help=OUT_HELP),
                force: bool = typer.Option(False, "--force", help=FORCE_HELP),
                controller: Path = typer.Option(None, "--controller", help=CONTROLLER_HELP),
                system_file: Path = typer.Option(None, "--system-file", help=SYSTEM_FILE_HELP),
                as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Probabilistic operability: CASES aircraft (each GTF its own scatter and wear, each
-    aircraft its own day and field) through the FAA takeoff; the probability of failing
-    each requirement with its 95 % interval, the figures' distributions, the worst cases,
-    and which inputs drive them."""
-    from turboelectric.studies.montecarlo import CASES_MAX, run_montecarlo
+    aircraft its own day and field) through the FAA takeoff and a cruise 10 % lever step;
+    the probability of failing each requirement with its 95 % interval, the figures'
+    distributions, the worst cases, and which inputs drive them."""
+    from turboelectric.studies.montecarlo import CASES_MAX, GRADIENT_CASES, GRADIENT_CASES_MAX, run_montecarlo
     from turboelectric.studies.montecarlo_inputs import dump_study_file, read_study_file
 
     if dump_study:
@@ -46,8 +49,9 @@ def montecarlo(cases: int = typer.Option(1000, "--cases", help="Aircraft to draw
         _fail(f"--cases {cases} is outside 1..{CASES_MAX:,}")
     if workers is not None and scheduler is not None:
         _fail("give --workers or --scheduler, not both")
-    if gradient_cases < 0:
-        _fail(f"--gradient-cases {gradient_cases} is not a number of cases (0 or more)")
+    gradient_cases = GRADIENT_CASES if gradient_cases is None else gradient_cases
+    if not 0 <= gradient_cases <= GRADIENT_CASES_MAX:
+        _fail(f"--gradient-cases {gradient_cases} is outside 0..{GRADIENT_CASES_MAX:,}")
     if workers is not None and workers < 1:
         _fail(f"--workers {workers} is not a number of worker processes (1 or more)")
     spec = None
@@ -66,7 +70,7 @@ def montecarlo(cases: int = typer.Option(1000, "--cases", help="Aircraft to draw
             _fail(str(err))
     summary = _run_study("montecarlo", _flown(run_montecarlo, controller=controller, system_file=system_file),
                          out, cases, spec=spec, workers=workers, scheduler=scheduler, gradient_cases=gradient_cases,
-                         force=force)
+                         cruise_step=cruise_step, force=force)
     if as_json:
         _echo_json(summary)
         return

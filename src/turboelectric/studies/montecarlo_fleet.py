@@ -41,7 +41,8 @@ from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile, time_to_
 from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
 
 __all__ = ["BLOCK", "CASE_FIGURES", "N_STEPS", "RATED_FIRST_STEP_PCT", "RATED_SEARCH_PCT", "RATED_SECANTS",
-           "RATED_TOL", "WINDOW_S", "Nominal", "fly_blocks", "nominal_trims", "takeoff_rows"]
+           "RATED_TOL", "WINDOW_S", "Nominal", "first_unconverged_s", "flight_figures", "fly_blocks", "fly_trimmed",
+           "nominal_trims", "takeoff_rows"]
 
 BLOCK = WIDE_BATCH  # cases side by side (module notes)
 # How long after the lever's step a case is flown: the requirement's 5 s and one more, so
@@ -66,17 +67,25 @@ CASE_FIGURES = ("t95_s", "SM_LPC_min_pct", "SM_HPC_min_pct", "SM_fan_min_pct", "
 class Nominal:
     """The nominal case's trims every case starts its Newton from: the system Newton's
     unknowns at idle (the takeoff's first sample) and at maximum power (the rated thrust),
-    both of the all-new system at sea-level static on a standard day."""
+    both of the all-new system at sea-level static on a standard day; and, where the fleet
+    flies the cruise step too, at its cruise lever (`montecarlo_cruise`), else None."""
 
     z_idle: np.ndarray
     z_max: np.ndarray
+    z_cruise: np.ndarray | None = None
 
 
-def nominal_trims(system, ctrl) -> Nominal:
-    """The Nominal starts, from the eager trim (`control.closed_loop_runs.trim`)."""
+def nominal_trims(system, ctrl, cruise: bool = False) -> Nominal:
+    """The Nominal starts, from the eager trim (`control.closed_loop_runs.trim`); with
+    cruise, the cruise step's too (`montecarlo_cruise`: its cases are flown with it)."""
     idle = trim(system, ctrl, takeoff_profile(duration_s=2 * DT, step_time_s=10.0, pla_from=PLA_IDLE_DEG))[2]
     top = trim(system, ctrl, takeoff_profile(duration_s=2 * DT, step_time_s=0.0, pla_from=PLA_MAX_DEG))[2]
-    return Nominal(z_idle=np.asarray(idle.newton.x), z_max=np.asarray(top.newton.x))
+    z_cruise = None
+    if cruise:
+        from turboelectric.studies.montecarlo_cruise import nominal_cruise_z  # noqa: PLC0415
+
+        z_cruise = nominal_cruise_z(system, ctrl)
+    return Nominal(z_idle=np.asarray(idle.newton.x), z_max=np.asarray(top.newton.x), z_cruise=z_cruise)
 
 
 def takeoff_rows(elevation_m: np.ndarray, dT_isa_K: np.ndarray) -> dict:
@@ -138,64 +147,88 @@ def _rated(system, ctrl, nominal: Nominal, alt, dT):
     return rated, np.where(inside, 0.0, g1)
 
 
+def fly_trimmed(system, ctrl, start, rows_of) -> tuple[dict, np.ndarray]:
+    """Fly a block from its trims (a TrimBatch of BLOCK cases); rows_of(lanes) gives the
+    rows of the cases flown in each lane. A lane whose trim failed flies a converged
+    neighbour's case instead (its own row is a failure either way): a lane of NaNs would
+    make the chord refresh every lane's Jacobian at every iteration and keep the block from
+    ever holding a quiet step. Returns the records and which trims converged."""
+    trimmed = np.asarray(start.converged)
+    stand_in = np.where(trimmed, np.arange(BLOCK), int(np.argmax(trimmed)) if trimmed.any() else 0)
+    flown_from = jax.tree_util.tree_map(lambda v: np.asarray(v)[stand_in], (start.state, start.base))
+    return fly_lanes(system, ctrl, *flown_from, rows_of(stand_in), chunk_steps=N_STEPS), trimmed
+
+
+def flight_figures(ctrl, rec: dict, prefix: str = "") -> tuple[dict, np.ndarray, list]:
+    """The figures every flight of a block reports after the lever's step (stall margins'
+    minima, peak EGT, N_H and Ps3, which regulators took control), each name with
+    `prefix`; whether each lane's flight converged; and each lane's limits exceeded ("" for
+    none, or for a flight that did not converge)."""
+    t = DT * np.arange(N_STEPS)
+    after = t >= STEP_TIME_S
+    col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
+    g, tf = rec["gtf"], rec["tailfan"]  # (lanes, steps, 2, signals), (lanes, steps, signals)
+    out = {
+        f"{prefix}SM_LPC_min_pct": g[:, after][..., col["SM_LPC"]].min(axis=(1, 2)),
+        f"{prefix}SM_HPC_min_pct": g[:, after][..., col["SM_HPC"]].min(axis=(1, 2)),
+        f"{prefix}SM_fan_min_pct": g[:, after][..., col["SM_fan"]].min(axis=(1, 2)),
+        f"{prefix}SM_tailfan_min_pct": tf[:, after, tcol["SM_fan"]].min(axis=1),
+        f"{prefix}EGT_max_K": g[..., col["EGT"]].max(axis=(1, 2)),
+        f"{prefix}N_H_max_rad_s": g[..., col["N_H"]].max(axis=(1, 2)),
+        f"{prefix}Ps3_max_Pa": g[..., col["Ps3"]].max(axis=(1, 2)),
+    }
+    # which regulator took the fuel flow from the speed loop (index 0), on either GTF,
+    # and the tail fan's from its Nc loop
+    for k, name in enumerate(ACTIVE_NAMES[1:], start=1):
+        out[f"{prefix}GTF_{name}_took_control"] = (rec["active"] == k).any(axis=(1, 2))
+    for k, name in enumerate(TAILFAN_ACTIVE_NAMES[1:], start=1):
+        out[f"{prefix}tailfan_{name}_took_control"] = (rec["tailfan_active"] == k).any(axis=1)
+    flown = np.asarray(rec["converged"]).astype(bool).all(axis=1)
+    exceeded = []
+    for j in range(BLOCK):
+        lane = {k: v[j] for k, v in rec.items()}
+        result = ClosedLoopResult(t=t, records=lane, failed=np.asarray(not flown[j]), fail_time=np.asarray(0.0),
+                                  fail_residual=np.asarray(0.0))
+        exceeded.append(", ".join(f"{v['engine']} {v['quantity']}" for v in limit_violations(result, ctrl))
+                        if flown[j] else "")
+    return out, flown, exceeded
+
+
+def first_unconverged_s(rec: dict, j: int) -> float:
+    """When lane j's flow balance first failed [s]."""
+    return float(DT * np.argmax(~np.asarray(rec["converged"][j]).astype(bool)))
+
+
 def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
-    """Every case's figures and outcome for one block of BLOCK cases (module notes)."""
+    """Every case's figures and outcome for one block of BLOCK cases (module notes), with
+    the cruise step's (`montecarlo_cruise`) where the nominal trims include its start."""
     alt, dT = block.elevation_m, block.dT_isa_K
     h1, h2 = block.health(END_OF_LIFE)
     zeros = np.zeros(BLOCK)
     start = trim_batch(system, ctrl, nominal.z_idle, alt_m=alt, mach=zeros, dT_isa=dT,
                        pla_deg=np.full(BLOCK, PLA_IDLE_DEG), health1=h1, health2=h2)
     rated, rated_miss = _rated(system, ctrl, nominal, alt, dT)
-    trimmed = np.asarray(start.converged)
-    # A lane whose trim failed flies a converged neighbour's start instead (its own row is
-    # a failure either way): a lane of NaNs would make the chord refresh every lane's
-    # Jacobian at every iteration and keep the block from ever holding a quiet step.
-    stand_in = np.where(trimmed, np.arange(BLOCK), int(np.argmax(trimmed)) if trimmed.any() else 0)
-    flown_from = jax.tree_util.tree_map(lambda v: np.asarray(v)[stand_in], (start.state, start.base))
-    rows = takeoff_rows(alt[stand_in], dT[stand_in])
-    rec = fly_lanes(system, ctrl, *flown_from, rows, chunk_steps=N_STEPS)
+    rec, trimmed = fly_trimmed(system, ctrl, start, lambda lanes: takeoff_rows(alt[lanes], dT[lanes]))
     t = DT * np.arange(N_STEPS)
-    after = t >= STEP_TIME_S
     col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
-    g, tf = rec["gtf"], rec["tailfan"]  # (lanes, steps, 2, signals), (lanes, steps, signals)
+    g, tf = rec["gtf"], rec["tailfan"]
     total = g[:, :, :, col["Fn"]].sum(axis=2) + tf[:, :, tcol["Fn"]]
     Fn_rated = np.asarray(rated.outputs.Fn_total)
-    out = {
-        "t95_s": np.array([time_to_fraction(t, total[j], 0.95 * Fn_rated[j], STEP_TIME_S) for j in range(BLOCK)]),
-        "SM_LPC_min_pct": g[:, after][..., col["SM_LPC"]].min(axis=(1, 2)),
-        "SM_HPC_min_pct": g[:, after][..., col["SM_HPC"]].min(axis=(1, 2)),
-        "SM_fan_min_pct": g[:, after][..., col["SM_fan"]].min(axis=(1, 2)),
-        "SM_tailfan_min_pct": tf[:, after, tcol["SM_fan"]].min(axis=1),
-        "EGT_max_K": g[..., col["EGT"]].max(axis=(1, 2)),
-        "N_H_max_rad_s": g[..., col["N_H"]].max(axis=(1, 2)),
-        "Ps3_max_Pa": g[..., col["Ps3"]].max(axis=(1, 2)),
-        "Fn_rated_N": Fn_rated,
-    }
-    # which regulator took the fuel flow from the speed loop (index 0), on either GTF,
-    # and the tail fan's from its Nc loop
-    for k, name in enumerate(ACTIVE_NAMES[1:], start=1):
-        out[f"GTF_{name}_took_control"] = (rec["active"] == k).any(axis=(1, 2))
-    for k, name in enumerate(TAILFAN_ACTIVE_NAMES[1:], start=1):
-        out[f"tailfan_{name}_took_control"] = (rec["tailfan_active"] == k).any(axis=1)
-    exceeded, failure = [], []
+    figs, flown, exceeded = flight_figures(ctrl, rec)
+    out = {"t95_s": np.array([time_to_fraction(t, total[j], 0.95 * Fn_rated[j], STEP_TIME_S) for j in range(BLOCK)]),
+           **figs, "Fn_rated_N": Fn_rated}
+    failure = []
     rated_ok = np.asarray(rated.converged)
     finite = np.all([np.isfinite(np.asarray(out[k], float)) | (k == "t95_s") for k in CASE_FIGURES], axis=0)
     for j in range(BLOCK):
-        lane = {k: v[j] for k, v in rec.items()}
-        flown = bool(lane["converged"].all())
-        result = ClosedLoopResult(t=t, records=lane, failed=np.asarray(not flown), fail_time=np.asarray(0.0),
-                                  fail_residual=np.asarray(0.0))
-        exceeded.append(", ".join(f"{v['engine']} {v['quantity']}" for v in limit_violations(result, ctrl))
-                        if flown else "")
         if not trimmed[j]:
             failure.append(f"trim at idle did not converge (residual {float(start.residual_norm[j]):.2e})")
         elif not rated_ok[j]:
             failure.append(f"rated-thrust trim did not converge (residual {float(rated.residual_norm[j]):.2e})")
         elif abs(rated_miss[j]) > RATED_TOL:
             failure.append(f"rated-thrust corner not found (nearest limit missed by {rated_miss[j]:.2e} of it)")
-        elif not flown:
-            k = int(np.argmax(~lane["converged"].astype(bool)))
-            failure.append(f"flow balance did not converge at t = {t[k]:.3f} s")
+        elif not flown[j]:
+            failure.append(f"flow balance did not converge at t = {first_unconverged_s(rec, j):.3f} s")
         elif not finite[j]:
             failure.append("a figure of the run is not a finite number")
         else:
@@ -205,6 +238,10 @@ def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
     bad = out["failure"] != ""
     for name in CASE_FIGURES:
         out[name] = np.where(bad, np.nan, np.asarray(out[name], float))
+    if nominal.z_cruise is not None:
+        from turboelectric.studies.montecarlo_cruise import cruise_block_figures  # noqa: PLC0415
+
+        out |= cruise_block_figures(system, ctrl, nominal.z_cruise, block)
     return out
 
 

@@ -49,7 +49,7 @@ from turboelectric.control.closed_loop_trims import nfc_demand, trim_batch, trim
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
 from turboelectric.solvers.kept import kept
-from turboelectric.studies.montecarlo_fleet import N_STEPS, Nominal
+from turboelectric.studies.montecarlo_fleet import BLOCK, N_STEPS, Nominal
 from turboelectric.studies.montecarlo_inputs import COMPONENTS, ENGINES, SCALARS, FleetSamples
 from turboelectric.studies.takeoff import STEP_TIME_S
 from turboelectric.systems.parameters import END_OF_LIFE, GTFHealth, TurbomachineHealth
@@ -110,8 +110,8 @@ def _value_and_jacobian(system, ctrl, z_trim, alt, dT, nfc_idle, Fn_rated, m):
     return y, dy
 
 
-# XLA's default optimization: at kept.SHORT_RUN's lower level (which compiles this program in
-# half the time) every derivative came out NaN
+# XLA's default optimization: at kept.SHORT_RUN's lower level, which compiles faster, every
+# derivative of this program came out NaN (cause not found; the notes of issue 21 say so)
 _gradients = kept(jax.jit(jax.vmap(_value_and_jacobian, in_axes=(None, None, 0, 0, 0, 0, 0, 0), axis_name="case")))
 
 
@@ -138,7 +138,9 @@ def case_gradients(system, ctrl, nominal: Nominal, samples: FleetSamples, cases,
     Fn = np.asarray(Fn_rated_N, float)
     if Fn.shape != cases.shape:
         raise InputError(f"Fn_rated_N has shape {Fn.shape}; one per case ({cases.size}) is needed")
-    pad = -cases.size % GRADIENT_LANES
+    # padded to whole fleet blocks: the trims then run in the fleet's own program (one per
+    # batch size), and the flights in whole programs of GRADIENT_LANES (BLOCK is a multiple)
+    pad = -cases.size % BLOCK
     idx = np.concatenate([np.arange(cases.size), np.full(pad, cases.size - 1)])
     chosen = samples.take(cases[idx])
     alt, dT = chosen.elevation_m, chosen.dT_isa_K
@@ -149,21 +151,32 @@ def case_gradients(system, ctrl, nominal: Nominal, samples: FleetSamples, cases,
         if m.shape != (cases.size, len(MULTIPLIERS)):
             raise InputError(f"multipliers has shape {m.shape}; ({cases.size}, {len(MULTIPLIERS)}) is needed")
         m = m[idx]
-    h1, h2 = _health_pair(m.T)
-    zeros = np.zeros(idx.size)
-    start = trim_batch(system, ctrl, nominal.z_idle, alt_m=alt, mach=zeros, dT_isa=dT,
-                       pla_deg=np.full(idx.size, PLA_IDLE_DEG), health1=h1, health2=h2)
-    nfc = np.asarray(nfc_demand(ctrl, jnp.full(idx.size, PLA_IDLE_DEG), jnp.asarray(alt, float), jnp.asarray(zeros)))
+    z, nfc, trimmed = [], [], []
+    for lo in range(0, idx.size, BLOCK):
+        sl = slice(lo, lo + BLOCK)
+        h1, h2 = _health_pair(m[sl].T)
+        zeros = np.zeros(BLOCK)
+        start = trim_batch(system, ctrl, nominal.z_idle, alt_m=alt[sl], mach=zeros, dT_isa=dT[sl],
+                           pla_deg=np.full(BLOCK, PLA_IDLE_DEG), health1=h1, health2=h2)
+        z.append(np.asarray(start.z))
+        trimmed.append(np.asarray(start.converged))
+        nfc.append(np.asarray(nfc_demand(ctrl, jnp.full(BLOCK, PLA_IDLE_DEG), jnp.asarray(alt[sl], float),
+                                         jnp.asarray(zeros))))
+    z, nfc, trimmed = np.concatenate(z), np.concatenate(nfc), np.concatenate(trimmed)
+    # a lane whose trim failed flies a converged lane's case instead (its row is NaN either
+    # way): a lane of NaNs would refresh every lane's Jacobian at every iteration
+    # (`montecarlo_fleet._block_figures`)
+    flown = np.where(trimmed, np.arange(idx.size), int(np.argmax(trimmed)) if trimmed.any() else 0)
     figures, jac = [], []
     for lo in range(0, idx.size, GRADIENT_LANES):
-        sl = slice(lo, lo + GRADIENT_LANES)
-        y, dy = _gradients(system, ctrl, jnp.asarray(start.z)[sl], jnp.asarray(alt[sl], float),
-                           jnp.asarray(dT[sl], float), jnp.asarray(nfc[sl]), jnp.asarray(Fn[idx][sl]),
-                           jnp.asarray(m[sl]))
+        lanes = flown[lo:lo + GRADIENT_LANES]
+        y, dy = _gradients(system, ctrl, jnp.asarray(z[lanes]), jnp.asarray(alt[lanes], float),
+                           jnp.asarray(dT[lanes], float), jnp.asarray(nfc[lanes]), jnp.asarray(Fn[idx][lanes]),
+                           jnp.asarray(m[lanes]))
         figures.append(np.asarray(y))
         jac.append(np.asarray(dy))
     y, dy = np.concatenate(figures)[:cases.size], np.concatenate(jac)[:cases.size]
-    bad = ~np.asarray(start.converged)[:cases.size]
+    bad = ~trimmed[:cases.size]
     y[bad], dy[bad] = np.nan, np.nan
     dy[~np.isfinite(y)] = np.nan
     return CaseGradients(cases, y, dy)
@@ -181,8 +194,9 @@ def mean_sensitivities(grads: CaseGradients, samples: FleetSamples, fleet_figure
     for i, figure in enumerate(GRADIENT_FIGURES):
         d = grads.jacobian[:, i, :]
         ok = np.all(np.isfinite(d), axis=1)
-        y = np.asarray(fleet_figures[figure], float)
-        y = y[np.isfinite(y)]
+        # the spreads over the cases the regression fits: those with the figure finite
+        keep = np.isfinite(np.asarray(fleet_figures[figure], float))
+        y = np.asarray(fleet_figures[figure], float)[keep]
         if not ok.any() or y.size < 2 or np.std(y) == 0.0:
             out[figure] = {"error": f"{int(ok.sum())} differentiated cases with finite derivatives, {y.size} fleet "
                                     "cases with a finite figure: no standardized slope"}
@@ -193,7 +207,7 @@ def mean_sensitivities(grads: CaseGradients, samples: FleetSamples, fleet_figure
             block = mean[e * len(SCALARS):(e + 1) * len(SCALARS)]
             by_input[f"wear_{name}"] = float(sum(block[j] * (worn[s] - 1.0) for j, s in enumerate(SCALARS)))
             by_input |= {f"{name}_{s}_scatter": float(block[j]) for j, s in enumerate(SCALARS)}
-        standardized = {k: v * float(np.std(inputs[k])) / float(np.std(y)) for k, v in by_input.items()}
+        standardized = {k: v * float(np.std(inputs[k][keep])) / float(np.std(y)) for k, v in by_input.items()}
         ranked = dict(sorted(standardized.items(), key=lambda kv: -abs(kv[1])))
         out[figure] = {"method": "mean derivative of the differentiable loop (forward mode, implicit function theorem)",
                        "cases": int(ok.sum()), "cases_left_out": int((~ok).sum()),
