@@ -9,8 +9,8 @@ Run with `.venv/bin/python benchmarks/bench_montecarlo.py [--cases 10000] [--wor
 [--anchor-cases 320] [--cruise-step] [--gradient-cases 0] [--out FILE]`: the takeoffs alone
 unless --cruise-step adds each aircraft's cruise step and --gradient-cases the
 sensitivities' derivatives (their time recorded apart).
---smoke: 20 cases on one process, no anchor, no gradients, on the test
-session's compilation cache and controller.
+--smoke: 20 cases on one process through both flights (the command's default), no anchor,
+no gradients, on the test session's compilation cache and controller.
 """
 
 from __future__ import annotations

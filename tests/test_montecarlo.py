@@ -21,7 +21,7 @@ from turboelectric.cli import app
 from turboelectric.control.closed_loop import RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, Profile, simulate_cases, trim
 from turboelectric.control.closed_loop_trims import trim_batch
 from turboelectric.studies import montecarlo_fleet as mf
-from turboelectric.studies.montecarlo import _requirements, fleet_summary
+from turboelectric.studies.montecarlo import _requirements, _severity, fleet_summary
 from turboelectric.studies.montecarlo_inputs import MonteCarloSpec, draw_samples
 from turboelectric.report.writer import jsonable
 from turboelectric.studies.takeoff import STEP_TIME_S, time_to_fraction
@@ -116,6 +116,7 @@ def test_a_cruise_step_in_its_block_flies_as_alone_and_settles_on_the_stepped_le
     Ts = float(isa(CRUISE_ALT_M).Ts)
     np.testing.assert_allclose(fleet["cruise_dT_isa_K"][:16], np.maximum(b.dT_isa_K, T_MIN + 1.0 - Ts), rtol=0,
                                atol=1e-12)
+    assert (b.dT_isa_K < T_MIN + 1.0 - Ts).any()  # the block holds such a day (the case below)
     j = 3
     h1, h2 = b.health(END_OF_LIFE)
     r = simulate_cases(system, ctrl, [cruise_profile(fleet["cruise_dT_isa_K"][j])], [(_one(h1, j), _one(h2, j))])[0]
@@ -217,6 +218,26 @@ def test_requirements_follow_their_definitions():
     assert r["limit_exceeded"].tolist() == [False, False, True, False, True]
     assert r["any"].tolist() == [False, True, True, True, True]
     assert r["not_converged"].tolist() == [False, False, False, False, True]
+    assert list(r) == ["t95_over_5s", "SM_LPC_HPC_below_10pct", "limit_exceeded", "any", "not_converged"]
+    # the cruise step's, beside: `any` spans both flights, a cruise failure is its own count
+    cruise = {"cruise_rise_s": np.array([1.0, 2.0, 5.5, np.inf, 2.0]),
+              "cruise_SM_LPC_min_pct": np.array([12.0, 12.0, 12.0, 12.0, np.nan]),
+              "cruise_SM_HPC_min_pct": np.array([20.0, 20.0, 20.0, 9.0, np.nan]),
+              "cruise_limits_exceeded": np.array(["", "", "", "", ""], dtype=object),
+              "cruise_failure": np.array(["", "", "", "", "trim at the cruise lever did not converge"], dtype=object)}
+    r = _requirements(cols | cruise)
+    assert r["cruise_rise_over_5s"].tolist() == [False, False, True, True, True]
+    assert r["cruise_SM_LPC_HPC_below_10pct"].tolist() == [False, False, False, True, True]
+    assert r["cruise_not_converged"].tolist() == [False, False, False, False, True]
+    assert r["any"].tolist() == [False, True, True, True, True]
+    clean = {k: np.where(v == "", "", "") if v.dtype == object else np.nan_to_num(v, nan=1.0, posinf=1.0)
+             for k, v in cols.items()} | {"t95_s": np.full(5, 1.0), "SM_LPC_min_pct": np.full(5, 20.0),
+                                          "SM_HPC_min_pct": np.full(5, 20.0)}
+    # a takeoff that passes everywhere: `any` is the cruise step's alone, and a case whose
+    # cruise did not converge ranks first among the worst
+    r = _requirements(clean | cruise)
+    assert r["any"].tolist() == [False, False, True, True, True]
+    assert int(np.argmax(_severity(clean | cruise))) == 4 and np.isinf(_severity(clean | cruise)[4])
 
 
 @pytest.mark.parametrize("args, message", [

@@ -213,35 +213,6 @@ def case_table(cols: dict, samples: FleetSamples):
                      for k, v in data.items()})
 
 
-def _figures(folder: Path, cols: dict) -> list[str]:
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    from turboelectric.report.figures import save  # noqa: PLC0415
-
-    ok = cols["failure"] == ""
-    panels = (("t95_s", "t95 of total thrust [s]", T95_REQUIRED_S), ("SM_LPC_min_pct", "min LPC SM [%]", SM_FLOOR_PCT),
-              ("SM_HPC_min_pct", "min HPC SM [%]", SM_FLOOR_PCT), ("EGT_max_K", "peak EGT [K]", None))
-    fig, axes = plt.subplots(2, 4, figsize=(15, 6.5))
-    for j, (k, label, req) in enumerate(panels):
-        v = cols[k][ok]
-        finite = v[np.isfinite(v)]
-        axes[0, j].hist(finite, bins=40, color="tab:blue")
-        axes[0, j].set_xlabel(label)
-        axes[0, j].set_ylabel("cases")
-        s = np.sort(v)
-        axes[1, j].step(s, np.arange(1, s.size + 1) / max(s.size, 1), where="post")
-        axes[1, j].set_xlabel(label)
-        axes[1, j].set_ylabel("empirical CDF")
-        for ax in (axes[0, j], axes[1, j]):
-            if req is not None:
-                ax.axvline(req, color="tab:red", ls="--", lw=1)
-            ax.grid(alpha=0.3)
-    fig.suptitle(f"{int(ok.sum())} converged cases; dashed: the requirement")
-    fig.tight_layout()
-    save(fig, folder / "distributions.png")
-    return ["distributions.png"]
-
-
 def fleet_gradients(system, ctrl, samples: FleetSamples, cols: dict, gradient_cases: int) -> dict | None:
     """The mean sensitivities (`montecarlo_gradients.mean_sensitivities`) of the first
     `gradient_cases` converged cases of a flown fleet, on this process; None for none."""
@@ -256,32 +227,6 @@ def fleet_gradients(system, ctrl, samples: FleetSamples, cols: dict, gradient_ca
     return mean_sensitivities(grads, samples, cols)
 
 
-def _cruise_rows(cruise: dict) -> list[dict]:
-    """The page's table of the cruise step's distributions."""
-    rows = []
-    for k, label in (("rise_s", "rise time [s]"), ("SM_LPC_min_pct", "min LPC SM [%]"),
-                     ("SM_HPC_min_pct", "min HPC SM [%]"), ("EGT_max_K", "peak EGT [K]")):
-        if k in cruise:
-            rows.append({"figure": label, **{q: v for q, v in cruise[k].items()}})
-    return rows or [{"figure": "no converged case", "cases failed": cruise["failed_cases"]}]
-
-
-def _sensitivity_rows(summary: dict, top: int = 5) -> list[dict]:
-    """The page's table: per figure and method, its `top` inputs by magnitude."""
-    rows = []
-    for figure, entry in summary["sensitivities"].items():
-        for method in ("gradient", "regression"):
-            m = entry.get(method)
-            if m is None:
-                continue
-            coeffs = m.get("coefficients")
-            drivers = ", ".join(f"{k} {v:+.2f}" for k, v in list(coeffs.items())[:top]) if coeffs else m["error"]
-            rows.append({"figure": figure, "method": method, "cases": m.get("cases", 0),
-                         "largest (standardized)": drivers,
-                         "rank correlation": entry.get("agreement", {}).get("rank_correlation", float("nan"))})
-    return rows
-
-
 def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None, workers: int | None = None,
                    scheduler: str | None = None, gradient_cases: int = GRADIENT_CASES, cruise_step: bool = True,
                    system=None, ctrl=None, progress=None, force: bool = False) -> dict:
@@ -289,8 +234,8 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
     the cruise lever step, differentiate the first `gradient_cases` converged ones (0:
     none), write summary.json, cases.parquet, the figures and a page into `out`
     (atomically). Returns the summary."""
-    from turboelectric.report.html import write_report  # noqa: PLC0415
     from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
+    from turboelectric.studies.montecarlo_page import write_page  # noqa: PLC0415
 
     if isinstance(cases, bool) or not isinstance(cases, (int, np.integer)) or not 1 <= cases <= CASES_MAX:
         raise InputError(f"--cases {cases!r} is not a whole number of cases in 1..{CASES_MAX:,}")
@@ -341,41 +286,6 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
 
     with atomic_folder(out, force=force) as tmp:
         pq.write_table(case_table(cols, samples), tmp / "cases.parquet")
-        figs = _figures(tmp, cols)
-        rows = [{"requirement": k, "failed cases": v["cases"], "P(fail)": v["p"], "95 % low": v["ci95"][0],
-                 "95 % high": v["ci95"][1]} for k, v in summary["p_fail"].items()]
-        worst = [{"case": w["case"], "failure": w["failure"] or "-", "t95 [s]": w["t95_s"],
-                  "min LPC SM [%]": w["SM_LPC_min_pct"], "min HPC SM [%]": w["SM_HPC_min_pct"],
-                  "wear GTF1": w["inputs"]["wear_GTF1"], "wear GTF2": w["inputs"]["wear_GTF2"],
-                  "dT ISA [K]": w["inputs"]["dT_isa_K"], "field [ft]": w["inputs"]["elevation_ft"]}
-                 for w in summary["worst_cases"]]
-        write_report(tmp, f"Probabilistic operability: {cases:,} aircraft through the FAA takeoff", [
-            {"title": "What each figure can and cannot show",
-             "text": ["Each case is one aircraft: two GTFs drawn independently (their own wear and their own scatter "
-                      "of every turbomachine's flow and efficiency) on one day and field, flown through the FAA "
-                      "takeoff (idle to maximum lever at t = 1 s) on the designed controller. The scatter, its "
-                      "correlations and the ranges are the study file's: assumed values, not a fleet's "
-                      "measurements, so the probabilities below are those of the assumed fleet.",
-                      "A probability's interval is the 95 % Wilson interval of its count: it says how sure the "
-                      "count is, not how sure the model is. t95 is measured within the run's window; a case that "
-                      "does not reach 95 % of rated thrust in it has t95 = inf.",
-                      "Sensitivities come two ways, in the same standardized units (the figure's change in its "
-                      "standard deviations per standard deviation of the input): the mean derivative of the "
-                      "differentiable loop over the differentiated cases (a local slope: it cannot see a limiter "
-                      "that takes control only on other cases), and a linear regression over all the samples (an "
-                      "association over the sampled ranges: it sees the nonlinearity and the noise of a finite "
-                      "fleet). Neither is handed the other's answer; where both name the same drivers, the ranking "
-                      "is not an artefact of either. The day and the field are regressed on, not differentiated."]},
-            {"title": "Probability of failing each requirement", "tables": [rows]},
-            {"title": "Which inputs drive the margins and t95", "tables": [_sensitivity_rows(summary)]},
-            *([{"title": "The cruise step",
-                "text": [f"Each aircraft at 35,000 ft, Mach {summary['cruise_step']['condition']['mach']:g}, its "
-                         "lever stepped by +10 % at t = 1 s, its day's ISA deviation applied aloft (assumed). The "
-                         "rise time is the total thrust's, 10 % to 90 % of its change towards the steady thrust "
-                         "the stepped lever commands (a trim of the same case); inf where a limiter holds it "
-                         "below 90 % within the window."],
-                "tables": [_cruise_rows(summary["cruise_step"])]}] if "cruise_step" in summary else []),
-            {"title": "Distributions", "figures": figs},
-            {"title": f"The {WORST} worst cases", "tables": [worst]}])
+        write_page(tmp, summary, cols)
         write_json(tmp / "summary.json", summary)
     return summary

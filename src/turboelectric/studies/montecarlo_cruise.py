@@ -85,8 +85,10 @@ def cruise_block_figures(system, ctrl, z_cruise, block: FleetSamples) -> dict:
     at = dict(alt_m=np.full(BLOCK, CRUISE_ALT_M), mach=np.full(BLOCK, CRUISE_MACH), dT_isa=dT, health1=h1,
               health2=h2)
     start = trim_batch(system, ctrl, z_cruise, pla_deg=np.full(BLOCK, CRUISE_PLA_DEG), **at)
-    # the steady state the stepped lever commands, from the state before the step
-    target = trim_batch(system, ctrl, start.z, pla_deg=np.full(BLOCK, CRUISE_STEP_PLA_DEG), **at)
+    # the steady state the stepped lever commands, from the state before the step (from the
+    # nominal start where that trim failed: a NaN start would keep the batch iterating)
+    z0 = np.where(np.asarray(start.converged)[:, None], np.asarray(start.z), np.asarray(z_cruise)[None, :])
+    target = trim_batch(system, ctrl, z0, pla_deg=np.full(BLOCK, CRUISE_STEP_PLA_DEG), **at)
     rec, trimmed = fly_trimmed(system, ctrl, start, lambda lanes: cruise_rows(dT[lanes]))
     figs, flown, exceeded = flight_figures(ctrl, rec, prefix="cruise_")
     col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN

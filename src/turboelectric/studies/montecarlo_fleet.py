@@ -1,4 +1,5 @@
-"""A fleet through the FAA takeoff, block by block: the cases of a Monte Carlo study flown
+"""A fleet through the FAA takeoff (and, where asked, the cruise step of
+`studies.montecarlo_cruise`, in the same blocks), block by block: the cases of a Monte Carlo study flown
 in blocks of BLOCK cases side by side, each block trimmed in one program, flown in one
 (the closed loop of BLOCK lanes, `control.closed_loop_runs.fly_lanes`) and reduced to one
 row of figures per case at once, so that ten thousand cases never hold their time series
