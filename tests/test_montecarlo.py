@@ -405,3 +405,15 @@ def test_mean_sensitivities_chain_rule_and_standardization_by_hand():
     assert set(entry) == {"regression", "gradient", "agreement"}
     assert entry["agreement"]["inputs_compared"] == 22  # wear and ten scatters per engine
     assert -1.0 <= entry["agreement"]["rank_correlation"] <= 1.0
+
+
+def test_a_batch_with_an_ambient_beyond_the_gas_properties_is_refused_naming_it():
+    """35,000 ft on a day 30 K below ISA is 189 K, below the gas properties' 200 K floor: the
+    batch is refused before any solve, as the eager trim refuses it, not computed silently."""
+    from turboelectric.errors import LimitError
+    from turboelectric.systems.parameters import NEW_ENGINE
+
+    new = jax.tree_util.tree_map(lambda v: np.full(3, float(v)), NEW_ENGINE)
+    with pytest.raises(LimitError, match=r"\[1\].*below the 200 K"):
+        trim_batch(None, None, np.zeros(20), alt_m=np.full(3, 10668.0), mach=np.full(3, 0.78),
+                   dT_isa=np.array([0.0, -30.0, 0.0]), pla_deg=np.full(3, 72.0), health1=new, health2=new)

@@ -17,12 +17,14 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from turboelectric.control.closed_loop_runs import steady_loop_state
 from turboelectric.control.closed_loop_step import ControllerDesign, LoopState
 from turboelectric.control.power_management import gtf_nfc_demand
 from turboelectric.control.schedules import schedule_at, scheduled_starc_inputs
 from turboelectric.errors import InputError
+from turboelectric.gas.atmosphere import check_flight_condition
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.newton import newton_solve
 from turboelectric.solvers.starc_steady import system_residual_and_state
@@ -97,9 +99,13 @@ def trim_batch(system: STARCDesign, ctrl: ControllerDesign, z0, *, alt_m, mach, 
     either pla_deg [deg] (the lever, through the power management, as the closed loop
     commands it) or nfc_pct [%] (both GTFs' corrected fan speed): one value per case;
     health1/health2: GTFHealth with one value per case in every leaf. One program per
-    batch size, whichever is given."""
+    batch size, whichever is given. An ambient outside the models' range (the atmosphere's,
+    the gas properties' 200 K floor) is a LimitError naming the first such case."""
     if (pla_deg is None) == (nfc_pct is None):
         raise InputError("trim_batch takes either pla_deg or nfc_pct")
+    # the eager trim's range check, for every case at once: the vmapped solve would compute
+    # an ambient beyond the gas properties silently
+    check_flight_condition(np.asarray(alt_m, float), np.asarray(mach, float), np.asarray(dT_isa, float))
     f = lambda v: jnp.asarray(v, float)  # noqa: E731  (strong float64: one program whatever the caller passed)
     h1, h2 = jax.tree_util.tree_map(f, health1), jax.tree_util.tree_map(f, health2)
     nfc = f(nfc_pct) if pla_deg is None else nfc_demand(ctrl, f(pla_deg), f(alt_m), f(mach))
