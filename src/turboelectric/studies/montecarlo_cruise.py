@@ -32,8 +32,7 @@ from turboelectric.gas.atmosphere import isa
 from turboelectric.gas.thermo_tables import T_MIN
 from turboelectric.solvers.batches import stack
 from turboelectric.studies.envelope_response import rise_time
-from turboelectric.studies.montecarlo_fleet import (BLOCK, N_STEPS, first_unconverged_s, flight_figures,
-                                                    fly_trimmed)
+from turboelectric.studies.montecarlo_fleet import BLOCK, N_STEPS, flight_figures, fly_trimmed, masked, outcomes
 from turboelectric.studies.montecarlo_inputs import FleetSamples
 from turboelectric.studies.powersplit import CRUISE_PLA_DEG
 from turboelectric.studies.takeoff import STEP_TIME_S
@@ -99,25 +98,14 @@ def cruise_block_figures(system, ctrl, z_cruise, block: FleetSamples) -> dict:
     out = {"cruise_rise_s": np.array([rise_time(t[after] - STEP_TIME_S, total[j, after], y0[j], y1[j])
                                       for j in range(BLOCK)]),
            **figs, "cruise_Fn_before_N": y0, "cruise_Fn_commanded_N": y1, "cruise_dT_isa_K": dT}
-    target_ok = np.asarray(target.converged)
     finite = np.all([np.isfinite(np.asarray(out[k], float)) | (k == "cruise_rise_s") for k in CRUISE_FIGURES],
                     axis=0)
-    failure = []
-    for j in range(BLOCK):
-        if not trimmed[j]:
-            failure.append(f"trim at the cruise lever did not converge (residual {float(start.residual_norm[j]):.2e})")
-        elif not target_ok[j]:
-            failure.append(f"trim at the stepped lever did not converge (residual "
-                           f"{float(target.residual_norm[j]):.2e})")
-        elif not flown[j]:
-            failure.append(f"flow balance did not converge at t = {first_unconverged_s(rec, j):.3f} s")
-        elif not finite[j]:
-            failure.append("a figure of the run is not a finite number")
-        else:
-            failure.append("")
-    out["cruise_limits_exceeded"] = np.array(exceeded, dtype=object)
-    out["cruise_failure"] = np.array(failure, dtype=object)
-    bad = out["cruise_failure"] != ""
-    for name in CRUISE_FIGURES:
-        out[name] = np.where(bad, np.nan, np.asarray(out[name], float))
+    failure = outcomes([
+        (trimmed,
+         lambda j: f"trim at the cruise lever did not converge (residual {float(start.residual_norm[j]):.2e})"),
+        (np.asarray(target.converged),
+         lambda j: f"trim at the stepped lever did not converge (residual {float(target.residual_norm[j]):.2e})")],
+        rec, flown, finite)
+    out = masked(out | {"cruise_limits_exceeded": np.array(exceeded, dtype=object), "cruise_failure": failure},
+                 CRUISE_FIGURES, failure)
     return out

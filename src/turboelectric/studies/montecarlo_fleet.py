@@ -43,7 +43,7 @@ from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
 
 __all__ = ["BLOCK", "CASE_FIGURES", "N_STEPS", "RATED_FIRST_STEP_PCT", "RATED_SEARCH_PCT", "RATED_SECANTS",
            "RATED_TOL", "WINDOW_S", "Nominal", "first_unconverged_s", "flight_figures", "fly_blocks", "fly_trimmed",
-           "nominal_trims", "takeoff_rows"]
+           "masked", "nominal_trims", "outcomes", "takeoff_rows"]
 
 BLOCK = WIDE_BATCH  # cases side by side (module notes)
 # How long after the lever's step a case is flown: the requirement's 5 s and one more, so
@@ -200,6 +200,27 @@ def first_unconverged_s(rec: dict, j: int) -> float:
     return float(DT * np.argmax(~np.asarray(rec["converged"][j]).astype(bool)))
 
 
+def outcomes(checks, rec: dict, flown, finite) -> np.ndarray:
+    """Each lane's failure ("" for none): the first of `checks` ((ok per lane, reason of
+    lane j), in order) it fails, else its flight's (`flight_figures`' flown), else a figure
+    that is not a finite number."""
+    out = []
+    for j in range(BLOCK):
+        reason = next((why(j) for ok, why in checks if not ok[j]), "")
+        if not reason and not flown[j]:
+            reason = f"flow balance did not converge at t = {first_unconverged_s(rec, j):.3f} s"
+        if not reason and not finite[j]:
+            reason = "a figure of the run is not a finite number"
+        out.append(reason)
+    return np.array(out, dtype=object)
+
+
+def masked(out: dict, names, failure: np.ndarray) -> dict:
+    """`out` with the figures `names` NaN where the case failed: no figure is made of them."""
+    bad = failure != ""
+    return out | {name: np.where(bad, np.nan, np.asarray(out[name], float)) for name in names}
+
+
 def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
     """Every case's figures and outcome for one block of BLOCK cases (module notes), with
     the cruise step's (`montecarlo_cruise`) where the nominal trims include its start."""
@@ -218,27 +239,16 @@ def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
     figs, flown, exceeded = flight_figures(ctrl, rec)
     out = {"t95_s": np.array([time_to_fraction(t, total[j], 0.95 * Fn_rated[j], STEP_TIME_S) for j in range(BLOCK)]),
            **figs, "Fn_rated_N": Fn_rated}
-    failure = []
-    rated_ok = np.asarray(rated.converged)
     finite = np.all([np.isfinite(np.asarray(out[k], float)) | (k == "t95_s") for k in CASE_FIGURES], axis=0)
-    for j in range(BLOCK):
-        if not trimmed[j]:
-            failure.append(f"trim at idle did not converge (residual {float(start.residual_norm[j]):.2e})")
-        elif not rated_ok[j]:
-            failure.append(f"rated-thrust trim did not converge (residual {float(rated.residual_norm[j]):.2e})")
-        elif abs(rated_miss[j]) > RATED_TOL:
-            failure.append(f"rated-thrust corner not found (nearest limit missed by {rated_miss[j]:.2e} of it)")
-        elif not flown[j]:
-            failure.append(f"flow balance did not converge at t = {first_unconverged_s(rec, j):.3f} s")
-        elif not finite[j]:
-            failure.append("a figure of the run is not a finite number")
-        else:
-            failure.append("")
-    out["limits_exceeded"] = np.array(exceeded, dtype=object)
-    out["failure"] = np.array(failure, dtype=object)
-    bad = out["failure"] != ""
-    for name in CASE_FIGURES:
-        out[name] = np.where(bad, np.nan, np.asarray(out[name], float))
+    failure = outcomes([
+        (trimmed, lambda j: f"trim at idle did not converge (residual {float(start.residual_norm[j]):.2e})"),
+        (np.asarray(rated.converged),
+         lambda j: f"rated-thrust trim did not converge (residual {float(rated.residual_norm[j]):.2e})"),
+        (np.abs(rated_miss) <= RATED_TOL,
+         lambda j: f"rated-thrust corner not found (nearest limit missed by {rated_miss[j]:.2e} of it)")],
+        rec, flown, finite)
+    out = masked(out | {"limits_exceeded": np.array(exceeded, dtype=object), "failure": failure}, CASE_FIGURES,
+                 failure)
     if nominal.z_cruise is not None:
         from turboelectric.studies.montecarlo_cruise import cruise_block_figures  # noqa: PLC0415
 
@@ -254,7 +264,8 @@ def fly_blocks(system, ctrl, nominal: Nominal, samples: FleetSamples, blocks, pr
     for b in blocks:
         start = int(b) * BLOCK
         if not 0 <= start < samples.n:
-            raise InputError(f"block {b} holds no case of the {samples.n} drawn (blocks 0..{-(-samples.n // BLOCK) - 1})")
+            raise InputError(f"block {b} holds no case of the {samples.n} drawn "
+                             f"(blocks 0..{-(-samples.n // BLOCK) - 1})")
         n = min(BLOCK, samples.n - start)
         figs = _block_figures(system, ctrl, nominal, _padded(samples, start))
         parts.append({"case": np.arange(start, start + n), **{k: v[:n] for k, v in figs.items()}})
