@@ -345,7 +345,7 @@ def test_mean_derivative_agrees_with_the_regression_over_the_fleet(one_input_fle
     run moves from one sample of the acceleration to another as the efficiency changes,
     so the margin is piecewise smooth with slopes of about 30 and 50 %/unit between its
     kinks, and a case at a kink reports the one side's slope (Danskin), which weights the
-    steeper pieces more than the fleet's secant does (41 against 38 here)."""
+    steeper pieces more than the fleet's secant does (39 against 38 here)."""
     from turboelectric.studies.montecarlo_gradients import MULTIPLIERS, mean_sensitivities
     from turboelectric.studies.montecarlo_stats import regression_sensitivities
 
