@@ -22,7 +22,6 @@ exceeded; a failure's reason. Each column is named with the prefix `cruise_`.
 
 from __future__ import annotations
 
-import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, Profile, lane_rows, trim
@@ -35,7 +34,7 @@ from turboelectric.studies.envelope_response import rise_time
 from turboelectric.studies.montecarlo_fleet import BLOCK, N_STEPS, flight_figures, fly_trimmed, masked, outcomes
 from turboelectric.studies.montecarlo_inputs import FleetSamples
 from turboelectric.studies.powersplit import CRUISE_PLA_DEG
-from turboelectric.studies.takeoff import STEP_TIME_S
+from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
 from turboelectric.systems.parameters import END_OF_LIFE
 from turboelectric.units import FT
 
@@ -53,11 +52,8 @@ CRUISE_FIGURES = ("cruise_rise_s", "cruise_SM_LPC_min_pct", "cruise_SM_HPC_min_p
 
 def cruise_profile(dT: float, n: int = N_STEPS) -> Profile:
     """The cruise step's profile on a day dT [K] off ISA, n samples."""
-    t = DT * np.arange(n)
-    full = lambda v: jnp.full(n, float(v))  # noqa: E731
-    return Profile(pla_deg=jnp.asarray(np.where(t >= STEP_TIME_S, CRUISE_STEP_PLA_DEG, CRUISE_PLA_DEG)),
-                   alt_m=full(CRUISE_ALT_M), mach=full(CRUISE_MACH), dT_isa=full(dT), pla_offset_gtf_deg=full(0.0),
-                   pla_offset_tailfan_deg=full(0.0), connected=jnp.ones((n, 2)))
+    return takeoff_profile(duration_s=n * DT, pla_from=CRUISE_PLA_DEG, pla_to=CRUISE_STEP_PLA_DEG,
+                           alt_m=CRUISE_ALT_M, mach=CRUISE_MACH, dT_isa=dT)
 
 
 def cruise_rows(dT_isa_K: np.ndarray) -> dict:

@@ -27,12 +27,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.closed_loop import (ACTIVE_NAMES, DT, RECORDED_COLUMN, TAILFAN_ACTIVE_NAMES,
-                                               TAILFAN_RECORDED_COLUMN, WIDE_BATCH, ClosedLoopResult, Profile,
-                                               fly_lanes, lane_rows, limit_violations, trim)
+                                               TAILFAN_RECORDED_COLUMN, WIDE_BATCH, ClosedLoopResult, fly_lanes,
+                                               lane_rows, limit_violations, trim)
 from turboelectric.control.closed_loop_trims import trim_batch
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
@@ -43,7 +42,7 @@ from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
 
 __all__ = ["BLOCK", "CASE_FIGURES", "N_STEPS", "RATED_FIRST_STEP_PCT", "RATED_SEARCH_PCT", "RATED_SECANTS",
            "RATED_TOL", "WINDOW_S", "Nominal", "first_unconverged_s", "flight_figures", "fly_blocks", "fly_trimmed",
-           "masked", "nominal_trims", "outcomes", "takeoff_rows"]
+           "masked", "nominal_trims", "outcomes", "stand_ins", "takeoff_rows"]
 
 BLOCK = WIDE_BATCH  # cases side by side (module notes)
 # How long after the lever's step a case is flown: the requirement's 5 s and one more, so
@@ -92,15 +91,17 @@ def nominal_trims(system, ctrl, cruise: bool = False) -> Nominal:
 def takeoff_rows(elevation_m: np.ndarray, dT_isa_K: np.ndarray) -> dict:
     """The takeoff profile of each case (lane) at its field and day, as the loop takes its
     rows: (lanes, N_STEPS) each."""
-    t = DT * np.arange(N_STEPS)
-    pla = np.where(t >= STEP_TIME_S, PLA_MAX_DEG, PLA_IDLE_DEG)
-    rows = []
-    for alt, dT in zip(np.asarray(elevation_m, float), np.asarray(dT_isa_K, float), strict=True):
-        full = lambda v: jnp.full(N_STEPS, float(v))  # noqa: E731
-        rows.append(lane_rows(Profile(pla_deg=jnp.asarray(pla), alt_m=full(alt), mach=full(0.0), dT_isa=full(dT),
-                                      pla_offset_gtf_deg=full(0.0), pla_offset_tailfan_deg=full(0.0),
-                                      connected=jnp.ones((N_STEPS, 2))), N_STEPS))
-    return stack(rows)
+    return stack([lane_rows(takeoff_profile(duration_s=N_STEPS * DT, alt_m=alt, dT_isa=dT), N_STEPS)
+                  for alt, dT in zip(np.asarray(elevation_m, float), np.asarray(dT_isa_K, float), strict=True)])
+
+
+def stand_ins(trimmed: np.ndarray) -> np.ndarray:
+    """Which case each lane flies: its own where its trim converged, else the first
+    converged lane's (its own row is a failure either way): a lane of NaNs would make the
+    chord refresh every lane's Jacobian at every iteration and keep the block from ever
+    holding a quiet step."""
+    trimmed = np.asarray(trimmed, bool)
+    return np.where(trimmed, np.arange(trimmed.size), int(np.argmax(trimmed)) if trimmed.any() else 0)
 
 
 def _padded(samples: FleetSamples, start: int) -> FleetSamples:
@@ -150,12 +151,10 @@ def _rated(system, ctrl, nominal: Nominal, alt, dT):
 
 def fly_trimmed(system, ctrl, start, rows_of) -> tuple[dict, np.ndarray]:
     """Fly a block from its trims (a TrimBatch of BLOCK cases); rows_of(lanes) gives the
-    rows of the cases flown in each lane. A lane whose trim failed flies a converged
-    neighbour's case instead (its own row is a failure either way): a lane of NaNs would
-    make the chord refresh every lane's Jacobian at every iteration and keep the block from
-    ever holding a quiet step. Returns the records and which trims converged."""
+    rows of the cases flown in each lane (`stand_ins`: a lane whose trim failed flies a
+    converged neighbour's case). Returns the records and which trims converged."""
     trimmed = np.asarray(start.converged)
-    stand_in = np.where(trimmed, np.arange(BLOCK), int(np.argmax(trimmed)) if trimmed.any() else 0)
+    stand_in = stand_ins(trimmed)
     flown_from = jax.tree_util.tree_map(lambda v: np.asarray(v)[stand_in], (start.state, start.base))
     return fly_lanes(system, ctrl, *flown_from, rows_of(stand_in), chunk_steps=N_STEPS), trimmed
 

@@ -49,8 +49,8 @@ from turboelectric.control.closed_loop_trims import nfc_demand, trim_batch, trim
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
 from turboelectric.solvers.kept import kept
-from turboelectric.studies.montecarlo_fleet import BLOCK, N_STEPS, Nominal
-from turboelectric.studies.montecarlo_inputs import COMPONENTS, ENGINES, SCALARS, FleetSamples
+from turboelectric.studies.montecarlo_fleet import BLOCK, N_STEPS, Nominal, stand_ins
+from turboelectric.studies.montecarlo_inputs import COMPONENTS, ENGINES, SCALARS, FleetSamples, worn_multiplier
 from turboelectric.studies.takeoff import STEP_TIME_S
 from turboelectric.systems.parameters import END_OF_LIFE, GTFHealth, TurbomachineHealth
 
@@ -163,10 +163,7 @@ def case_gradients(system, ctrl, nominal: Nominal, samples: FleetSamples, cases,
         nfc.append(np.asarray(nfc_demand(ctrl, jnp.full(BLOCK, PLA_IDLE_DEG), jnp.asarray(alt[sl], float),
                                          jnp.asarray(zeros))))
     z, nfc, trimmed = np.concatenate(z), np.concatenate(nfc), np.concatenate(trimmed)
-    # a lane whose trim failed flies a converged lane's case instead (its row is NaN either
-    # way): a lane of NaNs would refresh every lane's Jacobian at every iteration
-    # (`montecarlo_fleet._block_figures`)
-    flown = np.where(trimmed, np.arange(idx.size), int(np.argmax(trimmed)) if trimmed.any() else 0)
+    flown = stand_ins(trimmed)  # a failed trim's lane flies a converged case (its row is NaN)
     figures, jac = [], []
     for lo in range(0, idx.size, GRADIENT_LANES):
         lanes = flown[lo:lo + GRADIENT_LANES]
@@ -189,7 +186,7 @@ def mean_sensitivities(grads: CaseGradients, samples: FleetSamples, fleet_figure
     and standardized with the fleet's spreads (`fleet_figures`: the figure's column over
     every case, NaN where it failed) as the regression's coefficients are."""
     inputs = samples.regression_inputs()
-    worn = {s: getattr(getattr(END_OF_LIFE, s.split("_")[0]), s.split("_")[1]) for s in SCALARS}
+    worn = {s: worn_multiplier(s, END_OF_LIFE) for s in SCALARS}
     out = {}
     for i, figure in enumerate(GRADIENT_FIGURES):
         d = grads.jacobian[:, i, :]

@@ -41,7 +41,7 @@ from turboelectric.systems.system_file import did_you_mean, read_user_toml
 from turboelectric.units import FT
 
 __all__ = ["COMPONENTS", "ENGINES", "N_UNIFORMS", "SAMPLING", "SCALARS", "STUDY_FILE_KIND", "FleetSamples",
-           "MonteCarloSpec", "draw_samples", "dump_study_file", "read_study_file"]
+           "MonteCarloSpec", "draw_samples", "dump_study_file", "read_study_file", "worn_multiplier"]
 
 COMPONENTS = ("fan", "lpc", "hpc", "hpt", "lpt")
 SCALARS = tuple(f"{c}_{m}" for c in COMPONENTS for m in ("flow", "eff"))
@@ -185,6 +185,12 @@ def _frozen(a) -> np.ndarray:
     return out
 
 
+def worn_multiplier(scalar: str, eol: GTFHealth = END_OF_LIFE) -> float:
+    """The health multiplier `scalar` (one of SCALARS, "hpc_eff" say) at the end of life `eol`."""
+    component, which = scalar.split("_")
+    return getattr(getattr(eol, component), which)
+
+
 @dataclass(frozen=True, eq=False)
 class FleetSamples:
     """The drawn cases, one row per aircraft (module notes).
@@ -232,9 +238,7 @@ class FleetSamples:
     def multiplier(self, engine: int, scalar: str, eol: GTFHealth = END_OF_LIFE) -> np.ndarray:
         """(N,) health multiplier `scalar` of engine 0 or 1: worn by its wear fraction on the
         straight line from new (1.0) to `eol`, plus its deviation."""
-        component, which = scalar.split("_")
-        worn = getattr(getattr(eol, component), which)
-        return 1.0 + self.wear[:, engine] * (worn - 1.0) + getattr(self, scalar)[:, engine]
+        return 1.0 + self.wear[:, engine] * (worn_multiplier(scalar, eol) - 1.0) + getattr(self, scalar)[:, engine]
 
     def health(self, eol: GTFHealth = END_OF_LIFE) -> tuple[GTFHealth, GTFHealth]:
         """GTF1's and GTF2's health, each leaf an (N,) float array (`multiplier`)."""

@@ -52,9 +52,9 @@ CASES = {"mixed": (NEW_ENGINE, END_OF_LIFE), "new": (NEW_ENGINE, NEW_ENGINE), "e
 
 
 def takeoff_profile(duration_s=DURATION_S, step_time_s=STEP_TIME_S, pla_from=PLA_IDLE_DEG, pla_to=PLA_MAX_DEG,
-                    alt_m=0.0, mach=0.0):
+                    alt_m=0.0, mach=0.0, dT_isa=0.0):
     n = int(round(duration_s / DT))
-    p = constant_profile(n, alt_m=alt_m, mach=mach, pla_deg=pla_from)
+    p = constant_profile(n, alt_m=alt_m, mach=mach, dT_isa=dT_isa, pla_deg=pla_from)
     t = DT * np.arange(n)
     return p.__class__(**{**p.__dict__, "pla_deg": jnp.where(jnp.asarray(t) >= step_time_s, pla_to, pla_from)})
 
