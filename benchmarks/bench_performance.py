@@ -23,7 +23,8 @@
 
 Run with `.venv/bin/python benchmarks/bench_performance.py [--out FILE] [--cases 1,3,64,256,1024]`.
 --smoke: the same harness on the test session's compilation cache (TURBOELECTRIC_JAX_CACHE),
-the paper run cut to its first stage and run once, a 0.6 s takeoff and batches of 1 and 3 cases.
+the paper run cut to its first stage and run once, a 0.6 s takeoff and batches of 1 and 3 cases,
+the wide program as wide as the studies' and the test session's controller (no design timed).
 Every figure is measured on this machine in the one run: compare runs through
 machine_speed only.
 """
@@ -41,7 +42,7 @@ from pathlib import Path
 
 from _common import add_smoke, finish
 from bench_paper import _machine_speed, _run
-from turboelectric.control.closed_loop import CHUNK_STEPS, DT, WIDE_BATCH
+from turboelectric.control.closed_loop import CASE_BATCH, CHUNK_STEPS, DT, WIDE_BATCH
 
 # One child process: the cold design, the first closed-loop call, the warm one, and the
 # batches. It prints one JSON line.
@@ -57,13 +58,19 @@ from turboelectric.control.design import design_controller
 from turboelectric.studies.takeoff import EGT_RAISE, takeoff_profile
 
 single_s, batch_s, cases = float(sys.argv[1]), float(sys.argv[2]), [int(c) for c in sys.argv[3].split(",")]
-wide_lanes = int(sys.argv[4])  # WIDE_BATCH; fewer in a smoke run
+wide_lanes = int(sys.argv[4])  # WIDE_BATCH; the studies' CASE_BATCH in a smoke run
+smoke = sys.argv[5] == "smoke"
 system = default_system()
-t = time.perf_counter()
-# as every study designs it: with the EGT limit undone (design_controller's default, no raise,
-# leaves no idle below 100 % Nfc at sea level, so a takeoff from it never moves)
-ctrl = design_controller(system, egt_raise=EGT_RAISE)
-out = {"controller_design_cold_s": time.perf_counter() - t}
+sys.path.insert(0, sys.argv[6])  # benchmarks/, for _common
+from _common import controller_for, smoke_controller_file
+if smoke_controller_file(smoke) is not None:  # the test session's controller
+    ctrl, out = controller_for(system, EGT_RAISE, smoke), {}
+else:
+    t = time.perf_counter()
+    # as every study designs it: with the EGT limit undone (design_controller's default, no
+    # raise, leaves no idle below 100 % Nfc at sea level, so a takeoff from it never moves)
+    ctrl = design_controller(system, egt_raise=EGT_RAISE)
+    out = {"controller_design_cold_s": time.perf_counter() - t}
 step = min(1.0, single_s / 4)
 prof = takeoff_profile(duration_s=single_s, step_time_s=step)
 t = time.perf_counter()
@@ -120,9 +127,10 @@ print(json.dumps(out))
 """
 
 
-def _loop_child(cache: str, single_s: float, batch_s: float, cases: str, wide_lanes: int) -> dict:
+def _loop_child(cache: str, single_s: float, batch_s: float, cases: str, wide_lanes: int, smoke: bool) -> dict:
     env = {**os.environ, "TURBOELECTRIC_JAX_CACHE": cache}
-    child = subprocess.Popen([sys.executable, "-c", _LOOP_CHILD, str(single_s), str(batch_s), cases, str(wide_lanes)],
+    child = subprocess.Popen([sys.executable, "-c", _LOOP_CHILD, str(single_s), str(batch_s), cases, str(wide_lanes),
+                              "smoke" if smoke else "", str(Path(__file__).resolve().parent)],
                              env=env,
                              stdout=subprocess.PIPE, text=True)
     stdout, _ = child.communicate()
@@ -151,13 +159,16 @@ def main() -> None:
         loop_cache = smoke_cache or str(Path(tmp) / "loop-cache")
         t = time.perf_counter()
         # the batches fly whole chunks of the shared program (no padded steps)
-        # a smoke run's wide program has 2 lanes (tests/test_closed_loop.py compiles it too)
+        # a smoke run's wide program is the studies' own (CASE_BATCH lanes, which the test
+        # session compiles), and its controller the session's: the code runs, nothing new
+        # compiles or is designed (a program of another width is flown beside a lone case
+        # in tests/test_montecarlo.py; its first-call time is not smoked)
         loop = _loop_child(loop_cache, 0.6 if args.smoke else 30.0, CHUNK_STEPS * DT, "1,3" if args.smoke else args.cases,
-                           2 if args.smoke else WIDE_BATCH)
+                           CASE_BATCH if args.smoke else WIDE_BATCH, args.smoke)
         loop["child_wall_s"] = time.perf_counter() - t
     result.update({k: loop.pop(k) for k in ("controller_design_cold_s", "closed_loop_first_call_s",
                                            "closed_loop_rt_factor_single", "closed_loop_rt_factor_batched",
-                                           "closed_loop_rt_factor_batched_case_batch")})
+                                           "closed_loop_rt_factor_batched_case_batch") if k in loop})
     result["closed_loop"] = loop
     after = _machine_speed()
     result["machine_speed"] = {"before": before, "after": after}

@@ -38,7 +38,7 @@ def bench_turboelectric(repeats: int) -> dict:
     for k in range(repeats):
         health = END_OF_LIFE if k % 2 else None
         t0 = time.perf_counter()
-        r = jax.block_until_ready(solve_envelope(design, health, check=False) if health else solve_envelope(design, check=False))
+        jax.block_until_ready(solve_envelope(design, health, check=False) if health else solve_envelope(design, check=False))
         times.append(time.perf_counter() - t0)
     status = np.asarray(res.newton.status)
     t = float(np.median(times))

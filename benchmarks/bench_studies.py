@@ -3,7 +3,8 @@ with compilation) and warm: the 726-point PWLM step study and the cruise power-s
 sweep (two conditions, three cases).
 
 Run with `.venv/bin/python benchmarks/bench_studies.py [--out FILE]`. --smoke: 1 s of the
-step study and the nominal case alone at one condition of the sweep.
+step study and the nominal case alone at one condition of the sweep, on the test session's
+controller when it hands one over (no design timed).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import time
 from pathlib import Path
 
 import turboelectric  # noqa: F401  (x64)
-from _common import add_smoke, finish, start_smoke
+from _common import add_smoke, controller_for, finish, smoke_controller_file, start_smoke
 from turboelectric.api import default_system
 from turboelectric.control.design import design_controller
 from turboelectric.studies.envelope_response import envelope_response
@@ -37,9 +38,12 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     start_smoke(args.smoke)
     system = default_system()
-    t = time.perf_counter()
-    ctrl = design_controller(system, egt_raise=0.05)
-    result = {"controller_design_s": time.perf_counter() - t}
+    if smoke_controller_file(args.smoke) is None:
+        t = time.perf_counter()
+        ctrl = design_controller(system, egt_raise=0.05)
+        result = {"controller_design_s": time.perf_counter() - t}
+    else:  # a smoke run flies the test session's controller
+        ctrl, result = controller_for(system, 0.05, args.smoke), {}
     step = {"duration_s": 1.0} if args.smoke else {}
     cold, warm = _twice(lambda: envelope_response(ctrl, **step))
     result["envelope_726_steps"] = {"cold_s": cold, "warm_s": warm, "ms_per_point_warm": warm / 726 * 1e3}

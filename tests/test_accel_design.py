@@ -40,17 +40,22 @@ def test_hp_torque_surplus_is_inertia_times_the_acceleration(system, sls, budget
     core, core_agtf30 = dp["W_kg_s"] / (1.0 + dp["BPR"]), 820.44 * 0.45359237 / (1.0 + 23.7)
     I_H = 2.52 * (core / core_agtf30) ** 2.5
     assert np.all(np.asarray(budget.status) == 0)
-    for k in range(NFC.size):
-        u = dataclasses.replace(_point(sls, k), Wf=budget.Wf_accel[k])
-        # the flow independents at the limit are not returned: solve the flow path again at
-        # the frozen speeds and that fuel, then read the torque surplus
-        def flow(x, u=u, k=k):
-            r, torques, out = evaluate(system.gtf, u, x, budget.N_L[k], budget.N_H[k])
+
+    # the flow independents at the limit are not returned: solve the flow path again at the
+    # frozen speeds and that fuel, then read the torque surplus (one program for both points)
+    @jax.jit
+    def surplus(u, N_L, N_H):
+        def flow(x):
+            r, torques, out = evaluate(system.gtf, u, x, N_L, N_H)
             return r, (torques, out)
 
         res = newton_solve(flow, design_guess(system.gtf)[:7], has_aux=True, max_iter=80)
-        torques, out = res.aux
-        assert int(res.status) == 0
+        return res.status, res.aux
+
+    for k in range(NFC.size):
+        u = dataclasses.replace(_point(sls, k), Wf=budget.Wf_accel[k])
+        status, (torques, out) = surplus(u, budget.N_L[k], budget.N_H[k])
+        assert int(status) == 0
         assert float(torques[1]) / I_H == pytest.approx(float(budget.Ndot_max[k]), rel=1e-6)
         assert float(out.SM_HPC) == pytest.approx(10.0, abs=1e-6)
         assert float(budget.Wf_accel[k]) > float(budget.Wf_steady[k])  # acceleration takes extra fuel

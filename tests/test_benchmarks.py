@@ -97,7 +97,8 @@ def check_closed_loop(r):
 def check_studies(r):
     e = r["envelope_726_steps"]
     _rate(e["warm_s"] * 1e3, 726, e["ms_per_point_warm"])
-    assert r["controller_design_s"] > 0.0 and r["powersplit_2_conditions_3_cases"]["warm_s"] > 0.0
+    assert "controller_design_s" not in r  # the smoke run flies the session's controller (GIVEN_CONTROLLER)
+    assert r["powersplit_2_conditions_3_cases"]["warm_s"] > 0.0
 
 
 def check_electrical(r):
@@ -130,13 +131,17 @@ def check_performance(r):
     assert r["paper_cold_s"] == r["paper"]["cold"]["wall_s"] and r["paper_warm_s"] is None  # smoke: one paper run
     s = r["closed_loop"]["closed_loop_single"]
     _rate(s["simulated_s"], s["wall_s"], r["closed_loop_rt_factor_single"])
-    assert r["controller_design_cold_s"] > 0.0 and r["closed_loop_first_call_s"] > s["wall_s"]
+    assert "controller_design_cold_s" not in r  # the smoke run flies the session's controller
+    assert r["closed_loop_first_call_s"] > s["wall_s"]
     assert set(r["closed_loop_rt_factor_batched"]) == set(r["closed_loop_rt_factor_batched_case_batch"]) == {"1", "3"}
     for k, b in r["closed_loop"]["batched"].items():
         _rate(b["cases"] * b["simulated_s_each"], b["wall_s"], r["closed_loop_rt_factor_batched_case_batch"][k])
-    # the smoke run's wide program has 2 lanes: the batch of 3 is flown by it, the single case not
+    # the smoke run's wide program is the studies' own, CASE_BATCH lanes: the batch of 3 is
+    # flown by it again, the single case not
+    from turboelectric.control.closed_loop import CASE_BATCH  # noqa: PLC0415
+
     wide = r["closed_loop"]["batched_wide"]
-    assert set(wide) == {"3"} and wide["3"]["lanes"] == 2
+    assert set(wide) == {"3"} and wide["3"]["lanes"] == CASE_BATCH
     _rate(3 * wide["3"]["simulated_s_each"], wide["3"]["wall_s"], r["closed_loop_rt_factor_batched"]["3"])
     assert r["closed_loop_rt_factor_batched"]["1"] == r["closed_loop_rt_factor_batched_case_batch"]["1"]
     assert r["peak_rss_MiB"] >= r["paper"]["cold"]["peak_rss_MiB"]
@@ -190,9 +195,11 @@ def test_every_benchmark_script_has_a_smoke_test():
     assert sorted(p.name for p in BENCH.glob("bench_*.py")) == sorted(CHECKS)
 
 
-# the scripts that fly a controller without timing its design take the session's
+# the scripts whose smoke run flies a controller without timing its design take the
+# session's (bench_closed_loop's smoke times the design, stage by stage)
 # (benchmarks/_common.py, controller_for): designing it again costs each a minute or so
-GIVEN_CONTROLLER = {"bench_electrical.py", "bench_step_cost.py", "bench_montecarlo.py"}
+GIVEN_CONTROLLER = {"bench_electrical.py", "bench_step_cost.py", "bench_montecarlo.py", "bench_studies.py",
+                    "bench_performance.py"}
 
 
 @pytest.fixture(scope="session")

@@ -8,7 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, RECORDED_COLUMN, simulate_closed_loop
+from turboelectric.control.closed_loop import (ACTIVE_NAMES, DT, RECORDED, RECORDED_COLUMN, simulate_cases,
+                                              simulate_closed_loop)
 from turboelectric.control.design import with_limits
 from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, run_takeoff, summarize, takeoff_profile
 
@@ -99,7 +100,10 @@ def test_air_data_corrections_are_the_isentropic_ram_of_the_standard_atmosphere(
 
 @pytest.fixture(scope="module")
 def takeoff_runs(system, ctrl):
-    return {c: simulate_closed_loop(system, ctrl, takeoff_profile(), health=h) for c, h in CASES.items()}
+    # the three cases side by side in one call of the compiled loop (CASE_BATCH lanes), as
+    # the takeoff study flies them
+    runs = simulate_cases(system, ctrl, [takeoff_profile()] * len(CASES), list(CASES.values()))
+    return dict(zip(CASES, runs, strict=True))
 
 
 @pytest.fixture(scope="module")
@@ -168,15 +172,21 @@ def test_faa_takeoff_keeps_10_percent_stall_margin(takeoff):
 
 
 @pytest.mark.slow
-def test_end_of_life_takeoff_meets_the_designed_egt_limit(system, ctrl):
+def test_end_of_life_takeoff_meets_the_designed_egt_limit(system, ctrl, takeoff_runs):
     # the paper's finding: with the limit as designed (5 % lower), the end-of-life engine's
     # EGT regulator takes control during the takeoff acceleration and holds it there to the
     # end; the new engine's may pace its fuel on the way up (the acceleration schedule asks
     # for more fuel than the EGT loop's proportional headroom allows) but lets it settle at
     # its commanded speed, below the limit
+    from turboelectric.control.closed_loop_runs import _chunk  # noqa: PLC0415
+
     lim = _one_limits(ctrl)
     designed = dataclasses.replace(lim, EGT_max=lim.EGT_max / 1.05)
+    programs = len(_chunk._programs)
     res = simulate_closed_loop(system, with_limits(ctrl, designed), takeoff_profile(), health=CASES["mixed"])
+    # other limits are other values of the same arguments: the loop the takeoff compiled
+    # flies them (a designed controller's leaves are as strongly typed as with_limits')
+    assert programs >= 1 and len(_chunk._programs) == programs
     active = np.asarray(res.records["active"])
     egt = ACTIVE_NAMES.index("EGT_max")
     assert np.all(active[-100:, 1] == egt) and not np.any(active[-100:, 0] == egt)
@@ -306,14 +316,13 @@ def test_the_chunked_loop_equals_one_uninterrupted_scan(system, ctrl):
 
 
 @pytest.mark.slow
-def test_cases_flown_side_by_side_each_fly_as_alone(system, ctrl):
+def test_cases_flown_side_by_side_each_fly_as_alone(system, ctrl, takeoff_runs):
     # the batch shares the chord solver's Jacobian refreshes, nothing else: each case's
-    # response is its own, to the flow balance's tolerance
-    from turboelectric.control.closed_loop import simulate_cases
-
+    # response is its own, to the flow balance's tolerance. Alone, a case flies beside
+    # copies of itself in the same program; a program of another width is compared with
+    # a lone case in tests/test_montecarlo.py (a case in its block flies as alone).
     prof = takeoff_profile()
-    # two lanes: a program of another width than the studies' (CASE_BATCH), which `alone` uses
-    together = simulate_cases(system, ctrl, [prof, prof], [CASES["new"], CASES["eol"]], lanes=2)
+    together = [takeoff_runs["new"], takeoff_runs["eol"]]
     for case, res in zip(("new", "eol"), together, strict=True):
         alone = simulate_closed_loop(system, ctrl, prof, health=CASES[case])
         np.testing.assert_allclose(np.asarray(res.records["gtf"])[:, :, COL["Fn"]],

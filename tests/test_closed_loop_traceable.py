@@ -1,6 +1,9 @@
 """The traceable closed loop, `run_closed_loop`: the whole profile as one scan that jits with
-the system and the controller closed over as constants, vmaps over cases, and carries
-forward-mode derivatives with respect to the controller's gains.
+the system and the controller closed over as constants and vmaps over cases. Its
+derivatives are tested where they are used, each against central differences: reverse mode
+by the controller's gains in tests/test_tuning.py, forward mode by the engines' health in
+tests/test_montecarlo.py (a third program here, forward mode by the gains, was one more long
+compilation that showed nothing those two do not).
 
 One short takeoff serves every test: 3 s at sea level static, the lever moved from idle
 (51°) to 80° at 0.3 s, so the acceleration limiter, the set-point loops and the tail fan's
@@ -47,12 +50,6 @@ def with_gains(ctrl, k):
 def total_thrust(records):
     """Net thrust of the whole system [N] per step: both GTFs and the tail fan."""
     return records["gtf"][:, 0, FN] + records["gtf"][:, 1, FN] + records["tailfan"][:, TF_FN]
-
-
-def takeoff_metrics(records):
-    """(mean total thrust over the run, total thrust at its end) [N]."""
-    fn = total_thrust(records)
-    return jnp.stack([jnp.mean(fn), fn[-1]])
 
 
 @pytest.fixture(scope="module")
@@ -123,33 +120,3 @@ def test_cases_vmapped_each_fly_as_alone(loop):
     # the two lanes carried different engines: the worn one makes less thrust
     fn_new, fn_eol = (float(total_thrust(lane.records)[-1]) for lane in lanes)
     assert fn_eol < fn_new
-
-
-@pytest.mark.slow
-def test_forward_derivative_of_takeoff_thrust_matches_central_differences(loop):
-    # Forward mode, one tangent per gain: the chord solve's while_loop has no reverse-mode
-    # rule, and for a scalar gain one tangent is the whole gradient.
-    _, trims, run = loop
-    s0, base = trims["new"]
-
-    def metrics(k):
-        return takeoff_metrics(run(k, s0, base).records)
-
-    jvp = jax.jit(lambda v: jax.jvp(metrics, (ONE,), (v,)))
-    # The step h: central differences are O(h²) only while both sides take the same
-    # discrete decisions (the regulator in control, the chord iterations of each step),
-    # and they carry the flow balance's tolerance over h (a step that iterates once more
-    # moves its solution by up to 1e-9). On this run they differ from the tangent by up to
-    # 1e-3 at h = 1e-2 and 1e-4 at h = 1e-3, by under 1e-6 at h = 1e-4, and by more again
-    # at h = 1e-5 and below for the tail-fan gain (on the scalar acceleration limit; on the
-    # designed schedule by up to 1.2e-5 at h = 1e-4).
-    h = 1e-4
-    for j in range(2):
-        e = jnp.zeros(2).at[j].set(1.0)
-        tangent = np.asarray(jvp(e)[1])
-        assert np.all(np.isfinite(tangent)), tangent
-        cd = (np.asarray(metrics(ONE + h * e)) - np.asarray(metrics(ONE - h * e))) / (2.0 * h)
-        np.testing.assert_allclose(tangent, cd, rtol=3e-5)
-        if j == 0:
-            # more allowed spool acceleration: more thrust, sooner
-            assert np.all(tangent > 0.0)

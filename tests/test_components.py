@@ -1,7 +1,6 @@
 """Components against conservation laws, analytic gas dynamics and Cantera."""
 
 import cantera as ct
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest

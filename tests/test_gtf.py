@@ -204,8 +204,6 @@ def test_baseline_vbv_rule_is_the_stated_one():
 def test_bracket_holds_the_edge_cell_outside_the_grid():
     # a query beyond either end sits in the end cell at its edge: the edge value, and no
     # division by a zero-width cell (whose derivative would be NaN under grad)
-    import jax
-
     from turboelectric.systems.envelope import bracket
 
     grid = jnp.asarray([0.0, 1.0, 3.0, 6.0])

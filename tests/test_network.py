@@ -149,6 +149,28 @@ def test_energy_balances_off_the_solution():
                                                        rel=1e-13)
 
 
+@pytest.mark.parametrize("P_battery", [-2.0e5, 0.0, 4.0e5])
+def test_a_battery_on_the_bus_takes_its_power_off_the_generator(P_battery):
+    """A battery's converter delivering P_b into the sending-end bus: the cable and motor side
+    are as without it (the bus voltage is the rectifier's), the rectifier's output falls by
+    P_b, and the energy closes with the battery as a source, generator shaft + P_b = motor
+    shaft + losses; charging (P_b < 0) loads the generator more. An open string's battery
+    delivers nothing."""
+    alone = solve_string(PARAMS, 1.0e6, 300.0, 800.0)
+    V = alone.V_recv
+    s = string_solution(PARAMS, V, 1.0e6, 300.0, 800.0, P_battery)
+    for name in ("P_motor_elec", "P_inverter_in", "I_cable", "P_cable_in", "P_cable_loss", "residual"):
+        assert float(getattr(s, name)) == float(getattr(alone, name)), name
+    assert float(s.P_battery_bus) == P_battery
+    eta_r = PARAMS.rectifier.eff
+    assert float(s.P_rectifier_in) * eta_r == pytest.approx(float(alone.P_cable_in) - P_battery, rel=1e-12)
+    assert float(s.P_generator_shaft + s.P_battery_bus) == pytest.approx(
+        float(s.P_motor_shaft + s.P_loss_total), rel=1e-12)
+    assert (float(s.P_generator_shaft) - float(alone.P_generator_shaft)) * P_battery <= 0.0
+    open_ = string_solution(dataclasses.replace(PARAMS, connected=0.0), V_NOM, 1.0e6, 300.0, 800.0, P_battery)
+    assert float(open_.P_battery_bus) == 0.0 and float(open_.P_generator_shaft) == 0.0
+
+
 def test_general_solver_matches_the_string_closed_form():
     """The 2-bus DC network through the AC solver: purely resistive branch, rectifier bus a
     slack at 1 pu, inverter a constant-power PQ load with Q = 0. Base 1 MW and 1 kV (1 Ω)."""

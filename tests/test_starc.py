@@ -51,6 +51,24 @@ def test_generator_torque_follows_the_tail_fan_demand(cruise):
     np.testing.assert_allclose(chain, 0.96 * 0.98 * 0.98 * 0.96 * (1 - float(o.string1.P_cable_loss / o.string1.P_cable_in)), rtol=1e-9)
 
 
+def test_a_battery_on_string_1_unloads_gtf1_alone(design, cruise):
+    """At the solved cruise point, 200 kW from a battery into string 1's bus: GTF1's LP
+    extraction (its generator's shaft power) falls by the battery's power through the
+    rectifier and generator efficiencies, GTF2's and the tail fan's are untouched."""
+    from turboelectric.systems.starc_abl import evaluate_starc  # noqa: PLC0415
+
+    s = cruise.states
+    x = plant_unknowns(cruise.newton.x)
+    _, _, plain = evaluate_starc(design, cruise.inputs, x, s)
+    battery = dataclasses.replace(cruise.inputs, P_battery_W=jnp.array([2.0e5, 0.0]))
+    _, _, with_b = evaluate_starc(design, battery, x, s)
+    drop = float(plain.string1.P_generator_shaft - with_b.string1.P_generator_shaft)
+    assert drop == pytest.approx(2.0e5 / (design.string.rectifier.eff * design.string.generator.eff), rel=1e-12)
+    assert float(with_b.gtf1.P_LP_ext) == pytest.approx(float(with_b.string1.P_generator_shaft), rel=1e-12)
+    assert float(with_b.string2.P_generator_shaft) == float(plain.string2.P_generator_shaft)
+    assert float(with_b.tailfan.P_motors) == float(plain.tailfan.P_motors)
+
+
 @pytest.mark.parametrize("power", [0.3e6, 1.0e6, 1.8e6, 2.6e6])
 def test_network_energy_closes_across_the_demand_range(design, power):
     o = _solve(design, power=power).outputs

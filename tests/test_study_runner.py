@@ -43,11 +43,24 @@ def _numbers(tree, path=""):
 
 
 @pytest.mark.slow
-def test_the_envelope_study_alone_and_in_the_paper_run_agree(tmp_path):
-    # both design their own controller on the embedded system: the EGT limit raised as the
-    # paper's later studies fly it, whichever way the study is started (issue 19 item 2)
+def test_the_envelope_study_alone_and_in_the_paper_run_agree(tmp_path, monkeypatch, system, ctrl):
+    # both ask for the controller of the embedded system with the EGT limit raised as the
+    # paper's later studies fly it, whichever way the study is started (issue 19 item 2:
+    # the copies had drifted to two answers). What is compared is what each path asks the
+    # design for and what it does with the controller: the design itself, the same code
+    # either way, is the session's (designed once, with those options).
+    from turboelectric.control.controller_tables import system_fingerprint
     from turboelectric.studies.paper import run_paper
+    from turboelectric.studies.runner import EGT_RAISE
 
+    asked = []
+
+    def designed(system_asked, **options):
+        assert system_fingerprint(system_asked) == system_fingerprint(system)
+        asked.append({k: v for k, v in options.items() if k != "progress"})
+        return ctrl
+
+    monkeypatch.setattr(control_design, "design_controller", designed)
     r = cli.invoke(app, ["envelope", "--out", str(tmp_path / "alone"), "--json"])
     assert r.exit_code == 0, r.output
     alone = json.loads(r.stdout)
@@ -58,3 +71,4 @@ def test_the_envelope_study_alone_and_in_the_paper_run_agree(tmp_path):
     worst = max(abs(a[k] - b[k]) / max(abs(a[k]), 1e-300) for k in a if not (math.isnan(a[k]) and math.isnan(b[k])))
     assert worst <= 1e-12, worst
     assert alone["count_rise_over_5s"] == staged["count_rise_over_5s"]
+    assert asked == [{"egt_raise": EGT_RAISE}] * 2 and EGT_RAISE == 0.05  # the session's ctrl's raise

@@ -184,3 +184,37 @@ def test_config_check_lists_what_differs(tmp_path):
     assert rec["differences"] == ["gtf.T4_K: 1750.0 -> 1800.0"]
     # a hotter design point at the same thrust-sizing rule burns more fuel per unit flow
     assert rec["design_point"]["T4_K"] == pytest.approx(1800.0, rel=1e-6)
+
+
+def test_a_battery_in_the_file_is_the_pack_its_energy_and_power_size(tmp_path):
+    """[battery]: none by default; a file's energy and power give the pack `size_pack`
+    builds from the file's cell, its converter rated at that power; the dumped cell is the
+    datasheet cell the battery module ships."""
+    from turboelectric.electrical.battery import Cell, size_pack
+
+    assert SystemSpec().battery.pack() is None
+    dumped = tomllib.loads(dump_system())["battery"]
+    cell = Cell.samsung_inr18650_30q()
+    assert dumped["cell_capacity_Ah"] == cell.capacity_Ah and dumped["cell_V_max"] == cell.V_max
+    assert dumped["cell_tau2_s"] == pytest.approx(float(cell.R_rc_ohm[1] * cell.C_rc_F[1]), rel=1e-12)
+    path = _edited(tmp_path, {"battery.energy_kWh": "50.0", "battery.power_kW": "500.0",
+                              "battery.cell_R0_ohm": "0.03"})
+    b = read_system_file(path).battery
+    pack = b.pack()
+    expected = size_pack(b.cell(), 50.0, 500.0)
+    assert (pack.n_series, pack.n_parallel, pack.mass_kg) == (expected.n_series, expected.n_parallel,
+                                                              expected.mass_kg)
+    assert float(pack.cell.R0_ohm) == 0.03
+    assert b.converter(pack).P_rated_W == 5.0e5
+    # the battery is not part of the built system yet: the design is the embedded one
+    assert _leaves_equal(build_system(read_system_file(path)), default_system())
+
+
+@pytest.mark.parametrize("edits, message", [
+    ({"battery.energy_kWh": "50.0"}, r"battery\.energy_kWh = 50 and battery\.power_kW = 0: give both"),
+    ({"battery.SOC_min": "0.95"}, r"battery\.SOC_min = 0\.95 must lie below battery\.SOC_max = 0\.9"),
+    ({"battery.cell_V_nominal": "4.3"}, r"cell_V_min < cell_V_nominal < cell_V_max, not 2\.5, 4\.3, 4\.2"),
+])
+def test_a_battery_that_cannot_be_is_refused_by_its_keys(tmp_path, edits, message):
+    with pytest.raises(InputError, match=message):
+        read_system_file(_edited(tmp_path, edits))

@@ -15,7 +15,6 @@ from turboelectric.solvers.pwlm import build_pwlm, interpolate
 from turboelectric.solvers.steady import solve_steady
 from turboelectric.solvers.transient import TransientError, check_transient, simulate
 from turboelectric.systems.envelope import envelope_points
-from turboelectric.systems.gtf import evaluate
 from turboelectric.systems.gtf_design import design_gtf
 from turboelectric.systems.gtf_dynamics import GTFPlant, gtf_linear_fn, gtf_plant, input_vector, scaled_inertias
 from turboelectric.systems.operating import baseline_inputs

@@ -31,6 +31,11 @@ def _ours_at(cached: list[dict], health_name: str):
     design = default_design()
     health = health_named(health_name)
     env = solve_envelope(design, health)
+    # every call solves a batch of the whole envelope's size, the last point repeated, so
+    # that one compiled batched solve serves every test (each batch size is a program)
+    given = len(cached)
+    assert given > 0, "no cached pyCycle point to compare with"
+    cached = list(cached) + [cached[-1]] * (int(np.shape(env.newton.x)[0]) - given)
     idx = np.array([r["index"] for r in cached])
     col = lambda k: jnp.asarray([r[k] for r in cached])  # noqa: E731
     n = idx.size
@@ -39,7 +44,7 @@ def _ours_at(cached: list[dict], health_name: str):
                        LP_ext_max_fraction=jnp.ones(n),
                        health=jax.tree_util.tree_map(lambda v: jnp.full(n, v), health))
     x0 = jnp.asarray(env.newton.x)[idx, :9]
-    return solve_steady(design, inputs, x0=x0).outputs
+    return jax.tree_util.tree_map(lambda v: v[:given], solve_steady(design, inputs, x0=x0).outputs)
 
 
 def _table(ours, cached) -> dict:

@@ -12,6 +12,7 @@ as a lower ram drag. The inlet lip and duct are taken as lossless, since any los
 Pt2 would be credited as ram-drag reduction.
 """
 
+import jax
 import jax.numpy as jnp
 
 from turboelectric.gas import thermo
@@ -19,7 +20,7 @@ from turboelectric.gas.atmosphere import FreeStream
 from turboelectric.gas.station import FlowStation
 
 
-def ram_inlet(W, Tt0, Pt0, V0, ram_recovery) -> tuple[FlowStation, "jax.Array"]:
+def ram_inlet(W, Tt0, Pt0, V0, ram_recovery) -> tuple[FlowStation, jax.Array]:
     """Inlet from free stream totals Tt0 [K], Pt0 [Pa] at flight speed V0 [m/s].
 
     Returns the fan-face station (station 2; Pt2 = recovery · Pt0, Tt2 = Tt0) and the ram

@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.accel_schedule import AccelSchedule
+from turboelectric.control.schedule_points import ScheduleSteady
 from turboelectric.errors import ConvergenceError
 from turboelectric.gas.atmosphere import T0
 from turboelectric.solvers.newton import newton_solve
@@ -132,7 +133,7 @@ BUDGET_FRACTION = 0.5
 NO_BUDGET_SHARE = 0.1
 
 
-def linear_budget(pwlm, steady: "ScheduleSteady", SM_floor_pct: float):
+def linear_budget(pwlm, steady: ScheduleSteady, SM_floor_pct: float):
     """The acceleration line to first order, from the PWLM (no solve, nothing to compile):
     at frozen spool speeds a fuel step δWf moves the HP acceleration by B·δWf and the HPC
     margin by D·δWf (the linear model's immediate response), so the margin reaches the

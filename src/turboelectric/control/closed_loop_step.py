@@ -227,7 +227,8 @@ def plant_inputs(base: STARCInputs, row, cmd: Command) -> STARCInputs:
 
     tf = dataclasses.replace(base.tailfan, alt_m=row["alt_m"], mach=row["mach"], dT_isa=row["dT_isa"],
                              VAFN=cmd.VAFN_tailfan, tau_motor_1=cmd.tau_motor[0], tau_motor_2=cmd.tau_motor[1])
-    return STARCInputs(gtf1=gtf(base.gtf1, 0), gtf2=gtf(base.gtf2, 1), tailfan=tf, connected=row["connected"])
+    return STARCInputs(gtf1=gtf(base.gtf1, 0), gtf2=gtf(base.gtf2, 1), tailfan=tf, connected=row["connected"],
+                       P_battery_W=base.P_battery_W)
 
 
 @jax.tree_util.register_dataclass

@@ -69,6 +69,15 @@ def design_controller(system: STARCDesign, *, vbv_idle_opening: float = VBV_IDLE
     accel = design_accel_schedule(system, (steady, worn), pwlm, SM_floor_pct=SM_FLOOR_PCT)
     pm = build_power_management(sched, gtf_nfc_floor_pct=operable_idle(sched, (worn, steady), limits.EGT_max))
     pair = jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), limits)
-    return ControllerDesign(pwlm=pwlm, gtf_gains=gains, fadec_table=fadec_table(pwlm, gains), tailfan_gains=tf_gains,
-                            schedules=sched, power=pm,
-                            gtf_limits=pair, tailfan_limits=tailfan_limits(system.tailfan, sched), accel=accel)
+    return strongly_typed(ControllerDesign(
+        pwlm=pwlm, gtf_gains=gains, fadec_table=fadec_table(pwlm, gains), tailfan_gains=tf_gains, schedules=sched,
+        power=pm, gtf_limits=pair, tailfan_limits=tailfan_limits(system.tailfan, sched), accel=accel))
+
+
+def strongly_typed(ctrl: ControllerDesign) -> ControllerDesign:
+    """The controller with every weakly typed JAX leaf (one made from a Python float) as a
+    strongly typed array of its dtype: the values are the same, but a compiled program's
+    signature holds each argument's weak type, so a controller changed by `with_limits` or
+    `control.tuning.tuned` (strong leaves) would otherwise compile the closed loop again."""
+    return jax.tree_util.tree_map(
+        lambda v: jnp.asarray(v, dtype=v.dtype) if getattr(v, "weak_type", False) else v, ctrl)

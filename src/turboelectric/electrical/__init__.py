@@ -13,6 +13,11 @@ converters     switching-average two-level bridge with IGBT/diode conduction and
 drive_control  field-oriented current loops, MTPA and flux weakening, speed and DC-link loops
 detailed       both strings and the tail-fan shaft with protection and faults, RK4 in lax.scan
 
+battery    a pack of one cell's Thevenin circuit (OCV table, R0, RC pairs) with a two-node
+           thermal model, its limits and its sizing from an energy and a power (issue 22)
+dcdc       the pack's bidirectional DC/DC converter: an average model with its efficiency
+           and limits, and a switching-average half-bridge with its inductor current loop
+
 May import gas/ (for nothing yet) and no higher layer.
 """
 

@@ -60,6 +60,7 @@ from turboelectric.electrical.drive_control import (CurrentLoopGains, SpeedLoopG
                                                     speed_loop_gains, voltage_loop_gains)
 from turboelectric.electrical.machines import (PMSMParams, SizingRule, current_derivatives, electromagnetic_torque,
                                                friction_torque, size_pmsm)
+from turboelectric import ode
 
 DT_S = 20e-6
 UNDERVOLTAGE_FRACTION = 0.8
@@ -295,18 +296,11 @@ def derivatives(sys: DetailedSystem, x: DetailedState, u: DetailedInputs) -> Det
                          omega_f=(x.omega - x.omega_f) / g.tau_filter, x_speed=hold_s * g.Ki * e_w)
 
 
-def _axpy(a, dx, x):
-    return jax.tree_util.tree_map(lambda xi, di: xi + a * di, x, dx)
-
-
 def rk4_step(sys: DetailedSystem, x: DetailedState, u0: DetailedInputs, u1: DetailedInputs, dt: float) -> DetailedState:
     """One classic Runge-Kutta step from the inputs u0 at its start to u1 at its end."""
     um = jax.tree_util.tree_map(lambda a, b: 0.5 * (a + b), u0, u1)
-    k1 = derivatives(sys, x, u0)
-    k2 = derivatives(sys, _axpy(0.5 * dt, k1, x), um)
-    k3 = derivatives(sys, _axpy(0.5 * dt, k2, x), um)
-    k4 = derivatives(sys, _axpy(dt, k3, x), u1)
-    return jax.tree_util.tree_map(lambda xi, a, b, c, d: xi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d), x, k1, k2, k3, k4)
+    inputs = {0.0: u0, 0.5: um, 1.0: u1}
+    return ode.rk4_step(lambda x, c: derivatives(sys, x, inputs[c]), x, dt)
 
 
 def initial_state(sys: DetailedSystem, u: DetailedInputs) -> DetailedState:

@@ -169,15 +169,18 @@ class StringState:
     P_inverter_in      DC power into the inverter (= cable output)
     I_cable            cable current
     V_send, V_recv     DC voltage at the rectifier (regulated) and at the inverter
-    P_cable_in         DC power into the cable (= rectifier output)
+    P_cable_in         DC power into the cable (= rectifier output + P_battery_bus)
     P_cable_loss       R·I²
+    P_battery_bus      power a battery's converter delivers into the sending-end bus
     P_rectifier_in     AC power into the rectifier (= generator electrical output)
     P_generator_elec   generator electrical output
     P_generator_shaft  shaft power the generator takes from the LP spool
     tau_generator      torque the generator puts on the LP spool (a load, positive)
     tau_motor          torque the motor puts on the tail-fan shaft (driving, positive)
     P_loss_generator, P_loss_rectifier, P_loss_inverter, P_loss_motor   component losses
-    P_loss_total       all losses, cable included
+    P_loss_total       all losses, cable included (the battery's and its converter's are
+                       the battery's: P_generator_shaft + P_battery_bus = P_motor_shaft +
+                       P_loss_total)
     residual           `string_residual` at V_recv [-]: 0 where the DC balance holds
     """
 
@@ -189,6 +192,7 @@ class StringState:
     V_recv: jax.Array
     P_cable_in: jax.Array
     P_cable_loss: jax.Array
+    P_battery_bus: jax.Array
     P_rectifier_in: jax.Array
     P_generator_elec: jax.Array
     P_generator_shaft: jax.Array
@@ -277,33 +281,41 @@ def string_residual(params: StringParams, V_recv, P_motor_shaft, N_motor):
     return c * healthy + (1.0 - c) * open_
 
 
-def string_solution(params: StringParams, V_recv, P_motor_shaft, N_motor, N_generator) -> StringState:
+def string_solution(params: StringParams, V_recv, P_motor_shaft, N_motor, N_generator,
+                    P_battery_W=0.0) -> StringState:
     """Every power, current, voltage and torque of one string at receiving voltage V_recv [V].
 
     P_motor_shaft [W] demanded at motor speed N_motor [rad/s]; generator speed N_generator
-    [rad/s]. The state is the operating point where `residual` is zero; elsewhere its powers
-    still balance (see the module notes). An open string (connected 0) gives zeros.
+    [rad/s]; P_battery_W [W] the power a battery's converter delivers into the sending-end
+    DC bus (negative: it charges from the bus), which the rectifier and the generator then
+    need not supply. The state is the operating point where `residual` is zero; elsewhere
+    its powers still balance (see the module notes). An open string (connected 0) gives
+    zeros, its battery included (the fault takes the bus off the motor). Power passes the
+    rectifier forward only: a battery delivering more than the cable takes is the caller's
+    to prevent (the rectifier's power then comes out negative).
     """
     c = params.connected
     V_recv = jnp.asarray(V_recv, dtype=float)
     P_ms = c * jnp.asarray(P_motor_shaft, dtype=float)
+    P_b = c * jnp.asarray(P_battery_W, dtype=float)
     P_me = motor_electrical_power(params.motor, P_ms, N_motor)
     P_inv = inverter_input_power(params.inverter, P_me)
     I = _safe_div(P_inv, V_recv)
     P_cl = cable_loss(params.cable, I)
     P_cable_in = P_inv + P_cl
-    P_rect_in = rectifier_input_power(params.rectifier, P_cable_in)
+    P_rect_out = P_cable_in - P_b
+    P_rect_in = rectifier_input_power(params.rectifier, P_rect_out)
     P_gs = generator_shaft_power(params.generator, P_rect_in)
     # Each loss from its own component's efficiency and output, so that the energy balance
     # in the tests checks the chain rather than restating it.
     loss_m = P_ms * (1.0 - params.motor.eff) / params.motor.eff
     loss_i = P_me * (1.0 - params.inverter.eff) / params.inverter.eff
-    loss_r = P_cable_in * (1.0 - params.rectifier.eff) / params.rectifier.eff
+    loss_r = P_rect_out * (1.0 - params.rectifier.eff) / params.rectifier.eff
     loss_g = P_rect_in * (1.0 - params.generator.eff) / params.generator.eff
     V_send = params.bus.V_nominal * jnp.ones_like(V_recv)
     return StringState(
         P_motor_shaft=P_ms, P_motor_elec=P_me, P_inverter_in=P_inv, I_cable=I, V_send=V_send,
-        V_recv=V_recv, P_cable_in=P_cable_in, P_cable_loss=P_cl,
+        V_recv=V_recv, P_cable_in=P_cable_in, P_cable_loss=P_cl, P_battery_bus=P_b,
         P_rectifier_in=P_rect_in, P_generator_elec=P_rect_in, P_generator_shaft=P_gs,
         tau_generator=torque(P_gs, N_generator), tau_motor=torque(P_ms, N_motor),
         P_loss_generator=loss_g, P_loss_rectifier=loss_r, P_loss_inverter=loss_i,

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
+from turboelectric.ode import rk4_step
+
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
@@ -36,7 +38,7 @@ class LinearModel:
 
 def linearize(fn, x, s, u) -> LinearModel:
     """Linearize fn(x, s, u) -> (r, ds_dt, y) (flat arrays) at a solved point (r ≈ 0)."""
-    nx, ns, nu = x.size, s.size, u.size
+    nx, ns = x.size, s.size
 
     def stacked(z):
         r, ds, y = fn(z[:nx], z[nx:nx + ns], z[nx + ns:])
@@ -64,11 +66,7 @@ def simulate_linear(model: LinearModel, du, dt: float, ds0=None):
         return model.A @ x + model.B @ u
 
     def step(x, u):
-        k1 = f(x, u)
-        k2 = f(x + 0.5 * dt * k1, u)
-        k3 = f(x + 0.5 * dt * k2, u)
-        k4 = f(x + dt * k3, u)
-        return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), (x, model.C @ x + model.D @ u)
+        return rk4_step(lambda x, _: f(x, u), x, dt), (x, model.C @ x + model.D @ u)
 
     x_end, (X, Y) = jax.lax.scan(step, ds, du)
     return (jnp.concatenate([X, x_end[None]]),

@@ -6,8 +6,10 @@ it is only an address here).
 A task is a run of whole blocks (`studies.montecarlo_fleet`: a case's results depend on
 the block it is flown in, never on the task), so any split gives the single process's
 results to the last bit (on workers of the same CPU and build: the last bits of floating
-point differ between instruction sets). The system and the controller go to every worker once
-(`Client.scatter(broadcast=True)`); each worker compiles the programs once and keeps them
+point differ between instruction sets). The system, the controller and the nominal trims are
+tasks of their own, computed once on a worker and fetched by the others (not scattered:
+scattered data a killed worker held cannot be recovered, a task's result can be computed
+again); each worker compiles the programs once and keeps them
 (the compiled-program cache on disk this process uses, which the command sets from
 TURBOELECTRIC_JAX_CACHE, is shared by workers on one file system). A worker that dies loses its running task;
 Dask hands that task to another worker, and its blocks are counted once because the
@@ -64,6 +66,10 @@ def check_scheduler(scheduler: str) -> None:
     _client(scheduler, scheduler).close()
 
 
+def _shared(value):
+    return value
+
+
 def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, workers: int | None = None,
                    scheduler: str | None = None, blocks_per_task: int = BLOCKS_PER_TASK, progress=None) -> dict:
     """Every case's figures (as `fly_blocks` gives them, in case order), flown on a
@@ -89,9 +95,13 @@ def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, wor
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
     try:
         with _client(cluster if cluster is not None else scheduler, scheduler) as client:
-            sys_f, ctrl_f, nom_f = client.scatter([system, ctrl, nominal], broadcast=True)
             # keys of this run alone: a shared cluster takes a known key for the same task
             run = uuid.uuid4().hex[:12]
+            # the inputs every task shares, as tasks of their own rather than scattered: a
+            # worker killed with them in its memory takes data the scheduler can compute
+            # again (it cannot recover scattered data, and every task needing it fails)
+            sys_f, ctrl_f, nom_f = (client.submit(_shared, v, key=f"montecarlo-{run}-{name}", pure=False)
+                                    for name, v in (("system", system), ("controller", ctrl), ("nominal", nominal)))
             futures = {client.submit(_task, sys_f, ctrl_f, nom_f, samples.take(slice(s, s + step)), s, cache,
                                      key=f"montecarlo-{run}-cases-{s}", pure=False): s for s in starts}
             parts, done = {}, 0

@@ -125,7 +125,8 @@ def _inputs_at(table: dict[str, np.ndarray], t: np.ndarray, p=None):
     tf = dataclasses.replace(base.tailfan, VAFN=jnp.asarray(v["tailfan_VAFN"]),
                              tau_motor_1=jnp.asarray(v["motor1_torque_Nm"]), tau_motor_2=jnp.asarray(v["motor2_torque_Nm"]))
     u = dataclasses.replace(base, gtf1=gtf(base.gtf1, 1), gtf2=gtf(base.gtf2, 2), tailfan=tf,
-                            connected=jnp.stack([jnp.asarray(v["string1_connected"]), jnp.asarray(v["string2_connected"])], -1))
+                            connected=jnp.stack([jnp.asarray(v["string1_connected"]), jnp.asarray(v["string2_connected"])], -1),
+                            P_battery_W=jnp.zeros(t.shape + (2,)))
     # scan needs every leaf on the time axis, constants (health scalars) included
     return jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, t.shape) if jnp.ndim(a) == 0 else jnp.asarray(a), u)
 

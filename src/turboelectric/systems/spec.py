@@ -1,5 +1,5 @@
 """What a STARC-ABL system is made from, as one immutable tree: the GTF's and the tail fan's
-design inputs, the strings' efficiencies and the maps. `systems.defaults.build_system`
+design inputs, the strings' efficiencies, the buses' battery and the maps. `systems.defaults.build_system`
 designs a system from it; `systems.system_file` writes it to and reads it from TOML.
 
 The tree holds inputs only: everything a design derives (flows, areas, map scalars,
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from turboelectric.electrical.battery import BatteryInputs
 from turboelectric.electrical.network import StringEfficiencies
 from turboelectric.systems.parameters import GTFDesignInputs
 from turboelectric.systems.tailfan_parameters import TailFanDesignInputs
@@ -43,6 +44,8 @@ class SystemSpec:
     gtf: GTFDesignInputs = field(default_factory=GTFDesignInputs)
     tailfan: TailFanDesignInputs = field(default_factory=TailFanDesignInputs)
     strings: StringEfficiencies = field(default_factory=StringEfficiencies)
+    # the battery on each DC bus: none by default; not yet part of the built system (issue 22)
+    battery: BatteryInputs = field(default_factory=BatteryInputs)
     maps: MapFiles = field(default_factory=MapFiles)
 
 

@@ -51,12 +51,14 @@ class STARCInputs:
     """Inputs of one instant. gtf1/gtf2 carry flight condition, fuel, VBV, VAFN, HP
     extraction and health of each engine (their P_LP_ext is ignored: the network sets it);
     tailfan carries its VAFN and the two motor torque commands [N·m]; connected (2,) the
-    string states (1 healthy, 0 open)."""
+    string states (1 healthy, 0 open); P_battery_W (2,) the power each string's battery
+    converter delivers into its DC bus [W] (0: none or idle, the STARC-ABL as published)."""
 
     gtf1: GTFInputs
     gtf2: GTFInputs
     tailfan: TailFanInputs
     connected: jax.Array = field(default_factory=lambda: jnp.ones(2))
+    P_battery_W: jax.Array = field(default_factory=lambda: jnp.zeros(2))
 
 
 @jax.tree_util.register_dataclass
@@ -98,7 +100,7 @@ def evaluate_starc(design: STARCDesign, inputs: STARCInputs, x, s):
 
     def string(i, wL):
         params = dataclasses.replace(design.string, connected=conn[i])
-        return (string_solution(params, V[i], P_motor[i], wT, wL),
+        return (string_solution(params, V[i], P_motor[i], wT, wL, inputs.P_battery_W[i]),
                 string_residual(params, V[i], P_motor[i], wT))
 
     st1, rv1 = string(0, wL1)

@@ -5,6 +5,7 @@
     [gtf]      GTFDesignInputs (systems/parameters.py): one GTF at its design point
     [tailfan]  TailFanDesignInputs (systems/tailfan_parameters.py)
     [strings]  StringEfficiencies (electrical/network.py): each string at its rating
+    [battery]  BatteryInputs (electrical/battery.py): the battery on each DC bus, none by default
     [maps]     fan, lpc, hpc, hpt, lpt, tailfan: "embedded" or an NPSS/T-MATS map file,
                a path relative to the system file's folder
 
@@ -126,10 +127,40 @@ FIELDS: dict[str, dict[str, Field]] = {
         "eff_inverter": _f("-", _EFF, "inverter, AC out over DC in [P Table 2]"),
         "eff_motor": _f("-", _EFF, "motor, shaft out over electrical in [P Table 2]"),
     },
+    # the cell [30Q]: Samsung SDI INR18650-30Q specification of product v1.0 (2015)
+    "battery": {
+        "energy_kWh": _f("kWh", (0.0, 5000.0), "usable pack energy (SOC window) on each DC bus, 0: no battery [P §IV]"),
+        "power_kW": _f("kW", (0.0, 5000.0), "pack power sustained at SOC_min on each DC bus, rates the DC/DC; 0: no battery"),
+        "V_pack_nominal": _f("V", (50.0, 3000.0), "nominal pack voltage, sets the cells in series *assumed*"),
+        "cell_mass_fraction": _f("-", (0.2, 1.0), "cells' share of the pack mass *assumed*"),
+        "SOC_min": _f("-", (0.0, 1.0), "lowest state of charge used *assumed*"),
+        "SOC_max": _f("-", (0.0, 1.0), "highest state of charge used *assumed*"),
+        "T_cell_max_K": _f("K", (280.0, 400.0), "cell temperature limit, 60 degC *assumed*"),
+        "G_cell_structure": _f("W/K", (1.0e-3, 100.0), "cell to pack structure conductance, per cell *assumed*"),
+        "G_structure_coolant": _f("W/K", (0.0, 100.0), "structure to coolant conductance, per cell *assumed*"),
+        "structure_heat_capacity_J_per_K": _f("J/K", (0.1, 1.0e4), "pack structure thermal mass, per cell *assumed*"),
+        "converter_eff": _f("-", _EFF, "DC/DC converter efficiency both ways, Table 2's rectifier's *assumed*"),
+        "cell_capacity_Ah": _f("A*h", (0.05, 500.0), "cell capacity, minimum at 0.2 C [30Q]"),
+        "cell_V_nominal": _f("V", (1.0, 5.0), "cell nominal voltage [30Q]"),
+        "cell_V_min": _f("V", (1.0, 5.0), "cell discharge cut-off voltage [30Q]"),
+        "cell_V_max": _f("V", (1.0, 5.0), "cell charge voltage [30Q]"),
+        "cell_I_discharge_max_A": _f("A", (0.01, 2000.0), "cell maximum continuous discharge current [30Q]"),
+        "cell_I_charge_max_A": _f("A", (0.01, 2000.0), "cell rated charge current [30Q]"),
+        "cell_mass_kg": _f("kg", (1.0e-3, 10.0), "cell mass, maximum [30Q]"),
+        "cell_R0_ohm": _f("ohm", (1.0e-5, 1.0), "cell series resistance *assumed*"),
+        "cell_R1_ohm": _f("ohm", (1.0e-5, 1.0), "cell first RC pair resistance *assumed*"),
+        "cell_tau1_s": _f("s", (1.0e-3, 1.0e5), "cell first RC pair time constant *assumed*"),
+        "cell_R2_ohm": _f("ohm", (1.0e-5, 1.0), "cell second RC pair resistance *assumed*"),
+        "cell_tau2_s": _f("s", (1.0e-3, 1.0e5), "cell second RC pair time constant *assumed*"),
+        "cell_dOCV_dT": _f("V/K", (-1.0e-3, 1.0e-3), "cell entropic coefficient *assumed*"),
+        "cell_heat_capacity_J_per_K": _f("J/K", (0.01, 1.0e5), "cell heat capacity, 0.9 J/(g*K) *assumed*"),
+    },
 }
 SECTIONS = {"gtf": "GTF design inputs (systems/parameters.py: GTFDesignInputs)",
             "tailfan": "tail-fan design inputs (systems/tailfan_parameters.py: TailFanDesignInputs)",
             "strings": "each generator-to-motor string at its rating (electrical/network.py: StringEfficiencies)",
+            "battery": ("the battery on each DC bus, none in the STARC-ABL (electrical/battery.py: BatteryInputs; "
+                        "the OCV curve is the embedded one); not yet flown by the studies (issue 22)"),
             "maps": '"embedded" (the shipped NASA generic map) or an NPSS/T-MATS map file, relative to this file'}
 _MAP_ROLES = tuple(f.name for f in dataclasses.fields(MapFiles))
 
@@ -245,12 +276,24 @@ def _read_maps(given: dict, path: Path, at) -> MapFiles:
 
 
 def _checked(spec: SystemSpec, at) -> SystemSpec:
-    """What no single range can say: the flows bled off the HPC exit must leave a core."""
+    """What no single range can say: the flows bled off the HPC exit must leave a core; a
+    battery has both an energy and a power or neither, a SOC window and a cell's voltages
+    in order."""
     g = spec.gtf
     bled = g.cool_HPT_inlet + g.cool_HPT_exit + g.bleed_LPT_exit + g.customer_bleed
     if bled >= 0.5:
         raise InputError(f"{at('gtf')}: the HPC exit bleeds add up to {bled:g} of its flow (cool_HPT_inlet + "
                          "cool_HPT_exit + bleed_LPT_exit + customer_bleed), which must stay below 0.5")
+    b = spec.battery
+    if (b.energy_kWh == 0.0) != (b.power_kW == 0.0):
+        raise InputError(f"{at('battery')}: battery.energy_kWh = {b.energy_kWh:g} and battery.power_kW = "
+                         f"{b.power_kW:g}: give both (a battery) or neither (0 and 0, none)")
+    if not b.SOC_min < b.SOC_max:
+        raise InputError(f"{at('battery', 'SOC_min')}: battery.SOC_min = {b.SOC_min:g} must lie below "
+                         f"battery.SOC_max = {b.SOC_max:g}")
+    if not b.cell_V_min < b.cell_V_nominal < b.cell_V_max:
+        raise InputError(f"{at('battery', 'cell_V_nominal')}: the cell's voltages must rise cell_V_min < "
+                         f"cell_V_nominal < cell_V_max, not {b.cell_V_min:g}, {b.cell_V_nominal:g}, {b.cell_V_max:g}")
     return spec
 
 
