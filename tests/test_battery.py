@@ -2,8 +2,6 @@
 equivalent-circuit model with the same parameters, and against its conservation laws."""
 
 import dataclasses
-import os
-from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -12,97 +10,11 @@ import pytest
 
 from turboelectric.electrical import battery
 from turboelectric.errors import InputError
-
-os.environ.setdefault("PYBAMM_DISABLE_TELEMETRY", "true")
-
-CELL = battery.Cell.samsung_inr18650_30q()
-ONE_CELL = battery.Pack(cell=CELL, n_series=1.0, n_parallel=1.0)
-T0 = 298.15
-# (current [A], duration [s]): discharge pulses at and below the 15 A rating, a charge at
-# the 4 A rating, rests between (each sampled every DT)
-PULSES = ((12.0, 120.0), (0.0, 60.0), (-4.0, 120.0), (0.0, 60.0), (15.0, 60.0), (0.0, 120.0))
-DT = 0.5
+from turboelectric.validation.battery_pybamm import CELL, ONE_CELL, PULSES, T0, compare_with_pybamm
+from turboelectric.validation.battery_pybamm import ours as _ours
 
 
-def _ours(pack, SOC0, pulses=PULSES, dt=DT):
-    """Each pulse's samples from its start to its end: time, voltage, SOC, cell T."""
-
-    @partial(jax.jit, static_argnums=2)
-    def fly(state, I, n_steps):
-        def one(s, _):
-            s2 = battery.step(pack, s, I, T0, dt)
-            return s2, (battery.terminal_voltage(pack, s2, I), s2.SOC, s2.T_cell_K, s2.v_rc)
-
-        return jax.lax.scan(one, state, None, length=n_steps)
-
-    state = battery.rested(pack, SOC0, T0)
-    t0, rows = 0.0, []
-    for I, duration in pulses:
-        n = round(duration / dt)
-        first = (battery.terminal_voltage(pack, state, I), state.SOC, state.T_cell_K, state.v_rc)
-        state, (v, soc, T, v_rc) = fly(state, I, n)
-        t = t0 + dt * np.arange(n + 1)
-        rows.append((t, np.r_[first[0], v], np.r_[first[1], soc], np.r_[first[2], T],
-                     np.concatenate([np.asarray(first[3])[None], np.asarray(v_rc)])))
-        t0 += duration
-    return rows
-
-
-def _pybamm(SOC0):
-    import pybamm
-
-    model = pybamm.equivalent_circuit.Thevenin(options={"number of rc elements": 2})
-    values = pybamm.ParameterValues("ECM_Example")
-
-    def ocv(sto):
-        return pybamm.Interpolant(np.asarray(CELL.SOC_table), np.asarray(CELL.OCV_table_V), sto,
-                                  name="ocv", interpolator="linear")
-
-    def constant(value):
-        return lambda *args: pybamm.Scalar(value)
-
-    values.update({
-        "Cell capacity [A.h]": CELL.capacity_Ah, "Nominal cell capacity [A.h]": CELL.capacity_Ah,
-        "Initial SoC": SOC0, "Initial temperature [K]": T0, "Ambient temperature [K]": T0,
-        "Open-circuit voltage [V]": ocv, "Entropic change [V/K]": constant(CELL.dOCV_dT),
-        "R0 [Ohm]": constant(CELL.R0_ohm),
-        "R1 [Ohm]": constant(float(CELL.R_rc_ohm[0])), "C1 [F]": constant(float(CELL.C_rc_F[0])),
-        "R2 [Ohm]": constant(float(CELL.R_rc_ohm[1])), "C2 [F]": constant(float(CELL.C_rc_F[1])),
-        "Element-2 initial overpotential [V]": 0.0,
-        "Cell thermal mass [J/K]": CELL.heat_capacity_J_per_K,
-        "Cell-jig heat transfer coefficient [W/K]": ONE_CELL.G_cell_structure,
-        "Jig thermal mass [J/K]": ONE_CELL.structure_heat_capacity_J_per_K,
-        "Jig-air heat transfer coefficient [W/K]": ONE_CELL.G_structure_coolant,
-        "Upper voltage cut-off [V]": CELL.V_max + 0.5, "Lower voltage cut-off [V]": CELL.V_min - 0.5,
-    })
-
-    def words(I, duration):
-        if I > 0:
-            return f"Discharge at {I} A for {duration} seconds"
-        if I < 0:
-            return f"Charge at {-I} A for {duration} seconds"
-        return f"Rest for {duration} seconds"
-
-    experiment = pybamm.Experiment([words(I, d) for I, d in PULSES], period=f"{DT} seconds")
-    solver = pybamm.IDAKLUSolver(rtol=1e-9, atol=1e-10)
-    sim = pybamm.Simulation(model, parameter_values=values, experiment=experiment, solver=solver)
-    solution = sim.solve()
-    rows = []
-    for step in solution.cycles:
-        stored = sum(0.5 * float(C) * step[f"Element-{k + 1} overpotential [V]"].entries ** 2
-                     for k, C in enumerate(CELL.C_rc_F))
-        rows.append((step["Time [s]"].entries, step["Voltage [V]"].entries, step["SoC"].entries,
-                     step["Cell temperature [K]"].entries, stored, step["Total heat generation [W]"].entries))
-    return rows
-
-
-@pytest.fixture(scope="module")
-def both():
-    SOC0 = 0.8
-    return _ours(ONE_CELL, SOC0), _pybamm(SOC0)
-
-
-def test_pulse_discharge_and_charge_agree_with_pybamm(both):
+def test_pulse_discharge_and_charge_agree_with_pybamm():
     """Voltage and SOC against PyBaMM's Thevenin model over pulses at the cell's discharge
     and charge ratings and the rests between, every sample: issue 22 asks for 0.5 % and
     1e-4; the two solve the same equations, so anything above the integrators' error is a
@@ -115,32 +27,17 @@ def test_pulse_discharge_and_charge_agree_with_pybamm(both):
     cell temperature, within 1e-3 of the largest heat). The cell temperatures then differ
     by the stored energy's rate through a passive thermal path: at most the largest stored
     energy over the cell's thermal mass."""
-    ours, theirs = both
-    assert len(ours) == len(theirs) == len(PULSES)
-    worst_v = worst_soc = worst_dT = worst_q = 0.0
-    most_stored = most_heat = 0.0
-    for (I, _), (t, v, soc, T, v_rc), (t_b, v_b, soc_b, T_b, stored, heat_b) in zip(PULSES, ours, theirs):
-        # PyBaMM samples each step on its own grid; compare ours at its times
-        assert t_b[0] == pytest.approx(t[0]) and t_b[-1] == pytest.approx(t[-1])
-        worst_v = max(worst_v, np.max(np.abs(np.interp(t_b, t, v) / v_b - 1.0)))
-        worst_soc = max(worst_soc, np.max(np.abs(np.interp(t_b, t, soc) - soc_b)))
-        worst_dT = max(worst_dT, np.max(np.abs(T_b - np.interp(t_b, t, T))))
-        most_stored = max(most_stored, np.max(stored))
-        state = battery.PackState(SOC=soc, v_rc=v_rc, T_cell_K=T, T_structure_K=T)
-        booked_as_pybamm = (np.asarray(battery.heat_per_cell(ONE_CELL, state, I))
-                            - np.sum(v_rc**2 / np.asarray(CELL.R_rc_ohm), axis=-1) + I * np.sum(v_rc, axis=-1))
-        worst_q = max(worst_q, np.max(np.abs(np.interp(t_b, t, booked_as_pybamm) - heat_b)))
-        most_heat = max(most_heat, np.max(np.abs(heat_b)))
-    print(f"PyBaMM: voltage {100 * worst_v:.2e} %, SOC {worst_soc:.2e}, heat {worst_q:.2e} W of {most_heat:.2f} W, "
-          f"cell T {worst_dT:.3f} K (bound {most_stored / CELL.heat_capacity_J_per_K:.3f} K)")
-    assert worst_v < 1e-6
-    assert worst_soc < 1e-9
-    assert worst_q < 1e-3 * most_heat
-    assert worst_dT <= most_stored / CELL.heat_capacity_J_per_K
+    c = compare_with_pybamm(0.8)
+    print(f"PyBaMM {c['pybamm_version']}: voltage {c['voltage_max_err_pct']:.2e} %, SOC {c['SOC_max_err']:.2e}, "
+          f"heat {c['heat_max_err_W']:.2e} W of {c['heat_max_W']:.2f} W, cell T {c['T_cell_max_err_K']:.3f} K "
+          f"(bound {c['T_cell_err_bound_K']:.3f} K)")
+    assert c["voltage_max_err_pct"] < 1e-4
+    assert c["SOC_max_err"] < 1e-9
+    assert c["heat_max_err_W"] < 1e-3 * c["heat_max_W"]
+    assert c["T_cell_max_err_K"] <= c["T_cell_err_bound_K"]
     # the pulses move the cell: a comparison of two resting cells would show nothing
-    v_all = np.concatenate([r[1] for r in theirs])
-    assert v_all.max() - v_all.min() > 0.3
-    assert theirs[-1][3][-1] - T0 > 0.5
+    assert c["voltage_span_V"] > 0.3
+    assert c["T_cell_rise_K"] > 0.5
 
 
 def test_charge_throughput_is_the_integral_of_the_current():

@@ -4,7 +4,9 @@ TAILFAN_RECORDED_COLUMN), the result of a run (ClosedLoopResult), its convergenc
 and the limits it exceeded.
 
 The recorded signals are not computed inside the loop: `recorded_at` evaluates the plant
-once more at a step's solved state and inputs (`run_closed_loop`'s notes).
+once more at a step's solved state and inputs (`run_closed_loop`'s notes). A run with
+packs on the buses also records each string's power flows (StringFlows), for its energy
+balance.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ __all__ = [
     "TAILFAN_RECORDED",
     "RECORDED_COLUMN",
     "TAILFAN_RECORDED_COLUMN",
+    "StringFlows",
     "recorded_at",
     "ClosedLoopResult",
     "ClosedLoopError",
@@ -46,10 +49,30 @@ def _recorded(y):
     return g, jnp.stack([getattr(y.tailfan, k) for k in TAILFAN_RECORDED])
 
 
-def recorded_at(system: STARCDesign, base: STARCInputs, x, s, cmd, row):
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class StringFlows:
+    """Each string's powers at one step, each (2,) [W]: the generator's shaft power, the
+    pack converter's power into the bus, the motor's shaft power, every loss between them
+    (network.StringState's fields of those names)."""
+
+    P_generator_shaft: jax.Array
+    P_battery_bus: jax.Array
+    P_motor_shaft: jax.Array
+    P_loss_total: jax.Array
+
+
+def recorded_at(system: STARCDesign, base: STARCInputs, x, s, cmd, row, flows: bool = False):
     """The RECORDED (2, ·) and TAILFAN_RECORDED signals of one step from its solved state;
-    cmd the step's command as the records keep it (`Command.to_vector`)."""
-    return _recorded(starc_plant(system, x, s, plant_inputs(base, row, Command.from_vector(cmd)))[2])
+    cmd the step's command as the records keep it (`Command.to_vector`). flows: also the
+    strings' StringFlows, from the same evaluation."""
+    y = starc_plant(system, x, s, plant_inputs(base, row, Command.from_vector(cmd)))[2]
+    g, tf = _recorded(y)
+    if not flows:
+        return g, tf
+    pick = lambda k: jnp.stack([getattr(y.string1, k), getattr(y.string2, k)])  # noqa: E731
+    return g, tf, StringFlows(**{k: pick(k) for k in ("P_generator_shaft", "P_battery_bus", "P_motor_shaft",
+                                                         "P_loss_total")})
 
 
 @jax.tree_util.register_dataclass

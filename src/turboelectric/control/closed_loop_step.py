@@ -21,8 +21,10 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
+from turboelectric.control import ems as ems_rule
 from turboelectric.control import fadec
 from turboelectric.control.accel_schedule import AccelSchedule, scheduled_limits
+from turboelectric.control.ems import EMS, EMSState
 from turboelectric.control.fadec import GTFLimits, GTFLoopGains, GTFSensed, TailFanLimits
 from turboelectric.control.gain_design import FADEC_COLUMN, FADECTable, GainTable, TailFanGainTable, scheduled_fadec
 from turboelectric.control.gain_design import scheduled_tailfan_gains
@@ -89,6 +91,7 @@ class ControllerDesign:
     tau_torque: float = 0.005
     omega_accel: float = 8.0
     accel: AccelSchedule | None = None  # the acceleration schedule; None: GTFLimits.Ndot_max everywhere
+    ems: EMS | None = None  # the packs' energy management (control.ems); None: no battery, as published
 
 
 @jax.tree_util.register_dataclass
@@ -136,13 +139,14 @@ class TailFanSensed:
 class LoopState:
     """Carry of the closed loop: the plant's step carry, both FADECs (stacked, leading axis
     2), the tail-fan controller, and the latest measurements (per GTF, each field (2,); the
-    tail fan's)."""
+    tail fan's); with a battery on the buses, its EMS state (control.ems)."""
 
     plant: StepCarry
     fadecs: fadec.FADECState
     tailfan: fadec.TailFanControllerState
     measured_gtf: GTFSensed
     measured_tailfan: TailFanSensed
+    battery: EMSState | None = None
 
 
 def gtf_sensed(gtf1, gtf2) -> GTFSensed:
@@ -172,10 +176,12 @@ def air_data_delta(alt_m, mach):
 
 
 # Where each field of a Command lies in its vector (the records' "commands"): a per-GTF
-# field as (GTF1, GTF2), the tail-fan nozzle as one column.
+# field as (GTF1, GTF2), the tail-fan nozzle as one column; the packs' bus powers after
+# them where there are packs (a vector of CMD_WIDTH + 2).
 _COMMAND_COLUMNS = {"Wf": slice(0, 2), "VBV": slice(2, 4), "VAFN": slice(4, 6), "VAFN_tailfan": 6,
                     "tau_motor": slice(7, 9)}
 CMD_WIDTH = 9
+_BATTERY_COLUMNS = slice(CMD_WIDTH, CMD_WIDTH + 2)
 
 
 @jax.tree_util.register_dataclass
@@ -183,7 +189,8 @@ CMD_WIDTH = 9
 class Command:
     """What the controllers set for one step: each GTF's fuel flow Wf [kg/s], bleed valve
     VBV [-] and bypass nozzle VAFN [-] (each (2,): GTF1, GTF2), the tail-fan nozzle
-    VAFN_tailfan [-], and each motor's torque tau_motor [N·m] (2,). Recording this and not
+    VAFN_tailfan [-], each motor's torque tau_motor [N·m] (2,), and where there are packs
+    each one's power into its bus P_battery_W [W] (2,) (None: no packs). Recording this and not
     the whole STARCInputs keeps a long run's record small; `plant_inputs` rebuilds the
     inputs from it. Any leading axes (a record's time axis) come before the fields' own."""
 
@@ -192,16 +199,20 @@ class Command:
     VAFN: jax.Array
     VAFN_tailfan: jax.Array
     tau_motor: jax.Array
+    P_battery_W: jax.Array | None = None
 
     def to_vector(self):
-        """The command as one vector of CMD_WIDTH on its last axis, as the records keep it."""
-        return jnp.concatenate([self.Wf, self.VBV, self.VAFN, self.VAFN_tailfan[..., None], self.tau_motor],
+        """The command as one vector of CMD_WIDTH (CMD_WIDTH + 2 with packs) on its last
+        axis, as the records keep it."""
+        packs = [] if self.P_battery_W is None else [self.P_battery_W]
+        return jnp.concatenate([self.Wf, self.VBV, self.VAFN, self.VAFN_tailfan[..., None], self.tau_motor, *packs],
                                axis=-1)
 
     @classmethod
     def from_vector(cls, v) -> Command:
         """The command of `to_vector`'s layout (numpy or JAX, any leading axes)."""
-        return cls(**{k: v[..., i] for k, i in _COMMAND_COLUMNS.items()})
+        packs = v[..., _BATTERY_COLUMNS] if v.shape[-1] == CMD_WIDTH + 2 else None
+        return cls(**{k: v[..., i] for k, i in _COMMAND_COLUMNS.items()}, P_battery_W=packs)
 
 
 def _command(row, Wf, sched1, sched2, sched_tf, tau_total) -> Command:
@@ -228,7 +239,7 @@ def plant_inputs(base: STARCInputs, row, cmd: Command) -> STARCInputs:
     tf = dataclasses.replace(base.tailfan, alt_m=row["alt_m"], mach=row["mach"], dT_isa=row["dT_isa"],
                              VAFN=cmd.VAFN_tailfan, tau_motor_1=cmd.tau_motor[0], tau_motor_2=cmd.tau_motor[1])
     return STARCInputs(gtf1=gtf(base.gtf1, 0), gtf2=gtf(base.gtf2, 1), tailfan=tf, connected=row["connected"],
-                       P_battery_W=base.P_battery_W)
+                       P_battery_W=base.P_battery_W if cmd.P_battery_W is None else cmd.P_battery_W)
 
 
 @jax.tree_util.register_dataclass
@@ -238,7 +249,7 @@ class ControlStep:
     new states, the plant's command (each GTF's fuel flow, VBV and VAFN among it), each
     GTF's regulators' candidates Wf_reg, the regulator in control of each (`active`,
     `tailfan_active`), the total motor torque tau_tailfan [N·m], the Nfc and Nc commands
-    [%]."""
+    [%]; with packs, the generators' new bus-side reference P_gen_ref [W] (2,)."""
 
     fadecs: fadec.FADECState
     tailfan: fadec.TailFanControllerState
@@ -249,6 +260,7 @@ class ControlStep:
     tau_tailfan: jax.Array
     Nfc_cmd: jax.Array
     Nc_cmd: jax.Array
+    P_gen_ref: jax.Array | None = None
 
 
 def control_step(ctrl: ControllerDesign, state: LoopState, row, dt) -> ControlStep:
@@ -267,7 +279,11 @@ def control_step(ctrl: ControllerDesign, state: LoopState, row, dt) -> ControlSt
     sensed_nfc = state.fadecs.sensed.Nfc_pct
     nfc_level = jnp.sum(conn * sensed_nfc) / jnp.maximum(jnp.sum(conn), 1e-12)
     offset = gtf_nfc_demand(ctrl.power, pla_tf, alt, mach) - nfc_cmd
-    nc_cmd = schedule_at(ctrl.schedules, alt, mach, nfc_level + offset).tailfan_nc_pct
+    ems = ctrl.ems
+    # With packs the tail fan follows its lever: the packs carry what the spooling GTFs'
+    # schedule cannot yet give (control.ems).
+    nc_level = nfc_level if ems is None else nfc_cmd
+    nc_cmd = schedule_at(ctrl.schedules, alt, mach, nc_level + offset).tailfan_nc_pct
 
     delta = air_data_delta(alt, mach)
 
@@ -282,14 +298,26 @@ def control_step(ctrl: ControllerDesign, state: LoopState, row, dt) -> ControlSt
     sched2 = schedule_at(ctrl.schedules, alt, mach, fadecs.sensed.Nfc_pct[1])
     sched_tf = schedule_at(ctrl.schedules, alt, mach, 0.5 * (fadecs.sensed.Nfc_pct[0] + fadecs.sensed.Nfc_pct[1]))
     mt = state.measured_tailfan
+    tf_limits, P_gen_ref = ctrl.tailfan_limits, None
+    if ems is not None:
+        P_schedule = conn * jnp.stack([sched1.P_LP_ext_W, sched2.P_LP_ext_W]) * ems.eta_supply
+        P_gen_ref = ems_rule.generator_reference(ems, state.battery.P_gen_ref, P_schedule, dt)
+        give, _ = ems_rule.pack_limits(ems, state.battery.pack)
+        # the motors may take what the generators' schedule and the packs give together
+        P_available = jnp.sum(P_schedule + conn * give) * ems.eta_demand
+        tf_limits = dataclasses.replace(tf_limits, P_max=jnp.minimum(tf_limits.P_max, P_available))
     # the tail-fan controller's filtered measurements are (Nc_pct, N): fadec.tailfan_step
     Kp_t, Ki_t, dNc_dN = scheduled_tailfan_gains(ctrl.tailfan_gains, alt, mach, state.tailfan.sensed_Nc_pct)
     tfc, tau, tf_active = fadec.tailfan_step(state.tailfan, mt.Nc_pct, mt.N, nc_cmd, Kp_t, Ki_t, dNc_dN,
-                                             ctrl.tailfan_limits, dt=dt, tau_sensor=ctrl.tau_sensor,
+                                             tf_limits, dt=dt, tau_sensor=ctrl.tau_sensor,
                                              tau_torque=ctrl.tau_torque)
-    return ControlStep(fadecs=fadecs, tailfan=tfc, cmd=_command(row, Wf, sched1, sched2, sched_tf, tau),
-                       Wf_reg=Wf_reg, active=active, tailfan_active=tf_active, tau_tailfan=tau, Nfc_cmd=nfc_cmd,
-                       Nc_cmd=nc_cmd)
+    cmd = _command(row, Wf, sched1, sched2, sched_tf, tau)
+    if ems is not None:
+        P_demand = cmd.tau_motor * mt.N / ems.eta_demand
+        cmd = dataclasses.replace(cmd, P_battery_W=ems_rule.battery_power(ems, state.battery, P_demand, P_gen_ref,
+                                                                          conn, row["pla_deg"]))
+    return ControlStep(fadecs=fadecs, tailfan=tfc, cmd=cmd, Wf_reg=Wf_reg, active=active, tailfan_active=tf_active,
+                       tau_tailfan=tau, Nfc_cmd=nfc_cmd, Nc_cmd=nc_cmd, P_gen_ref=P_gen_ref)
 
 
 def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInputs, dt: float = DT, *,
@@ -310,12 +338,18 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
         c = control_step(ctrl, state, row, dt)
         plant, rec = plant_step(state.plant, plant_inputs(base, row, c.cmd), dt)
         g, t = rec.measured
-        new = LoopState(plant=plant, fadecs=c.fadecs, tailfan=c.tailfan, measured_gtf=g, measured_tailfan=t)
+        packs = None
+        if ctrl.ems is not None:
+            packs, battery_record = ems_rule.pack_step(ctrl.ems, state.battery, c.cmd.P_battery_W, c.P_gen_ref, dt)
+        new = LoopState(plant=plant, fadecs=c.fadecs, tailfan=c.tailfan, measured_gtf=g, measured_tailfan=t,
+                        battery=packs)
         out = {"t_states": rec.s, "x": rec.x, "commands": c.cmd.to_vector(), "Wf": c.cmd.Wf, "Wf_reg": c.Wf_reg,
                "active": c.active, "tailfan_active": c.tailfan_active, "tau_tailfan": c.tau_tailfan,
                "Nfc_cmd": c.Nfc_cmd, "Nc_cmd": c.Nc_cmd, "VBV": c.cmd.VBV, "converged": rec.converged,
                "residual_norm": rec.residual_norm, "worst_residual": rec.worst_residual,
                "start_converged": rec.start_converged, "iterations": rec.iterations, "jacobians": rec.jacobians}
+        if ctrl.ems is not None:
+            out["battery"] = battery_record
         return new, out
 
     return step

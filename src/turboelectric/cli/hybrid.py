@@ -1,0 +1,59 @@
+"""The load-levelling command: `turboelectric hybrid`, the FAA takeoff with and without a
+battery on each DC bus, the sweep over the packs' power and every run's energy balance
+(studies.hybrid)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from turboelectric.cli.shell import (CONTROLLER_HELP, FORCE_HELP, OUT_HELP, SYSTEM_FILE_HELP, _echo_json, _fail,
+                                     _finite, _flown, _output, _run_study, app)
+
+
+@app.command()
+def hybrid(battery_kwh: float = typer.Option(..., "--battery-kwh",
+                                             help="Usable energy of the pack on each DC bus [kWh], above 0."),
+           battery_kw: float = typer.Option(..., "--battery-kw",
+                                            help="Power the pack on each bus sustains at its lowest SOC [kW], "
+                                                 "above 0."),
+           sweep_kw: str = typer.Option("0,100,250,500,1000", "--sweep-kw",
+                                        help="Pack powers per bus for the sweep [kW], comma separated (0: no "
+                                             "pack); each at --battery-kwh."),
+           pybamm: bool = typer.Option(True, "--pybamm/--no-pybamm",
+                                       help="Check the cell model against PyBaMM's where PyBaMM is installed."),
+           out: Path = typer.Option(Path("out/hybrid"), "--out", help=OUT_HELP),
+           force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+           controller: Path = typer.Option(None, "--controller", help=CONTROLLER_HELP),
+           system_file: Path = typer.Option(None, "--system-file", help=SYSTEM_FILE_HELP),
+           as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """Load levelling: the FAA takeoff (new and end-of-life engines) with and without a
+    battery on each DC bus under the energy management's rule, the smallest pack that
+    meets t95 < 3 s with 10 % stall margins, and every run's energy balance."""
+    from turboelectric.studies.hybrid import run_hybrid
+
+    _finite(battery_kwh=battery_kwh, battery_kw=battery_kw)
+    for name, v in (("--battery-kwh", battery_kwh), ("--battery-kw", battery_kw)):
+        if v <= 0.0:
+            _fail(f"{name} {v:g} must be above 0 (the run without packs is flown beside)")
+    try:
+        sweep = tuple(float(k) for k in sweep_kw.split(",") if k.strip())
+    except ValueError:
+        _fail(f"--sweep-kw {sweep_kw!r} is not a comma-separated list of powers [kW]")
+    if not sweep or any(not (k >= 0.0 and k < float("inf")) for k in sweep):
+        _fail(f"--sweep-kw {sweep_kw!r}: each power must be finite and 0 or more")
+    out = _output(out, force)
+    summary = _run_study("hybrid", _flown(run_hybrid, controller=controller, system_file=system_file), out,
+                         battery_kwh=battery_kwh, battery_kw=battery_kw, sweep_kw=sweep, pybamm=pybamm, force=force)
+    if as_json:
+        _echo_json(summary)
+    else:
+        for name, s in summary["takeoff"].items():
+            typer.echo(f"{name}: t95 {s['t95_s']:.3f} s, min LPC SM {s['SM_LPC_min_pct']:.1f} %, min HPC SM "
+                       f"{s['SM_HPC_min_pct']:.1f} %, peak EGT {s['EGT_max_K']:.1f} K")
+        sp = summary["smallest_pack"]
+        typer.echo("smallest pack meeting t95 < 3 s and SM >= 10 %: " + (
+            "none in the sweep" if sp["kW"] is None else f"{sp['kWh']:g} kWh / {sp['kW']:g} kW per bus"))
+        typer.echo(f"energy balance: largest relative residual {summary['energy_balance_rel_err']:.1e}")
+        typer.echo(f"written to {out}")

@@ -1,0 +1,182 @@
+"""Energy management of a battery on each DC bus (issue 22): who supplies the tail fan's
+power, the generators or the packs, sample by sample. Rule based; its parameters are
+traced leaves, so a sweep of packs reuses one compiled loop and a gradient reaches them.
+
+The rule, per string i at each sample (bus powers, W):
+
+- The generators' share follows the extraction schedule at the GTF's measured speed, but
+  rises no faster than `ramp_W_per_s` (`P_gen_ref`): a GTF spooling up is not loaded with
+  the whole rise of the tail fan's power at once, so its LP spool accelerates on less
+  load (the LPC's stall margin and its thrust response are what this buys). It follows a
+  falling schedule at once.
+- The pack supplies what the motor draws beyond that share, within its converter's
+  rating and current limit and above its SOC floor.
+- With the lever below `pla_recharge_max_deg` (idle, descent) and no demand on the pack,
+  it recharges at up to `recharge_W` towards `SOC_target`, within the cells' charge
+  current; otherwise (cruise, every steady state above that lever) it idles.
+- With a pack on the bus the tail fan's speed command follows the lever instead of the
+  GTFs' measured speed (closed_loop_step.control_step), its motors held to the power the
+  generators' schedule and the packs can give together (a dynamic P_max of the tail-fan
+  controller, with its anti-windup): the tail fan leads, the packs carry the difference,
+  and a pack too small for that hands the difference back to the generators.
+
+An open string's pack delivers nothing (the fault takes the bus off the motor) and is not
+charged. What the motor will draw is estimated from the torque command and the measured
+tail-fan speed through the motor's and inverter's efficiencies; the generators take
+whatever the estimate misses (the plant balances each bus exactly).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+
+from turboelectric.electrical import battery, dcdc
+from turboelectric.electrical.battery import BatteryInputs, Pack, PackState
+from turboelectric.electrical.dcdc import DCDCConverter
+from turboelectric.errors import InputError
+
+__all__ = ["RAMP_W_PER_S", "EMS", "EMSState", "BatteryRecord", "ems_from_inputs", "ems_init", "pack_limits",
+           "generator_reference", "battery_power", "pack_step"]
+
+# *Assumed*: the generators' share may rise by 0.5 MW/s on each bus, about 2.5 s from the
+# idle extraction to the takeoff one (the GTF's own spool-up, from PLA 51 to 80, takes 3-4 s).
+RAMP_W_PER_S = 0.5e6
+# The pack's share is faded out over the last 2 % of SOC above its floor (and the charge
+# below its ceiling), so a limit is approached smoothly rather than switched.
+SOC_FADE = 0.02
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class EMS:
+    """The pack and converter on each bus (both buses alike), the rule's settings and the
+    string's efficiencies it estimates with: ramp_W_per_s [W/s]; SOC_initial, SOC_target
+    [-]; recharge_W [W] bus side; pla_recharge_max_deg [deg]; T_coolant_K [K]; eta_supply
+    [-] generator × rectifier (the schedule's shaft power to bus power), eta_demand [-]
+    inverter × motor (the motor's shaft power from bus power)."""
+
+    pack: Pack
+    converter: DCDCConverter
+    ramp_W_per_s: float = RAMP_W_PER_S
+    SOC_initial: float = 0.8
+    SOC_target: float = 0.8
+    recharge_W: float = 100e3
+    pla_recharge_max_deg: float = 55.0
+    T_coolant_K: float = 298.15
+    eta_supply: float = 0.96 * 0.98
+    eta_demand: float = 0.96 * 0.98
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class EMSState:
+    """Per bus (leading axis 2): the packs' states and the generators' reference P_gen_ref
+    [W] bus side."""
+
+    pack: PackState
+    P_gen_ref: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class BatteryRecord:
+    """One sample of each bus's battery (each field (2,)): P_bus [W] the converter's power
+    into the bus, P_pack [W] at the pack's terminals, I_pack [A], V_pack [V] terminal,
+    OCV_pack [V] the pack's open-circuit voltage, SOC [-], v_rc [V] (2, n_RC) each cell's
+    drop over its RC pairs and T_cell [K] at the sample's start, P_gen_ref [W]."""
+
+    P_bus: jax.Array
+    P_pack: jax.Array
+    I_pack: jax.Array
+    V_pack: jax.Array
+    OCV_pack: jax.Array
+    SOC: jax.Array
+    v_rc: jax.Array
+    T_cell: jax.Array
+    P_gen_ref: jax.Array
+
+
+def ems_from_inputs(inputs: BatteryInputs, string, **settings) -> EMS | None:
+    """The EMS of the system file's [battery] section on the string parameters `string`
+    (network.StringParams: their efficiencies), or None where the section has no pack.
+    settings: EMS fields (ramp_W_per_s, SOC_initial, ...)."""
+    pack = inputs.pack()
+    if pack is None:
+        return None
+    ems = EMS(pack=pack, converter=inputs.converter(pack),
+              eta_supply=float(string.generator.eff) * float(string.rectifier.eff),
+              eta_demand=float(string.inverter.eff) * float(string.motor.eff), **settings)
+    if not float(pack.SOC_min) < float(ems.SOC_initial) <= float(pack.SOC_max):
+        raise InputError(f"SOC_initial {ems.SOC_initial!r} lies outside the pack's window "
+                         f"({float(pack.SOC_min):g}, {float(pack.SOC_max):g}]")
+    if not float(pack.SOC_min) < float(ems.SOC_target) <= float(pack.SOC_max):
+        raise InputError(f"SOC_target {ems.SOC_target!r} lies outside the pack's window "
+                         f"({float(pack.SOC_min):g}, {float(pack.SOC_max):g}]")
+    if not float(ems.ramp_W_per_s) > 0.0:
+        raise InputError(f"ramp_W_per_s {ems.ramp_W_per_s!r} must be positive")
+    return ems
+
+
+def ems_init(ems: EMS, P_gen_bus_W) -> EMSState:
+    """Both packs at rest at SOC_initial and the coolant's temperature; P_gen_bus_W (2,) the
+    generators' bus power of the trimmed state (the packs idle there)."""
+    one = battery.rested(ems.pack, ems.SOC_initial, ems.T_coolant_K)
+    return EMSState(pack=jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), one),
+                    P_gen_ref=jnp.asarray(P_gen_bus_W, dtype=float))
+
+
+def pack_limits(ems: EMS, state: PackState):
+    """The bus power each pack may give (≥ 0) and take (≥ 0) now [W]: the converter's
+    rating and current limit at the pack's open-circuit voltage, the cells' charge
+    current, faded out near the SOC window's ends (SOC_FADE)."""
+    pack = ems.pack
+    V = pack.n_series * (battery.ocv(pack.cell, state.SOC) - jnp.sum(state.v_rc, axis=-1))
+    give = dcdc.limit_bus_power(ems.converter, 1e12, V)
+    I_charge = pack.n_parallel * pack.cell.I_charge_max_A
+    # charging is held to the cells' charge rating, below their discharge one
+    charging = dataclasses.replace(ems.converter, I_pack_max_A=jnp.minimum(ems.converter.I_pack_max_A, I_charge))
+    take = -dcdc.limit_bus_power(charging, -1e12, V)
+    above = jnp.clip((state.SOC - pack.SOC_min) / SOC_FADE, 0.0, 1.0)
+    below = jnp.clip((pack.SOC_max - state.SOC) / SOC_FADE, 0.0, 1.0)
+    return give * above, take * below
+
+
+def generator_reference(ems: EMS, P_gen_ref, P_schedule_bus_W, dt):
+    """The generators' new bus-side reference: the schedule's, risen by at most
+    ramp_W_per_s·dt since the last sample, followed at once when it falls."""
+    return jnp.minimum(P_schedule_bus_W, P_gen_ref + ems.ramp_W_per_s * dt)
+
+
+def battery_power(ems: EMS, state: EMSState, P_demand_bus_W, P_gen_ref, connected, pla_deg):
+    """Each pack's bus power [W] (positive: to the bus): the demand beyond the generators'
+    reference within what the pack may give; else, at low power, a recharge towards
+    SOC_target within what it may take; nothing on an open string."""
+    give, take = pack_limits(ems, state.pack)
+    short = P_demand_bus_W - P_gen_ref
+    discharge = jnp.clip(short, 0.0, give)
+    low_power = (pla_deg <= ems.pla_recharge_max_deg).astype(float)
+    want = jnp.clip((ems.SOC_target - state.pack.SOC) / SOC_FADE, 0.0, 1.0) * ems.recharge_W
+    recharge = low_power * jnp.minimum(want, take)
+    return connected * jnp.where(short > 0.0, discharge, -recharge)
+
+
+def pack_step(ems: EMS, state: EMSState, P_bus_W, P_gen_ref, dt):
+    """Advance both packs one sample at bus power P_bus_W (2,) held over it: (new EMSState,
+    BatteryRecord of the sample)."""
+    pack = ems.pack
+
+    def one(s: PackState, P_bus):
+        P_pack = dcdc.pack_power(ems.converter, P_bus)
+        I = battery.current_for_power(pack, s, P_pack)
+        V = battery.terminal_voltage(pack, s, I)
+        E = pack.n_series * battery.ocv(pack.cell, s.SOC)
+        return battery.step(pack, s, I, ems.T_coolant_K, dt), (P_pack, I, V, E)
+
+    new, (P_pack, I, V, E) = jax.vmap(one)(state.pack, P_bus_W)
+    rec = BatteryRecord(P_bus=P_bus_W, P_pack=P_pack, I_pack=I, V_pack=V, OCV_pack=E, SOC=state.pack.SOC,
+                        v_rc=state.pack.v_rc, T_cell=state.pack.T_cell_K, P_gen_ref=P_gen_ref)
+    return EMSState(pack=new, P_gen_ref=P_gen_ref), rec

@@ -1,0 +1,248 @@
+"""Load levelling (issue 22): a battery on each DC bus under the EMS of control.ems, and
+what it buys the FAA takeoff (paper §V.B.1's transient, PLA 51° → 80° at sea-level static).
+
+Cases: both GTFs new and both at end of life, each flown without packs (the STARC-ABL as
+published, its tail fan following the GTFs' measured speed) and with the given pack on
+each bus. Reported per case: t95 of the total thrust, the lowest LPC and HPC stall margin
+of either GTF after the step, the peak EGT, and the packs' peak power, SOC swing and
+throughput. A sweep over the packs' power (at the given energy; the pack is sized by
+whichever needs more cells, `electrical.battery.size_pack`) finds the smallest that gets
+every case to 95 % thrust within REQUIRED_T95_S with both margins at REQUIRED_SM_PCT or
+more; the sweep starts at no pack, so a system that needs none says so. Every run's
+energy balance (studies.hybrid_energy) closes or the study says by how much.
+
+The mass penalty of a pack is its cells' mass over the cells' share of the pack
+(`size_pack`); beside it, the mass at the specific energies aviation studies assume for
+a whole pack (ASSUMED_WH_PER_KG) for comparison: a power-sized pack of energy cells
+weighs more than its energy alone suggests.
+
+What this can show: how the EMS rule trades the GTFs' load in a transient against the
+packs, on this model's GTF dynamics and controller. What it cannot: the cells' ageing, a
+pack's own thermal limits beyond the lumped model, or the fault and mission cases of the
+issue (not flown here yet).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, simulate_cases
+from turboelectric.control.design import strongly_typed
+from turboelectric.control.ems import EMS, ems_from_inputs
+from turboelectric.electrical.battery import BatteryInputs
+from turboelectric.errors import InputError
+from turboelectric.report.writer import atomic_folder, write_json
+from turboelectric.studies.hybrid_energy import energy_balance
+from turboelectric.studies.runner import EGT_RAISE, study_setup
+from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, summarize, takeoff_profile
+
+__all__ = ["TAKEOFF_CASES", "SWEEP_KW", "REQUIRED_T95_S", "REQUIRED_SM_PCT", "ASSUMED_WH_PER_KG",
+           "with_packs", "case_metrics", "meets", "run_hybrid"]
+
+TAKEOFF_CASES = ("new", "eol")
+SWEEP_KW = (0.0, 100.0, 250.0, 500.0, 1000.0)  # each bus's pack power [kW]; 0: no pack
+REQUIRED_T95_S = 3.0  # the paper's own result (under 3 s) as the requirement, inside the FAA's 5 s
+REQUIRED_SM_PCT = 10.0  # [P §V.B.1] the stall margin the paper holds its LPC above
+ASSUMED_WH_PER_KG = (150.0, 250.0)  # *assumed* whole-pack specific energies of aviation studies
+
+
+def with_packs(system, ctrl, inputs: BatteryInputs, **settings):
+    """The controller with the EMS of `inputs`' packs (control.ems; None: no packs), its
+    leaves strong so that every pack of a sweep flies one compiled loop."""
+    ems = ems_from_inputs(inputs, system.string, **settings)
+    return strongly_typed(ctrl if ems is None else dataclasses.replace(ctrl, ems=ems))
+
+
+def case_metrics(summary: dict, result, ems: EMS | None) -> dict:
+    """One takeoff's figures: the total thrust's t95, the lower of the GTFs' margins, the
+    higher peak EGT, and the packs' use."""
+    m = {"t95_s": summary["t95_s"]["total"], "t95_tailfan_s": summary["t95_s"]["tailfan"],
+         "t95_gtf_s": max(summary["t95_s"]["GTF1"], summary["t95_s"]["GTF2"]),
+         "SM_LPC_min_pct": min(summary["SM_LPC_min_pct"].values()),
+         "SM_HPC_min_pct": min(summary["SM_HPC_min_pct"].values()),
+         "EGT_max_K": max(summary["EGT_max_K"].values())}
+    if ems is not None:
+        b = result.records["battery"]
+        P_bus, soc = np.asarray(b.P_bus), np.asarray(b.SOC)
+        m.update({"pack_P_bus_max_kW": float(P_bus.max() / 1e3), "pack_P_bus_min_kW": float(P_bus.min() / 1e3),
+                  "pack_SOC_min": float(soc.min()), "pack_SOC_end": float(soc[-1].min()),
+                  "pack_I_max_A": float(np.asarray(b.I_pack).max()),
+                  "pack_T_cell_max_K": float(np.asarray(b.T_cell).max()),
+                  "pack_throughput_kWh": float(np.sum(np.abs(np.asarray(b.P_pack))) * DT / 3.6e6)})
+    return m
+
+
+def meets(m: dict) -> bool:
+    return (m["t95_s"] < REQUIRED_T95_S and m["SM_LPC_min_pct"] >= REQUIRED_SM_PCT
+            and m["SM_HPC_min_pct"] >= REQUIRED_SM_PCT)
+
+
+def _pack_summary(ems: EMS | None, inputs: BatteryInputs) -> dict:
+    if ems is None:
+        return {"energy_kWh": 0.0, "power_kW": 0.0, "mass_kg_per_bus": 0.0}
+    p = ems.pack
+    usable = float(p.usable_energy_Wh) / 1e3
+    return {"energy_kWh": inputs.energy_kWh, "power_kW": inputs.power_kW, "n_series": float(p.n_series),
+            "n_parallel": float(p.n_parallel), "nominal_energy_kWh": float(p.energy_Wh) / 1e3,
+            "usable_energy_kWh": usable, "mass_kg_per_bus": float(p.mass_kg), "mass_kg_total": 2 * float(p.mass_kg),
+            "mass_kg_total_at_assumed_Wh_per_kg": {f"{w:g}": 2 * float(p.energy_Wh) / w for w in ASSUMED_WH_PER_KG}}
+
+
+def _fly(system, ctrl, say, label):
+    say(f"takeoff {label}: cases {', '.join(TAKEOFF_CASES)}, side by side")
+    return simulate_cases(system, ctrl, [takeoff_profile()] * len(TAKEOFF_CASES),
+                          [CASES[c] for c in TAKEOFF_CASES], flows=True)
+
+
+def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated) -> list[str]:
+    from turboelectric.report.figures import plt, save  # noqa: PLC0415 (matplotlib only where a figure is drawn)
+
+    col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
+    fig, axes = plt.subplots(2, 2, figsize=(11.0, 7.6))
+    for c, ls in zip(TAKEOFF_CASES, ("-", "--"), strict=True):
+        for name, runs, color in (("without packs", without, "tab:blue"), ("with packs", with_, "tab:orange")):
+            r = runs[c]
+            t, g, tf = np.asarray(r.t), np.asarray(r.records["gtf"]), np.asarray(r.records["tailfan"])
+            total = g[:, :, col["Fn"]].sum(1) + tf[:, tcol["Fn"]]
+            axes[0, 0].plot(t, total / rated[2] * 100.0, ls=ls, color=color, label=f"{c}, {name}")
+            axes[0, 1].plot(t, g[:, :, col["SM_LPC"]].min(1), ls=ls, color=color, label=f"{c}, {name}")
+            if "battery" in r.records:
+                b = r.records["battery"]
+                axes[1, 0].plot(t, np.asarray(b.P_bus)[:, 0] / 1e3, ls=ls, color="tab:green", label=f"{c}: pack")
+                axes[1, 0].plot(t, np.asarray(b.P_gen_ref)[:, 0] / 1e3, ls=ls, color="tab:gray",
+                                label=f"{c}: generators' reference")
+    axes[0, 0].axhline(95.0, color="0.4", ls=":", lw=1)
+    axes[0, 0].set_ylabel("total thrust [% of rated]")
+    axes[0, 1].axhline(REQUIRED_SM_PCT, color="tab:red", ls=":", lw=1)
+    axes[0, 1].set_ylabel("lower GTF LPC stall margin [%]")
+    axes[1, 0].set_ylabel("bus 1 power [kW]")
+    for a in axes.flat[:3]:
+        a.set_xlabel("time [s]")
+    kw = [s["power_kW"] for s in sweep]
+    ax2 = axes[1, 1].twinx()
+    for c, ls in zip(TAKEOFF_CASES, ("-", "--"), strict=True):
+        axes[1, 1].plot(kw, [s["cases"][c]["t95_s"] for s in sweep], "o" + ls, color="tab:blue", label=f"{c}: t95")
+        ax2.plot(kw, [s["cases"][c]["SM_LPC_min_pct"] for s in sweep], "s" + ls, color="tab:orange",
+                 label=f"{c}: LPC SM")
+    axes[1, 1].axhline(REQUIRED_T95_S, color="tab:blue", ls=":", lw=1)
+    ax2.axhline(REQUIRED_SM_PCT, color="tab:orange", ls=":", lw=1)
+    axes[1, 1].set_xlabel("pack power per bus [kW]")
+    axes[1, 1].set_ylabel("t95 of total thrust [s]")
+    ax2.set_ylabel("lower LPC stall margin [%]")
+    for a in axes.flat:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    ax2.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    save(fig, folder / "hybrid_takeoff.png")
+    return ["hybrid_takeoff.png"]
+
+
+def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, sweep_kw=SWEEP_KW, system=None, ctrl=None,
+               egt_raise: float = EGT_RAISE, pybamm: bool = True, progress=None, force: bool = False) -> dict:
+    """The takeoff with and without the packs of battery_kwh [kW·h] and battery_kw [kW] on
+    each bus, the sweep over sweep_kw at battery_kwh, every run's energy balance and (with
+    pybamm, where PyBaMM is installed) the cell model against PyBaMM's; figures, table and
+    summary.json into `out` (atomically). Returns the summary."""
+    for name, v in (("battery_kwh", battery_kwh), ("battery_kw", battery_kw)):
+        if not (np.isfinite(v) and v > 0.0):
+            raise InputError(f"{name} = {v!r}: the packs need a positive, finite size (the run without them is "
+                             "flown beside)")
+    sweep_kw = tuple(float(k) for k in sweep_kw)
+    if any(not (np.isfinite(k) and k >= 0.0) for k in sweep_kw):
+        raise InputError(f"sweep_kw {sweep_kw!r}: each pack power must be finite and 0 or more (0: no pack)")
+    run = study_setup(out, system=system, ctrl=ctrl, egt_raise=egt_raise, progress=progress, force=force)
+    out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
+    rated = rated_thrust(system, ctrl)
+    inputs = BatteryInputs(energy_kWh=float(battery_kwh), power_kW=float(battery_kw))
+    published = strongly_typed(ctrl)
+    hybrid = with_packs(system, ctrl, inputs)
+
+    def fly(c, label):
+        runs = dict(zip(TAKEOFF_CASES, _fly(system, c, say, label), strict=True))
+        metrics = {k: case_metrics(summarize(r, *rated_args(rated)), r, c.ems) for k, r in runs.items()}
+        balance = {k: energy_balance(r, DT, c.ems) for k, r in runs.items()}
+        return runs, metrics, balance
+
+    without_runs, without, balance_without = fly(published, "without packs")
+    with_runs, with_, balance_with = fly(hybrid, f"with {battery_kwh:g} kWh / {battery_kw:g} kW packs")
+    balances = {f"without_battery.{k}": v for k, v in balance_without.items()}
+    balances.update({f"with_battery.{k}": v for k, v in balance_with.items()})
+    sweep = []
+    for kw in sweep_kw:
+        if kw == 0.0:
+            metrics = without
+        elif kw == float(battery_kw):
+            metrics = with_
+        else:
+            c = with_packs(system, ctrl, BatteryInputs(energy_kWh=float(battery_kwh), power_kW=kw))
+            _, metrics, bal = fly(c, f"sweep {battery_kwh:g} kWh / {kw:g} kW")
+            balances.update({f"sweep_{kw:g}kW.{k}": v for k, v in bal.items()})
+        sweep.append({"energy_kWh": float(battery_kwh) if kw else 0.0, "power_kW": kw, "cases": metrics,
+                      "meets": all(meets(m) for m in metrics.values())})
+    sufficient = [s for s in sorted(sweep, key=lambda s: s["power_kW"]) if s["meets"]]
+    smallest = ({"kWh": sufficient[0]["energy_kWh"], "kW": sufficient[0]["power_kW"]} if sufficient
+                else {"kWh": None, "kW": None})
+    worst = lambda cases, k, f: f(m[k] for m in cases.values())  # noqa: E731
+    summary = {
+        "pack": _pack_summary(hybrid.ems, inputs),
+        "takeoff": {name: {"t95_s": worst(cases, "t95_s", max), "SM_LPC_min_pct": worst(cases, "SM_LPC_min_pct", min),
+                           "SM_HPC_min_pct": worst(cases, "SM_HPC_min_pct", min),
+                           "EGT_max_K": worst(cases, "EGT_max_K", max), "cases": cases}
+                    for name, cases in (("with_battery", with_), ("without_battery", without))},
+        "requirements": {"t95_s_below": REQUIRED_T95_S, "SM_min_pct": REQUIRED_SM_PCT},
+        "sweep": sweep,
+        "smallest_pack": {**smallest, "without_battery_meets": all(meets(m) for m in without.values())},
+        "energy_balance": balances,
+        "energy_balance_rel_err": max(b["rel_err"] for b in balances.values()),
+        "ems": {"ramp_W_per_s": float(hybrid.ems.ramp_W_per_s), "SOC_initial": float(hybrid.ems.SOC_initial)},
+        "egt_raise": egt_raise,
+    }
+    summary["pybamm_voltage_max_err_pct"], summary["pybamm"] = _pybamm(pybamm, say)
+    with atomic_folder(out, force=force) as tmp:
+        from turboelectric.report.html import write_report  # noqa: PLC0415 (report → studies only here)
+
+        figs = _figures(tmp, without_runs, with_runs, sweep, rated)
+        rows = [{"case": c, "packs": name, **{k: v for k, v in m.items() if not k.startswith("pack_")}}
+                for name, cases in (("none", without), (f"{battery_kwh:g} kWh / {battery_kw:g} kW", with_))
+                for c, m in cases.items()]
+        sweep_rows = [{"pack power per bus [kW]": s["power_kW"],
+                       **{f"{c} t95 [s]": s["cases"][c]["t95_s"] for c in TAKEOFF_CASES},
+                       **{f"{c} min LPC SM [%]": s["cases"][c]["SM_LPC_min_pct"] for c in TAKEOFF_CASES},
+                       "meets": s["meets"]} for s in sweep]
+        write_report(tmp, "Load levelling: a battery on each DC bus", [
+            {"title": "FAA takeoff with and without packs", "text": [_text(summary)], "figures": figs,
+             "tables": [rows, sweep_rows]}])
+        write_json(tmp / "summary.json", summary)
+    return summary
+
+
+def _text(s) -> str:
+    why = ("With packs the GTFs' LP spools accelerate on less load and lead their HP spools further than "
+           "without: the LPC, between the faster fan shaft and the lagging core, loses margin. ")
+    w, wo, sp = s["takeoff"]["with_battery"], s["takeoff"]["without_battery"], s["smallest_pack"]
+    found = ("no pack in the sweep meets them" if sp["kW"] is None else
+             "the system without packs already meets them" if sp["kW"] == 0.0 else
+             f"the smallest pack in the sweep that meets them is {sp['kWh']:g} kWh / {sp['kW']:g} kW per bus")
+    return (f"Worst case of new and end-of-life engines: t95 of total thrust {wo['t95_s']:.3f} s without packs, "
+            f"{w['t95_s']:.3f} s with them; lowest LPC stall margin {wo['SM_LPC_min_pct']:.1f} % without, "
+            f"{w['SM_LPC_min_pct']:.1f} % with. Requirements: t95 below {REQUIRED_T95_S:g} s and both stall "
+            f"margins at {REQUIRED_SM_PCT:g} % or more; {found}. "
+            + (why if w["SM_LPC_min_pct"] < wo["SM_LPC_min_pct"] else "")
+            + f"Energy balance of every run: largest relative residual {s['energy_balance_rel_err']:.1e}.")
+
+
+def _pybamm(wanted: bool, say):
+    """PyBaMM's comparison where asked for and installed: (voltage max error [%] or None, details)."""
+    if not wanted:
+        return None, {"skipped": "not asked for"}
+    try:
+        from turboelectric.validation.battery_pybamm import compare_with_pybamm  # noqa: PLC0415 (optional PyBaMM)
+    except ImportError as e:
+        return None, {"skipped": f"PyBaMM is not installed ({e})"}
+    say("the cell model against PyBaMM's Thevenin model")
+    c = compare_with_pybamm()
+    return c["voltage_max_err_pct"], c

@@ -1,0 +1,105 @@
+"""The energy balance of a closed-loop run with or without packs on its buses: what each
+part of the electrical chain gave and took, integrated over the run, and how far each
+balance is from closing. Each balance adds up quantities that different parts of the
+model compute, so a defect in one shows as a residual:
+
+- bus (each string): the generator's shaft power and the pack converter's bus power
+  (what the plant's string solution was handed) against the motor's shaft power and every
+  loss between, each loss from its own component's efficiency (electrical.network);
+- shaft: the generator's shaft power (the string solution) against the LP extraction the
+  GTF's own model took from its spool;
+- link: the pack converter's power into the bus as the plant saw it against what the EMS
+  commanded (an open string's pack must give nothing);
+- pack (each bus): the chemical energy the cells gave up, from the path of their SOC
+  (integrated by the pack's Runge-Kutta step) over the embedded OCV curve, against the
+  energy at the terminals (V·I, the current from `current_for_power`), the heat in R0 and
+  in the RC pairs' resistors, and the energy the RC pairs' capacitors hold at the end over
+  their start.
+
+Each residual is relative to the throughput of its balance (the integral of its largest
+flows' magnitude). What this cannot show: the GTFs' own balance from fuel to jet (their
+model keeps no enthalpy-flux ledger), and the converter's loss, which is its efficiency's
+definition rather than a second computation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from turboelectric.control.closed_loop import RECORDED_COLUMN
+
+__all__ = ["energy_balance"]
+
+
+def _ocv_integral(soc_table, ocv_table, a, b):
+    """∫ OCV(SOC) dSOC from a to b of the piecewise-linear table held at its ends, exact."""
+    soc_table, ocv_table = np.asarray(soc_table, float), np.asarray(ocv_table, float)
+
+    def F(x):
+        x = np.asarray(x, float)
+        # primitive of the interpolant: nodes, then the held ends
+        nodes = np.concatenate([[0.0], np.cumsum(0.5 * (ocv_table[1:] + ocv_table[:-1]) * np.diff(soc_table))])
+        xc = np.clip(x, soc_table[0], soc_table[-1])
+        k = np.clip(np.searchsorted(soc_table, xc, side="right") - 1, 0, soc_table.size - 2)
+        s0, v0 = soc_table[k], ocv_table[k]
+        slope = (ocv_table[k + 1] - v0) / (soc_table[k + 1] - s0)
+        inside = nodes[k] + v0 * (xc - s0) + 0.5 * slope * (xc - s0) ** 2
+        return inside + ocv_table[0] * np.minimum(x - soc_table[0], 0.0) + ocv_table[-1] * np.maximum(
+            x - soc_table[-1], 0.0)
+
+    return F(b) - F(a)
+
+
+def energy_balance(result, dt_s, ems=None) -> dict:
+    """The run's balances (module notes) as {name: {"residual_J", "throughput_J", "rel_err"}}
+    and "rel_err" the largest; `result` a ClosedLoopResult with its strings' flows
+    recorded (`simulate_cases(..., flows=True)`, always with packs), dt_s the steps'
+    lengths [s] (n,) or one length, ems the run's control.ems.EMS (None: no packs). The
+    run's last step, whose end state is not recorded, is left out of the pack's balance."""
+    rec = result.records
+    if "strings" not in rec:
+        raise ValueError("the run did not record its strings' power flows: fly it with flows=True")
+    f = rec["strings"]
+    n = np.asarray(f.P_generator_shaft).shape[0]
+    h = np.broadcast_to(np.asarray(dt_s, float), (n,))[:, None]
+    out = {}
+    gen, bat = np.asarray(f.P_generator_shaft), np.asarray(f.P_battery_bus)
+    motor, loss = np.asarray(f.P_motor_shaft), np.asarray(f.P_loss_total)
+    for i in range(2):
+        r = np.sum((gen + bat - motor - loss)[:, i] * h[:, 0])
+        scale = np.sum((np.abs(gen) + np.abs(bat) + np.abs(motor))[:, i] * h[:, 0])
+        out[f"bus{i + 1}"] = {"residual_J": float(r), "throughput_J": float(scale)}
+    gtf_ext = np.asarray(rec["gtf"])[:, :, RECORDED_COLUMN["P_LP_ext"]]
+    out["shaft"] = {"residual_J": float(np.sum(np.abs(gtf_ext - gen) * h)),
+                    "throughput_J": float(np.sum(np.abs(gen) * h))}
+    if ems is not None:
+        b = rec["battery"]
+        out["link"] = {"residual_J": float(np.sum(np.abs(np.asarray(b.P_bus) - bat) * h)),
+                       "throughput_J": float(np.sum(np.abs(np.asarray(b.P_bus)) * h))}
+        pack, cell = ems.pack, ems.pack.cell
+        cells = float(pack.n_series * pack.n_parallel)
+        soc, v_rc = np.asarray(b.SOC), np.asarray(b.v_rc)  # (n, 2), (n, 2, n_rc)
+        I, V, E = np.asarray(b.I_pack), np.asarray(b.V_pack), np.asarray(b.OCV_pack)
+        R_rc, C_rc = np.asarray(cell.R_rc_ohm), np.asarray(cell.C_rc_F)
+        i_cell = I / float(pack.n_parallel)
+        k = slice(0, n - 1)  # steps whose end state is the next record
+        hk = h[k]
+        chemical = -3600.0 * float(cell.capacity_Ah) * cells * _ocv_integral(
+            cell.SOC_table, cell.OCV_table_V, soc[:-1], soc[1:])
+        # the current is held over a step while OCV and the RC drops move: V at the step's end
+        # is the same current through the circuit at the next record's OCV and drops
+        V_end = V[:-1] + (E[1:] - E[:-1]) - float(pack.n_series) * (np.sum(v_rc[1:], -1) - np.sum(v_rc[:-1], -1))
+        terminal = 0.5 * (V[:-1] + V_end) * I[:-1] * hk
+        r0_heat = cells * i_cell[:-1] ** 2 * float(cell.R0_ohm) * hk
+        rc_heat = cells * 0.5 * np.sum((v_rc[:-1] ** 2 + v_rc[1:] ** 2) / R_rc, -1) * hk
+        stored = cells * 0.5 * np.sum(C_rc * (v_rc[-1] ** 2 - v_rc[0] ** 2), -1)
+        for i in range(2):
+            r = np.sum(chemical[:, i]) - np.sum(terminal[:, i]) - np.sum(r0_heat[:, i]) - np.sum(rc_heat[:, i]) \
+                - stored[i]
+            scale = np.sum(np.abs(chemical[:, i])) + np.sum(np.abs(terminal[:, i]))
+            out[f"pack{i + 1}"] = {"residual_J": float(r), "throughput_J": float(scale)}
+    for v in out.values():
+        v["rel_err"] = abs(v["residual_J"]) / v["throughput_J"] if v["throughput_J"] > 0.0 else 0.0
+    out["rel_err"] = max(v["rel_err"] for v in out.values())
+    return out
+
