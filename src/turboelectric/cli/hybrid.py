@@ -9,18 +9,27 @@ from pathlib import Path
 import typer
 
 from turboelectric.cli.shell import (CONTROLLER_HELP, FORCE_HELP, OUT_HELP, SYSTEM_FILE_HELP, _echo_json, _fail,
-                                     _finite, _flown, _output, _run_study, app)
+                                     _finite, _flown, _output, _run_study, _system_spec, app)
 
 
 @app.command()
-def hybrid(battery_kwh: float = typer.Option(..., "--battery-kwh",
-                                             help="Usable energy of the pack on each DC bus [kWh], above 0."),
-           battery_kw: float = typer.Option(..., "--battery-kw",
+def hybrid(battery_kwh: float = typer.Option(None, "--battery-kwh",
+                                             help="Usable energy of the pack on each DC bus [kWh], above 0 "
+                                                  "(default: the system file's [battery] energy_kWh)."),
+           battery_kw: float = typer.Option(None, "--battery-kw",
                                             help="Power the pack on each bus sustains at its lowest SOC [kW], "
-                                                 "above 0."),
+                                                 "above 0 (default: the system file's [battery] power_kW)."),
            sweep_kw: str = typer.Option("0,100,250,500,1000", "--sweep-kw",
                                         help="Pack powers per bus for the sweep [kW], comma separated (0: no "
                                              "pack); each at --battery-kwh."),
+           mission: bool = typer.Option(True, "--mission/--no-mission",
+                                        help="Fly the mission's nominal case with and without the packs too."),
+           mission_profile: Path = typer.Option(None, "--mission-profile",
+                                                help="The mission's waypoint table (CSV, the columns of "
+                                                     "`turboelectric mission --profile`); default the 900 nmi one."),
+           faults: bool = typer.Option(True, "--faults/--no-faults",
+                                       help="Fly the cruise's string open and generator trip on the detailed "
+                                            "model with and without the packs too."),
            pybamm: bool = typer.Option(True, "--pybamm/--no-pybamm",
                                        help="Check the cell model against PyBaMM's where PyBaMM is installed."),
            out: Path = typer.Option(Path("out/hybrid"), "--out", help=OUT_HELP),
@@ -30,9 +39,19 @@ def hybrid(battery_kwh: float = typer.Option(..., "--battery-kwh",
            as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Load levelling: the FAA takeoff (new and end-of-life engines) with and without a
     battery on each DC bus under the energy management's rule, the smallest pack that
-    meets t95 < 3 s with 10 % stall margins, and every run's energy balance."""
+    meets t95 < 3 s with 10 % stall margins, and every run's energy balance. The cell, its
+    thermal path, SOC window and converter are the system file's [battery] section's (the
+    embedded Samsung INR18650-30Q pack without one)."""
+    from turboelectric.electrical.battery import BatteryInputs
     from turboelectric.studies.hybrid import run_hybrid
 
+    spec = _system_spec(system_file)
+    cell = BatteryInputs() if spec is None else spec.battery
+    battery_kwh = cell.energy_kWh if battery_kwh is None else battery_kwh
+    battery_kw = cell.power_kW if battery_kw is None else battery_kw
+    if battery_kwh == 0.0 and battery_kw == 0.0:
+        _fail("give the packs' size: --battery-kwh and --battery-kw, or a [battery] section with energy_kWh and "
+              "power_kW in the --system-file")
     _finite(battery_kwh=battery_kwh, battery_kw=battery_kw)
     for name, v in (("--battery-kwh", battery_kwh), ("--battery-kw", battery_kw)):
         if v <= 0.0:
@@ -45,7 +64,8 @@ def hybrid(battery_kwh: float = typer.Option(..., "--battery-kwh",
         _fail(f"--sweep-kw {sweep_kw!r}: each power must be finite and 0 or more")
     out = _output(out, force)
     summary = _run_study("hybrid", _flown(run_hybrid, controller=controller, system_file=system_file), out,
-                         battery_kwh=battery_kwh, battery_kw=battery_kw, sweep_kw=sweep, pybamm=pybamm, force=force)
+                         battery_kwh=battery_kwh, battery_kw=battery_kw, cell_inputs=cell, sweep_kw=sweep, mission=mission,
+                         mission_profile=mission_profile, faults=faults, pybamm=pybamm, force=force)
     if as_json:
         _echo_json(summary)
     else:
@@ -55,5 +75,15 @@ def hybrid(battery_kwh: float = typer.Option(..., "--battery-kwh",
         sp = summary["smallest_pack"]
         typer.echo("smallest pack meeting t95 < 3 s and SM >= 10 %: " + (
             "none in the sweep" if sp["kW"] is None else f"{sp['kWh']:g} kWh / {sp['kW']:g} kW per bus"))
+        m = summary["mission"]
+        if m is not None:
+            f = m["fuel_burned_kg"]
+            typer.echo(f"mission: fuel {f['without_battery']:.1f} kg without packs, {f['with_battery']:.1f} kg with; "
+                       f"net with the packs' mass {m['net_fuel_effect_pct']:+.2f} %; SOC {m['SOC']['start']:.3f} -> "
+                       f"{m['SOC']['end']:.3f}")
+        for kind, r in (summary["faults"] or {}).items():
+            typer.echo(f"{kind}: fan keeps {r['without_battery']['fan_power_kept_pct']:.1f} % without packs, "
+                       f"{r['with_battery']['fan_power_kept_pct']:.1f} % with, for about "
+                       f"{r['with_battery']['ride_through_s'] / 60:.1f} min")
         typer.echo(f"energy balance: largest relative residual {summary['energy_balance_rel_err']:.1e}")
         typer.echo(f"written to {out}")

@@ -54,6 +54,8 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
+from turboelectric.electrical.detailed_battery import (DetailedBattery, DetailedBatteryState, battery_derivatives,
+                                                      battery_initial, battery_signals)
 from turboelectric.electrical.converters import BridgeParams, DeviceClass, dc_current, limit_voltage, size_bridge
 from turboelectric.electrical.drive_control import (CurrentLoopGains, SpeedLoopGains, VoltageLoopGains,
                                                     current_loop_gains, current_references, decoupling_voltages,
@@ -93,11 +95,13 @@ class DetailedString:
 @dataclass(frozen=True)
 class DetailedSystem:
     """Both strings (leaves stacked on a leading axis of 2) and the tail-fan shaft: J_fan the
-    fan rotor alone [kg·m²] (the motors' rotors are in the strings), the speed loop."""
+    fan rotor alone [kg·m²] (the motors' rotors are in the strings), the speed loop; battery
+    a pack on each rectifier link (electrical.detailed_battery), None: none, as published."""
 
     strings: DetailedString
     J_fan: float
     speed: SpeedLoopGains
+    battery: DetailedBattery | None = None
 
     @property
     def J_shaft(self):
@@ -158,7 +162,8 @@ class DetailedState:
     [V]; xv the voltage PI integrator [W]; V_r, V_i rectifier- and inverter-side link
     voltages [V]; i_c cable current [A]; i_dm, i_qm motor currents [A]; xm_d, xm_q [V].
     Shaft: omega tail-fan speed, omega_ref the rate-limited reference, omega_f the filtered
-    feedback [rad/s]; x_speed the speed PI integrator [N·m]."""
+    feedback [rad/s]; x_speed the speed PI integrator [N·m]; battery the packs' and their
+    converters' states where the system has packs."""
 
     i_dg: jax.Array
     i_qg: jax.Array
@@ -176,6 +181,7 @@ class DetailedState:
     omega_ref: jax.Array
     omega_f: jax.Array
     x_speed: jax.Array
+    battery: DetailedBatteryState | None = None
 
 
 @jax.tree_util.register_dataclass
@@ -282,7 +288,8 @@ def derivatives(sys: DetailedSystem, x: DetailedState, u: DetailedInputs) -> Det
     hold_m = jnp.where(q["m_lim"], 0.0, 1.0) * drive
     hold_g = jnp.where(q["g_lim"], 0.0, 1.0) * on
     di_c = jnp.where(u.connected > 0.5, (x.V_r - x.V_i - s.R_cable * x.i_c) / s.L_cable, -x.i_c / BREAKER_TAU_S)
-    dV_r = (q["i_rect"] - x.i_c - u.fault_G * x.V_r) / s.C_rect
+    dbat, i_pack = (None, 0.0) if sys.battery is None else battery_derivatives(sys.battery, x.battery, x.V_r)
+    dV_r = (q["i_rect"] + i_pack - x.i_c - u.fault_G * x.V_r) / s.C_rect
     dV_i = (x.i_c - drive * q["i_inv"]) / s.C_inv
     domega = (jnp.sum(q["T_m"] - q["fric_m"]) - q["T_fan"]) / sys.J_shaft
     slope = jnp.clip((u.omega_cmd - x.omega_ref) / REFERENCE_TAU_S, -g.decel_max, g.accel_max)
@@ -293,7 +300,7 @@ def derivatives(sys: DetailedSystem, x: DetailedState, u: DetailedInputs) -> Det
     return DetailedState(i_dg=didg, i_qg=diqg, xg_d=hold_g * q["dxg_d"], xg_q=hold_g * q["dxg_q"],
                          xv=on * s.voltage.Ki * q["e_v"], V_r=dV_r, i_c=di_c, V_i=dV_i, i_dm=didm, i_qm=diqm,
                          xm_d=hold_m * q["dxm_d"], xm_q=hold_m * q["dxm_q"], omega=domega, omega_ref=slope,
-                         omega_f=(x.omega - x.omega_f) / g.tau_filter, x_speed=hold_s * g.Ki * e_w)
+                         omega_f=(x.omega - x.omega_f) / g.tau_filter, x_speed=hold_s * g.Ki * e_w, battery=dbat)
 
 
 def rk4_step(sys: DetailedSystem, x: DetailedState, u0: DetailedInputs, u1: DetailedInputs, dt: float) -> DetailedState:
@@ -324,7 +331,8 @@ def initial_state(sys: DetailedSystem, u: DetailedInputs) -> DetailedState:
     z = jnp.zeros(2)
     return DetailedState(i_dg=idg, i_qg=iqg, xg_d=s.generator.R_s * idg, xg_q=s.generator.R_s * iqg, xv=z, V_r=V,
                          i_c=i_c, V_i=V_i, i_dm=idm, i_qm=iqm, xm_d=s.motor.R_s * idm, xm_q=s.motor.R_s * iqm,
-                         omega=w, omega_ref=u.omega_cmd, omega_f=w, x_speed=jnp.sum(T_m))
+                         omega=w, omega_ref=u.omega_cmd, omega_f=w, x_speed=jnp.sum(T_m),
+                         battery=None if sys.battery is None else battery_initial(sys.battery))
 
 
 def settle(sys: DetailedSystem, u: DetailedInputs, seconds: float = 0.3, dt: float = DT_S) -> DetailedState:
@@ -344,15 +352,21 @@ RECORD = ("P_gen_shaft", "P_motor_elec", "P_motor_shaft", "P_fan", "V_r", "V_i",
 
 def _record(sys, x, u):
     q = signals(sys, x, u)
-    return {"P_gen_shaft": q["P_gen_shaft"], "P_motor_elec": q["P_motor_elec"], "P_motor_shaft": q["P_motor_shaft"],
-            "P_fan": q["P_fan"], "V_r": x.V_r, "V_i": x.V_i, "omega": x.omega, "T_m": q["T_m"], "i_c": x.i_c,
-            "i_dm": x.i_dm, "i_qm": x.i_qm, "T_fan": q["T_fan"], "omega_ref": x.omega_ref}
+    rec = {"P_gen_shaft": q["P_gen_shaft"], "P_motor_elec": q["P_motor_elec"], "P_motor_shaft": q["P_motor_shaft"],
+           "P_fan": q["P_fan"], "V_r": x.V_r, "V_i": x.V_i, "omega": x.omega, "T_m": q["T_m"], "i_c": x.i_c,
+           "i_dm": x.i_dm, "i_qm": x.i_qm, "T_fan": q["T_fan"], "omega_ref": x.omega_ref}
+    if sys.battery is not None:
+        # with packs: each one's power into its link [W], its current [A] and SOC
+        _, _, i_bus = battery_signals(sys.battery, x.battery, x.V_r)
+        rec.update({"P_battery": x.V_r * i_bus, "I_pack": x.battery.bridge.i_L, "SOC": x.battery.pack.SOC})
+    return rec
 
 
 def simulate(sys: DetailedSystem, x0: DetailedState, inputs: DetailedInputs, sample_dt: float, dt: float = DT_S):
     """Run through `inputs` (leaves with a leading time axis on a grid of sample_dt [s]),
     RK4 at dt inside each interval, inputs linear in between. Returns (final state, records
-    at every grid point after the first: `RECORD` names, each (n - 1, ...))."""
+    at every grid point after the first: `RECORD` names, each (n - 1, ...), and with packs
+    P_battery, I_pack, SOC (2,))."""
     m = max(1, int(round(sample_dt / dt)))
     h = sample_dt / m
     u_prev = jax.tree_util.tree_map(lambda v: v[:-1], inputs)

@@ -26,6 +26,7 @@ derating drive holds its link a few percent under 1 kV).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import jax
@@ -107,11 +108,16 @@ def _run(dsys, u0, series):
     return simulate(dsys, x0, series, SAMPLE_S)
 
 
-def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration_s: float | None = None) -> dict:
-    """The event's response: (t, records, summary) with the summary of the module notes."""
+def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration_s: float | None = None,
+              battery=None) -> dict:
+    """The event's response: (t, records, summary) with the summary of the module notes;
+    battery a pack on each rectifier link (electrical.detailed_battery.DetailedBattery),
+    whose power, SOC and ride-through the summary then gives too (`ride_through`)."""
     from turboelectric.studies.electrical_compare import detailed_system  # noqa: PLC0415
 
     dsys = detailed_system(system, ctrl) if dsys is None else dsys
+    if battery is not None:
+        dsys = dataclasses.replace(dsys, battery=battery)
     duration_s = at_s + AFTER_S if duration_s is None else duration_s
     u = cruise_inputs(system, ctrl)
     t, series = fault_inputs(u, kind, at_s, dsys, duration_s)
@@ -145,7 +151,24 @@ def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration
         "fan_power_before_W": float(np.mean(rec["P_fan"][before])),
         "healthy_bus_final_V": V_end,
     }
+    if battery is not None:
+        summary.update(ride_through(battery, rec, tail))
     return {"t": t, "records": rec, "summary": summary}
+
+
+def ride_through(battery, rec, tail) -> dict:
+    """How the packs carry the event: each one's power at the run's end [W], its SOC then,
+    and how long it could go on at that power before its SOC reaches the window's floor
+    [s] (an extrapolation at constant power from the run's end: the run itself lasts
+    seconds; inf for a pack that gives nothing)."""
+    P_end = rec["P_battery"][tail].mean(axis=0)
+    soc_end = rec["SOC"][-1]
+    pack = battery.pack
+    # the energy left above the floor, at the pack's nominal voltage (the converter's loss aside)
+    left_J = (soc_end - float(pack.SOC_min)) * float(pack.energy_Wh) * 3600.0
+    lasts = np.where(P_end > 1.0, left_J / np.maximum(P_end, 1.0), np.inf)
+    return {"battery_P_end_W": P_end.tolist(), "battery_SOC_end": soc_end.tolist(),
+            "battery_ride_through_s": lasts.tolist()}
 
 
 def _figure(folder: Path, r: dict) -> str:

@@ -36,6 +36,9 @@ from turboelectric.electrical.battery import BatteryInputs
 from turboelectric.errors import InputError
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.hybrid_energy import energy_balance
+from turboelectric.studies.hybrid_faults import fault_ride_through
+from turboelectric.studies.hybrid_mission import fly_both, mission_figure, mission_summary
+from turboelectric.studies.mission_profile import PROFILE_FILE, read_waypoints
 from turboelectric.studies.runner import EGT_RAISE, study_setup
 from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, summarize, takeoff_profile
 
@@ -141,12 +144,19 @@ def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated) -> li
     return ["hybrid_takeoff.png"]
 
 
-def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, sweep_kw=SWEEP_KW, system=None, ctrl=None,
-               egt_raise: float = EGT_RAISE, pybamm: bool = True, progress=None, force: bool = False) -> dict:
+def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs: BatteryInputs | None = None,
+               sweep_kw=SWEEP_KW, mission: bool = True,
+               mission_profile=None, faults: bool = True, fault_duration_s: float | None = None, system=None, ctrl=None, egt_raise: float = EGT_RAISE, pybamm: bool = True,
+               progress=None, force: bool = False) -> dict:
     """The takeoff with and without the packs of battery_kwh [kW·h] and battery_kw [kW] on
-    each bus, the sweep over sweep_kw at battery_kwh, every run's energy balance and (with
-    pybamm, where PyBaMM is installed) the cell model against PyBaMM's; figures, table and
-    summary.json into `out` (atomically). Returns the summary."""
+    each bus (the rest of the packs' inputs, the cell among them, cell_inputs': default
+    the embedded cell), the sweep over sweep_kw at battery_kwh, with `mission` the mission's nominal
+    case both ways (studies.hybrid_mission; mission_profile a waypoint table, default the
+    900 nmi one), with `faults` the cruise's string open and generator trip on the
+    detailed model both ways (studies.hybrid_faults, each flown fault_duration_s, default
+    the fault study's), every run's energy balance and (with pybamm, where PyBaMM is installed)
+    the cell model against PyBaMM's; figures, tables and summary.json into `out`
+    (atomically). Returns the summary."""
     for name, v in (("battery_kwh", battery_kwh), ("battery_kw", battery_kw)):
         if not (np.isfinite(v) and v > 0.0):
             raise InputError(f"{name} = {v!r}: the packs need a positive, finite size (the run without them is "
@@ -154,10 +164,12 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, sweep_kw=SWE
     sweep_kw = tuple(float(k) for k in sweep_kw)
     if any(not (np.isfinite(k) and k >= 0.0) for k in sweep_kw):
         raise InputError(f"sweep_kw {sweep_kw!r}: each pack power must be finite and 0 or more (0: no pack)")
+    wp = read_waypoints(PROFILE_FILE if mission_profile is None else mission_profile) if mission else None
     run = study_setup(out, system=system, ctrl=ctrl, egt_raise=egt_raise, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     rated = rated_thrust(system, ctrl)
-    inputs = BatteryInputs(energy_kWh=float(battery_kwh), power_kW=float(battery_kw))
+    base = BatteryInputs() if cell_inputs is None else cell_inputs
+    inputs = dataclasses.replace(base, energy_kWh=float(battery_kwh), power_kW=float(battery_kw))
     published = strongly_typed(ctrl)
     hybrid = with_packs(system, ctrl, inputs)
 
@@ -178,11 +190,18 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, sweep_kw=SWE
         elif kw == float(battery_kw):
             metrics = with_
         else:
-            c = with_packs(system, ctrl, BatteryInputs(energy_kWh=float(battery_kwh), power_kW=kw))
+            c = with_packs(system, ctrl, dataclasses.replace(inputs, power_kW=kw))
             _, metrics, bal = fly(c, f"sweep {battery_kwh:g} kWh / {kw:g} kW")
             balances.update({f"sweep_{kw:g}kW.{k}": v for k, v in bal.items()})
         sweep.append({"energy_kWh": float(battery_kwh) if kw else 0.0, "power_kW": kw, "cases": metrics,
                       "meets": all(meets(m) for m in metrics.values())})
+    flight = None
+    if wp is not None:
+        t, h, m_without, m_with = fly_both(system, published, hybrid, wp, say)
+        flight = mission_summary(t, h, m_without, m_with, hybrid.ems)
+        flight["profile"] = str(PROFILE_FILE.name if mission_profile is None else mission_profile)
+        balances.update({f"mission.{k}": v for k, v in flight["energy_balance"].items()})
+    ride = fault_ride_through(system, ctrl, hybrid.ems.pack, say, duration_s=fault_duration_s) if faults else None
     sufficient = [s for s in sorted(sweep, key=lambda s: s["power_kW"]) if s["meets"]]
     smallest = ({"kWh": sufficient[0]["energy_kWh"], "kW": sufficient[0]["power_kW"]} if sufficient
                 else {"kWh": None, "kW": None})
@@ -198,6 +217,8 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, sweep_kw=SWE
         "smallest_pack": {**smallest, "without_battery_meets": all(meets(m) for m in without.values())},
         "energy_balance": balances,
         "energy_balance_rel_err": max(b["rel_err"] for b in balances.values()),
+        "mission": flight,
+        "faults": ride,
         "ems": {"ramp_W_per_s": float(hybrid.ems.ramp_W_per_s), "SOC_initial": float(hybrid.ems.SOC_initial)},
         "egt_raise": egt_raise,
     }
@@ -206,6 +227,12 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, sweep_kw=SWE
         from turboelectric.report.html import write_report  # noqa: PLC0415 (report → studies only here)
 
         figs = _figures(tmp, without_runs, with_runs, sweep, rated)
+        mission_section = []
+        if flight is not None:
+            m = flight
+            mission_section = [{"title": f"Mission ({m['profile']}), nominal case", "text": [_mission_text(m)],
+                                "figures": [mission_figure(tmp, t, m_without, m_with)],
+                                "tables": [[{"quantity": k, "value": v} for k, v in _flat(m).items()]]}]
         rows = [{"case": c, "packs": name, **{k: v for k, v in m.items() if not k.startswith("pack_")}}
                 for name, cases in (("none", without), (f"{battery_kwh:g} kWh / {battery_kw:g} kW", with_))
                 for c, m in cases.items()]
@@ -213,9 +240,15 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, sweep_kw=SWE
                        **{f"{c} t95 [s]": s["cases"][c]["t95_s"] for c in TAKEOFF_CASES},
                        **{f"{c} min LPC SM [%]": s["cases"][c]["SM_LPC_min_pct"] for c in TAKEOFF_CASES},
                        "meets": s["meets"]} for s in sweep]
+        if ride is not None:
+            mission_section.append({"title": "Electrical faults at cruise demand (detailed model)",
+                                    "text": [_fault_text(ride)], "tables": [[
+                                        {"event": k, "packs": name.replace("_", " "),
+                                         **{q: v for q, v in r.items() if not isinstance(v, list)}}
+                                        for k, both in ride.items() for name, r in both.items()]]})
         write_report(tmp, "Load levelling: a battery on each DC bus", [
             {"title": "FAA takeoff with and without packs", "text": [_text(summary)], "figures": figs,
-             "tables": [rows, sweep_rows]}])
+             "tables": [rows, sweep_rows]}, *mission_section])
         write_json(tmp / "summary.json", summary)
     return summary
 
@@ -233,6 +266,39 @@ def _text(s) -> str:
             f"margins at {REQUIRED_SM_PCT:g} % or more; {found}. "
             + (why if w["SM_LPC_min_pct"] < wo["SM_LPC_min_pct"] else "")
             + f"Energy balance of every run: largest relative residual {s['energy_balance_rel_err']:.1e}.")
+
+
+def _flat(m: dict) -> dict:
+    """The mission summary's numbers, one row each (its balances left to summary.json)."""
+    rows = {}
+    for k, v in m.items():
+        if k in ("energy_balance", "profile"):
+            continue
+        if isinstance(v, dict):
+            rows.update({f"{k} {kk}": vv for kk, vv in v.items()})
+        else:
+            rows[k] = v
+    return rows
+
+
+def _mission_text(m: dict) -> str:
+    f = m["fuel_burned_kg"]
+    return (f"Fuel burned in the loop: {f['without_battery']:.1f} kg without packs, {f['with_battery']:.1f} kg with "
+            f"them; the packs' {m['pack_mass_kg_total']:.0f} kg cost about {m['pack_mass_fuel_kg']:.1f} kg more at "
+            f"an assumed {m['aircraft_mass_kg_assumed']:.0f} kg take-off mass (Breguet, module notes of "
+            f"studies.hybrid_mission): net {m['net_fuel_effect_kg']:+.1f} kg ({m['net_fuel_effect_pct']:+.2f} %). "
+            f"SOC {m['SOC']['start']:.3f} at the start, {m['SOC']['min']:.3f} at its lowest, {m['SOC']['end']:.3f} at "
+            f"the end; {m['throughput_kWh']:.2f} kWh through the packs.")
+
+
+def _fault_text(ride: dict) -> str:
+    parts = []
+    for kind, r in ride.items():
+        w, wo = r["with_battery"], r["without_battery"]
+        parts.append(f"{kind}: the fan keeps {wo['fan_power_kept_pct']:.1f} % of its power without packs, "
+                     f"{w['fan_power_kept_pct']:.1f} % with them, for about {w['ride_through_s'] / 60:.1f} min at "
+                     "that power (an extrapolation from the run's end)")
+    return "; ".join(parts) + ". The GTFs are held: the first seconds of the electrical system's response."
 
 
 def _pybamm(wanted: bool, say):

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from turboelectric.control.closed_loop import RECORDED_COLUMN
+from turboelectric.errors import InputError
 
 __all__ = ["energy_balance"]
 
@@ -58,7 +59,7 @@ def energy_balance(result, dt_s, ems=None) -> dict:
     run's last step, whose end state is not recorded, is left out of the pack's balance."""
     rec = result.records
     if "strings" not in rec:
-        raise ValueError("the run did not record its strings' power flows: fly it with flows=True")
+        raise InputError("the run did not record its strings' power flows: fly it with flows=True")
     f = rec["strings"]
     n = np.asarray(f.P_generator_shaft).shape[0]
     h = np.broadcast_to(np.asarray(dt_s, float), (n,))[:, None]

@@ -22,6 +22,7 @@ import jax
 import numpy as np
 
 from turboelectric.electrical import battery
+from turboelectric.errors import ConvergenceError
 
 __all__ = ["CELL", "ONE_CELL", "T0", "PULSES", "DT", "ours", "theirs", "compare_with_pybamm"]
 
@@ -119,7 +120,7 @@ def compare_with_pybamm(SOC0: float = 0.8) -> dict:
     for (I, _), (t, v, soc, T, v_rc), (t_b, v_b, soc_b, T_b, stored, heat_b) in zip(PULSES, mine, pybamms, strict=True):
         # PyBaMM samples each step on its own grid; compare ours at its times
         if not (np.isclose(t_b[0], t[0]) and np.isclose(t_b[-1], t[-1])):
-            raise ValueError(f"PyBaMM's pulse spans {t_b[0]:g}..{t_b[-1]:g} s, ours {t[0]:g}..{t[-1]:g} s")
+            raise ConvergenceError(f"PyBaMM's pulse spans {t_b[0]:g}..{t_b[-1]:g} s, ours {t[0]:g}..{t[-1]:g} s")
         worst_v = max(worst_v, np.max(np.abs(np.interp(t_b, t, v) / v_b - 1.0)))
         worst_soc = max(worst_soc, np.max(np.abs(np.interp(t_b, t, soc) - soc_b)))
         worst_dT = max(worst_dT, np.max(np.abs(T_b - np.interp(t_b, t, T))))

@@ -1,0 +1,50 @@
+"""The electrical faults at cruise demand (studies.electrical_faults: the detailed model,
+the GTFs and the fan's inlet held) with and without a pack on each rectifier link
+(electrical.detailed_battery): how much of its power the tail fan keeps, and for how long
+the packs could hold it there.
+
+Without packs a string that opens, or a generator that trips, leaves the other generator
+at its current limit carrying both motors, and the fan settles below its power. With a
+pack on each link, the healthy link's pack (string open) or the tripped string's own
+(generator trip) takes over what its generator cannot give, through its droop. How long:
+the energy left above the pack's SOC floor at the run's end over its power then
+(`electrical_faults.ride_through`): an extrapolation at constant power, since the run
+lasts seconds. What this cannot show: the engines' response (held here), a pack's
+thermal limit over those minutes, or the converter's switching ripple.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from turboelectric.electrical.battery import Pack
+from turboelectric.electrical.detailed_battery import detailed_battery
+from turboelectric.studies.electrical_compare import detailed_system
+from turboelectric.studies.electrical_faults import run_fault
+
+__all__ = ["FAULT_KINDS", "FAULT_AT_S", "fault_ride_through"]
+
+FAULT_KINDS = ("string-open", "generator-trip")
+FAULT_AT_S = 0.5
+_KEPT = ("fan_power_kept_pct", "fan_speed_kept_pct", "healthy_bus_excursion_pct", "motor_torque_dip_pct",
+         "recovery_s", "fan_power_before_W")
+
+
+def fault_ride_through(system, ctrl, pack: Pack, say, kinds=FAULT_KINDS, duration_s: float | None = None) -> dict:
+    """{kind: {without_battery: {...}, with_battery: {..., battery_*}}} of each event on
+    string 1 at FAULT_AT_S, flown duration_s (default the fault study's)."""
+    dsys = detailed_system(system, ctrl)
+    bat = detailed_battery(pack, float(dsys.strings.voltage.V_ref[0]))
+    out = {}
+    for kind in kinds:
+        one = {}
+        for name, b in (("without_battery", None), ("with_battery", bat)):
+            say(f"fault {kind} on the detailed model, {name.replace('_', ' ')}")
+            s = run_fault(system, ctrl, kind, FAULT_AT_S, dsys=dsys, duration_s=duration_s, battery=b)["summary"]
+            one[name] = {k: s[k] for k in _KEPT}
+            if b is not None:
+                lasts = [v for v in s["battery_ride_through_s"] if np.isfinite(v)]
+                one[name].update({"battery_P_end_W": s["battery_P_end_W"], "battery_SOC_end": s["battery_SOC_end"],
+                                  "ride_through_s": min(lasts) if lasts else float("inf")})
+        out[kind] = one
+    return out
