@@ -42,20 +42,26 @@ def hybrid(battery_kwh: float = typer.Option(None, "--battery-kwh",
     meets t95 < 3 s with 10 % stall margins, and every run's energy balance. The cell, its
     thermal path, SOC window and converter are the system file's [battery] section's (the
     embedded Samsung INR18650-30Q pack without one)."""
+    # the study's modules load JAX: imported when the command runs, so --help stays quick
     from turboelectric.electrical.battery import BatteryInputs
     from turboelectric.studies.hybrid import run_hybrid
 
     spec = _system_spec(system_file)
     cell = BatteryInputs() if spec is None else spec.battery
-    battery_kwh = cell.energy_kWh if battery_kwh is None else battery_kwh
-    battery_kw = cell.power_kW if battery_kw is None else battery_kw
-    if battery_kwh == 0.0 and battery_kw == 0.0:
+    if battery_kwh is None and battery_kw is None and cell.energy_kWh == 0.0 and cell.power_kW == 0.0:
         _fail("give the packs' size: --battery-kwh and --battery-kw, or a [battery] section with energy_kWh and "
               "power_kW in the --system-file")
-    _finite(battery_kwh=battery_kwh, battery_kw=battery_kw)
-    for name, v in (("--battery-kwh", battery_kwh), ("--battery-kw", battery_kw)):
+    sizes = [("--battery-kwh", battery_kwh, "[battery] energy_kWh", cell.energy_kWh),
+             ("--battery-kw", battery_kw, "[battery] power_kW", cell.power_kW)]
+    for option, given, key, from_file in sizes:
+        name, v = (option, given) if given is not None else (f"{key} of {system_file}", from_file)
+        _finite(**{option.strip("-").replace("-", "_"): v})
         if v <= 0.0:
             _fail(f"{name} {v:g} must be above 0 (the run without packs is flown beside)")
+    battery_kwh = cell.energy_kWh if battery_kwh is None else battery_kwh
+    battery_kw = cell.power_kW if battery_kw is None else battery_kw
+    if mission_profile is not None and not mission:
+        _fail("--mission-profile is for the mission, which --no-mission leaves out")
     try:
         sweep = tuple(float(k) for k in sweep_kw.split(",") if k.strip())
     except ValueError:

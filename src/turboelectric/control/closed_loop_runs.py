@@ -95,7 +95,7 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(
     state = steady_loop_state(ss.inputs, ss.states, ss.newton.x, ss.outputs)
     if ctrl.ems is not None:
         o = ss.outputs
-        P_gen_bus = jnp.stack([o.string1.P_cable_in, o.string2.P_cable_in])
+        P_gen_bus = jnp.stack([o.string1.P_inverter_in, o.string2.P_inverter_in])
         state = dataclasses.replace(state, battery=ems_init(ctrl.ems, P_gen_bus))
     return state, ss.inputs, ss
 

@@ -301,7 +301,6 @@ def control_step(ctrl: ControllerDesign, state: LoopState, row, dt) -> ControlSt
     tf_limits, P_gen_ref = ctrl.tailfan_limits, None
     if ems is not None:
         P_schedule = conn * jnp.stack([sched1.P_LP_ext_W, sched2.P_LP_ext_W]) * ems.eta_supply
-        P_gen_ref = ems_rule.generator_reference(ems, state.battery.P_gen_ref, P_schedule, dt)
         give, _ = ems_rule.pack_limits(ems, state.battery.pack)
         # the motors may take what the generators' schedule and the packs give together
         P_available = jnp.sum(P_schedule + conn * give) * ems.eta_demand
@@ -314,6 +313,7 @@ def control_step(ctrl: ControllerDesign, state: LoopState, row, dt) -> ControlSt
     cmd = _command(row, Wf, sched1, sched2, sched_tf, tau)
     if ems is not None:
         P_demand = cmd.tau_motor * mt.N / ems.eta_demand
+        P_gen_ref = ems_rule.generator_reference(ems, state.battery.P_gen_ref, P_demand, dt)
         cmd = dataclasses.replace(cmd, P_battery_W=ems_rule.battery_power(ems, state.battery, P_demand, P_gen_ref,
                                                                           conn, row["pla_deg"]))
     return ControlStep(fadecs=fadecs, tailfan=tfc, cmd=cmd, Wf_reg=Wf_reg, active=active, tailfan_active=tf_active,
@@ -340,7 +340,8 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
         g, t = rec.measured
         packs = None
         if ctrl.ems is not None:
-            packs, battery_record = ems_rule.pack_step(ctrl.ems, state.battery, c.cmd.P_battery_W, c.P_gen_ref, dt)
+            packs, battery_record = ems_rule.pack_step(ctrl.ems, state.battery, row["connected"] * c.cmd.P_battery_W,
+                                                       c.P_gen_ref, dt)
         new = LoopState(plant=plant, fadecs=c.fadecs, tailfan=c.tailfan, measured_gtf=g, measured_tailfan=t,
                         battery=packs)
         out = {"t_states": rec.s, "x": rec.x, "commands": c.cmd.to_vector(), "Wf": c.cmd.Wf, "Wf_reg": c.Wf_reg,

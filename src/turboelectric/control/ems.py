@@ -2,33 +2,33 @@
 power, the generators or the packs, sample by sample. Rule based; its parameters are
 traced leaves, so a sweep of packs reuses one compiled loop and a gradient reaches them.
 
-The rule, per string i at each sample (bus powers, W):
+The rule, per string i at each sample (powers on the bus, W):
 
-- The generators' share follows the extraction schedule at the GTF's measured speed, but
-  rises no faster than `ramp_W_per_s` (`P_gen_ref`): a GTF spooling up is not loaded with
-  the whole rise of the tail fan's power at once, so its LP spool accelerates on less
-  load (the LPC's stall margin and its thrust response are what this buys). It follows a
-  falling schedule at once.
+- The generators' share `P_gen_ref` follows what the motor draws, but rises no faster
+  than `ramp_W_per_s`: a GTF spooling up is not loaded with the whole rise of the tail
+  fan's power at once, so its LP spool accelerates on less load. It follows a falling
+  demand at once, and equals the demand in every steady state.
 - The pack supplies what the motor draws beyond that share, within its converter's
-  rating and current limit and above its SOC floor.
-- With the lever below `pla_recharge_max_deg` (idle, descent) and no demand on the pack,
-  it recharges at up to `recharge_W` towards `SOC_target`, within the cells' charge
-  current; otherwise (cruise, every steady state above that lever) it idles.
+  rating and the cells' current limits and above its SOC floor.
+- With no demand on the pack and the lever at or below `pla_recharge_max_deg` (idle,
+  descent, taxi), it recharges at up to `recharge_W` towards `SOC_target` within the
+  cells' charge current; otherwise (cruise, every steady state above that lever) it idles.
 - With a pack on the bus the tail fan's speed command follows the lever instead of the
   GTFs' measured speed (closed_loop_step.control_step), its motors held to the power the
-  generators' schedule and the packs can give together (a dynamic P_max of the tail-fan
-  controller, with its anti-windup): the tail fan leads, the packs carry the difference,
-  and a pack too small for that hands the difference back to the generators.
+  generators' extraction schedule at their measured speeds and the packs can give together
+  (a dynamic P_max of the tail-fan controller, with its anti-windup): the tail fan leads,
+  the packs carry the difference, and a pack too small for that hands the difference back
+  to the generators.
 
-An open string's pack delivers nothing (the fault takes the bus off the motor) and is not
-charged. What the motor will draw is estimated from the torque command and the measured
-tail-fan speed through the motor's and inverter's efficiencies; the generators take
-whatever the estimate misses (the plant balances each bus exactly).
+What the motor draws is estimated at the inverter's input, from the torque command and the
+measured tail-fan speed through the motor's and inverter's efficiencies; the generators
+carry the cable's loss and whatever the estimate misses (the plant balances each bus
+exactly). An open string's pack delivers nothing (the fault takes the bus off the motor)
+and is not charged.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import jax
@@ -42,8 +42,8 @@ from turboelectric.errors import InputError
 __all__ = ["RAMP_W_PER_S", "EMS", "EMSState", "BatteryRecord", "ems_from_inputs", "ems_init", "pack_limits",
            "generator_reference", "battery_power", "pack_step"]
 
-# *Assumed*: the generators' share may rise by 0.5 MW/s on each bus, about 2.5 s from the
-# idle extraction to the takeoff one (the GTF's own spool-up, from PLA 51 to 80, takes 3-4 s).
+# *Assumed*: the generators' share may rise by 0.5 MW/s on each bus, slower than the GTF's
+# own spool-up from idle to takeoff asks of it without packs.
 RAMP_W_PER_S = 0.5e6
 # The pack's share is faded out over the last 2 % of SOC above its floor (and the charge
 # below its ceiling), so a limit is approached smoothly rather than switched.
@@ -74,8 +74,8 @@ class EMS:
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class EMSState:
-    """Per bus (leading axis 2): the packs' states and the generators' reference P_gen_ref
-    [W] bus side."""
+    """Per bus (leading axis 2): the packs' states and the generators' share P_gen_ref [W]
+    of the motor's demand at its inverter's input."""
 
     pack: PackState
     P_gen_ref: jax.Array
@@ -123,7 +123,8 @@ def ems_from_inputs(inputs: BatteryInputs, string, **settings) -> EMS | None:
 
 def ems_init(ems: EMS, P_gen_bus_W) -> EMSState:
     """Both packs at rest at SOC_initial and the coolant's temperature; P_gen_bus_W (2,) the
-    generators' bus power of the trimmed state (the packs idle there)."""
+    motors' demand at the inverters' input in the trimmed state, the generators' share
+    there (the packs idle)."""
     one = battery.rested(ems.pack, ems.SOC_initial, ems.T_coolant_K)
     return EMSState(pack=jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), one),
                     P_gen_ref=jnp.asarray(P_gen_bus_W, dtype=float))
@@ -131,42 +132,47 @@ def ems_init(ems: EMS, P_gen_bus_W) -> EMSState:
 
 def pack_limits(ems: EMS, state: PackState):
     """The bus power each pack may give (≥ 0) and take (≥ 0) now [W]: the converter's
-    rating and current limit at the pack's open-circuit voltage, the cells' charge
-    current, faded out near the SOC window's ends (SOC_FADE)."""
-    pack = ems.pack
-    V = pack.n_series * (battery.ocv(pack.cell, state.SOC) - jnp.sum(state.v_rc, axis=-1))
-    give = dcdc.limit_bus_power(ems.converter, 1e12, V)
-    I_charge = pack.n_parallel * pack.cell.I_charge_max_A
+    rating, and the terminal power at the converter's pack-side current limit (discharging)
+    or the cells' charge current (charging) through the pack's series resistance, faded
+    out near the SOC window's ends (SOC_FADE)."""
+    pack, conv = ems.pack, ems.converter
+    E = pack.n_series * (battery.ocv(pack.cell, state.SOC) - jnp.sum(state.v_rc, axis=-1))
+    R = pack.R0_ohm
+    I_out = conv.I_pack_max_A
     # charging is held to the cells' charge rating, below their discharge one
-    charging = dataclasses.replace(ems.converter, I_pack_max_A=jnp.minimum(ems.converter.I_pack_max_A, I_charge))
-    take = -dcdc.limit_bus_power(charging, -1e12, V)
+    I_in = jnp.minimum(conv.I_pack_max_A, pack.n_parallel * pack.cell.I_charge_max_A)
+    give = jnp.minimum(conv.P_rated_W, conv.eff * I_out * (E - I_out * R))
+    take = jnp.minimum(conv.P_rated_W, I_in * (E + I_in * R) / conv.eff)
     above = jnp.clip((state.SOC - pack.SOC_min) / SOC_FADE, 0.0, 1.0)
     below = jnp.clip((pack.SOC_max - state.SOC) / SOC_FADE, 0.0, 1.0)
-    return give * above, take * below
+    return jnp.maximum(give, 0.0) * above, take * below
 
 
-def generator_reference(ems: EMS, P_gen_ref, P_schedule_bus_W, dt):
-    """The generators' new bus-side reference: the schedule's, risen by at most
-    ramp_W_per_s·dt since the last sample, followed at once when it falls."""
-    return jnp.minimum(P_schedule_bus_W, P_gen_ref + ems.ramp_W_per_s * dt)
+def generator_reference(ems: EMS, P_gen_ref, P_demand_bus_W, dt):
+    """The generators' new share: the demand, risen by at most ramp_W_per_s·dt since the
+    last sample, followed at once when it falls."""
+    return jnp.minimum(P_demand_bus_W, P_gen_ref + ems.ramp_W_per_s * dt)
 
 
 def battery_power(ems: EMS, state: EMSState, P_demand_bus_W, P_gen_ref, connected, pla_deg):
     """Each pack's bus power [W] (positive: to the bus): the demand beyond the generators'
-    reference within what the pack may give; else, at low power, a recharge towards
-    SOC_target within what it may take; nothing on an open string."""
+    share within what the pack may give; else, at low power, a recharge towards SOC_target
+    within what it may take; nothing on an open string. Not scaled by `connected`: the
+    plant scales what it is handed (network.string_solution), and `pack_step` is handed
+    what the plant delivered."""
     give, take = pack_limits(ems, state.pack)
     short = P_demand_bus_W - P_gen_ref
     discharge = jnp.clip(short, 0.0, give)
-    low_power = (pla_deg <= ems.pla_recharge_max_deg).astype(float)
+    low_power = jnp.where(jnp.asarray(pla_deg) <= ems.pla_recharge_max_deg, 1.0, 0.0)
     want = jnp.clip((ems.SOC_target - state.pack.SOC) / SOC_FADE, 0.0, 1.0) * ems.recharge_W
     recharge = low_power * jnp.minimum(want, take)
-    return connected * jnp.where(short > 0.0, discharge, -recharge)
+    return jnp.where(connected > 0.0, jnp.where(short > 0.0, discharge, -recharge), 0.0)
 
 
 def pack_step(ems: EMS, state: EMSState, P_bus_W, P_gen_ref, dt):
-    """Advance both packs one sample at bus power P_bus_W (2,) held over it: (new EMSState,
-    BatteryRecord of the sample)."""
+    """Advance both packs one sample at bus power P_bus_W (2,) held over it (what the plant
+    delivered: the command times each string's `connected`): (new EMSState, BatteryRecord
+    of the sample)."""
     pack = ems.pack
 
     def one(s: PackState, P_bus):

@@ -288,8 +288,11 @@ def derivatives(sys: DetailedSystem, x: DetailedState, u: DetailedInputs) -> Det
     hold_m = jnp.where(q["m_lim"], 0.0, 1.0) * drive
     hold_g = jnp.where(q["g_lim"], 0.0, 1.0) * on
     di_c = jnp.where(u.connected > 0.5, (x.V_r - x.V_i - s.R_cable * x.i_c) / s.L_cable, -x.i_c / BREAKER_TAU_S)
-    dbat, i_pack = (None, 0.0) if sys.battery is None else battery_derivatives(sys.battery, x.battery, x.V_r)
-    dV_r = (q["i_rect"] + i_pack - x.i_c - u.fault_G * x.V_r) / s.C_rect
+    dV_r = (q["i_rect"] - x.i_c - u.fault_G * x.V_r) / s.C_rect
+    dbat = None
+    if sys.battery is not None:
+        dbat, i_pack = battery_derivatives(sys.battery, x.battery, x.V_r)
+        dV_r = dV_r + i_pack / s.C_rect
     dV_i = (x.i_c - drive * q["i_inv"]) / s.C_inv
     domega = (jnp.sum(q["T_m"] - q["fric_m"]) - q["T_fan"]) / sys.J_shaft
     slope = jnp.clip((u.omega_cmd - x.omega_ref) / REFERENCE_TAU_S, -g.decel_max, g.accel_max)
@@ -356,9 +359,10 @@ def _record(sys, x, u):
            "P_fan": q["P_fan"], "V_r": x.V_r, "V_i": x.V_i, "omega": x.omega, "T_m": q["T_m"], "i_c": x.i_c,
            "i_dm": x.i_dm, "i_qm": x.i_qm, "T_fan": q["T_fan"], "omega_ref": x.omega_ref}
     if sys.battery is not None:
-        # with packs: each one's power into its link [W], its current [A] and SOC
-        _, _, i_bus = battery_signals(sys.battery, x.battery, x.V_r)
-        rec.update({"P_battery": x.V_r * i_bus, "I_pack": x.battery.bridge.i_L, "SOC": x.battery.pack.SOC})
+        # with packs: each one's power into its link and at its terminals [W], its current [A], SOC
+        _, v_pack, i_bus = battery_signals(sys.battery, x.battery, x.V_r)
+        rec.update({"P_battery": x.V_r * i_bus, "P_pack": v_pack * x.battery.bridge.i_L,
+                    "I_pack": x.battery.bridge.i_L, "SOC": x.battery.pack.SOC})
     return rec
 
 
@@ -366,7 +370,7 @@ def simulate(sys: DetailedSystem, x0: DetailedState, inputs: DetailedInputs, sam
     """Run through `inputs` (leaves with a leading time axis on a grid of sample_dt [s]),
     RK4 at dt inside each interval, inputs linear in between. Returns (final state, records
     at every grid point after the first: `RECORD` names, each (n - 1, ...), and with packs
-    P_battery, I_pack, SOC (2,))."""
+    P_battery, P_pack, I_pack, SOC (2,))."""
     m = max(1, int(round(sample_dt / dt)))
     h = sample_dt / m
     u_prev = jax.tree_util.tree_map(lambda v: v[:-1], inputs)

@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.electrical import battery
 from turboelectric.electrical.detailed import DetailedInputs, settle, simulate
 from turboelectric.errors import InputError, NonFiniteError
 from turboelectric.units import RPM
@@ -121,7 +122,7 @@ def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration
     duration_s = at_s + AFTER_S if duration_s is None else duration_s
     u = cruise_inputs(system, ctrl)
     t, series = fault_inputs(u, kind, at_s, dsys, duration_s)
-    _, rec = _run(dsys, u, series)
+    x_end, rec = _run(dsys, u, series)
     rec = {k: np.asarray(v) for k, v in rec.items()}
     t = t[1:]
     bad = [k for k, v in rec.items() if not np.all(np.isfinite(v))]
@@ -152,23 +153,54 @@ def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration
         "healthy_bus_final_V": V_end,
     }
     if battery is not None:
-        summary.update(ride_through(battery, rec, tail))
+        summary.update(ride_through(battery, x_end.battery.pack, rec, tail))
     return {"t": t, "records": rec, "summary": summary}
 
 
-def ride_through(battery, rec, tail) -> dict:
-    """How the packs carry the event: each one's power at the run's end [W], its SOC then,
-    and how long it could go on at that power before its SOC reaches the window's floor
-    [s] (an extrapolation at constant power from the run's end: the run itself lasts
-    seconds; inf for a pack that gives nothing)."""
+RIDE_STEP_S = 1.0  # the held power's extrapolation: its step [s] and its horizon
+RIDE_HORIZON_S = 7200.0
+_PACK_LIMITS = ("SOC_low", "V_low", "I_discharge", "T_cell")
+
+
+@jax.jit
+def _held(pack, state, P_W):
+    """Each pack (leading axis 2) held at terminal power P_W (2,) from `state`: whether each
+    limit still holds at each RIDE_STEP_S step of RIDE_HORIZON_S."""
+    def one(s0, P):
+        def step(s, _):
+            I = battery.current_for_power(pack, s, P)
+            m = battery.margins(pack, s, I)
+            inside = jnp.stack([getattr(m, k) > 0.0 for k in _PACK_LIMITS])
+            return battery.step(pack, s, I, 298.15, RIDE_STEP_S), inside
+
+        return jax.lax.scan(step, s0, None, length=int(RIDE_HORIZON_S / RIDE_STEP_S))[1]
+
+    return jax.vmap(one)(state, P_W)
+
+
+def ride_through(bat, pack_state, rec, tail) -> dict:
+    """How the packs carry the event: each one's power into its link at the run's end and
+    at its terminals [W], its SOC then, and how long it could go on at that terminal power
+    from its state at the run's end [s], with the limit that ends it (SOC floor, cell
+    voltage, cell current, cell temperature; "none" within RIDE_HORIZON_S, or for a pack
+    that gives nothing). An extrapolation: the run itself lasts seconds, the fan's demand
+    and the engines are taken as they are at its end."""
     P_end = rec["P_battery"][tail].mean(axis=0)
-    soc_end = rec["SOC"][-1]
-    pack = battery.pack
-    # the energy left above the floor, at the pack's nominal voltage (the converter's loss aside)
-    left_J = (soc_end - float(pack.SOC_min)) * float(pack.energy_Wh) * 3600.0
-    lasts = np.where(P_end > 1.0, left_J / np.maximum(P_end, 1.0), np.inf)
-    return {"battery_P_end_W": P_end.tolist(), "battery_SOC_end": soc_end.tolist(),
-            "battery_ride_through_s": lasts.tolist()}
+    P_pack = rec["P_pack"][tail].mean(axis=0)
+    inside = np.asarray(_held(bat.pack, pack_state, jnp.asarray(P_pack)))  # (2, steps, limits)
+    lasts, ended = [], []
+    for i in range(2):
+        bad = ~inside[i].all(axis=1)
+        if P_pack[i] <= 1.0 or not bad.any():
+            lasts.append(float("inf"))
+            ended.append("none")
+            continue
+        k = int(np.argmax(bad))
+        lasts.append(k * RIDE_STEP_S)
+        ended.append(_PACK_LIMITS[int(np.argmax(~inside[i, k]))])
+    return {"battery_P_end_W": P_end.tolist(), "battery_P_pack_end_W": P_pack.tolist(),
+            "battery_SOC_end": rec["SOC"][-1].tolist(), "battery_ride_through_s": lasts,
+            "battery_ride_through_limit": ended}
 
 
 def _figure(folder: Path, r: dict) -> str:

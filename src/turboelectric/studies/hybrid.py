@@ -2,8 +2,10 @@
 what it buys the FAA takeoff (paper §V.B.1's transient, PLA 51° → 80° at sea-level static).
 
 Cases: both GTFs new and both at end of life, each flown without packs (the STARC-ABL as
-published, its tail fan following the GTFs' measured speed) and with the given pack on
-each bus. Reported per case: t95 of the total thrust, the lowest LPC and HPC stall margin
+published, its tail fan following the GTFs' measured speed), with the given pack on each
+bus, and under the EMS's control law with no pack to give (its converter rated at zero:
+the tail fan leading on its lever, held to the generators' schedule), which separates
+what the control law changes from what the packs do. Reported per case: t95 of the total thrust, the lowest LPC and HPC stall margin
 of either GTF after the step, the peak EGT, and the packs' peak power, SOC swing and
 throughput. A sweep over the packs' power (at the given energy; the pack is sized by
 whichever needs more cells, `electrical.battery.size_pack`) finds the smallest that gets
@@ -16,10 +18,13 @@ The mass penalty of a pack is its cells' mass over the cells' share of the pack
 a whole pack (ASSUMED_WH_PER_KG) for comparison: a power-sized pack of energy cells
 weighs more than its energy alone suggests.
 
+Beside the takeoff: the cruise's string open and generator trip on the detailed model
+with and without a pack on each rectifier link (studies.hybrid_faults), and the mission's
+nominal case with and without the packs (studies.hybrid_mission).
+
 What this can show: how the EMS rule trades the GTFs' load in a transient against the
 packs, on this model's GTF dynamics and controller. What it cannot: the cells' ageing, a
-pack's own thermal limits beyond the lumped model, or the fault and mission cases of the
-issue (not flown here yet).
+pack's own thermal limits beyond the lumped model, a rule other than this one.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from turboelectric.control.design import strongly_typed
 from turboelectric.control.ems import EMS, ems_from_inputs
 from turboelectric.electrical.battery import BatteryInputs
 from turboelectric.errors import InputError
+from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.hybrid_energy import energy_balance
 from turboelectric.studies.hybrid_faults import fault_ride_through
@@ -71,7 +77,7 @@ def case_metrics(summary: dict, result, ems: EMS | None) -> dict:
         b = result.records["battery"]
         P_bus, soc = np.asarray(b.P_bus), np.asarray(b.SOC)
         m.update({"pack_P_bus_max_kW": float(P_bus.max() / 1e3), "pack_P_bus_min_kW": float(P_bus.min() / 1e3),
-                  "pack_SOC_min": float(soc.min()), "pack_SOC_end": float(soc[-1].min()),
+                  "pack_SOC_min": float(soc.min()), "pack_SOC_last": float(soc[-1].min()),
                   "pack_I_max_A": float(np.asarray(b.I_pack).max()),
                   "pack_T_cell_max_K": float(np.asarray(b.T_cell).max()),
                   "pack_throughput_kWh": float(np.sum(np.abs(np.asarray(b.P_pack))) * DT / 3.6e6)})
@@ -116,7 +122,7 @@ def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated) -> li
                 b = r.records["battery"]
                 axes[1, 0].plot(t, np.asarray(b.P_bus)[:, 0] / 1e3, ls=ls, color="tab:green", label=f"{c}: pack")
                 axes[1, 0].plot(t, np.asarray(b.P_gen_ref)[:, 0] / 1e3, ls=ls, color="tab:gray",
-                                label=f"{c}: generators' reference")
+                                label=f"{c}: generators' share")
     axes[0, 0].axhline(95.0, color="0.4", ls=":", lw=1)
     axes[0, 0].set_ylabel("total thrust [% of rated]")
     axes[0, 1].axhline(REQUIRED_SM_PCT, color="tab:red", ls=":", lw=1)
@@ -145,23 +151,23 @@ def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated) -> li
 
 
 def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs: BatteryInputs | None = None,
-               sweep_kw=SWEEP_KW, mission: bool = True,
-               mission_profile=None, faults: bool = True, fault_duration_s: float | None = None, system=None, ctrl=None, egt_raise: float = EGT_RAISE, pybamm: bool = True,
-               progress=None, force: bool = False) -> dict:
+               sweep_kw=SWEEP_KW, mission: bool = True, mission_profile=None, faults: bool = True,
+               fault_duration_s: float | None = None, system=None, ctrl=None, egt_raise: float = EGT_RAISE,
+               pybamm: bool = True, progress=None, force: bool = False) -> dict:
     """The takeoff with and without the packs of battery_kwh [kW·h] and battery_kw [kW] on
     each bus (the rest of the packs' inputs, the cell among them, cell_inputs': default
-    the embedded cell), the sweep over sweep_kw at battery_kwh, with `mission` the mission's nominal
-    case both ways (studies.hybrid_mission; mission_profile a waypoint table, default the
+    the embedded cell), the sweep over sweep_kw at battery_kwh (each power once, in
+    ascending order), with `mission` the mission's nominal case both ways (studies.hybrid_mission; mission_profile a waypoint table, default the
     900 nmi one), with `faults` the cruise's string open and generator trip on the
     detailed model both ways (studies.hybrid_faults, each flown fault_duration_s, default
-    the fault study's), every run's energy balance and (with pybamm, where PyBaMM is installed)
-    the cell model against PyBaMM's; figures, tables and summary.json into `out`
+    the fault study's), every run's energy balance and (with pybamm, where PyBaMM is
+    installed) the cell model against PyBaMM's; figures, tables and summary.json into `out`
     (atomically). Returns the summary."""
     for name, v in (("battery_kwh", battery_kwh), ("battery_kw", battery_kw)):
         if not (np.isfinite(v) and v > 0.0):
             raise InputError(f"{name} = {v!r}: the packs need a positive, finite size (the run without them is "
                              "flown beside)")
-    sweep_kw = tuple(float(k) for k in sweep_kw)
+    sweep_kw = tuple(sorted({float(k) for k in sweep_kw}))
     if any(not (np.isfinite(k) and k >= 0.0) for k in sweep_kw):
         raise InputError(f"sweep_kw {sweep_kw!r}: each pack power must be finite and 0 or more (0: no pack)")
     wp = read_waypoints(PROFILE_FILE if mission_profile is None else mission_profile) if mission else None
@@ -181,8 +187,13 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
 
     without_runs, without, balance_without = fly(published, "without packs")
     with_runs, with_, balance_with = fly(hybrid, f"with {battery_kwh:g} kWh / {battery_kw:g} kW packs")
+    # the EMS's control law with nothing to give: what the law alone changes
+    unrated = dataclasses.replace(hybrid.ems, converter=dataclasses.replace(hybrid.ems.converter, P_rated_W=0.0))
+    _, law_only, balance_law = fly(strongly_typed(dataclasses.replace(hybrid, ems=unrated)),
+                                   "under the EMS's law with no pack to give")
     balances = {f"without_battery.{k}": v for k, v in balance_without.items()}
     balances.update({f"with_battery.{k}": v for k, v in balance_with.items()})
+    balances.update({f"ems_law_without_pack.{k}": v for k, v in balance_law.items()})
     sweep = []
     for kw in sweep_kw:
         if kw == 0.0:
@@ -201,7 +212,8 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
         flight = mission_summary(t, h, m_without, m_with, hybrid.ems)
         flight["profile"] = str(PROFILE_FILE.name if mission_profile is None else mission_profile)
         balances.update({f"mission.{k}": v for k, v in flight["energy_balance"].items()})
-    ride = fault_ride_through(system, ctrl, hybrid.ems.pack, say, duration_s=fault_duration_s) if faults else None
+    ride = (fault_ride_through(system, ctrl, hybrid.ems.pack, float(hybrid.ems.converter.P_rated_W), say,
+                               duration_s=fault_duration_s) if faults else None)
     sufficient = [s for s in sorted(sweep, key=lambda s: s["power_kW"]) if s["meets"]]
     smallest = ({"kWh": sufficient[0]["energy_kWh"], "kW": sufficient[0]["power_kW"]} if sufficient
                 else {"kWh": None, "kW": None})
@@ -211,7 +223,8 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
         "takeoff": {name: {"t95_s": worst(cases, "t95_s", max), "SM_LPC_min_pct": worst(cases, "SM_LPC_min_pct", min),
                            "SM_HPC_min_pct": worst(cases, "SM_HPC_min_pct", min),
                            "EGT_max_K": worst(cases, "EGT_max_K", max), "cases": cases}
-                    for name, cases in (("with_battery", with_), ("without_battery", without))},
+                    for name, cases in (("with_battery", with_), ("without_battery", without),
+                                        ("ems_law_without_pack", law_only))},
         "requirements": {"t95_s_below": REQUIRED_T95_S, "SM_min_pct": REQUIRED_SM_PCT},
         "sweep": sweep,
         "smallest_pack": {**smallest, "without_battery_meets": all(meets(m) for m in without.values())},
@@ -224,8 +237,6 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
     }
     summary["pybamm_voltage_max_err_pct"], summary["pybamm"] = _pybamm(pybamm, say)
     with atomic_folder(out, force=force) as tmp:
-        from turboelectric.report.html import write_report  # noqa: PLC0415 (report → studies only here)
-
         figs = _figures(tmp, without_runs, with_runs, sweep, rated)
         mission_section = []
         if flight is not None:
@@ -234,7 +245,8 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
                                 "figures": [mission_figure(tmp, t, m_without, m_with)],
                                 "tables": [[{"quantity": k, "value": v} for k, v in _flat(m).items()]]}]
         rows = [{"case": c, "packs": name, **{k: v for k, v in m.items() if not k.startswith("pack_")}}
-                for name, cases in (("none", without), (f"{battery_kwh:g} kWh / {battery_kw:g} kW", with_))
+                for name, cases in (("none", without), (f"{battery_kwh:g} kWh / {battery_kw:g} kW", with_),
+                                    ("EMS law, none", law_only))
                 for c, m in cases.items()]
         sweep_rows = [{"pack power per bus [kW]": s["power_kW"],
                        **{f"{c} t95 [s]": s["cases"][c]["t95_s"] for c in TAKEOFF_CASES},
@@ -254,18 +266,18 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
 
 
 def _text(s) -> str:
-    why = ("With packs the GTFs' LP spools accelerate on less load and lead their HP spools further than "
-           "without: the LPC, between the faster fan shaft and the lagging core, loses margin. ")
-    w, wo, sp = s["takeoff"]["with_battery"], s["takeoff"]["without_battery"], s["smallest_pack"]
+    w, wo, law = (s["takeoff"][k] for k in ("with_battery", "without_battery", "ems_law_without_pack"))
+    sp = s["smallest_pack"]
     found = ("no pack in the sweep meets them" if sp["kW"] is None else
              "the system without packs already meets them" if sp["kW"] == 0.0 else
              f"the smallest pack in the sweep that meets them is {sp['kWh']:g} kWh / {sp['kW']:g} kW per bus")
     return (f"Worst case of new and end-of-life engines: t95 of total thrust {wo['t95_s']:.3f} s without packs, "
-            f"{w['t95_s']:.3f} s with them; lowest LPC stall margin {wo['SM_LPC_min_pct']:.1f} % without, "
-            f"{w['SM_LPC_min_pct']:.1f} % with. Requirements: t95 below {REQUIRED_T95_S:g} s and both stall "
-            f"margins at {REQUIRED_SM_PCT:g} % or more; {found}. "
-            + (why if w["SM_LPC_min_pct"] < wo["SM_LPC_min_pct"] else "")
-            + f"Energy balance of every run: largest relative residual {s['energy_balance_rel_err']:.1e}.")
+            f"{w['t95_s']:.3f} s with them, {law['t95_s']:.3f} s under the EMS's law with no pack to give (the "
+            f"control law's share of the difference); lowest LPC stall margin {wo['SM_LPC_min_pct']:.1f} %, "
+            f"{w['SM_LPC_min_pct']:.1f} % and {law['SM_LPC_min_pct']:.1f} %. Requirements: t95 below "
+            f"{REQUIRED_T95_S:g} s and both stall margins at {REQUIRED_SM_PCT:g} % or more; {found}. Energy balance "
+            f"of every run (studies.hybrid_energy: what each balance can show): largest relative residual "
+            f"{s['energy_balance_rel_err']:.1e}.")
 
 
 def _flat(m: dict) -> dict:
@@ -288,16 +300,20 @@ def _mission_text(m: dict) -> str:
             f"an assumed {m['aircraft_mass_kg_assumed']:.0f} kg take-off mass (Breguet, module notes of "
             f"studies.hybrid_mission): net {m['net_fuel_effect_kg']:+.1f} kg ({m['net_fuel_effect_pct']:+.2f} %). "
             f"SOC {m['SOC']['start']:.3f} at the start, {m['SOC']['min']:.3f} at its lowest, {m['SOC']['end']:.3f} at "
-            f"the end; {m['throughput_kWh']:.2f} kWh through the packs.")
+            f"the end ({m['SOC_deficit_kWh']:.3f} kWh short of the start, not counted in the net effect); "
+            f"{m['throughput_kWh']:.2f} kWh through the packs.")
 
 
 def _fault_text(ride: dict) -> str:
     parts = []
     for kind, r in ride.items():
         w, wo = r["with_battery"], r["without_battery"]
+        held = ("with no limit reached within the extrapolation's horizon" if not np.isfinite(w["ride_through_s"])
+                else f"for about {w['ride_through_s'] / 60:.1f} min at that power, until the "
+                     f"{w['ride_through_limit']} limit (an extrapolation from the run's end)")
         parts.append(f"{kind}: the fan keeps {wo['fan_power_kept_pct']:.1f} % of its power without packs, "
-                     f"{w['fan_power_kept_pct']:.1f} % with them, for about {w['ride_through_s'] / 60:.1f} min at "
-                     "that power (an extrapolation from the run's end)")
+                     f"{w['fan_power_kept_pct']:.1f} % with them, string {w['carrying_string']}'s pack carrying it "
+                     + held)
     return "; ".join(parts) + ". The GTFs are held: the first seconds of the electrical system's response."
 
 

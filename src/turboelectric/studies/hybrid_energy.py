@@ -1,20 +1,21 @@
 """The energy balance of a closed-loop run with or without packs on its buses: what each
 part of the electrical chain gave and took, integrated over the run, and how far each
-balance is from closing. Each balance adds up quantities that different parts of the
-model compute, so a defect in one shows as a residual:
+balance is from closing. What each can show:
 
-- bus (each string): the generator's shaft power and the pack converter's bus power
-  (what the plant's string solution was handed) against the motor's shaft power and every
-  loss between, each loss from its own component's efficiency (electrical.network);
-- shaft: the generator's shaft power (the string solution) against the LP extraction the
-  GTF's own model took from its spool;
-- link: the pack converter's power into the bus as the plant saw it against what the EMS
-  commanded (an open string's pack must give nothing);
-- pack (each bus): the chemical energy the cells gave up, from the path of their SOC
-  (integrated by the pack's Runge-Kutta step) over the embedded OCV curve, against the
-  energy at the terminals (V·I, the current from `current_for_power`), the heat in R0 and
-  in the RC pairs' resistors, and the energy the RC pairs' capacitors hold at the end over
-  their start.
+- pack (each bus), the one physical check: the chemical energy the cells gave up, from
+  the path of their SOC (integrated by the pack's Runge-Kutta step) over the embedded OCV
+  curve, against the energy at the terminals (V·I), the heat in R0 and in the RC pairs'
+  resistors, and the energy the RC pairs' capacitors hold at the end over their start.
+  It fails if the state's integration, the circuit's voltage or the heat's terms disagree;
+- terminal (each bus): the terminal power V·I against the power the converter asked of
+  the pack (`current_for_power` solves for the current): it fails where the demand was
+  beyond what the circuit can give and was held at its limit;
+- bus (each string): the generator's shaft power and the pack converter's power into the
+  bus against the motor's shaft power and every loss between, each loss from its own
+  component's efficiency (electrical.network). The string's bookkeeping, closed by its
+  construction: it fails only if one of the chain's pieces stops agreeing with the others;
+- shaft: the generator's shaft power against the LP extraction the GTF's own model took,
+  which differ only where the GTF caps an extraction beyond its LPT's power.
 
 Each residual is relative to the throughput of its balance (the integral of its largest
 flows' magnitude). What this cannot show: the GTFs' own balance from fuel to jet (their
@@ -75,8 +76,6 @@ def energy_balance(result, dt_s, ems=None) -> dict:
                     "throughput_J": float(np.sum(np.abs(gen) * h))}
     if ems is not None:
         b = rec["battery"]
-        out["link"] = {"residual_J": float(np.sum(np.abs(np.asarray(b.P_bus) - bat) * h)),
-                       "throughput_J": float(np.sum(np.abs(np.asarray(b.P_bus)) * h))}
         pack, cell = ems.pack, ems.pack.cell
         cells = float(pack.n_series * pack.n_parallel)
         soc, v_rc = np.asarray(b.SOC), np.asarray(b.v_rc)  # (n, 2), (n, 2, n_rc)
@@ -99,6 +98,9 @@ def energy_balance(result, dt_s, ems=None) -> dict:
                 - stored[i]
             scale = np.sum(np.abs(chemical[:, i])) + np.sum(np.abs(terminal[:, i]))
             out[f"pack{i + 1}"] = {"residual_J": float(r), "throughput_J": float(scale)}
+            P_pack = np.asarray(b.P_pack)[:, i]
+            out[f"terminal{i + 1}"] = {"residual_J": float(np.sum(np.abs(V[:, i] * I[:, i] - P_pack) * h[:, 0])),
+                                       "throughput_J": float(np.sum(np.abs(P_pack) * h[:, 0]))}
     for v in out.values():
         v["rel_err"] = abs(v["residual_J"]) / v["throughput_J"] if v["throughput_J"] > 0.0 else 0.0
     out["rel_err"] = max(v["rel_err"] for v in out.values())

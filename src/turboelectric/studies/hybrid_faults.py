@@ -27,14 +27,16 @@ __all__ = ["FAULT_KINDS", "FAULT_AT_S", "fault_ride_through"]
 FAULT_KINDS = ("string-open", "generator-trip")
 FAULT_AT_S = 0.5
 _KEPT = ("fan_power_kept_pct", "fan_speed_kept_pct", "healthy_bus_excursion_pct", "motor_torque_dip_pct",
-         "recovery_s", "fan_power_before_W")
+         "recovery_s", "fan_power_before_W", "healthy_bus_final_V")
 
 
-def fault_ride_through(system, ctrl, pack: Pack, say, kinds=FAULT_KINDS, duration_s: float | None = None) -> dict:
+def fault_ride_through(system, ctrl, pack: Pack, P_rated_W: float, say, kinds=FAULT_KINDS,
+                       duration_s: float | None = None) -> dict:
     """{kind: {without_battery: {...}, with_battery: {..., battery_*}}} of each event on
-    string 1 at FAULT_AT_S, flown duration_s (default the fault study's)."""
+    string 1 at FAULT_AT_S with `pack` behind a converter of P_rated_W [W] on each link,
+    flown duration_s (default the fault study's)."""
     dsys = detailed_system(system, ctrl)
-    bat = detailed_battery(pack, float(dsys.strings.voltage.V_ref[0]))
+    bat = detailed_battery(pack, float(dsys.strings.voltage.V_ref[0]), P_rated_W)
     out = {}
     for kind in kinds:
         one = {}
@@ -43,8 +45,10 @@ def fault_ride_through(system, ctrl, pack: Pack, say, kinds=FAULT_KINDS, duratio
             s = run_fault(system, ctrl, kind, FAULT_AT_S, dsys=dsys, duration_s=duration_s, battery=b)["summary"]
             one[name] = {k: s[k] for k in _KEPT}
             if b is not None:
-                lasts = [v for v in s["battery_ride_through_s"] if np.isfinite(v)]
-                one[name].update({"battery_P_end_W": s["battery_P_end_W"], "battery_SOC_end": s["battery_SOC_end"],
-                                  "ride_through_s": min(lasts) if lasts else float("inf")})
+                # the pack that carries the event: the one giving the more power
+                k = int(np.argmax(s["battery_P_pack_end_W"]))
+                one[name].update({q: s[q] for q in ("battery_P_end_W", "battery_P_pack_end_W", "battery_SOC_end")})
+                one[name].update({"ride_through_s": s["battery_ride_through_s"][k],
+                                  "ride_through_limit": s["battery_ride_through_limit"][k], "carrying_string": k + 1})
         out[kind] = one
     return out

@@ -12,8 +12,9 @@ fuel · m_p / (m_landing) with m_landing = AIRCRAFT_MASS_KG − fuel (*assumed* 
 mass: the paper gives none; a single-aisle of the STARC-ABL's 154 seats). The net effect
 is the loop's fuel difference plus that estimate. A pack that ends the flight below its
 starting SOC has lent the flight energy the fuel did not pay for: the summary gives the
-SOC at landing so the reader sees whether the comparison is fair (the EMS recharges at
-low power, in descent and taxi).
+SOC at landing and that energy (`SOC_deficit_kWh`, both packs, at their nominal voltage),
+which the net effect does not convert to fuel (the EMS recharges at low power, in descent
+and taxi, so it is small where the flight ends at idle).
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ def mission_summary(t, h, without, with_, ems) -> dict:
         "net_fuel_effect_pct": 100.0 * (fuel["with"] - fuel["without"] + mass_fuel) / fuel["without"],
         "SOC": {"start": float(soc[0].min()), "min": float(soc.min()), "max": float(soc.max()),
                 "end": float(soc[-1].min())},
+        "SOC_deficit_kWh": float(np.sum(soc[0] - soc[-1]) * float(ems.pack.energy_Wh) / 1e3),
         "throughput_kWh": float(np.sum(np.abs(P_pack) * h[:, None]) / 3.6e6),
         "discharged_kWh": float(np.sum(np.maximum(P_pack, 0.0) * h[:, None]) / 3.6e6),
         "charged_kWh": float(np.sum(np.maximum(-P_pack, 0.0) * h[:, None]) / 3.6e6),
