@@ -147,7 +147,7 @@ def test_the_packs_unload_the_gtfs_while_they_spool_up(flown, system, ctrl):
     """The generators take less from the LP spools during the acceleration than without
     packs, and the same once settled (both runs on the same schedule at full power)."""
     _, runs = flown
-    without = simulate_cases(system, ctrl, [takeoff_profile()], [CASES["new"]], flows=True)[0]
+    without = simulate_cases(system, ctrl, [takeoff_profile()], [CASES["new"]])[0]
     P_with = np.asarray(runs["new"].records["gtf"])[:, :, RECORDED_COLUMN["P_LP_ext"]]
     P_without = np.asarray(without.records["gtf"])[:, :, RECORDED_COLUMN["P_LP_ext"]]
     t = np.asarray(without.t)
@@ -211,7 +211,7 @@ def test_a_pack_on_the_healthy_link_rides_the_fan_through_a_string_opening(syste
     from turboelectric.studies.hybrid_faults import fault_ride_through
 
     r = fault_ride_through(system, ctrl, PACK.pack(), 1e3 * PACK.power_kW, lambda m: None, kinds=("string-open",),
-                           duration_s=2.0)["string-open"]
+                           duration_s=3.0)["string-open"]
     wo, w = r["without_battery"], r["with_battery"]
     assert wo["fan_power_kept_pct"] < 95.0
     assert w["fan_power_kept_pct"] > 99.5

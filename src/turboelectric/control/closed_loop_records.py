@@ -4,9 +4,8 @@ TAILFAN_RECORDED_COLUMN), the result of a run (ClosedLoopResult), its convergenc
 and the limits it exceeded.
 
 The recorded signals are not computed inside the loop: `recorded_at` evaluates the plant
-once more at a step's solved state and inputs (`run_closed_loop`'s notes). A run with
-packs on the buses also records each string's power flows (StringFlows), for its energy
-balance.
+once more at a step's solved state and inputs (`run_closed_loop`'s notes), each
+string's power flows (StringFlows) among them, for the run's energy balance.
 """
 
 from __future__ import annotations

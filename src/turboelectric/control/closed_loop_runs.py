@@ -140,11 +140,9 @@ def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopSta
     chunk = min(n, RECORD_CHUNK)
     at_steps = jax.tree_util.tree_map(lambda v: pad_last(v, n + -n % chunk),
                                       (rec.pop("x"), rec["t_states"], rec["commands"], rows))
-    flows = ctrl.ems is not None
-    out = jax.lax.map(lambda a: recorded_at(system, base, *a, flows=flows), at_steps, batch_size=chunk)
+    out = jax.lax.map(lambda a: recorded_at(system, base, *a, flows=True), at_steps, batch_size=chunk)
     rec["gtf"], rec["tailfan"] = out[0][:n], out[1][:n]
-    if flows:
-        rec["strings"] = jax.tree_util.tree_map(lambda v: v[:n], out[2])
+    rec["strings"] = jax.tree_util.tree_map(lambda v: v[:n], out[2])
     bad = ~rec["converged"]
     k = jnp.argmax(bad)
     failed = jnp.any(bad)
@@ -219,24 +217,21 @@ def _holding_quiet_steps(step, state0: LoopState, row0: dict, batch_axis=None):
 
 
 def _run_chunk(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, bases: STARCInputs, rows: dict,
-               method: str = "euler", flows: bool = False):
+               method: str = "euler"):
     def one(state0, base, r):
         step = make_loop_step(system, ctrl, base, DT, method=method, batch_axis="case")
         held, carry0 = _holding_quiet_steps(step, state0, jax.tree_util.tree_map(lambda v: v[0], r), "case")
         (state, *_), rec = packed_scan(held, carry0, r)
         # the recorded signals at each step's solved state (run_closed_loop's notes)
-        with_flows = flows or ctrl.ems is not None
-        out = jax.vmap(partial(recorded_at, system, base, flows=with_flows))(
+        # the strings' power flows too: every run's energy balance (studies.hybrid_energy)
+        rec["gtf"], rec["tailfan"], rec["strings"] = jax.vmap(partial(recorded_at, system, base, flows=True))(
             rec.pop("x"), rec["t_states"], rec["commands"], r)
-        rec["gtf"], rec["tailfan"] = out[:2]
-        if with_flows:
-            rec["strings"] = out[2]
         return state, rec
 
     return jax.vmap(one, axis_name="case")(states, bases, rows)
 
 
-_chunk = kept(jax.jit(_run_chunk, static_argnames=("method", "flows")))
+_chunk = kept(jax.jit(_run_chunk, static_argnames=("method",)))
 
 
 def lane_rows(profile: Profile, n_pad: int) -> dict:
@@ -249,19 +244,18 @@ def lane_rows(profile: Profile, n_pad: int) -> dict:
 
 
 def fly_lanes(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, bases: STARCInputs, rows: dict, *,
-              chunk_steps: int = CHUNK_STEPS, method: str = "euler", progress=None, flows: bool = False) -> dict:
+              chunk_steps: int = CHUNK_STEPS, method: str = "euler", progress=None) -> dict:
     """Fly cases side by side, already stacked (a leading lane axis on every leaf; rows as
     `lane_rows` makes them, every lane as long, a whole number of chunk_steps): the
     compiled loop of that many lanes by chunk_steps steps, called until the rows end.
-    progress(steps done) after every call. flows: record the strings' power flows
-    (StringFlows; always with packs). Returns the records, numpy, (lanes, steps, ...)."""
+    progress(steps done) after every call. Returns the records, numpy, (lanes, steps, ...)."""
     n = int(rows["pla_deg"].shape[1])
     if n % chunk_steps:
         raise InputError(f"rows of {n} steps are not a whole number of chunks of {chunk_steps} steps")
     chunks = []
     for k in range(0, n, chunk_steps):
         part = jax.tree_util.tree_map(lambda v, k=k: v[:, k:k + chunk_steps], rows)
-        states, rec = _chunk(system, ctrl, states, bases, part, method=method, flows=flows)
+        states, rec = _chunk(system, ctrl, states, bases, part, method=method)
         chunks.append(jax.tree_util.tree_map(np.asarray, rec))
         if progress is not None:
             progress(k + chunk_steps)
@@ -269,13 +263,11 @@ def fly_lanes(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, ba
 
 
 def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases: list, profiles: list,
-              method: str = "euler", progress=None, lanes: int = CASE_BATCH,
-              flows: bool = False) -> list[ClosedLoopResult]:
+              method: str = "euler", progress=None, lanes: int = CASE_BATCH) -> list[ClosedLoopResult]:
     """Fly each (trimmed state, base inputs, profile) in the compiled closed loop of
     `lanes` cases by CHUNK_STEPS steps (notes above: CASE_BATCH, or WIDE_BATCH for many
     cases); profiles of one call may differ in length. Eager. progress(done, total) is told
-    after every call (flows: `fly_lanes`). Returns a ClosedLoopResult per case, records as
-    numpy arrays."""
+    after every call. Returns a ClosedLoopResult per case, records as numpy arrays."""
     if isinstance(lanes, bool) or not isinstance(lanes, (int, np.integer)) or lanes < 1:
         raise InputError(f"lanes {lanes!r} is not a whole number of cases side by side (1 or more)")
     width = int(lanes)
@@ -292,7 +284,7 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
             # lane-steps flown so far, of all the groups' (padded lanes included)
             lambda done, before=before: progress(before + done * width, total))
         rec = fly_lanes(system, ctrl, stack([states0[i] for i in picked]), stack([bases[i] for i in picked]), rows,
-                        method=method, progress=told, flows=flows)
+                        method=method, progress=told)
         before += width * n_pad
         for j, i in enumerate(group):
             n = length[i]
@@ -309,10 +301,9 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
 
 
 def simulate_cases(system: STARCDesign, ctrl: ControllerDesign, profiles: list, healths: list,
-                   method: str = "euler", check: bool = True, lanes: int = CASE_BATCH,
-                   flows: bool = False) -> list[ClosedLoopResult]:
+                   method: str = "euler", check: bool = True, lanes: int = CASE_BATCH) -> list[ClosedLoopResult]:
     """Trim each case at its first sample and fly them together (`run_cases`, `lanes` side
-    by side, flows as there); health a (GTF1, GTF2) pair per case. Inputs are checked
+    by side); health a (GTF1, GTF2) pair per case. Inputs are checked
     eagerly."""
     from turboelectric.control.power_management import check_pla  # noqa: PLC0415
 
@@ -320,7 +311,7 @@ def simulate_cases(system: STARCDesign, ctrl: ControllerDesign, profiles: list, 
         check_pla(p.pla_deg)
     trims = [trim(system, ctrl, p, h)[:2] for p, h in zip(profiles, healths, strict=True)]
     results = run_cases(system, ctrl, [s for s, _ in trims], [b for _, b in trims], profiles, method=method,
-                        lanes=lanes, flows=flows)
+                        lanes=lanes)
     if check:
         for r in results:
             check_closed_loop(r)

@@ -103,7 +103,7 @@ def _pack_summary(ems: EMS | None, inputs: BatteryInputs) -> dict:
 def _fly(system, ctrl, say, label):
     say(f"takeoff {label}: cases {', '.join(TAKEOFF_CASES)}, side by side")
     return simulate_cases(system, ctrl, [takeoff_profile()] * len(TAKEOFF_CASES),
-                          [CASES[c] for c in TAKEOFF_CASES], flows=True)
+                          [CASES[c] for c in TAKEOFF_CASES])
 
 
 def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated) -> list[str]:

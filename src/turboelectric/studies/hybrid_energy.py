@@ -54,13 +54,14 @@ def _ocv_integral(soc_table, ocv_table, a, b):
 
 def energy_balance(result, dt_s, ems=None) -> dict:
     """The run's balances (module notes) as {name: {"residual_J", "throughput_J", "rel_err"}}
-    and "rel_err" the largest; `result` a ClosedLoopResult with its strings' flows
-    recorded (`simulate_cases(..., flows=True)`, always with packs), dt_s the steps'
+    and "rel_err" the largest; `result` a ClosedLoopResult of the package's loop (its
+    records hold the strings' flows: control.closed_loop_records.StringFlows), dt_s the steps'
     lengths [s] (n,) or one length, ems the run's control.ems.EMS (None: no packs). The
     run's last step, whose end state is not recorded, is left out of the pack's balance."""
     rec = result.records
     if "strings" not in rec:
-        raise InputError("the run did not record its strings' power flows: fly it with flows=True")
+        raise InputError("the run's records hold no strings' power flows (records['strings']): fly it in the "
+                         "package's closed loop (control.closed_loop.run_cases or run_closed_loop)")
     f = rec["strings"]
     n = np.asarray(f.P_generator_shaft).shape[0]
     h = np.broadcast_to(np.asarray(dt_s, float), (n,))[:, None]

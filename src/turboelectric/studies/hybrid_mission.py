@@ -36,7 +36,7 @@ def fly_both(system, published, hybrid, wp, say):
     runs = {}
     for name, c in (("without", published), ("with", hybrid)):
         say(f"mission, nominal case, {name} packs")
-        t, h, results, _ = fly_mission(system, c, wp, cases=("nominal",), flows=True,
+        t, h, results, _ = fly_mission(system, c, wp, cases=("nominal",),
                                        progress=lambda k, n, name=name: say(
                                            f"mission {name} packs: {100 * k / n:.0f} % of the flight flown"))
         runs[name] = results["nominal"]

@@ -159,13 +159,12 @@ def _trim_one(system, ctrl, wp, i, rule, health, tf_offset):
     return b, 0.0
 
 
-def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES), progress=None, flows: bool = False):
+def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES), progress=None):
     """Find each case's lever offsets (`lever_trims`), trim it at the table's first row and
     fly them side by side in the package's closed loop (control.closed_loop.run_cases;
     progress(steps done, steps) after each call of it). Returns (t, h, {case: ClosedLoopResult},
     {case: lever_trims}); raises ClosedLoopError naming the case, the time and the
-    residual if any case's flow balance fails. flows: record the strings' power flows
-    (`run_cases`)."""
+    residual if any case's flow balance fails."""
     from turboelectric.control.closed_loop import ClosedLoopError, check_closed_loop  # noqa: PLC0415
 
     for c in cases:
@@ -178,8 +177,7 @@ def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES), progress=None, 
     # The trims' compiled steady solver is not needed again, and the loop's compilation is
     # the run's memory peak: 0.55 GB less with it dropped first (3.8 GB in all).
     release_memory()
-    flown = run_cases(system, ctrl, [s for s, _ in trims], [b for _, b in trims], profiles, progress=progress,
-                      flows=flows)
+    flown = run_cases(system, ctrl, [s for s, _ in trims], [b for _, b in trims], profiles, progress=progress)
     results = dict(zip(cases, flown, strict=True))
     for c, r in results.items():
         try:
