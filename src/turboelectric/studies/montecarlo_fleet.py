@@ -186,7 +186,7 @@ def flight_figures(ctrl, rec: dict, prefix: str = "") -> tuple[dict, np.ndarray,
     flown = np.asarray(rec["converged"]).astype(bool).all(axis=1)
     exceeded = []
     for j in range(BLOCK):
-        lane = {k: v[j] for k, v in rec.items()}
+        lane = jax.tree_util.tree_map(lambda v, j=j: v[j], rec)
         result = ClosedLoopResult(t=t, records=lane, failed=np.asarray(not flown[j]), fail_time=np.asarray(0.0),
                                   fail_residual=np.asarray(0.0))
         exceeded.append(", ".join(f"{v['engine']} {v['quantity']}" for v in limit_violations(result, ctrl))
