@@ -270,3 +270,31 @@ def test_jit_vmap_and_grad_through_the_ems_rule():
     # half the current, so its loss in R0 (i²·R0, several percent at the rating) falls fourfold
     swing = 0.8 - np.asarray(ends)
     assert 0.45 < swing[1] / swing[0] < 0.5, swing
+
+
+def test_controller_tables_written_before_the_ems_existed_still_load(ctrl, system, tmp_path):
+    """A tables file of a version whose ControllerDesign had no `ems` (none written by
+    this one) loads as the controller without packs; a field the class does not have is
+    still refused."""
+    import io
+
+    from turboelectric.control.controller_tables import ControllerTablesError, load_tables, save_tables
+    from turboelectric.control.controller_tables import system_fingerprint
+
+    fingerprint = system_fingerprint(system)
+    path = save_tables(tmp_path / "now.npz", ctrl, fingerprint, 0.05)
+
+    def rewritten(edit, name):
+        with np.load(io.BytesIO(path.read_bytes())) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+        manifest = json.loads(str(arrays.pop("__manifest__")))
+        edit(manifest["tree"]["fields"])
+        out = tmp_path / name
+        np.savez(out, __manifest__=np.asarray(json.dumps(manifest)), **arrays)
+        return out
+
+    older = load_tables(rewritten(lambda f: f.pop("ems"), "older.npz"), fingerprint)
+    assert older.ems is None
+    np.testing.assert_array_equal(np.asarray(older.fadec_table.values), np.asarray(ctrl.fadec_table.values))
+    with pytest.raises(ControllerTablesError, match="has fields"):
+        load_tables(rewritten(lambda f: f.update(bogus=None), "newer.npz"), fingerprint)

@@ -136,7 +136,10 @@ def _build(spec, npz, where: str):
     cls = _class(spec["class"], where)
     fields = {f.name for f in dataclasses.fields(cls)}
     given = set(spec["fields"])
-    if given != fields:
+    # a part added since the file was written whose absence is None (ControllerDesign.ems:
+    # no packs) is absent in the older file too: those files still load
+    optional = {f.name for f in dataclasses.fields(cls) if f.default is None}
+    if not given <= fields or not fields - given <= optional:
         raise ControllerTablesError(f"{where}: {spec['class']} has fields {', '.join(sorted(fields))}, the file "
                                     f"{', '.join(sorted(given))}; redesign the controller with "
                                     "`turboelectric controller`")
