@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import turboelectric  # noqa: F401  (x64)
-from _common import add_smoke, finish, median_wall_s, start_smoke
+from _common import add_smoke, controller_for, finish, median_wall_s, smoke_controller_file, start_smoke
 from turboelectric.api import default_system
 from turboelectric.control.closed_loop import run_closed_loop, trim
 from turboelectric.control.design import design_controller
@@ -44,15 +44,21 @@ def main(argv=None) -> None:
         stages[name] = now - t_last[0]
         t_last[0] = now
 
-    names = iter(["schedules_s", "pwlm_s", "gtf_gains_s", "tailfan_gains_s", "accel_schedule_s"])
-    t0 = time.perf_counter()
-    ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=lambda s: mark(next(names, "other")) if s != "schedules on the envelope"
-                             else None)
-    mark(next(names))  # the last stage ends with the design (limits and power management are quick)
-    stages["design_total_s"] = time.perf_counter() - t0
+    if smoke_controller_file(args.smoke) is not None:
+        # the test session's controller: its design is the session's, timed by a full run
+        ctrl = controller_for(system, EGT_RAISE, args.smoke)
+    else:
+        names = iter(["schedules_s", "pwlm_s", "gtf_gains_s", "tailfan_gains_s", "accel_schedule_s"])
+        t0 = time.perf_counter()
+        ctrl = design_controller(system, egt_raise=EGT_RAISE, progress=lambda s: mark(next(names, "other"))
+                                 if s != "schedules on the envelope" else None)
+        mark(next(names))  # the last stage ends with the design (limits and power management are quick)
+        stages["design_total_s"] = time.perf_counter() - t0
     prof = takeoff_profile(**short)
     n = prof.pla_deg.shape[0]
-    result = {"dt_s": DT, "steps": n, "simulated_s": n * DT, "design": stages}
+    result = {"dt_s": DT, "steps": n, "simulated_s": n * DT}
+    if stages:
+        result["design"] = stages
     state0, base, _ = trim(system, ctrl, prof, CASES["mixed"])
     runs = {}
     for method in ("euler",) if args.smoke else ("euler", "rk4"):

@@ -7,8 +7,8 @@ its time, a designed loop meets its margins in python-control, a solve converged
 The scripts compile their own programs, which is most of their time: they run on this test
 session's compilation cache (tests/conftest.py), in an order that lets a later one load
 what an earlier one compiled (the envelope solve, the controller design). The scripts that
-fly a controller without timing its design are handed the session's as a controller file
-(GIVEN_CONTROLLER)."""
+fly a controller are handed the session's as a controller file (a smoke run times no design;
+GIVEN_CONTROLLER)."""
 
 import json
 import math
@@ -80,10 +80,9 @@ def check_gain_design(r):
 
 
 def check_closed_loop(r):
-    d = r["design"]
-    stages = sum(v for k, v in d.items() if k != "design_total_s")
-    assert stages == pytest.approx(d["design_total_s"], abs=0.05)
-    assert set(d) == {"schedules_s", "pwlm_s", "gtf_gains_s", "tailfan_gains_s", "accel_schedule_s", "design_total_s"}
+    # the smoke run flies the session's controller (GIVEN_CONTROLLER): the design's stages
+    # are timed by a full run only
+    assert "design" not in r
     assert r["simulated_s"] == pytest.approx(r["steps"] * r["dt_s"], rel=1e-12)
     c = r["closed_loop_euler"]
     _rate(r["simulated_s"], c["wall_s"], c["real_time_factor"])
@@ -195,11 +194,11 @@ def test_every_benchmark_script_has_a_smoke_test():
     assert sorted(p.name for p in BENCH.glob("bench_*.py")) == sorted(CHECKS)
 
 
-# the scripts whose smoke run flies a controller without timing its design take the
-# session's (bench_closed_loop's smoke times the design, stage by stage)
-# (benchmarks/_common.py, controller_for): designing it again costs each a minute or so
-GIVEN_CONTROLLER = {"bench_electrical.py", "bench_step_cost.py", "bench_montecarlo.py", "bench_studies.py",
-                    "bench_performance.py"}
+# the scripts whose smoke run flies the session's controller (benchmarks/_common.py,
+# controller_for) instead of designing it again, a minute or so each; bench_closed_loop's
+# full run times the design stage by stage, its smoke run does not
+GIVEN_CONTROLLER = {"bench_closed_loop.py", "bench_electrical.py", "bench_step_cost.py", "bench_montecarlo.py",
+                    "bench_studies.py", "bench_performance.py"}
 
 
 @pytest.fixture(scope="session")
