@@ -163,15 +163,15 @@ _PACK_LIMITS = ("SOC_low", "V_low", "I_discharge", "T_cell")
 
 
 @jax.jit
-def _held(pack, state, P_W):
-    """Each pack (leading axis 2) held at terminal power P_W (2,) from `state`: whether each
-    limit still holds at each RIDE_STEP_S step of RIDE_HORIZON_S."""
+def _held(pack, state, P_W, T_coolant_K):
+    """Each pack (leading axis 2) held at terminal power P_W (2,) from `state`, its coolant
+    at T_coolant_K: whether each limit still holds at each RIDE_STEP_S step of RIDE_HORIZON_S."""
     def one(s0, P):
         def step(s, _):
             I = battery.current_for_power(pack, s, P)
             m = battery.margins(pack, s, I)
             inside = jnp.stack([getattr(m, k) > 0.0 for k in _PACK_LIMITS])
-            return battery.step(pack, s, I, 298.15, RIDE_STEP_S), inside
+            return battery.step(pack, s, I, T_coolant_K, RIDE_STEP_S), inside
 
         return jax.lax.scan(step, s0, None, length=int(RIDE_HORIZON_S / RIDE_STEP_S))[1]
 
@@ -187,7 +187,7 @@ def ride_through(bat, pack_state, rec, tail) -> dict:
     and the engines are taken as they are at its end."""
     P_end = rec["P_battery"][tail].mean(axis=0)
     P_pack = rec["P_pack"][tail].mean(axis=0)
-    inside = np.asarray(_held(bat.pack, pack_state, jnp.asarray(P_pack)))  # (2, steps, limits)
+    inside = np.asarray(_held(bat.pack, pack_state, jnp.asarray(P_pack), bat.T_coolant_K))  # (2, steps, limits)
     lasts, ended = [], []
     for i in range(2):
         bad = ~inside[i].all(axis=1)
