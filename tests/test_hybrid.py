@@ -34,18 +34,49 @@ SHORT_FLIGHT = """t_s,alt_ft,mach,PLA_deg,GTF_PLA_offset_deg,tailfan_PLA_offset_
 """
 
 
+# the split's optimization on a short takeoff (0.6 s, the lever moved at 0.3 s): the
+# differentiable program's compilation does not grow with the run, its evaluations do
+SPLIT_DURATION_S, SPLIT_STEP_S = 0.6, 0.3
+
+
 @pytest.fixture(scope="module")
-def hybrid_json(system, ctrl, tmp_path_factory):
+def split_program(system, ctrl):
+    """The split's objective with its gradient (studies.hybrid_split) on the short takeoff
+    with 20 kWh / 250 kW packs, compiled once for the module: (controller, profile,
+    value_and_grad)."""
+    import jax
+
+    from turboelectric.studies.hybrid_split import split_objective
+    from turboelectric.studies.takeoff import rated_thrust
+
+    hybrid = jax.tree_util.tree_map(np.asarray, with_packs(system, ctrl, PACK))
+    profile = takeoff_profile(duration_s=SPLIT_DURATION_S, step_time_s=SPLIT_STEP_S)
+    return hybrid, profile, split_objective(system, hybrid, profile, rated_thrust(system, hybrid)[2],
+                                            step_time_s=SPLIT_STEP_S)
+
+
+@pytest.fixture(scope="module")
+def hybrid_json(system, ctrl, split_program, tmp_path_factory):
     """`turboelectric hybrid --json` on the session's controller (its design is the
-    session's: the command would design the same one anew)."""
+    session's: the command would design the same one anew), the split optimized on the
+    short takeoff in the module's compiled program (two iterations) and flown on the full one."""
+    import functools
+
+    from turboelectric.studies import hybrid as hybrid_study
+    from turboelectric.studies.hybrid_split import optimize_split
+
+    _, profile, objective = split_program
+    short = functools.partial(optimize_split, profile=profile, step_time_s=SPLIT_STEP_S, objective=objective)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(control_design, "design_controller", lambda system_asked, **options: ctrl)
+        mp.setattr(hybrid_study, "optimize_split", short)
         folder = tmp_path_factory.mktemp("hybrid")
         out = folder / "report"
         flight = folder / "short.csv"
         flight.write_text(SHORT_FLIGHT)
         r = cli.invoke(app, ["hybrid", "--battery-kwh", "20", "--battery-kw", "250", "--sweep-kw", "0,100,250",
-                             "--mission-profile", str(flight), "--no-faults", "--out", str(out), "--json"])
+                             "--mission-profile", str(flight), "--no-faults", "--split-iterations", "2",
+                             "--out", str(out), "--json"])
     assert r.exit_code == 0, r.output
     return out, json.loads(r.stdout)
 
@@ -95,13 +126,61 @@ def test_the_command_reports_both_takeoffs_the_smallest_pack_and_the_balances(hy
     assert sp["kW"] == (passing[0] if passing else None)
     assert sp["without_battery_meets"] == (0.0 in passing)
     # energy balance of every run (issue 22: 1e-6): without, with, the law alone, the
-    # sweep's 100 kW, the mission both ways
-    assert len(s["energy_balance"]) == 2 * 4 + 2
+    # optimized split, the sweep's 100 kW, the mission both ways
+    assert len(s["energy_balance"]) == 2 * 5 + 2
     assert s["energy_balance_rel_err"] < 1e-6
     assert s["pack"]["n_parallel"] >= 1 and s["pack"]["mass_kg_total"] > 0.0
     # PyBaMM's Thevenin model against ours (issue 22: within 0.5 %), where PyBaMM is installed
     pytest.importorskip("pybamm")
     assert s["pybamm_voltage_max_err_pct"] < 0.5
+
+
+def test_the_split_gradient_through_the_loop_with_packs_matches_central_differences(system, split_program):
+    """Reverse-mode derivatives of the whole closed loop with packs (every solve by the
+    implicit function theorem, the EMS's clips by their branches) against central
+    differences of the same program: the tuning's three factors and the EMS's ramp factor
+    at each knot. The short takeoff's GTFs do not pass 80 % Nfc: the factors there move
+    nothing, and their derivatives are exactly zero."""
+    from turboelectric.control.closed_loop import trim
+    from turboelectric.studies.tune import gradient_check, parameter_names
+
+    hybrid, profile, objective = split_program
+    names = parameter_names(hybrid)
+    assert len(names) == 8
+    rows = gradient_check(objective, [trim(system, hybrid, profile, CASES["new"])[:2]], np.zeros(len(names)),
+                          h=1e-4, names=names)
+    by = {r["factor"]: r for r in rows}
+    for r in rows:
+        assert np.isfinite(r["grad"]) and abs(r["grad"] - r["central_difference"]) <= (
+            1e-4 * abs(r["central_difference"]) + 1e-12), rows
+    assert by["accel_scale"]["grad"] < 0.0  # more allowed acceleration: less thrust shortfall
+    assert by["ramp_factor_60pct"]["grad"] != 0.0
+    assert all(by[f"ramp_factor_{k}pct"]["grad"] == 0.0 for k in (80, 90, 100))
+
+
+def test_the_optimized_split_lowers_its_objective_and_flies_within_the_packs_limits(hybrid_json):
+    """The command's split (optimized on the short takeoff here): its objective fell, its
+    factors lie in their range, its gradient along its direction matches a central
+    difference, and the full takeoff flown with it keeps every pack within its rating, its
+    current limit and SOC window; a slower generator ramp at idle speeds leaves more of the
+    rise to the packs, so they give more energy than under the rule as designed."""
+    from turboelectric.studies.hybrid_split import SPLIT_RANGE
+
+    s = hybrid_json[1]
+    r = s["split"]
+    assert r["optimized"]["objective"] < r["start"]["objective"]
+    assert r["start"]["ramp_factor"] == [1.0] * 5
+    assert all(SPLIT_RANGE[0] * (1 - 1e-12) <= f <= SPLIT_RANGE[1] * (1 + 1e-12) for f in r["ramp_factor"])
+    assert r["gradient_check"]["rel_err"] < 1e-3, r["gradient_check"]
+    assert r["ramp_factor"][0] < 1.0
+    opt, rule = s["takeoff"]["optimized_split"]["cases"], s["takeoff"]["with_battery"]["cases"]
+    pack = PACK.pack()
+    I_max = float(PACK.converter(pack).I_pack_max_A)
+    for c in TAKEOFF_CASES:
+        m = opt[c]
+        assert m["pack_P_bus_max_kW"] <= 250.0 * (1 + 1e-9) and m["pack_I_max_A"] <= I_max * (1 + 1e-9)
+        assert m["pack_SOC_min"] > float(pack.SOC_min)
+        assert m["pack_throughput_kWh"] > rule[c]["pack_throughput_kWh"]
 
 
 def test_the_ems_ramps_the_generators_and_its_packs_idle_once_the_takeoff_settles(flown):
@@ -154,8 +233,16 @@ def test_the_packs_unload_the_gtfs_while_they_spool_up(flown, system, ctrl):
     spool = (t > 1.2) & (t < 2.0)
     assert np.all(P_with[spool] < P_without[spool])
     np.testing.assert_allclose(P_with[-1], P_without[-1], rtol=2e-3)
-    # the published run's balance closes too, with no pack in it
-    assert energy_balance(without, DT)["rel_err"] < 1e-6
+    # the published run's balance closes too, with no pack in it, from each GTF's fuel on
+    balance = energy_balance(without, DT)
+    assert balance["rel_err"] < 1e-6 and {"engine1", "engine2"} <= set(balance)
+    # and it can fail: the VBV's and customer bleed's flux left out (about 1 % of the
+    # fuel's power at idle), or the spools' acceleration (a takeoff spools up), opens it
+    for left_out in ("H_bleeds", "P_spool_acceleration"):
+        e = without.records["engines"]
+        broken = dataclasses.replace(without, records={
+            **without.records, "engines": dataclasses.replace(e, **{left_out: 0.0 * getattr(e, left_out)})})
+        assert energy_balance(broken, DT)["engine1"]["rel_err"] > 1e-4, left_out
     tf = np.asarray(without.records["tailfan"])[:, TAILFAN_RECORDED_COLUMN["P_motors"]]
     assert tf[-1] > 1e6
 
@@ -241,13 +328,15 @@ def test_jit_vmap_and_grad_through_the_ems_rule():
     base = rule.ems_from_inputs(PACK, StringParams.starc_abl())
     demand = jnp.concatenate([jnp.full(20, 0.6e6), jnp.full(180, 1.2e6)])
 
-    def soc_end(ramp, n_parallel):
-        ems = dataclasses.replace(base, ramp_W_per_s=ramp, pack=dataclasses.replace(base.pack, n_parallel=n_parallel))
+    def soc_end(ramp, n_parallel, factor=np.ones(len(rule.RAMP_NFC_PCT))):
+        ems = dataclasses.replace(base, ramp_W_per_s=ramp, ramp_factor=factor,
+                                  pack=dataclasses.replace(base.pack, n_parallel=n_parallel))
         state0 = rule.ems_init(ems, jnp.full(2, 0.6e6))
 
         def step(state, P_demand):
             demand = jnp.full(2, P_demand)
-            ref = rule.generator_reference(ems, state.P_gen_ref, demand, DT)
+            # both GTFs at 75 % Nfc: halfway between the ramp factor's knots 70 and 80 %
+            ref = rule.generator_reference(ems, state.P_gen_ref, demand, DT, jnp.full(2, 75.0))
             P = rule.battery_power(ems, state, demand, ref, jnp.ones(2), 80.0)
             new, rec = rule.pack_step(ems, state, P, ref, DT)
             return new, rec.P_bus
@@ -265,6 +354,12 @@ def test_jit_vmap_and_grad_through_the_ems_rule():
     fd = (f(ramp + h, n_p) - f(ramp - h, n_p)) / (2 * h)
     assert g > 0.0
     assert g == pytest.approx(float(fd), rel=1e-5)
+    # the ramp factor scheduled on Nfc enters as ramp·factor(Nfc), its knots weighted by
+    # the linear interpolation: at 75 % half each to the 70 and 80 % knots, none to the others
+    g_factor = jax.grad(lambda k: soc_end(ramp, n_p, k)[0])(jnp.ones(len(rule.RAMP_NFC_PCT)))
+    knots = np.asarray(rule.RAMP_NFC_PCT)
+    weights = np.where(np.isin(knots, (70.0, 80.0)), 0.5, 0.0)
+    np.testing.assert_allclose(np.asarray(g_factor), weights * ramp * float(g), rtol=1e-10, atol=1e-300)
     ends = jax.vmap(f, in_axes=(None, 0))(ramp, jnp.array([n_p, 2 * n_p]))
     # twice the cells give the same power from less than half the SOC swing: each carries
     # half the current, so its loss in R0 (i²·R0, several percent at the rating) falls fourfold

@@ -74,24 +74,6 @@ def test_tuned_controller_scales_the_gains_it_names(ctrl):
     assert float(t.accel.scale) == 2.0 * float(ctrl.accel.scale)
 
 
-@pytest.mark.slow
-def test_gradient_of_the_closed_loop_takeoff_matches_central_differences(system, ctrl):
-    # a short takeoff (0.6 s, the lever moved at 0.3 s) keeps the compiled programs small;
-    # its objective is the tuning's own (thrust shortfall plus penalties)
-    from turboelectric.control.closed_loop import trim
-    from turboelectric.studies.takeoff import CASES, rated_thrust, takeoff_profile
-    from turboelectric.studies.tune import gradient_check, make_objective
-
-    ctrl = jax.tree_util.tree_map(np.asarray, ctrl)
-    profile = takeoff_profile(duration_s=0.6, step_time_s=0.3)
-    value_and_grad = make_objective(system, ctrl, profile, rated_thrust(system, ctrl)[2], step_time_s=0.3)
-    tr = trim(system, ctrl, profile, CASES["new"])[:2]
-    rows = gradient_check(value_and_grad, [tr], np.zeros(3), h=1e-4)
-    for r in rows:
-        assert np.isfinite(r["grad"]) and r["rel_err"] < 1e-4, rows
-    assert rows[0]["grad"] < 0.0  # more allowed acceleration: less thrust shortfall
-
-
 def _small_design():
     # a ControllerDesign whose tables are small arrays, for the file format alone
     import dataclasses as dc  # noqa: PLC0415

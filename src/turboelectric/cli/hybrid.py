@@ -32,6 +32,11 @@ def hybrid(battery_kwh: float = typer.Option(None, "--battery-kwh",
                                             "model with and without the packs too."),
            pybamm: bool = typer.Option(True, "--pybamm/--no-pybamm",
                                        help="Check the cell model against PyBaMM's where PyBaMM is installed."),
+           split: bool = typer.Option(True, "--split/--no-split",
+                                      help="Optimize the split between packs and generators over the takeoff by "
+                                           "gradient through the closed loop, and fly it (minutes)."),
+           split_iterations: int = typer.Option(25, "--split-iterations", min=1, max=50,
+                                                help="L-BFGS-B iterations of the split's optimization."),
            out: Path = typer.Option(Path("out/hybrid"), "--out", help=OUT_HELP),
            force: bool = typer.Option(False, "--force", help=FORCE_HELP),
            controller: Path = typer.Option(None, "--controller", help=CONTROLLER_HELP),
@@ -71,13 +76,18 @@ def hybrid(battery_kwh: float = typer.Option(None, "--battery-kwh",
     out = _output(out, force)
     summary = _run_study("hybrid", _flown(run_hybrid, controller=controller, system_file=system_file), out,
                          battery_kwh=battery_kwh, battery_kw=battery_kw, cell_inputs=cell, sweep_kw=sweep, mission=mission,
-                         mission_profile=mission_profile, faults=faults, pybamm=pybamm, force=force)
+                         mission_profile=mission_profile, faults=faults, pybamm=pybamm, split=split,
+                         split_iterations=split_iterations, force=force)
     if as_json:
         _echo_json(summary)
     else:
         for name, s in summary["takeoff"].items():
             typer.echo(f"{name}: t95 {s['t95_s']:.3f} s, min LPC SM {s['SM_LPC_min_pct']:.1f} %, min HPC SM "
                        f"{s['SM_HPC_min_pct']:.1f} %, peak EGT {s['EGT_max_K']:.1f} K")
+        r = summary["split"]
+        if r is not None:
+            typer.echo("optimized split: ramp factors at Nfc " + ", ".join(
+                f"{k:g} %: {f:.2f}" for k, f in zip(r["knots_Nfc_pct"], r["ramp_factor"], strict=True)))
         sp = summary["smallest_pack"]
         typer.echo("smallest pack meeting t95 < 3 s and SM >= 10 %: " + (
             "none in the sweep" if sp["kW"] is None else f"{sp['kWh']:g} kWh / {sp['kW']:g} kW per bus"))

@@ -5,7 +5,8 @@ and the limits it exceeded.
 
 The recorded signals are not computed inside the loop: `recorded_at` evaluates the plant
 once more at a step's solved state and inputs (`run_closed_loop`'s notes), each
-string's power flows (StringFlows) among them, for the run's energy balance.
+string's power flows (StringFlows) and each GTF's energy flows (GTFEnergyFlows) among
+them, for the run's energy balance.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 
 from turboelectric.control.closed_loop_step import Command, ControllerDesign, plant_inputs
 from turboelectric.errors import ConvergenceError
+from turboelectric.systems.gtf import energy_flows
 from turboelectric.systems.starc_abl import STARCDesign, STARCInputs, starc_plant
 
 __all__ = [
@@ -64,14 +66,18 @@ class StringFlows:
 def recorded_at(system: STARCDesign, base: STARCInputs, x, s, cmd, row, flows: bool = False):
     """The RECORDED (2, ·) and TAILFAN_RECORDED signals of one step from its solved state;
     cmd the step's command as the records keep it (`Command.to_vector`). flows: also the
-    strings' StringFlows, from the same evaluation."""
+    strings' StringFlows and both GTFs' energy flows (systems.gtf.GTFEnergyFlows, each
+    field (2,)), from the same evaluation."""
     y = starc_plant(system, x, s, plant_inputs(base, row, Command.from_vector(cmd)))[2]
     g, tf = _recorded(y)
     if not flows:
         return g, tf
     pick = lambda k: jnp.stack([getattr(y.string1, k), getattr(y.string2, k)])  # noqa: E731
-    return g, tf, StringFlows(**{k: pick(k) for k in ("P_generator_shaft", "P_battery_bus", "P_motor_shaft",
-                                                         "P_loss_total")})
+    strings = StringFlows(**{k: pick(k) for k in ("P_generator_shaft", "P_battery_bus", "P_motor_shaft",
+                                                     "P_loss_total")})
+    engines = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), energy_flows(system.gtf, y.gtf1),
+                                     energy_flows(system.gtf, y.gtf2))
+    return g, tf, strings, engines
 
 
 @jax.tree_util.register_dataclass

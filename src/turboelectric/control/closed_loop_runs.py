@@ -142,7 +142,7 @@ def run_closed_loop(system: STARCDesign, ctrl: ControllerDesign, state0: LoopSta
                                       (rec.pop("x"), rec["t_states"], rec["commands"], rows))
     out = jax.lax.map(lambda a: recorded_at(system, base, *a, flows=True), at_steps, batch_size=chunk)
     rec["gtf"], rec["tailfan"] = out[0][:n], out[1][:n]
-    rec["strings"] = jax.tree_util.tree_map(lambda v: v[:n], out[2])
+    rec["strings"], rec["engines"] = jax.tree_util.tree_map(lambda v: v[:n], (out[2], out[3]))
     bad = ~rec["converged"]
     k = jnp.argmax(bad)
     failed = jnp.any(bad)
@@ -224,7 +224,8 @@ def _run_chunk(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, b
         (state, *_), rec = packed_scan(held, carry0, r)
         # the recorded signals at each step's solved state (run_closed_loop's notes)
         # the strings' power flows too: every run's energy balance (studies.hybrid_energy)
-        rec["gtf"], rec["tailfan"], rec["strings"] = jax.vmap(partial(recorded_at, system, base, flows=True))(
+        rec["gtf"], rec["tailfan"], rec["strings"], rec["engines"] = jax.vmap(partial(recorded_at, system, base,
+                                                                                     flows=True))(
             rec.pop("x"), rec["t_states"], rec["commands"], r)
         return state, rec
 

@@ -313,7 +313,7 @@ def control_step(ctrl: ControllerDesign, state: LoopState, row, dt) -> ControlSt
     cmd = _command(row, Wf, sched1, sched2, sched_tf, tau)
     if ems is not None:
         P_demand = cmd.tau_motor * mt.N / ems.eta_demand
-        P_gen_ref = ems_rule.generator_reference(ems, state.battery.P_gen_ref, P_demand, dt)
+        P_gen_ref = ems_rule.generator_reference(ems, state.battery.P_gen_ref, P_demand, dt, fadecs.sensed.Nfc_pct)
         cmd = dataclasses.replace(cmd, P_battery_W=ems_rule.battery_power(ems, state.battery, P_demand, P_gen_ref,
                                                                           conn, row["pla_deg"]))
     return ControlStep(fadecs=fadecs, tailfan=tfc, cmd=cmd, Wf_reg=Wf_reg, active=active, tailfan_active=tf_active,

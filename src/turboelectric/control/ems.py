@@ -5,9 +5,12 @@ traced leaves, so a sweep of packs reuses one compiled loop and a gradient reach
 The rule, per string i at each sample (powers on the bus, W):
 
 - The generators' share `P_gen_ref` follows what the motor draws, but rises no faster
-  than `ramp_W_per_s`: a GTF spooling up is not loaded with the whole rise of the tail
-  fan's power at once, so its LP spool accelerates on less load. It follows a falling
-  demand at once, and equals the demand in every steady state.
+  than `ramp_W_per_s` times `ramp_factor`, a factor scheduled on that GTF's sensed
+  corrected fan speed (linear between the knots RAMP_NFC_PCT, idle to takeoff; all ones
+  as designed, the split `studies.hybrid_split` optimizes by gradient): a GTF spooling up
+  is not loaded with the whole rise of the tail fan's power at once, so its LP spool
+  accelerates on less load. It follows a falling demand at once, and equals the demand
+  in every steady state.
 - The pack supplies what the motor draws beyond that share, within its converter's
   rating and the cells' current limits and above its SOC floor.
 - With no demand on the pack and the lever at or below `pla_recharge_max_deg` (idle,
@@ -29,22 +32,26 @@ and is not charged.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from turboelectric.electrical import battery, dcdc
 from turboelectric.electrical.battery import BatteryInputs, Pack, PackState
 from turboelectric.electrical.dcdc import DCDCConverter
 from turboelectric.errors import InputError
 
-__all__ = ["RAMP_W_PER_S", "EMS", "EMSState", "BatteryRecord", "ems_from_inputs", "ems_init", "pack_limits",
+__all__ = ["RAMP_W_PER_S", "RAMP_NFC_PCT", "EMS", "EMSState", "BatteryRecord", "ems_from_inputs", "ems_init", "pack_limits",
            "generator_reference", "battery_power", "pack_step"]
 
 # *Assumed*: the generators' share may rise by 0.5 MW/s on each bus, slower than the GTF's
 # own spool-up from idle to takeoff asks of it without packs.
 RAMP_W_PER_S = 0.5e6
+# The ramp factor's knots on the GTF's sensed corrected fan speed [%]: the power
+# management's idle (60 %) to takeoff (100 %) at sea level, where a spool-up happens.
+RAMP_NFC_PCT = (60.0, 70.0, 80.0, 90.0, 100.0)
 # The pack's share is faded out over the last 2 % of SOC above its floor (and the charge
 # below its ceiling), so a limit is approached smoothly rather than switched.
 SOC_FADE = 0.02
@@ -54,7 +61,8 @@ SOC_FADE = 0.02
 @dataclass(frozen=True)
 class EMS:
     """The pack and converter on each bus (both buses alike), the rule's settings and the
-    string's efficiencies it estimates with: ramp_W_per_s [W/s]; SOC_initial, SOC_target
+    string's efficiencies it estimates with: ramp_W_per_s [W/s]; ramp_factor [-] on it at
+    the knots RAMP_NFC_PCT (positive); SOC_initial, SOC_target
     [-]; recharge_W [W] bus side; pla_recharge_max_deg [deg]; T_coolant_K [K]; eta_supply
     [-] generator × rectifier (the schedule's shaft power to bus power), eta_demand [-]
     inverter × motor (the motor's shaft power from bus power)."""
@@ -62,6 +70,7 @@ class EMS:
     pack: Pack
     converter: DCDCConverter
     ramp_W_per_s: float = RAMP_W_PER_S
+    ramp_factor: jax.Array = field(default_factory=lambda: np.ones(len(RAMP_NFC_PCT)))
     SOC_initial: float = 0.8
     SOC_target: float = 0.8
     recharge_W: float = 100e3
@@ -118,6 +127,10 @@ def ems_from_inputs(inputs: BatteryInputs, string, **settings) -> EMS | None:
                          f"({float(pack.SOC_min):g}, {float(pack.SOC_max):g}]")
     if not float(ems.ramp_W_per_s) > 0.0:
         raise InputError(f"ramp_W_per_s {ems.ramp_W_per_s!r} must be positive")
+    factor = np.asarray(ems.ramp_factor, dtype=float)
+    if factor.shape != (len(RAMP_NFC_PCT),) or not np.all(np.isfinite(factor) & (factor > 0.0)):
+        raise InputError(f"ramp_factor {factor.tolist()!r} must be {len(RAMP_NFC_PCT)} positive numbers "
+                         f"(one per knot Nfc {list(RAMP_NFC_PCT)} %)")
     return ems
 
 
@@ -125,8 +138,7 @@ def ems_init(ems: EMS, P_gen_bus_W) -> EMSState:
     """Both packs at rest at SOC_initial and the coolant's temperature; P_gen_bus_W (2,) the
     motors' demand at the inverters' input in the trimmed state, the generators' share
     there (the packs idle)."""
-    one = battery.rested(ems.pack, ems.SOC_initial, ems.T_coolant_K)
-    return EMSState(pack=jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), one),
+    return EMSState(pack=battery.rested_on_both_buses(ems.pack, ems.SOC_initial, ems.T_coolant_K),
                     P_gen_ref=jnp.asarray(P_gen_bus_W, dtype=float))
 
 
@@ -148,10 +160,12 @@ def pack_limits(ems: EMS, state: PackState):
     return jnp.maximum(give, 0.0) * above, take * below
 
 
-def generator_reference(ems: EMS, P_gen_ref, P_demand_bus_W, dt):
-    """The generators' new share: the demand, risen by at most ramp_W_per_s·dt since the
-    last sample, followed at once when it falls."""
-    return jnp.minimum(P_demand_bus_W, P_gen_ref + ems.ramp_W_per_s * dt)
+def generator_reference(ems: EMS, P_gen_ref, P_demand_bus_W, dt, Nfc_pct):
+    """The generators' new share: the demand, risen by at most the ramp (ramp_W_per_s
+    times ramp_factor at each GTF's sensed corrected fan speed Nfc_pct [%], held beyond
+    the end knots) over dt since the last sample, followed at once when it falls."""
+    factor = jnp.interp(Nfc_pct, jnp.asarray(RAMP_NFC_PCT), jnp.asarray(ems.ramp_factor))
+    return jnp.minimum(P_demand_bus_W, P_gen_ref + ems.ramp_W_per_s * factor * dt)
 
 
 def battery_power(ems: EMS, state: EMSState, P_demand_bus_W, P_gen_ref, connected, pla_deg):

@@ -174,6 +174,11 @@ def rested(pack: Pack, SOC, T_K) -> PackState:
                      T_structure_K=jnp.asarray(T_K, dtype=float))
 
 
+def rested_on_both_buses(pack: Pack, SOC, T_K) -> PackState:
+    """`rested` for each of the two DC buses' packs (leading axis 2)."""
+    return jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), rested(pack, SOC, T_K))
+
+
 def ocv(cell: Cell, SOC):
     """Open-circuit voltage of a cell at SOC [V]: the table, linear, held at its ends."""
     return jnp.interp(SOC, cell.SOC_table, cell.OCV_table_V)

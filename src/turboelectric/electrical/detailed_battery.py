@@ -90,8 +90,7 @@ def detailed_battery(pack: Pack, V_dc: float, P_rated_W: float, *, SOC_initial: 
 
 def battery_initial(bat: DetailedBattery) -> DetailedBatteryState:
     """Both packs at rest at SOC_initial and the coolant's temperature, no current."""
-    one = battery.rested(bat.pack, bat.SOC_initial, bat.T_coolant_K)
-    return DetailedBatteryState(pack=jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), one),
+    return DetailedBatteryState(pack=battery.rested_on_both_buses(bat.pack, bat.SOC_initial, bat.T_coolant_K),
                                 bridge=HalfBridgeState(i_L=jnp.zeros(2), integral=jnp.zeros(2)))
 
 

@@ -18,6 +18,9 @@ The mass penalty of a pack is its cells' mass over the cells' share of the pack
 a whole pack (ASSUMED_WH_PER_KG) for comparison: a power-sized pack of energy cells
 weighs more than its energy alone suggests.
 
+With `split`, the EMS's ramp factors optimized by gradient through the differentiable
+loop (studies.hybrid_split) are flown as a fourth case beside the rule as designed.
+
 Beside the takeoff: the cruise's string open and generator trip on the detailed model
 with and without a pack on each rectifier link (studies.hybrid_faults), and the mission's
 nominal case with and without the packs (studies.hybrid_mission).
@@ -44,6 +47,7 @@ from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.hybrid_energy import energy_balance
 from turboelectric.studies.hybrid_faults import fault_ride_through
 from turboelectric.studies.hybrid_mission import fly_both, mission_figure, mission_summary
+from turboelectric.studies.hybrid_split import optimize_split, with_split
 from turboelectric.studies.mission_profile import PROFILE_FILE, read_waypoints
 from turboelectric.studies.runner import EGT_RAISE, study_setup
 from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, summarize, takeoff_profile
@@ -106,7 +110,7 @@ def _fly(system, ctrl, say, label):
                           [CASES[c] for c in TAKEOFF_CASES])
 
 
-def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated) -> list[str]:
+def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated, optimized: dict | None = None) -> list[str]:
     from turboelectric.report.figures import plt, save  # noqa: PLC0415 (matplotlib only where a figure is drawn)
 
     col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
@@ -123,6 +127,10 @@ def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated) -> li
                 axes[1, 0].plot(t, np.asarray(b.P_bus)[:, 0] / 1e3, ls=ls, color="tab:green", label=f"{c}: pack")
                 axes[1, 0].plot(t, np.asarray(b.P_gen_ref)[:, 0] / 1e3, ls=ls, color="tab:gray",
                                 label=f"{c}: generators' share")
+        if optimized is not None:
+            r = optimized[c]
+            axes[1, 0].plot(np.asarray(r.t), np.asarray(r.records["battery"].P_bus)[:, 0] / 1e3, ls=ls,
+                            color="tab:purple", label=f"{c}: pack, optimized split")
     axes[0, 0].axhline(95.0, color="0.4", ls=":", lw=1)
     axes[0, 0].set_ylabel("total thrust [% of rated]")
     axes[0, 1].axhline(REQUIRED_SM_PCT, color="tab:red", ls=":", lw=1)
@@ -153,7 +161,8 @@ def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated) -> li
 def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs: BatteryInputs | None = None,
                sweep_kw=SWEEP_KW, mission: bool = True, mission_profile=None, faults: bool = True,
                fault_duration_s: float | None = None, system=None, ctrl=None, egt_raise: float = EGT_RAISE,
-               pybamm: bool = True, progress=None, force: bool = False) -> dict:
+               pybamm: bool = True, split: bool = True, split_iterations: int = 25, progress=None,
+               force: bool = False) -> dict:
     """The takeoff with and without the packs of battery_kwh [kW·h] and battery_kw [kW] on
     each bus (the rest of the packs' inputs, the cell among them, cell_inputs': default
     the embedded cell), the sweep over sweep_kw at battery_kwh (each power once, in
@@ -161,8 +170,9 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
     900 nmi one), with `faults` the cruise's string open and generator trip on the
     detailed model both ways (studies.hybrid_faults, each flown fault_duration_s, default
     the fault study's), every run's energy balance and (with pybamm, where PyBaMM is
-    installed) the cell model against PyBaMM's; figures, tables and summary.json into `out`
-    (atomically). Returns the summary."""
+    installed) the cell model against PyBaMM's, with `split` the split between packs and
+    generators optimized by gradient (studies.hybrid_split, split_iterations of L-BFGS-B)
+    and flown; figures, tables and summary.json into `out` (atomically). Returns the summary."""
     for name, v in (("battery_kwh", battery_kwh), ("battery_kw", battery_kw)):
         if not (np.isfinite(v) and v > 0.0):
             raise InputError(f"{name} = {v!r}: the packs need a positive, finite size (the run without them is "
@@ -194,6 +204,12 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
     balances = {f"without_battery.{k}": v for k, v in balance_without.items()}
     balances.update({f"with_battery.{k}": v for k, v in balance_with.items()})
     balances.update({f"ems_law_without_pack.{k}": v for k, v in balance_law.items()})
+    opt_runs, optimized, split_record = None, None, None
+    if split:
+        factors, split_record = optimize_split(system, hybrid, iterations=split_iterations, rated=rated, say=say)
+        opt_runs, optimized, bal = fly(strongly_typed(with_split(hybrid, factors)), "with the optimized split")
+        balances.update({f"optimized_split.{k}": v for k, v in bal.items()})
+        split_record["ramp_factor"] = factors.tolist()
     sweep = []
     for kw in sweep_kw:
         if kw == 0.0:
@@ -224,7 +240,8 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
                            "SM_HPC_min_pct": worst(cases, "SM_HPC_min_pct", min),
                            "EGT_max_K": worst(cases, "EGT_max_K", max), "cases": cases}
                     for name, cases in (("with_battery", with_), ("without_battery", without),
-                                        ("ems_law_without_pack", law_only))},
+                                        ("ems_law_without_pack", law_only), ("optimized_split", optimized))
+                    if cases is not None},
         "requirements": {"t95_s_below": REQUIRED_T95_S, "SM_min_pct": REQUIRED_SM_PCT},
         "sweep": sweep,
         "smallest_pack": {**smallest, "without_battery_meets": all(meets(m) for m in without.values())},
@@ -233,11 +250,12 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
         "mission": flight,
         "faults": ride,
         "ems": {"ramp_W_per_s": float(hybrid.ems.ramp_W_per_s), "SOC_initial": float(hybrid.ems.SOC_initial)},
+        "split": split_record,
         "egt_raise": egt_raise,
     }
     summary["pybamm_voltage_max_err_pct"], summary["pybamm"] = _pybamm(pybamm, say)
     with atomic_folder(out, force=force) as tmp:
-        figs = _figures(tmp, without_runs, with_runs, sweep, rated)
+        figs = _figures(tmp, without_runs, with_runs, sweep, rated, opt_runs)
         mission_section = []
         if flight is not None:
             m = flight
@@ -246,7 +264,7 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
                                 "tables": [[{"quantity": k, "value": v} for k, v in _flat(m).items()]]}]
         rows = [{"case": c, "packs": name, **{k: v for k, v in m.items() if not k.startswith("pack_")}}
                 for name, cases in (("none", without), (f"{battery_kwh:g} kWh / {battery_kw:g} kW", with_),
-                                    ("EMS law, none", law_only))
+                                    ("EMS law, none", law_only), ("optimized split", optimized or {}))
                 for c, m in cases.items()]
         sweep_rows = [{"pack power per bus [kW]": s["power_kW"],
                        **{f"{c} t95 [s]": s["cases"][c]["t95_s"] for c in TAKEOFF_CASES},
@@ -258,6 +276,8 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
                                         {"event": k, "packs": name.replace("_", " "),
                                          **{q: v for q, v in r.items() if not isinstance(v, list)}}
                                         for k, both in ride.items() for name, r in both.items()]]})
+        if split_record is not None:
+            mission_section.insert(0, _split_section(summary))
         write_report(tmp, "Load levelling: a battery on each DC bus", [
             {"title": "FAA takeoff with and without packs", "text": [_text(summary)], "figures": figs,
              "tables": [rows, sweep_rows]}, *mission_section])
@@ -278,6 +298,28 @@ def _text(s) -> str:
             f"{REQUIRED_T95_S:g} s and both stall margins at {REQUIRED_SM_PCT:g} % or more; {found}. Energy balance "
             f"of every run (studies.hybrid_energy: what each balance can show): largest relative residual "
             f"{s['energy_balance_rel_err']:.1e}.")
+
+
+def _split_section(s) -> dict:
+    """The optimized split's page section: what moved, what the objective and the flown
+    takeoffs say against the rule as designed."""
+    from turboelectric.studies import hybrid_split  # noqa: PLC0415
+
+    r, rule, opt = s["split"], s["takeoff"]["with_battery"], s["takeoff"]["optimized_split"]
+    a, b = r["start"], r["optimized"]
+    text = (f"The ramp factors at Nfc {', '.join(f'{k:g}' for k in r['knots_Nfc_pct'])} % went from "
+            f"{', '.join(f'{f:.2f}' for f in a['ramp_factor'])} to {', '.join(f'{f:.2f}' for f in b['ramp_factor'])} "
+            f"({r['evaluations']} evaluations of the objective and its gradient, {r['wall_s']:.0f} s): objective "
+            f"{a['objective']:.4f} → {b['objective']:.4f}, thrust shortfall {a['shortfall_s']:.4f} → "
+            f"{b['shortfall_s']:.4f} s, packs' throughput {a['pack_throughput_kWh']:.3f} → "
+            f"{b['pack_throughput_kWh']:.3f} kWh. Flown in the compiled loop, worst case: t95 {rule['t95_s']:.3f} → "
+            f"{opt['t95_s']:.3f} s, lowest LPC SM {rule['SM_LPC_min_pct']:.1f} → {opt['SM_LPC_min_pct']:.1f} %. "
+            f"The gradient along its own direction against a central difference: relative error "
+            f"{r['gradient_check']['rel_err']:.1e}.")
+    rows = [{"Nfc [%]": k, "ramp factor as designed": f0, "ramp factor optimized": f1}
+            for k, f0, f1 in zip(r["knots_Nfc_pct"], a["ramp_factor"], b["ramp_factor"], strict=True)]
+    return {"title": "The split between packs and generators, optimized by gradient",
+            "text": [hybrid_split.__doc__.split("\n\n")[2], text], "tables": [rows]}
 
 
 def _flat(m: dict) -> dict:

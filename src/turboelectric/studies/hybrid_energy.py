@@ -15,16 +15,25 @@ balance is from closing. What each can show:
   component's efficiency (electrical.network). The string's bookkeeping, closed by its
   construction: it fails only if one of the chain's pieces stops agreeing with the others;
 - shaft: the generator's shaft power against the LP extraction the GTF's own model took,
-  which differ only where the GTF caps an extraction beyond its LPT's power.
+  which differ only where the GTF caps an extraction beyond its LPT's power;
+- engine (each GTF, systems.gtf.GTFEnergyFlows): the fuel's chemical power and the
+  captured stream's enthalpy flux against the nozzles' and the bleeds' enthalpy fluxes,
+  the burner's unreleased share, the shafts' extraction, the gearbox's loss and the power
+  accelerating the spools. Each component sets its own power as its stream's change of
+  W·ht, so this holds if the assembly routes every stream and every shaft's power to one
+  place: it fails where a bleed or cooling flow is lost or counted twice, a mix or duct
+  does not keep W·ht, or a torque leaves a term out. It cannot tell whether a component's
+  W·ht change is the right one (the maps and pyCycle's comparison say that).
 
 Each residual is relative to the throughput of its balance (the integral of its largest
-flows' magnitude). What this cannot show: the GTFs' own balance from fuel to jet (their
-model keeps no enthalpy-flux ledger), and the converter's loss, which is its efficiency's
-definition rather than a second computation.
+flows' magnitude). What this cannot show: the converter's loss, which is its efficiency's
+definition rather than a second computation; the spools' kinetic energy over the run
+(their acceleration power enters at each instant, not as the integrator's end state).
 """
 
 from __future__ import annotations
 
+import jax
 import numpy as np
 
 from turboelectric.control.closed_loop import RECORDED_COLUMN
@@ -75,6 +84,15 @@ def energy_balance(result, dt_s, ems=None) -> dict:
     gtf_ext = np.asarray(rec["gtf"])[:, :, RECORDED_COLUMN["P_LP_ext"]]
     out["shaft"] = {"residual_J": float(np.sum(np.abs(gtf_ext - gen) * h)),
                     "throughput_J": float(np.sum(np.abs(gen) * h))}
+    if "engines" in rec:
+        e = jax.tree_util.tree_map(np.asarray, rec["engines"])
+        into = e.P_fuel_chemical + e.H_inlet
+        out_of = (e.H_nozzles + e.H_bleeds + e.P_combustion_loss + e.P_extracted + e.P_gear_loss
+                  + e.P_spool_acceleration)
+        size = e.P_fuel_chemical + np.abs(e.H_inlet) + np.abs(e.H_nozzles)
+        for i in range(2):
+            out[f"engine{i + 1}"] = {"residual_J": float(np.sum((into - out_of)[:, i] * h[:, 0])),
+                                     "throughput_J": float(np.sum(size[:, i] * h[:, 0]))}
     if ems is not None:
         b = rec["battery"]
         pack, cell = ems.pack, ems.pack.cell

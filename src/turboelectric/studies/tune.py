@@ -29,6 +29,7 @@ J along each factor is compared with a central difference of J (`gradient_check`
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -38,6 +39,7 @@ import numpy as np
 
 from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, run_closed_loop
 from turboelectric.control.closed_loop import simulate_cases, trim
+from turboelectric.control.ems import RAMP_NFC_PCT
 from turboelectric.control.tuning import FACTOR_RANGE, Tuning, tuned, write_controller_file
 from turboelectric.errors import NonFiniteError
 from turboelectric.studies.takeoff import CASES, EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize
@@ -49,12 +51,38 @@ SM_FLOOR_PCT = 10.0
 PENALTY_WEIGHT = 10.0
 GM_MIN_DB, PM_MIN_DEG = 6.0, 60.0
 LIMITED = ("N_L", "N_H", "Ps3", "EGT")
+TUNING_NAMES = ("accel_scale", "Kp_scale", "Ki_scale")
+# *Assumed*: with packs on the buses (control.ems) a kWh through them (either way, at
+# their terminals) costs as much as 0.1 s of full thrust shortfall, so the optimized split
+# (studies.hybrid_split) spends the packs' energy only where it buys thrust.
+PACK_WEIGHT_S_PER_KWH = 0.1
 _COL = RECORDED_COLUMN
 _TF_SM, _TF_FN = TAILFAN_RECORDED_COLUMN["SM_fan"], TAILFAN_RECORDED_COLUMN["Fn"]
 
 
 def _factors(z) -> Tuning:
     return Tuning(accel_scale=jnp.exp(z[0]), Kp_scale=jnp.exp(z[1]), Ki_scale=jnp.exp(z[2]))
+
+
+def parameter_names(ctrl) -> tuple[str, ...]:
+    """What the objective's z moves, in its order: the three tuning factors' logarithms,
+    and with packs (ctrl.ems) the logarithms of the EMS's ramp factors at each knot."""
+    packs = () if ctrl.ems is None else tuple(f"ramp_factor_{k:g}pct" for k in RAMP_NFC_PCT)
+    return TUNING_NAMES + packs
+
+
+def parameterized(ctrl, z):
+    """The controller z (`parameter_names`) makes of ctrl. Traceable."""
+    c = tuned(ctrl, _factors(z[:3]))
+    if ctrl.ems is None:
+        return c
+    ems = dataclasses.replace(c.ems, ramp_factor=jnp.asarray(c.ems.ramp_factor) * jnp.exp(z[3:]))
+    return dataclasses.replace(c, ems=ems)
+
+
+def pack_throughput_kWh(records, dt=DT):
+    """The energy through both packs' terminals over a run, either way [kWh]. Traceable."""
+    return jnp.sum(jnp.abs(records["battery"].P_pack)) * dt / 3.6e6
 
 
 def objective_terms(records, rated_total_N, limits, step_time_s=STEP_TIME_S, dt=DT):
@@ -72,29 +100,34 @@ def objective_terms(records, rated_total_N, limits, step_time_s=STEP_TIME_S, dt=
     return shortfall, penalty
 
 
-def make_objective(system, ctrl, profile, rated_total_N, step_time_s=STEP_TIME_S):
-    """J_case(z, state0, base) -> (J, (shortfall, penalty)) for one case, z the factors'
-    logarithms, the lever moved at step_time_s [s]; jitted with its gradient (one program
-    serves every case: the trim enters as an argument)."""
+def make_objective(system, ctrl, profile, rated_total_N, step_time_s=STEP_TIME_S,
+                   pack_weight=PACK_WEIGHT_S_PER_KWH):
+    """J_case(z, state0, base) -> (J, (shortfall, penalty, pack throughput [kWh])) for one
+    case, z the logarithms of `parameter_names(ctrl)`, the lever moved at step_time_s [s];
+    with packs J adds pack_weight [s/kWh] times their throughput. Jitted with its gradient
+    (one program serves every case: the trim enters as an argument)."""
     limits = ctrl.gtf_limits
 
     def J(z, state0, base):
-        c = tuned(ctrl, _factors(z))
-        res = run_closed_loop(system, c, state0, base, profile, differentiable=True)
+        res = run_closed_loop(system, parameterized(ctrl, z), state0, base, profile, differentiable=True)
         shortfall, penalty = objective_terms(res.records, rated_total_N, limits, step_time_s)
-        return shortfall + PENALTY_WEIGHT * penalty, (shortfall, penalty)
+        if ctrl.ems is None:
+            return shortfall + PENALTY_WEIGHT * penalty, (shortfall, penalty, jnp.zeros(()))
+        throughput = pack_throughput_kWh(res.records)
+        return shortfall + PENALTY_WEIGHT * penalty + pack_weight * throughput, (shortfall, penalty, throughput)
 
     return jax.jit(jax.value_and_grad(J, has_aux=True))
 
 
-def gradient_check(value_and_grad, trims, z, h=1e-3):
+def gradient_check(value_and_grad, trims, z, h=1e-3, names=None):
     """Each component of the gradient at z beside the central difference of J with step h
-    (in the factors' logarithms): [{factor, grad, central_difference, rel_err}]. The
-    differences take J from the same compiled program as the gradient (one compilation)."""
+    (in the factors' logarithms): [{factor, grad, central_difference, rel_err}], the
+    factors named by `names` (the tuning's three when not given). The differences take J
+    from the same compiled program as the gradient (one compilation)."""
     value = lambda z, *tr: value_and_grad(z, *tr)[0]  # noqa: E731
     g = sum(np.asarray(value_and_grad(z, *tr)[1]) for tr in trims)
     rows = []
-    for k, f in enumerate(("accel_scale", "Kp_scale", "Ki_scale")):
+    for k, f in enumerate(TUNING_NAMES if names is None else names):
         e = np.zeros_like(z)
         e[k] = h
         fd = sum((float(value(z + e, *tr)[0]) - float(value(z - e, *tr)[0])) / (2 * h) for tr in trims)

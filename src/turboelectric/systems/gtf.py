@@ -187,6 +187,43 @@ def inlet_state(design: GTFDesign, inputs: GTFInputs):
     return fs, fs.Tt, fs.Pt * design.ram_recovery
 
 
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class GTFEnergyFlows:
+    """One GTF's energy flows at one instant [W], enthalpies as `FlowStation.ht` (from
+    298.15 K, the fuel's reference too): P_fuel_chemical Wf·LHV; H_inlet the captured
+    stream's W2·ht2; H_nozzles the core and bypass nozzles' W·ht; H_bleeds what the VBV
+    (at station 24) and the customer bleed (station 3) take overboard; P_combustion_loss
+    the fuel's energy the burner's efficiency leaves unreleased; P_extracted the LP and HP
+    shafts' extraction; P_gear_loss the fan gearbox's; P_spool_acceleration Σ τ·N of both
+    spools (what goes into their kinetic energy)."""
+
+    P_fuel_chemical: jax.Array
+    H_inlet: jax.Array
+    H_nozzles: jax.Array
+    H_bleeds: jax.Array
+    P_combustion_loss: jax.Array
+    P_extracted: jax.Array
+    P_gear_loss: jax.Array
+    P_spool_acceleration: jax.Array
+
+
+def energy_flows(design: GTFDesign, out: GTFOutputs) -> GTFEnergyFlows:
+    """The GTF's energy flows (GTFEnergyFlows) from one evaluation's outputs. In the model,
+    P_fuel_chemical + H_inlet equals the sum of the others at every instant: every component
+    changes its stream's W·ht by the power it exchanges with a shaft, and splits, mixes and
+    ducts keep W·ht (studies.hybrid_energy checks it over each run)."""
+    st = out.stations
+    P_fuel = out.Wf * design.LHV
+    return GTFEnergyFlows(
+        P_fuel_chemical=P_fuel, H_inlet=st["2"].W * st["2"].ht,
+        H_nozzles=st["7"].W * st["7"].ht + st["17"].W * st["17"].ht,
+        H_bleeds=out.W_VBV * st["24"].ht + out.W_customer * st["3"].ht,
+        P_combustion_loss=(1.0 - design.burner_eff) * P_fuel, P_extracted=out.P_LP_ext + out.P_HP_ext,
+        P_gear_loss=out.P_fan * (1.0 / design.gear_eff - 1.0),
+        P_spool_acceleration=out.torque_L * out.N_L + out.torque_H * out.N_H)
+
+
 def evaluate(design: GTFDesign, inputs: GTFInputs, x_flow, N_L, N_H):
     """Run the flow path once.
 

@@ -1,0 +1,127 @@
+"""The split between the packs and the generators over the takeoff, optimized by gradient
+through the differentiable closed loop (issue 22, item 3; the method of studies.tune).
+
+What moves: the EMS's ramp factors (control.ems: the generators' share rises at
+ramp_W_per_s times a factor scheduled on each GTF's sensed corrected fan speed, knots
+RAMP_NFC_PCT from idle to takeoff), so the split is a law of the engine's state that flies
+any transient, not a time history fitted to one. A lower factor at a speed leaves more of
+the tail fan's rise to the packs while the GTF passes that speed.
+
+Objective, summed over the new and the end-of-life pair on the FAA takeoff: the tuning's
+(studies.tune.objective_terms: the thrust shortfall integral after the lever's step, a
+smooth surrogate of t95, and the penalties on every stall margin below 10 % and every limit
+above its maximum) plus PACK_WEIGHT_S_PER_KWH (*assumed*) times the energy through both
+packs, so that the packs give only where it buys thrust. The battery's limits are the
+rule's own (control.ems.pack_limits: converter rating, cells' current, SOC fade): a split
+cannot ask a pack for more than it may give, so the optimum holds them by construction,
+and the flown figures report what the packs did. L-BFGS-B on the factors' logarithms
+within SPLIT_RANGE.
+
+What it can show: the best ramp schedule of this rule for this objective on this model,
+and what it buys against the rule as designed (all factors one). What it cannot: a rule of
+another form (a predictive one, say), the objective's weights' own choice, the mission.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import jax.numpy as jnp
+import numpy as np
+
+from turboelectric.control.closed_loop import trim
+from turboelectric.control.ems import RAMP_NFC_PCT
+from turboelectric.errors import InputError, NonFiniteError
+from turboelectric.studies.takeoff import CASES, STEP_TIME_S, rated_thrust, takeoff_profile
+from turboelectric.studies.tune import PACK_WEIGHT_S_PER_KWH, make_objective, parameter_names
+
+__all__ = ["SPLIT_RANGE", "SPLIT_CASES", "split_objective", "optimize_split", "with_split"]
+
+SPLIT_RANGE = (0.05, 20.0)  # each ramp factor's range [-]: from nearly all to none of the rise on the packs
+SPLIT_CASES = ("new", "eol")
+_N_TUNING = 3  # the tuning factors lead the objective's parameters (tune.parameter_names); held at one
+
+
+def with_split(ctrl, ramp_factor):
+    """The controller with its EMS's ramp factors set."""
+    return dataclasses.replace(ctrl, ems=dataclasses.replace(ctrl.ems, ramp_factor=np.asarray(ramp_factor, float)))
+
+
+def split_objective(system, ctrl, profile, rated_total_N, step_time_s=STEP_TIME_S,
+                    pack_weight=PACK_WEIGHT_S_PER_KWH):
+    """value_and_grad(z, state0, base) of one case's objective (module notes) in all of
+    `tune.parameter_names(ctrl)`'s logarithms (the tuning factors lead), jitted."""
+    if ctrl.ems is None:
+        raise InputError("the split between packs and generators needs packs on the buses (ControllerDesign.ems)")
+    return make_objective(system, ctrl, profile, rated_total_N, step_time_s, pack_weight=pack_weight)
+
+
+def _direction_check(value_and_grad, trims, z, g, h=1e-3):
+    """The gradient along its own direction against a central difference of the objective
+    there (two evaluations a case, one compiled program): {slope, central_difference, rel_err}."""
+    d = g / max(float(np.linalg.norm(g)), 1e-300)
+    full = lambda s: np.concatenate([np.zeros(_N_TUNING), s])  # noqa: E731
+    J = lambda s: sum(float(value_and_grad(jnp.asarray(full(s)), *tr)[0][0]) for tr in trims)  # noqa: E731
+    fd = (J(z + h * d) - J(z - h * d)) / (2 * h)
+    slope = float(np.dot(g, d))
+    return {"slope": slope, "central_difference": fd, "rel_err": abs(slope - fd) / max(abs(fd), 1e-12), "h": h}
+
+
+def optimize_split(system, ctrl, *, iterations: int = 6, profile=None, step_time_s=STEP_TIME_S,
+                   cases=SPLIT_CASES, rated=None, pack_weight=PACK_WEIGHT_S_PER_KWH, objective=None,
+                   say=lambda s: None):
+    """The ramp factors (module notes) that minimize the objective from those of ctrl.ems
+    on `profile` (default the FAA takeoff, its lever moved at step_time_s [s]); returns
+    (ramp_factor (len(RAMP_NFC_PCT),), record: the objective at the start and at the best
+    point with their parts, the history, the gradient's check along its direction at the
+    start, wall times). The start is kept where the optimizer finds nothing lower.
+    objective: `split_objective` of these arguments already compiled (it is built here
+    when not given)."""
+    from scipy.optimize import minimize  # noqa: PLC0415
+
+    if ctrl.ems is None:
+        raise InputError("the split between packs and generators needs packs on the buses (ControllerDesign.ems)")
+    if not (isinstance(iterations, int) and iterations >= 1):
+        raise InputError(f"iterations = {iterations!r}: the split's optimization needs at least one")
+    profile = takeoff_profile() if profile is None else profile
+    rated = rated_thrust(system, ctrl) if rated is None else rated
+    value_and_grad = (split_objective(system, ctrl, profile, rated[2], step_time_s, pack_weight)
+                      if objective is None else objective)
+    trims = [trim(system, ctrl, profile, CASES[k])[:2] for k in cases]
+    names = parameter_names(ctrl)[_N_TUNING:]
+    start = np.asarray(ctrl.ems.ramp_factor, dtype=float)
+    history = []
+
+    def fun(s):
+        z = jnp.asarray(np.concatenate([np.zeros(_N_TUNING), s]))
+        total, grad, parts = 0.0, np.zeros(len(s)), np.zeros(3)
+        for tr in trims:
+            (J, aux), g = value_and_grad(z, *tr)
+            total += float(J)
+            grad += np.asarray(g)[_N_TUNING:]
+            parts += np.asarray([float(a) for a in aux])
+        if not np.isfinite(total) or not np.all(np.isfinite(grad)):
+            raise NonFiniteError(f"the split's objective is not finite at ramp factors {(start * np.exp(s)).tolist()}")
+        history.append({"ramp_factor": (start * np.exp(s)).tolist(), "objective": total, "shortfall_s": parts[0],
+                        "penalty": parts[1], "pack_throughput_kWh": parts[2], "gradient": grad.tolist()})
+        say(f"split: evaluation {len(history)}, objective {total:.4f} (shortfall {parts[0]:.4f} s, "
+            f"packs {parts[2]:.3f} kWh)")
+        return total, grad
+
+    t0 = time.perf_counter()
+    say("split: compiling the differentiable takeoff with packs (minutes)")
+    s0 = np.zeros(len(names))
+    _, g0 = fun(s0)
+    compile_s = time.perf_counter() - t0
+    check = _direction_check(value_and_grad, trims, s0, g0)
+    lo, hi = np.log(SPLIT_RANGE)
+    bounds = [(lo - np.log(f), hi - np.log(f)) for f in start]
+    res = minimize(fun, s0, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": iterations})
+    best = min(history, key=lambda h: h["objective"])
+    return np.asarray(best["ramp_factor"]), {
+        "knots_Nfc_pct": list(RAMP_NFC_PCT), "names": list(names), "cases": list(cases),
+        "pack_weight_s_per_kWh": pack_weight, "start": history[0], "optimized": best,
+        "iterations": int(res.nit), "evaluations": len(history), "optimizer_message": str(res.message),
+        "gradient_check": check, "compile_and_first_s": compile_s, "wall_s": time.perf_counter() - t0,
+        "history": history}
