@@ -139,8 +139,8 @@ def test_the_split_gradient_through_the_loop_with_packs_matches_central_differen
     """Reverse-mode derivatives of the whole closed loop with packs (every solve by the
     implicit function theorem, the EMS's clips by their branches) against central
     differences of the same program: the tuning's three factors and the EMS's ramp factor
-    at each knot. The short takeoff's GTFs do not pass 80 % Nfc: the factors there move
-    nothing, and their derivatives are exactly zero."""
+    at each knot. A knot the short takeoff's spooling GTFs never come near moves nothing:
+    its derivative is exactly zero."""
     from turboelectric.control.closed_loop import trim
     from turboelectric.studies.tune import gradient_check, parameter_names
 
@@ -154,7 +154,9 @@ def test_the_split_gradient_through_the_loop_with_packs_matches_central_differen
         assert np.isfinite(r["grad"]) and abs(r["grad"] - r["central_difference"]) <= (
             1e-4 * abs(r["central_difference"]) + 1e-12), rows
     assert by["accel_scale"]["grad"] < 0.0  # more allowed acceleration: less thrust shortfall
-    assert by["ramp_factor_60pct"]["grad"] != 0.0
+    # a faster rise of the generators' share while the GTFs leave idle loads their LP
+    # spools sooner: they accelerate later, and the thrust falls further short
+    assert by["ramp_factor_60pct"]["grad"] > 0.0
     assert all(by[f"ramp_factor_{k}pct"]["grad"] == 0.0 for k in (80, 90, 100))
 
 
@@ -169,7 +171,6 @@ def test_the_optimized_split_lowers_its_objective_and_flies_within_the_packs_lim
     s = hybrid_json[1]
     r = s["split"]
     assert r["optimized"]["objective"] < r["start"]["objective"]
-    assert r["start"]["ramp_factor"] == [1.0] * 5
     assert all(SPLIT_RANGE[0] * (1 - 1e-12) <= f <= SPLIT_RANGE[1] * (1 + 1e-12) for f in r["ramp_factor"])
     assert r["gradient_check"]["rel_err"] < 1e-3, r["gradient_check"]
     assert r["ramp_factor"][0] < 1.0
@@ -236,8 +237,8 @@ def test_the_packs_unload_the_gtfs_while_they_spool_up(flown, system, ctrl):
     # the published run's balance closes too, with no pack in it, from each GTF's fuel on
     balance = energy_balance(without, DT)
     assert balance["rel_err"] < 1e-6 and {"engine1", "engine2"} <= set(balance)
-    # and it can fail: the VBV's and customer bleed's flux left out (about 1 % of the
-    # fuel's power at idle), or the spools' acceleration (a takeoff spools up), opens it
+    # and it can fail: the VBV's and customer bleed's flux left out (what leaves overboard
+    # at idle, the VBV open), or the spools' acceleration (a takeoff spools up), opens it
     for left_out in ("H_bleeds", "P_spool_acceleration"):
         e = without.records["engines"]
         broken = dataclasses.replace(without, records={
@@ -260,6 +261,7 @@ def test_meets_is_the_requirement():
     (["--battery-kwh", "20", "--battery-kw", "-5"], "--battery-kw -5"),
     (["--battery-kwh", "20", "--battery-kw", "250", "--sweep-kw", "1,x"], "--sweep-kw"),
     (["--battery-kwh", "20", "--battery-kw", "250", "--sweep-kw", "-1"], "--sweep-kw"),
+    (["--battery-kwh", "20", "--battery-kw", "250", "--split-iterations", "0"], "--split-iterations"),
 ])
 def test_bad_sizes_are_refused_by_name_before_any_design(args, words, tmp_path, monkeypatch):
     def no_design(*a, **k):
@@ -270,6 +272,26 @@ def test_bad_sizes_are_refused_by_name_before_any_design(args, words, tmp_path, 
     assert r.exit_code != 0
     assert words in r.output
     assert not (tmp_path / "r").exists()
+
+
+def test_the_splits_settings_are_refused_by_name_before_any_design(tmp_path, monkeypatch):
+    from turboelectric.control import ems as rule
+    from turboelectric.electrical.network import StringParams
+    from turboelectric.errors import InputError
+    from turboelectric.studies.hybrid import run_hybrid
+
+    monkeypatch.setattr(control_design, "design_controller", lambda *a, **k: pytest.fail("designed"))
+    for bad in (0, 2.5, True):
+        with pytest.raises(InputError, match="split_iterations"):
+            run_hybrid(tmp_path / "r", battery_kwh=20.0, battery_kw=250.0, split_iterations=bad)
+    assert not (tmp_path / "r").exists()
+    string = StringParams.starc_abl()
+    for bad in ([1.0, 2.0], [1.0, 1.0, 0.0, 1.0, 1.0], [1.0, "x", 1.0, 1.0, 1.0], [1.0, 1.0, float("nan"), 1.0, 1.0]):
+        with pytest.raises(InputError, match="ramp_factor"):
+            rule.ems_from_inputs(PACK, string, ramp_factor=bad)
+    # whatever sequence is given, the EMS holds one array: one pytree, one compiled loop
+    ems = rule.ems_from_inputs(PACK, string, ramp_factor=[1.0, 0.5, 1.0, 1.0, 2.0])
+    assert isinstance(ems.ramp_factor, np.ndarray) and ems.ramp_factor.shape == (len(rule.RAMP_NFC_PCT),)
 
 
 def test_the_mission_discharges_at_takeoff_recharges_at_idle_and_pays_for_the_packs_mass(hybrid_json):

@@ -32,6 +32,7 @@ and is not charged.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import jax
@@ -127,11 +128,15 @@ def ems_from_inputs(inputs: BatteryInputs, string, **settings) -> EMS | None:
                          f"({float(pack.SOC_min):g}, {float(pack.SOC_max):g}]")
     if not float(ems.ramp_W_per_s) > 0.0:
         raise InputError(f"ramp_W_per_s {ems.ramp_W_per_s!r} must be positive")
-    factor = np.asarray(ems.ramp_factor, dtype=float)
+    wanted = f"{len(RAMP_NFC_PCT)} positive numbers (one per knot Nfc {list(RAMP_NFC_PCT)} %)"
+    try:
+        factor = np.asarray(ems.ramp_factor, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"ramp_factor {ems.ramp_factor!r} must be {wanted}") from None
     if factor.shape != (len(RAMP_NFC_PCT),) or not np.all(np.isfinite(factor) & (factor > 0.0)):
-        raise InputError(f"ramp_factor {factor.tolist()!r} must be {len(RAMP_NFC_PCT)} positive numbers "
-                         f"(one per knot Nfc {list(RAMP_NFC_PCT)} %)")
-    return ems
+        raise InputError(f"ramp_factor {factor.tolist()!r} must be {wanted}")
+    # one array whatever was given (a list would be another pytree: another compiled loop)
+    return dataclasses.replace(ems, ramp_factor=factor)
 
 
 def ems_init(ems: EMS, P_gen_bus_W) -> EMSState:

@@ -47,7 +47,7 @@ from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.hybrid_energy import energy_balance
 from turboelectric.studies.hybrid_faults import fault_ride_through
 from turboelectric.studies.hybrid_mission import fly_both, mission_figure, mission_summary
-from turboelectric.studies.hybrid_split import optimize_split, with_split
+from turboelectric.studies.hybrid_split import SPLIT_ITERATIONS, check_iterations, optimize_split, with_split
 from turboelectric.studies.mission_profile import PROFILE_FILE, read_waypoints
 from turboelectric.studies.runner import EGT_RAISE, study_setup
 from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, summarize, takeoff_profile
@@ -60,6 +60,7 @@ SWEEP_KW = (0.0, 100.0, 250.0, 500.0, 1000.0)  # each bus's pack power [kW]; 0: 
 REQUIRED_T95_S = 3.0  # the paper's own result (under 3 s) as the requirement, inside the FAA's 5 s
 REQUIRED_SM_PCT = 10.0  # [P §V.B.1] the stall margin the paper holds its LPC above
 ASSUMED_WH_PER_KG = (150.0, 250.0)  # *assumed* whole-pack specific energies of aviation studies
+SPLIT_BACKTRACKS = 6  # halvings of the optimized split toward the rule before the rule is kept
 
 
 def with_packs(system, ctrl, inputs: BatteryInputs, **settings):
@@ -161,7 +162,7 @@ def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated, optim
 def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs: BatteryInputs | None = None,
                sweep_kw=SWEEP_KW, mission: bool = True, mission_profile=None, faults: bool = True,
                fault_duration_s: float | None = None, system=None, ctrl=None, egt_raise: float = EGT_RAISE,
-               pybamm: bool = True, split: bool = True, split_iterations: int = 25, progress=None,
+               pybamm: bool = True, split: bool = True, split_iterations: int = SPLIT_ITERATIONS, progress=None,
                force: bool = False) -> dict:
     """The takeoff with and without the packs of battery_kwh [kW·h] and battery_kw [kW] on
     each bus (the rest of the packs' inputs, the cell among them, cell_inputs': default
@@ -180,6 +181,8 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
     sweep_kw = tuple(sorted({float(k) for k in sweep_kw}))
     if any(not (np.isfinite(k) and k >= 0.0) for k in sweep_kw):
         raise InputError(f"sweep_kw {sweep_kw!r}: each pack power must be finite and 0 or more (0: no pack)")
+    if split:
+        check_iterations(split_iterations)
     wp = read_waypoints(PROFILE_FILE if mission_profile is None else mission_profile) if mission else None
     run = study_setup(out, system=system, ctrl=ctrl, egt_raise=egt_raise, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
@@ -207,9 +210,24 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
     opt_runs, optimized, split_record = None, None, None
     if split:
         factors, split_record = optimize_split(system, hybrid, iterations=split_iterations, rated=rated, say=say)
-        opt_runs, optimized, bal = fly(strongly_typed(with_split(hybrid, factors)), "with the optimized split")
+        # The objective's penalty only approximates the stall-margin floor (a quadratic one
+        # lets the optimum sit a hair below it): flown, the factors are pulled back toward
+        # the rule's, their logarithms halved, until every case holds the floor, or the
+        # rule's own worst margin where that is lower (the tuning does the same).
+        start = np.asarray(hybrid.ems.ramp_factor, dtype=float)
+        floor = min(REQUIRED_SM_PCT, min(min(m["SM_LPC_min_pct"], m["SM_HPC_min_pct"]) for m in with_.values()))
+        z, kept_rule = np.log(factors / start), False
+        for backtracks in range(SPLIT_BACKTRACKS + 1):
+            candidate = start * np.exp(z)
+            opt_runs, optimized, bal = fly(strongly_typed(with_split(hybrid, candidate)), "with the optimized split")
+            if min(min(m["SM_LPC_min_pct"], m["SM_HPC_min_pct"]) for m in optimized.values()) >= floor:
+                break
+            z = 0.5 * z
+        else:
+            candidate, opt_runs, optimized, bal, kept_rule = start, with_runs, with_, balance_with, True
         balances.update({f"optimized_split.{k}": v for k, v in bal.items()})
-        split_record["ramp_factor"] = factors.tolist()
+        split_record.update(ramp_factor=candidate.tolist(), backtracks=backtracks, kept_rule=kept_rule,
+                            SM_floor_flown_pct=floor)
     sweep = []
     for kw in sweep_kw:
         if kw == 0.0:
@@ -307,6 +325,11 @@ def _split_section(s) -> dict:
 
     r, rule, opt = s["split"], s["takeoff"]["with_battery"], s["takeoff"]["optimized_split"]
     a, b = r["start"], r["optimized"]
+    pulled = ("" if r["backtracks"] == 0 else
+              " The rule as designed is kept: no pull-back of the optimum held the stall-margin floor flown."
+              if r["kept_rule"] else
+              f" Flown, the optimum's margins fell below {r['SM_floor_flown_pct']:.1f} %: its factors' logarithms "
+              f"were halved {r['backtracks']} time(s), to {', '.join(f'{f:.2f}' for f in r['ramp_factor'])}.")
     text = (f"The ramp factors at Nfc {', '.join(f'{k:g}' for k in r['knots_Nfc_pct'])} % went from "
             f"{', '.join(f'{f:.2f}' for f in a['ramp_factor'])} to {', '.join(f'{f:.2f}' for f in b['ramp_factor'])} "
             f"({r['evaluations']} evaluations of the objective and its gradient, {r['wall_s']:.0f} s): objective "
@@ -314,10 +337,12 @@ def _split_section(s) -> dict:
             f"{b['shortfall_s']:.4f} s, packs' throughput {a['pack_throughput_kWh']:.3f} → "
             f"{b['pack_throughput_kWh']:.3f} kWh. Flown in the compiled loop, worst case: t95 {rule['t95_s']:.3f} → "
             f"{opt['t95_s']:.3f} s, lowest LPC SM {rule['SM_LPC_min_pct']:.1f} → {opt['SM_LPC_min_pct']:.1f} %. "
-            f"The gradient along its own direction against a central difference: relative error "
-            f"{r['gradient_check']['rel_err']:.1e}.")
-    rows = [{"Nfc [%]": k, "ramp factor as designed": f0, "ramp factor optimized": f1}
-            for k, f0, f1 in zip(r["knots_Nfc_pct"], a["ramp_factor"], b["ramp_factor"], strict=True)]
+            + ("The gradient is zero at the start." if r["gradient_check"]["zero_gradient"] else
+               f"The gradient along its own direction against a central difference: relative error "
+               f"{r['gradient_check']['rel_err']:.1e}.") + pulled)
+    rows = [{"Nfc [%]": k, "ramp factor as designed": f0, "optimum": f1, "flown": f2}
+            for k, f0, f1, f2 in zip(r["knots_Nfc_pct"], a["ramp_factor"], b["ramp_factor"], r["ramp_factor"],
+                                     strict=True)]
     return {"title": "The split between packs and generators, optimized by gradient",
             "text": [hybrid_split.__doc__.split("\n\n")[2], text], "tables": [rows]}
 

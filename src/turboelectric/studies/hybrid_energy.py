@@ -37,7 +37,7 @@ import jax
 import numpy as np
 
 from turboelectric.control.closed_loop import RECORDED_COLUMN
-from turboelectric.errors import InputError
+from turboelectric.errors import InputError, NonFiniteError
 
 __all__ = ["energy_balance"]
 
@@ -64,8 +64,8 @@ def _ocv_integral(soc_table, ocv_table, a, b):
 def energy_balance(result, dt_s, ems=None) -> dict:
     """The run's balances (module notes) as {name: {"residual_J", "throughput_J", "rel_err"}}
     and "rel_err" the largest; `result` a ClosedLoopResult of the package's loop (its
-    records hold the strings' flows: control.closed_loop_records.StringFlows), dt_s the steps'
-    lengths [s] (n,) or one length, ems the run's control.ems.EMS (None: no packs). The
+    records hold the strings' and the GTFs' flows: control.closed_loop_records.StringFlows,
+    systems.gtf.GTFEnergyFlows), dt_s the steps' lengths [s] (n,) or one length, ems the run's control.ems.EMS (None: no packs). The
     run's last step, whose end state is not recorded, is left out of the pack's balance."""
     rec = result.records
     if "strings" not in rec:
@@ -84,15 +84,19 @@ def energy_balance(result, dt_s, ems=None) -> dict:
     gtf_ext = np.asarray(rec["gtf"])[:, :, RECORDED_COLUMN["P_LP_ext"]]
     out["shaft"] = {"residual_J": float(np.sum(np.abs(gtf_ext - gen) * h)),
                     "throughput_J": float(np.sum(np.abs(gen) * h))}
-    if "engines" in rec:
-        e = jax.tree_util.tree_map(np.asarray, rec["engines"])
-        into = e.P_fuel_chemical + e.H_inlet
-        out_of = (e.H_nozzles + e.H_bleeds + e.P_combustion_loss + e.P_extracted + e.P_gear_loss
-                  + e.P_spool_acceleration)
-        size = e.P_fuel_chemical + np.abs(e.H_inlet) + np.abs(e.H_nozzles)
-        for i in range(2):
-            out[f"engine{i + 1}"] = {"residual_J": float(np.sum((into - out_of)[:, i] * h[:, 0])),
-                                     "throughput_J": float(np.sum(size[:, i] * h[:, 0]))}
+    if "engines" not in rec:
+        raise InputError("the run's records hold no GTFs' energy flows (records['engines']): fly it in the "
+                         "package's closed loop (control.closed_loop.run_cases or run_closed_loop)")
+    e = jax.tree_util.tree_map(np.asarray, rec["engines"])
+    into = e.P_fuel_chemical + e.H_inlet
+    out_of = (e.H_nozzles + e.H_bleeds + e.P_combustion_loss + e.P_extracted + e.P_gear_loss
+              + e.P_spool_acceleration)
+    size = e.P_fuel_chemical + np.abs(e.H_inlet) + np.abs(e.H_nozzles)
+    for i in range(2):
+        # the balance holds at every instant: its magnitude summed, so that errors of
+        # either sign (a spool's acceleration and deceleration) cannot cancel
+        out[f"engine{i + 1}"] = {"residual_J": float(np.sum(np.abs(into - out_of)[:, i] * h[:, 0])),
+                                 "throughput_J": float(np.sum(size[:, i] * h[:, 0]))}
     if ems is not None:
         b = rec["battery"]
         pack, cell = ems.pack, ems.pack.cell
@@ -120,7 +124,10 @@ def energy_balance(result, dt_s, ems=None) -> dict:
             P_pack = np.asarray(b.P_pack)[:, i]
             out[f"terminal{i + 1}"] = {"residual_J": float(np.sum(np.abs(V[:, i] * I[:, i] - P_pack) * h[:, 0])),
                                        "throughput_J": float(np.sum(np.abs(P_pack) * h[:, 0]))}
-    for v in out.values():
+    for name, v in out.items():
+        if not (np.isfinite(v["residual_J"]) and np.isfinite(v["throughput_J"])):
+            raise NonFiniteError(f"the {name} energy balance is not finite (residual {v['residual_J']!r} J, "
+                                 f"throughput {v['throughput_J']!r} J): the run carries a NaN or inf")
         v["rel_err"] = abs(v["residual_J"]) / v["throughput_J"] if v["throughput_J"] > 0.0 else 0.0
     out["rel_err"] = max(v["rel_err"] for v in out.values())
     return out

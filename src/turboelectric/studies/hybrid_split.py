@@ -34,13 +34,22 @@ from turboelectric.control.closed_loop import trim
 from turboelectric.control.ems import RAMP_NFC_PCT
 from turboelectric.errors import InputError, NonFiniteError
 from turboelectric.studies.takeoff import CASES, STEP_TIME_S, rated_thrust, takeoff_profile
-from turboelectric.studies.tune import PACK_WEIGHT_S_PER_KWH, make_objective, parameter_names
+from turboelectric.studies.tune import PACK_WEIGHT_S_PER_KWH, TUNING_NAMES, make_objective, parameter_names
 
-__all__ = ["SPLIT_RANGE", "SPLIT_CASES", "split_objective", "optimize_split", "with_split"]
+__all__ = ["SPLIT_RANGE", "SPLIT_CASES", "SPLIT_ITERATIONS", "check_iterations", "split_objective",
+           "optimize_split", "with_split"]
 
 SPLIT_RANGE = (0.05, 20.0)  # each ramp factor's range [-]: from nearly all to none of the rise on the packs
 SPLIT_CASES = ("new", "eol")
-_N_TUNING = 3  # the tuning factors lead the objective's parameters (tune.parameter_names); held at one
+SPLIT_ITERATIONS = 25  # L-BFGS-B iterations: each costs a differentiable takeoff pair or a few
+_N_TUNING = len(TUNING_NAMES)  # the tuning factors lead the objective's parameters; held at one
+
+
+def check_iterations(iterations) -> None:
+    """InputError unless `iterations` is a whole number of L-BFGS-B iterations, 1 or more."""
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+        raise InputError(f"split_iterations = {iterations!r}: the split's optimization needs a whole number of "
+                         "iterations, 1 or more")
 
 
 def with_split(ctrl, ramp_factor):
@@ -59,66 +68,80 @@ def split_objective(system, ctrl, profile, rated_total_N, step_time_s=STEP_TIME_
 
 def _direction_check(value_and_grad, trims, z, g, h=1e-3):
     """The gradient along its own direction against a central difference of the objective
-    there (two evaluations a case, one compiled program): {slope, central_difference, rel_err}."""
-    d = g / max(float(np.linalg.norm(g)), 1e-300)
+    there (two evaluations a case, one compiled program): {slope, central_difference, rel_err};
+    a zero gradient has no direction to check (rel_err None, zero_gradient True)."""
+    if not np.any(g):
+        return {"slope": 0.0, "central_difference": None, "rel_err": None, "h": h, "zero_gradient": True}
+    d = g / float(np.linalg.norm(g))
     full = lambda s: np.concatenate([np.zeros(_N_TUNING), s])  # noqa: E731
     J = lambda s: sum(float(value_and_grad(jnp.asarray(full(s)), *tr)[0][0]) for tr in trims)  # noqa: E731
     fd = (J(z + h * d) - J(z - h * d)) / (2 * h)
     slope = float(np.dot(g, d))
-    return {"slope": slope, "central_difference": fd, "rel_err": abs(slope - fd) / max(abs(fd), 1e-12), "h": h}
+    return {"slope": slope, "central_difference": fd, "rel_err": abs(slope - fd) / max(abs(fd), 1e-12), "h": h,
+            "zero_gradient": False}
 
 
-def optimize_split(system, ctrl, *, iterations: int = 6, profile=None, step_time_s=STEP_TIME_S,
+def optimize_split(system, ctrl, *, iterations: int = SPLIT_ITERATIONS, profile=None, step_time_s=STEP_TIME_S,
                    cases=SPLIT_CASES, rated=None, pack_weight=PACK_WEIGHT_S_PER_KWH, objective=None,
                    say=lambda s: None):
     """The ramp factors (module notes) that minimize the objective from those of ctrl.ems
     on `profile` (default the FAA takeoff, its lever moved at step_time_s [s]); returns
     (ramp_factor (len(RAMP_NFC_PCT),), record: the objective at the start and at the best
     point with their parts, the history, the gradient's check along its direction at the
-    start, wall times). The start is kept where the optimizer finds nothing lower.
+    start, wall times). The start is kept where the optimizer finds nothing lower; a point
+    whose takeoff did not converge is never the result.
     objective: `split_objective` of these arguments already compiled (it is built here
     when not given)."""
     from scipy.optimize import minimize  # noqa: PLC0415
 
     if ctrl.ems is None:
         raise InputError("the split between packs and generators needs packs on the buses (ControllerDesign.ems)")
-    if not (isinstance(iterations, int) and iterations >= 1):
-        raise InputError(f"iterations = {iterations!r}: the split's optimization needs at least one")
+    check_iterations(iterations)
+    start = np.asarray(ctrl.ems.ramp_factor, dtype=float)
+    lo, hi = SPLIT_RANGE
+    if not np.all((start >= lo) & (start <= hi)):
+        raise InputError(f"the EMS's ramp_factor {start.tolist()!r} lies outside the split's range {lo:g}..{hi:g}")
     profile = takeoff_profile() if profile is None else profile
     rated = rated_thrust(system, ctrl) if rated is None else rated
     value_and_grad = (split_objective(system, ctrl, profile, rated[2], step_time_s, pack_weight)
                       if objective is None else objective)
     trims = [trim(system, ctrl, profile, CASES[k])[:2] for k in cases]
     names = parameter_names(ctrl)[_N_TUNING:]
-    start = np.asarray(ctrl.ems.ramp_factor, dtype=float)
-    history = []
+    history, seen = [], {}
 
     def fun(s):
+        key = tuple(np.asarray(s, dtype=float))
+        if key in seen:  # L-BFGS-B asks for its start again
+            return seen[key]
         z = jnp.asarray(np.concatenate([np.zeros(_N_TUNING), s]))
-        total, grad, parts = 0.0, np.zeros(len(s)), np.zeros(3)
+        total, grad, parts, failed = 0.0, np.zeros(len(s)), np.zeros(3), False
         for tr in trims:
             (J, aux), g = value_and_grad(z, *tr)
             total += float(J)
             grad += np.asarray(g)[_N_TUNING:]
-            parts += np.asarray([float(a) for a in aux])
+            parts += np.asarray([float(a) for a in aux[:3]])
+            failed |= bool(aux[3])
         if not np.isfinite(total) or not np.all(np.isfinite(grad)):
             raise NonFiniteError(f"the split's objective is not finite at ramp factors {(start * np.exp(s)).tolist()}")
         history.append({"ramp_factor": (start * np.exp(s)).tolist(), "objective": total, "shortfall_s": parts[0],
-                        "penalty": parts[1], "pack_throughput_kWh": parts[2], "gradient": grad.tolist()})
+                        "penalty": parts[1], "pack_throughput_kWh": parts[2], "failed": failed,
+                        "gradient": grad.tolist()})
         say(f"split: evaluation {len(history)}, objective {total:.4f} (shortfall {parts[0]:.4f} s, "
-            f"packs {parts[2]:.3f} kWh)")
+            f"packs {parts[2]:.3f} kWh)" + (", a takeoff did not converge" if failed else ""))
+        seen[key] = (total, grad)
         return total, grad
 
     t0 = time.perf_counter()
     say("split: compiling the differentiable takeoff with packs (minutes)")
     s0 = np.zeros(len(names))
     _, g0 = fun(s0)
+    if history[0]["failed"]:
+        raise InputError("the takeoff with packs does not converge under the EMS as given: nothing to optimize from")
     compile_s = time.perf_counter() - t0
     check = _direction_check(value_and_grad, trims, s0, g0)
-    lo, hi = np.log(SPLIT_RANGE)
-    bounds = [(lo - np.log(f), hi - np.log(f)) for f in start]
+    bounds = [(np.log(lo / f), np.log(hi / f)) for f in start]
     res = minimize(fun, s0, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": iterations})
-    best = min(history, key=lambda h: h["objective"])
+    best = min((h for h in history if not h["failed"]), key=lambda h: h["objective"])
     return np.asarray(best["ramp_factor"]), {
         "knots_Nfc_pct": list(RAMP_NFC_PCT), "names": list(names), "cases": list(cases),
         "pack_weight_s_per_kWh": pack_weight, "start": history[0], "optimized": best,

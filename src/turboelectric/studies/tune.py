@@ -10,6 +10,10 @@ Objective (smooth, so that its gradient means something): the thrust shortfall i
         + w · Σ_cases ∫ Σ_margins max(0, 10 % − SM)² dt                     (penalty)
         + w · Σ_cases ∫ Σ_limits max(0, y/y_max − 1)² dt
 
+With packs on the buses (studies.hybrid_split) the same objective adds the energy through
+them, weighted by PACK_WEIGHT_S_PER_KWH, and z moves the EMS's ramp factors too
+(`parameter_names`).
+
 The first term is a surrogate of t95 (for a monotone rise from idle it is t95 times the
 mean shortfall before it, and it falls whenever the rise gets faster); the margins are the
 LPC, HPC and fan of both GTFs and the tail fan; the limits N_L, N_H, Ps3, EGT. The gradient
@@ -41,7 +45,7 @@ from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECOR
 from turboelectric.control.closed_loop import simulate_cases, trim
 from turboelectric.control.ems import RAMP_NFC_PCT
 from turboelectric.control.tuning import FACTOR_RANGE, Tuning, tuned, write_controller_file
-from turboelectric.errors import NonFiniteError
+from turboelectric.errors import InputError, NonFiniteError
 from turboelectric.studies.takeoff import CASES, EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize
 from turboelectric.studies.takeoff import takeoff_profile
 from turboelectric.studies.runner import study_setup
@@ -102,8 +106,8 @@ def objective_terms(records, rated_total_N, limits, step_time_s=STEP_TIME_S, dt=
 
 def make_objective(system, ctrl, profile, rated_total_N, step_time_s=STEP_TIME_S,
                    pack_weight=PACK_WEIGHT_S_PER_KWH):
-    """J_case(z, state0, base) -> (J, (shortfall, penalty, pack throughput [kWh])) for one
-    case, z the logarithms of `parameter_names(ctrl)`, the lever moved at step_time_s [s];
+    """J_case(z, state0, base) -> (J, (shortfall, penalty, pack throughput [kWh], whether a
+    step's flow balance failed)) for one case, z the logarithms of `parameter_names(ctrl)`, the lever moved at step_time_s [s];
     with packs J adds pack_weight [s/kWh] times their throughput. Jitted with its gradient
     (one program serves every case: the trim enters as an argument)."""
     limits = ctrl.gtf_limits
@@ -112,9 +116,10 @@ def make_objective(system, ctrl, profile, rated_total_N, step_time_s=STEP_TIME_S
         res = run_closed_loop(system, parameterized(ctrl, z), state0, base, profile, differentiable=True)
         shortfall, penalty = objective_terms(res.records, rated_total_N, limits, step_time_s)
         if ctrl.ems is None:
-            return shortfall + PENALTY_WEIGHT * penalty, (shortfall, penalty, jnp.zeros(()))
+            return shortfall + PENALTY_WEIGHT * penalty, (shortfall, penalty, jnp.zeros(()), res.failed)
         throughput = pack_throughput_kWh(res.records)
-        return shortfall + PENALTY_WEIGHT * penalty + pack_weight * throughput, (shortfall, penalty, throughput)
+        return (shortfall + PENALTY_WEIGHT * penalty + pack_weight * throughput,
+                (shortfall, penalty, throughput, res.failed))
 
     return jax.jit(jax.value_and_grad(J, has_aux=True))
 
@@ -187,6 +192,10 @@ def tune(system, ctrl, *, iterations: int = 8, rated=None, say=lambda s: None):
     when the caller has it. Returns (Tuning, record of the optimization)."""
     from scipy.optimize import minimize  # noqa: PLC0415
 
+    if ctrl.ems is not None:
+        raise InputError("the tuning moves the controller's three factors on the STARC-ABL without packs; "
+                         "a controller with packs (ControllerDesign.ems) has its split optimized by "
+                         "studies.hybrid_split")
     profile = takeoff_profile()
     rated = rated_thrust(system, ctrl) if rated is None else rated
     trims = [trim(system, ctrl, profile, CASES[k])[:2] for k in TUNED_CASES]
