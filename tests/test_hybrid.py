@@ -42,17 +42,25 @@ SPLIT_DURATION_S, SPLIT_STEP_S = 0.6, 0.3
 @pytest.fixture(scope="module")
 def split_program(system, ctrl):
     """The split's objective with its gradient (studies.hybrid_split) on the short takeoff
-    with 20 kWh / 250 kW packs, compiled once for the module: (controller, profile,
-    value_and_grad)."""
-    import jax
-
+    with 20 kWh / 250 kW packs, compiled once for the module, and its gradient by every
+    parameter beside central differences (`tune.gradient_check`), taken here: the command
+    flown next reuses the compiled program, and its mission drops JAX's in-memory programs
+    (report.writer.release_memory), after which a later test would trace it again.
+    (controller, profile, value_and_grad, gradient rows)."""
+    from turboelectric.control.closed_loop import trim
     from turboelectric.studies.hybrid_split import split_objective
     from turboelectric.studies.takeoff import rated_thrust
+    from turboelectric.studies.tune import gradient_check, parameter_names
 
-    hybrid = jax.tree_util.tree_map(np.asarray, with_packs(system, ctrl, PACK))
+    # the command's own controller (strongly typed leaves), so that the trims handed to the
+    # program here are what the command hands it: the same compiled program serves both
+    hybrid = with_packs(system, ctrl, PACK)
     profile = takeoff_profile(duration_s=SPLIT_DURATION_S, step_time_s=SPLIT_STEP_S)
-    return hybrid, profile, split_objective(system, hybrid, profile, rated_thrust(system, hybrid)[2],
-                                            step_time_s=SPLIT_STEP_S)
+    objective = split_objective(system, hybrid, profile, rated_thrust(system, hybrid)[2], step_time_s=SPLIT_STEP_S)
+    names = parameter_names(hybrid)
+    rows = gradient_check(objective, [trim(system, hybrid, profile, CASES["new"])[:2]], np.zeros(len(names)),
+                          h=1e-4, names=names)
+    return hybrid, profile, objective, rows
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +73,7 @@ def hybrid_json(system, ctrl, split_program, tmp_path_factory):
     from turboelectric.studies import hybrid as hybrid_study
     from turboelectric.studies.hybrid_split import optimize_split
 
-    _, profile, objective = split_program
+    _, profile, objective, _ = split_program
     short = functools.partial(optimize_split, profile=profile, step_time_s=SPLIT_STEP_S, objective=objective)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(control_design, "design_controller", lambda system_asked, **options: ctrl)
@@ -135,20 +143,14 @@ def test_the_command_reports_both_takeoffs_the_smallest_pack_and_the_balances(hy
     assert s["pybamm_voltage_max_err_pct"] < 0.5
 
 
-def test_the_split_gradient_through_the_loop_with_packs_matches_central_differences(system, split_program):
+def test_the_split_gradient_through_the_loop_with_packs_matches_central_differences(split_program):
     """Reverse-mode derivatives of the whole closed loop with packs (every solve by the
     implicit function theorem, the EMS's clips by their branches) against central
     differences of the same program: the tuning's three factors and the EMS's ramp factor
     at each knot. A knot the short takeoff's spooling GTFs never come near moves nothing:
     its derivative is exactly zero."""
-    from turboelectric.control.closed_loop import trim
-    from turboelectric.studies.tune import gradient_check, parameter_names
-
-    hybrid, profile, objective = split_program
-    names = parameter_names(hybrid)
-    assert len(names) == 8
-    rows = gradient_check(objective, [trim(system, hybrid, profile, CASES["new"])[:2]], np.zeros(len(names)),
-                          h=1e-4, names=names)
+    rows = split_program[3]
+    assert len(rows) == 8  # the tuning's three factors, the ramp factor at five knots
     by = {r["factor"]: r for r in rows}
     for r in rows:
         assert np.isfinite(r["grad"]) and abs(r["grad"] - r["central_difference"]) <= (

@@ -210,10 +210,39 @@ def test_a_battery_in_the_file_is_the_pack_its_energy_and_power_size(tmp_path):
     assert _leaves_equal(build_system(read_system_file(path)), default_system())
 
 
+def test_the_energy_managements_settings_in_the_file_reach_its_rule(tmp_path):
+    """[battery]'s ems_ keys are the EMS's settings (control.ems): the dumped defaults are
+    the rule's own, and a file's values are what the rule flies with."""
+    import dataclasses
+
+    from turboelectric.control.ems import EMS, ems_from_inputs
+    from turboelectric.electrical.network import StringParams
+
+    string = StringParams.starc_abl()
+    dumped = tomllib.loads(dump_system())["battery"]
+    defaults = {f.name: f.default for f in dataclasses.fields(EMS) if f.default is not dataclasses.MISSING}
+    assert dumped["ems_ramp_W_per_s"] == defaults["ramp_W_per_s"]
+    assert 1e3 * dumped["ems_recharge_kW"] == defaults["recharge_W"]
+    for k in ("SOC_initial", "SOC_target", "pla_recharge_max_deg"):
+        assert dumped[f"ems_{k}"] == defaults[k], k
+    path = _edited(tmp_path, {"battery.energy_kWh": "20.0", "battery.power_kW": "250.0",
+                              "battery.ems_ramp_W_per_s": "250000.0", "battery.ems_recharge_kW": "40.0",
+                              "battery.ems_SOC_initial": "0.6", "battery.ems_SOC_target": "0.7",
+                              "battery.ems_pla_recharge_max_deg": "60.0"})
+    ems = ems_from_inputs(read_system_file(path).battery, string)
+    assert (ems.ramp_W_per_s, ems.recharge_W, ems.SOC_initial, ems.SOC_target, ems.pla_recharge_max_deg) == (
+        2.5e5, 4.0e4, 0.6, 0.7, 60.0)
+    # a setting given in the call is over the file's
+    assert ems_from_inputs(read_system_file(path).battery, string, SOC_initial=0.5).SOC_initial == 0.5
+
+
 @pytest.mark.parametrize("edits, message", [
     ({"battery.energy_kWh": "50.0"}, r"battery\.energy_kWh = 50 and battery\.power_kW = 0: give both"),
     ({"battery.SOC_min": "0.95"}, r"battery\.SOC_min = 0\.95 must lie below battery\.SOC_max = 0\.9"),
     ({"battery.cell_V_nominal": "4.3"}, r"cell_V_min < cell_V_nominal < cell_V_max, not 2\.5, 4\.3, 4\.2"),
+    ({"battery.ems_SOC_initial": "0.95"}, r"battery\.ems_SOC_initial = 0\.95 must lie within the SOC window"),
+    ({"battery.ems_SOC_target": "0.1"}, r"battery\.ems_SOC_target = 0\.1 must lie within the SOC window"),
+    ({"battery.ems_pla_recharge_max_deg": "90.0"}, r"ems_pla_recharge_max_deg"),
 ])
 def test_a_battery_that_cannot_be_is_refused_by_its_keys(tmp_path, edits, message):
     with pytest.raises(InputError, match=message):

@@ -47,9 +47,7 @@ from turboelectric.errors import InputError
 __all__ = ["RAMP_W_PER_S", "RAMP_NFC_PCT", "EMS", "EMSState", "BatteryRecord", "ems_from_inputs", "ems_init", "pack_limits",
            "generator_reference", "battery_power", "pack_step"]
 
-# *Assumed*: the generators' share may rise by 0.5 MW/s on each bus, slower than the GTF's
-# own spool-up from idle to takeoff asks of it without packs.
-RAMP_W_PER_S = 0.5e6
+RAMP_W_PER_S = battery.EMS_RAMP_W_PER_S  # *assumed* (electrical.battery: the file's defaults)
 # The ramp factor's knots on the GTF's sensed corrected fan speed [%]: the power
 # management's idle (60 %) to takeoff (100 %) at sea level, where a spool-up happens.
 RAMP_NFC_PCT = (60.0, 70.0, 80.0, 90.0, 100.0)
@@ -72,10 +70,10 @@ class EMS:
     converter: DCDCConverter
     ramp_W_per_s: float = RAMP_W_PER_S
     ramp_factor: jax.Array = field(default_factory=lambda: np.ones(len(RAMP_NFC_PCT)))
-    SOC_initial: float = 0.8
-    SOC_target: float = 0.8
-    recharge_W: float = 100e3
-    pla_recharge_max_deg: float = 55.0
+    SOC_initial: float = battery.EMS_SOC_INITIAL
+    SOC_target: float = battery.EMS_SOC_TARGET
+    recharge_W: float = battery.EMS_RECHARGE_W
+    pla_recharge_max_deg: float = battery.EMS_PLA_RECHARGE_MAX_DEG
     T_coolant_K: float = 298.15
     eta_supply: float = 0.96 * 0.98
     eta_demand: float = 0.96 * 0.98
@@ -111,15 +109,19 @@ class BatteryRecord:
 
 
 def ems_from_inputs(inputs: BatteryInputs, string, **settings) -> EMS | None:
-    """The EMS of the system file's [battery] section on the string parameters `string`
-    (network.StringParams: their efficiencies), or None where the section has no pack.
-    settings: EMS fields (ramp_W_per_s, SOC_initial, ...)."""
+    """The EMS of the system file's [battery] section (its pack, converter and ems_
+    settings) on the string parameters `string` (network.StringParams: their
+    efficiencies), or None where the section has no pack. settings: EMS fields
+    (ramp_W_per_s, ramp_factor, SOC_initial, ...), over the section's."""
     pack = inputs.pack()
     if pack is None:
         return None
+    given = {"ramp_W_per_s": inputs.ems_ramp_W_per_s, "recharge_W": 1e3 * inputs.ems_recharge_kW,
+             "SOC_initial": inputs.ems_SOC_initial, "SOC_target": inputs.ems_SOC_target,
+             "pla_recharge_max_deg": inputs.ems_pla_recharge_max_deg}
     ems = EMS(pack=pack, converter=inputs.converter(pack),
               eta_supply=float(string.generator.eff) * float(string.rectifier.eff),
-              eta_demand=float(string.inverter.eff) * float(string.motor.eff), **settings)
+              eta_demand=float(string.inverter.eff) * float(string.motor.eff), **{**given, **settings})
     if not float(pack.SOC_min) < float(ems.SOC_initial) <= float(pack.SOC_max):
         raise InputError(f"SOC_initial {ems.SOC_initial!r} lies outside the pack's window "
                          f"({float(pack.SOC_min):g}, {float(pack.SOC_max):g}]")

@@ -59,6 +59,14 @@ G_STRUCTURE_COOLANT_W_PER_K = 0.2
 STRUCTURE_HEAT_CAPACITY_J_PER_K = 20.0
 V_PACK_NOMINAL_V = 800.0
 CELL_MASS_FRACTION = 0.7
+# The energy management's settings (control.ems) as the system file gives them. *Assumed*:
+# the generators' share may rise by 0.5 MW/s on each bus, slower than the GTF's own spool-up
+# from idle to takeoff asks of it without packs; a recharge of up to 100 kW towards the
+# starting SOC at levers up to 55° (idle, descent, taxi).
+EMS_RAMP_W_PER_S = 0.5e6
+EMS_RECHARGE_W = 100e3
+EMS_SOC_INITIAL = EMS_SOC_TARGET = 0.8
+EMS_PLA_RECHARGE_MAX_DEG = 55.0
 
 
 # *Assumed*: an NMC-graphite open-circuit voltage curve ending at the 30Q's charge voltage,
@@ -315,7 +323,8 @@ class BatteryInputs:
     800 V nominal voltage, 70 % of its mass in cells, the SOC window 0.2–0.9, the 60 °C cell
     limit, and the DC/DC converter's efficiency (Table 2 has none: its rectifier's and
     inverter's 0.98). energy_kWh is the energy within the SOC window, power_kW what the
-    pack sustains at its bottom (`size_pack`)."""
+    pack sustains at its bottom (`size_pack`). The ems_ fields: the energy management's
+    settings (control.ems.EMS, its fields of those names; recharge in kW)."""
 
     energy_kWh: float = 0.0
     power_kW: float = 0.0
@@ -342,6 +351,11 @@ class BatteryInputs:
     cell_tau2_s: float = 200.0
     cell_dOCV_dT: float = 1.0e-4
     cell_heat_capacity_J_per_K: float = 43.2
+    ems_ramp_W_per_s: float = EMS_RAMP_W_PER_S
+    ems_recharge_kW: float = EMS_RECHARGE_W / 1e3
+    ems_SOC_initial: float = EMS_SOC_INITIAL
+    ems_SOC_target: float = EMS_SOC_TARGET
+    ems_pla_recharge_max_deg: float = EMS_PLA_RECHARGE_MAX_DEG
 
     def cell(self) -> Cell:
         """The cell these inputs describe, on the embedded OCV curve."""

@@ -56,7 +56,7 @@ class DetailedBattery:
     P_rated_W: float
     V_droop_V: float
     band_V: float
-    SOC_initial: float = 0.8
+    SOC_initial: float = battery.EMS_SOC_INITIAL
     T_coolant_K: float = 298.15
 
 
@@ -69,7 +69,7 @@ class DetailedBatteryState:
     bridge: HalfBridgeState
 
 
-def detailed_battery(pack: Pack, V_dc: float, P_rated_W: float, *, SOC_initial: float = 0.8,
+def detailed_battery(pack: Pack, V_dc: float, P_rated_W: float, *, SOC_initial: float = battery.EMS_SOC_INITIAL,
                      droop_pu: float = DROOP_PU, band_pu: float = BAND_PU) -> DetailedBattery:
     """The pack `pack` on each link of a V_dc [V] bus behind a converter of P_rated_W [W]
     (module notes: the droop's and the converter's values). Refused (InputError) where the

@@ -247,7 +247,8 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
         flight["profile"] = str(PROFILE_FILE.name if mission_profile is None else mission_profile)
         balances.update({f"mission.{k}": v for k, v in flight["energy_balance"].items()})
     ride = (fault_ride_through(system, ctrl, hybrid.ems.pack, float(hybrid.ems.converter.P_rated_W), say,
-                               duration_s=fault_duration_s) if faults else None)
+                               duration_s=fault_duration_s, SOC_initial=float(hybrid.ems.SOC_initial))
+            if faults else None)
     sufficient = [s for s in sorted(sweep, key=lambda s: s["power_kW"]) if s["meets"]]
     smallest = ({"kWh": sufficient[0]["energy_kWh"], "kW": sufficient[0]["power_kW"]} if sufficient
                 else {"kWh": None, "kW": None})
@@ -267,7 +268,8 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
         "energy_balance_rel_err": max(b["rel_err"] for b in balances.values()),
         "mission": flight,
         "faults": ride,
-        "ems": {"ramp_W_per_s": float(hybrid.ems.ramp_W_per_s), "SOC_initial": float(hybrid.ems.SOC_initial)},
+        "ems": {k: float(getattr(hybrid.ems, k)) for k in ("ramp_W_per_s", "recharge_W", "SOC_initial", "SOC_target",
+                                                            "pla_recharge_max_deg")},
         "split": split_record,
         "egt_raise": egt_raise,
     }

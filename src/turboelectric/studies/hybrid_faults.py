@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from turboelectric.electrical.battery import Pack
+from turboelectric.electrical.battery import EMS_SOC_INITIAL, Pack
 from turboelectric.electrical.detailed_battery import detailed_battery
 from turboelectric.studies.electrical_compare import detailed_system
 from turboelectric.studies.electrical_faults import run_fault
@@ -31,12 +31,12 @@ _KEPT = ("fan_power_kept_pct", "fan_speed_kept_pct", "healthy_bus_excursion_pct"
 
 
 def fault_ride_through(system, ctrl, pack: Pack, P_rated_W: float, say, kinds=FAULT_KINDS,
-                       duration_s: float | None = None) -> dict:
+                       duration_s: float | None = None, SOC_initial: float = EMS_SOC_INITIAL) -> dict:
     """{kind: {without_battery: {...}, with_battery: {..., battery_*}}} of each event on
     string 1 at FAULT_AT_S with `pack` behind a converter of P_rated_W [W] on each link,
-    flown duration_s (default the fault study's)."""
+    at SOC_initial [-], flown duration_s (default the fault study's)."""
     dsys = detailed_system(system, ctrl)
-    bat = detailed_battery(pack, float(dsys.strings.voltage.V_ref[0]), P_rated_W)
+    bat = detailed_battery(pack, float(dsys.strings.voltage.V_ref[0]), P_rated_W, SOC_initial=SOC_initial)
     out = {}
     for kind in kinds:
         one = {}

@@ -32,7 +32,7 @@ import numpy as np
 
 from turboelectric.control.closed_loop import trim
 from turboelectric.control.ems import RAMP_NFC_PCT
-from turboelectric.errors import InputError, NonFiniteError
+from turboelectric.errors import ConvergenceError, InputError, NonFiniteError
 from turboelectric.studies.takeoff import CASES, STEP_TIME_S, rated_thrust, takeoff_profile
 from turboelectric.studies.tune import PACK_WEIGHT_S_PER_KWH, TUNING_NAMES, make_objective, parameter_names
 
@@ -42,6 +42,7 @@ __all__ = ["SPLIT_RANGE", "SPLIT_CASES", "SPLIT_ITERATIONS", "check_iterations",
 SPLIT_RANGE = (0.05, 20.0)  # each ramp factor's range [-]: from nearly all to none of the rise on the packs
 SPLIT_CASES = ("new", "eol")
 SPLIT_ITERATIONS = 25  # L-BFGS-B iterations: each costs a differentiable takeoff pair or a few
+FAILED_OBJECTIVE_FACTOR = 10.0  # a failed takeoff's objective, on the start's
 _N_TUNING = len(TUNING_NAMES)  # the tuning factors lead the objective's parameters; held at one
 
 
@@ -121,7 +122,11 @@ def optimize_split(system, ctrl, *, iterations: int = SPLIT_ITERATIONS, profile=
             grad += np.asarray(g)[_N_TUNING:]
             parts += np.asarray([float(a) for a in aux[:3]])
             failed |= bool(aux[3])
-        if not np.isfinite(total) or not np.all(np.isfinite(grad)):
+        if failed:
+            # a takeoff that stopped carries no figures: far above any flown point, flat, so
+            # that the line search steps back
+            total, grad = FAILED_OBJECTIVE_FACTOR * (history[0]["objective"] if history else 1.0), np.zeros(len(s))
+        elif not np.isfinite(total) or not np.all(np.isfinite(grad)):
             raise NonFiniteError(f"the split's objective is not finite at ramp factors {(start * np.exp(s)).tolist()}")
         history.append({"ramp_factor": (start * np.exp(s)).tolist(), "objective": total, "shortfall_s": parts[0],
                         "penalty": parts[1], "pack_throughput_kWh": parts[2], "failed": failed,
@@ -136,7 +141,8 @@ def optimize_split(system, ctrl, *, iterations: int = SPLIT_ITERATIONS, profile=
     s0 = np.zeros(len(names))
     _, g0 = fun(s0)
     if history[0]["failed"]:
-        raise InputError("the takeoff with packs does not converge under the EMS as given: nothing to optimize from")
+        raise ConvergenceError("the takeoff with packs does not converge under the EMS as given: the split has "
+                               "nothing to optimize from")
     compile_s = time.perf_counter() - t0
     check = _direction_check(value_and_grad, trims, s0, g0)
     bounds = [(np.log(lo / f), np.log(hi / f)) for f in start]

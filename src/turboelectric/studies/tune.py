@@ -129,8 +129,9 @@ def gradient_check(value_and_grad, trims, z, h=1e-3, names=None):
     (in the factors' logarithms): [{factor, grad, central_difference, rel_err}], the
     factors named by `names` (the tuning's three when not given). The differences take J
     from the same compiled program as the gradient (one compilation)."""
-    value = lambda z, *tr: value_and_grad(z, *tr)[0]  # noqa: E731
-    g = sum(np.asarray(value_and_grad(z, *tr)[1]) for tr in trims)
+    # z as the optimizers hand it (a JAX array), so that the check runs their compiled program
+    value = lambda z, *tr: value_and_grad(jnp.asarray(z), *tr)[0]  # noqa: E731
+    g = sum(np.asarray(value_and_grad(jnp.asarray(z), *tr)[1]) for tr in trims)
     rows = []
     for k, f in enumerate(TUNING_NAMES if names is None else names):
         e = np.zeros_like(z)

@@ -154,6 +154,14 @@ FIELDS: dict[str, dict[str, Field]] = {
         "cell_tau2_s": _f("s", (1.0e-3, 1.0e5), "cell second RC pair time constant *assumed*"),
         "cell_dOCV_dT": _f("V/K", (-1.0e-3, 1.0e-3), "cell entropic coefficient *assumed*"),
         "cell_heat_capacity_J_per_K": _f("J/K", (0.01, 1.0e5), "cell heat capacity, 0.9 J/(g*K) *assumed*"),
+        "ems_ramp_W_per_s": _f("W/s", (1.0e3, 1.0e8), "fastest rise of the generators' share of the tail fan's "
+                                                        "power on each bus, the packs give the rest *assumed*"),
+        "ems_recharge_kW": _f("kW", (0.0, 5000.0), "bus-side recharge power at low lever, towards ems_SOC_target "
+                                                   "*assumed*"),
+        "ems_SOC_initial": _f("-", (0.0, 1.0), "the packs' state of charge at the start of every run *assumed*"),
+        "ems_SOC_target": _f("-", (0.0, 1.0), "state of charge the packs recharge towards *assumed*"),
+        "ems_pla_recharge_max_deg": _f("deg", (51.0, 80.0), "highest lever at which the packs recharge (idle, "
+                                                            "descent, taxi) *assumed*"),
     },
 }
 SECTIONS = {"gtf": "GTF design inputs (systems/parameters.py: GTFDesignInputs)",
@@ -291,6 +299,11 @@ def _checked(spec: SystemSpec, at) -> SystemSpec:
     if not b.SOC_min < b.SOC_max:
         raise InputError(f"{at('battery', 'SOC_min')}: battery.SOC_min = {b.SOC_min:g} must lie below "
                          f"battery.SOC_max = {b.SOC_max:g}")
+    for key in ("ems_SOC_initial", "ems_SOC_target"):
+        v = getattr(b, key)
+        if not b.SOC_min < v <= b.SOC_max:
+            raise InputError(f"{at('battery', key)}: battery.{key} = {v:g} must lie within the SOC window "
+                             f"(SOC_min {b.SOC_min:g}, SOC_max {b.SOC_max:g}]")
     if not b.cell_V_min < b.cell_V_nominal < b.cell_V_max:
         raise InputError(f"{at('battery', 'cell_V_nominal')}: the cell's voltages must rise cell_V_min < "
                          f"cell_V_nominal < cell_V_max, not {b.cell_V_min:g}, {b.cell_V_nominal:g}, {b.cell_V_max:g}")
