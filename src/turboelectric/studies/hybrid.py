@@ -51,6 +51,7 @@ from turboelectric.studies.hybrid_split import SPLIT_ITERATIONS, check_iteration
 from turboelectric.studies.mission_profile import PROFILE_FILE, read_waypoints
 from turboelectric.studies.runner import EGT_RAISE, study_setup
 from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, summarize, takeoff_profile
+from turboelectric.studies.tune import pack_throughput_kWh
 
 __all__ = ["TAKEOFF_CASES", "SWEEP_KW", "REQUIRED_T95_S", "REQUIRED_SM_PCT", "ASSUMED_WH_PER_KG",
            "with_packs", "case_metrics", "meets", "run_hybrid"]
@@ -85,13 +86,18 @@ def case_metrics(summary: dict, result, ems: EMS | None) -> dict:
                   "pack_SOC_min": float(soc.min()), "pack_SOC_last": float(soc[-1].min()),
                   "pack_I_max_A": float(np.asarray(b.I_pack).max()),
                   "pack_T_cell_max_K": float(np.asarray(b.T_cell).max()),
-                  "pack_throughput_kWh": float(np.sum(np.abs(np.asarray(b.P_pack))) * DT / 3.6e6)})
+                  "pack_throughput_kWh": float(pack_throughput_kWh(result.records))})
     return m
 
 
 def meets(m: dict) -> bool:
     return (m["t95_s"] < REQUIRED_T95_S and m["SM_LPC_min_pct"] >= REQUIRED_SM_PCT
             and m["SM_HPC_min_pct"] >= REQUIRED_SM_PCT)
+
+
+def _lowest_margin(cases: dict) -> float:
+    """The lowest LPC or HPC stall margin of the cases' `case_metrics` [%]."""
+    return min(min(m["SM_LPC_min_pct"], m["SM_HPC_min_pct"]) for m in cases.values())
 
 
 def _pack_summary(ems: EMS | None, inputs: BatteryInputs) -> dict:
@@ -215,12 +221,12 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
         # the rule's, their logarithms halved, until every case holds the floor, or the
         # rule's own worst margin where that is lower (the tuning does the same).
         start = np.asarray(hybrid.ems.ramp_factor, dtype=float)
-        floor = min(REQUIRED_SM_PCT, min(min(m["SM_LPC_min_pct"], m["SM_HPC_min_pct"]) for m in with_.values()))
+        floor = min(REQUIRED_SM_PCT, _lowest_margin(with_))
         z, kept_rule = np.log(factors / start), False
         for backtracks in range(SPLIT_BACKTRACKS + 1):
             candidate = start * np.exp(z)
             opt_runs, optimized, bal = fly(strongly_typed(with_split(hybrid, candidate)), "with the optimized split")
-            if min(min(m["SM_LPC_min_pct"], m["SM_HPC_min_pct"]) for m in optimized.values()) >= floor:
+            if _lowest_margin(optimized) >= floor:
                 break
             z = 0.5 * z
         else:

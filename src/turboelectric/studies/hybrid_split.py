@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 import time
 
-import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.closed_loop import trim
@@ -35,6 +34,7 @@ from turboelectric.control.ems import RAMP_NFC_PCT
 from turboelectric.errors import ConvergenceError, InputError, NonFiniteError
 from turboelectric.studies.takeoff import CASES, STEP_TIME_S, rated_thrust, takeoff_profile
 from turboelectric.studies.tune import PACK_WEIGHT_S_PER_KWH, TUNING_NAMES, make_objective, parameter_names
+from turboelectric.studies.tune import summed_over_cases
 
 __all__ = ["SPLIT_RANGE", "SPLIT_CASES", "SPLIT_ITERATIONS", "check_iterations", "split_objective",
            "optimize_split", "with_split"]
@@ -67,6 +67,12 @@ def split_objective(system, ctrl, profile, rated_total_N, step_time_s=STEP_TIME_
     return make_objective(system, ctrl, profile, rated_total_N, step_time_s, pack_weight=pack_weight)
 
 
+def _with_tuning_held(s):
+    """The objective's parameters with the tuning factors held at one and the ramp
+    factors' logarithms s."""
+    return np.concatenate([np.zeros(_N_TUNING), s])
+
+
 def _direction_check(value_and_grad, trims, z, g, h=1e-3):
     """The gradient along its own direction against a central difference of the objective
     there (two evaluations a case, one compiled program): {slope, central_difference, rel_err};
@@ -74,8 +80,7 @@ def _direction_check(value_and_grad, trims, z, g, h=1e-3):
     if not np.any(g):
         return {"slope": 0.0, "central_difference": None, "rel_err": None, "h": h, "zero_gradient": True}
     d = g / float(np.linalg.norm(g))
-    full = lambda s: np.concatenate([np.zeros(_N_TUNING), s])  # noqa: E731
-    J = lambda s: sum(float(value_and_grad(jnp.asarray(full(s)), *tr)[0][0]) for tr in trims)  # noqa: E731
+    J = lambda s: summed_over_cases(value_and_grad, trims, _with_tuning_held(s))[0]  # noqa: E731
     fd = (J(z + h * d) - J(z - h * d)) / (2 * h)
     slope = float(np.dot(g, d))
     return {"slope": slope, "central_difference": fd, "rel_err": abs(slope - fd) / max(abs(fd), 1e-12), "h": h,
@@ -114,14 +119,8 @@ def optimize_split(system, ctrl, *, iterations: int = SPLIT_ITERATIONS, profile=
         key = tuple(np.asarray(s, dtype=float))
         if key in seen:  # L-BFGS-B asks for its start again
             return seen[key]
-        z = jnp.asarray(np.concatenate([np.zeros(_N_TUNING), s]))
-        total, grad, parts, failed = 0.0, np.zeros(len(s)), np.zeros(3), False
-        for tr in trims:
-            (J, aux), g = value_and_grad(z, *tr)
-            total += float(J)
-            grad += np.asarray(g)[_N_TUNING:]
-            parts += np.asarray([float(a) for a in aux[:3]])
-            failed |= bool(aux[3])
+        total, grad, parts, failed = summed_over_cases(value_and_grad, trims, _with_tuning_held(s))
+        grad = grad[_N_TUNING:]
         if failed:
             # a takeoff that stopped carries no figures: far above any flown point, flat, so
             # that the line search steps back

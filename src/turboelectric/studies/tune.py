@@ -77,10 +77,11 @@ def parameter_names(ctrl) -> tuple[str, ...]:
 
 def parameterized(ctrl, z):
     """The controller z (`parameter_names`) makes of ctrl. Traceable."""
-    c = tuned(ctrl, _factors(z[:3]))
+    n = len(TUNING_NAMES)
+    c = tuned(ctrl, _factors(z[:n]))
     if ctrl.ems is None:
         return c
-    ems = dataclasses.replace(c.ems, ramp_factor=jnp.asarray(c.ems.ramp_factor) * jnp.exp(z[3:]))
+    ems = dataclasses.replace(c.ems, ramp_factor=jnp.asarray(c.ems.ramp_factor) * jnp.exp(z[n:]))
     return dataclasses.replace(c, ems=ems)
 
 
@@ -124,19 +125,32 @@ def make_objective(system, ctrl, profile, rated_total_N, step_time_s=STEP_TIME_S
     return jax.jit(jax.value_and_grad(J, has_aux=True))
 
 
+def summed_over_cases(value_and_grad, trims, z):
+    """The objective (`make_objective`) at z summed over the cases' trims: (J, its gradient,
+    its parts (shortfall, penalty, pack throughput), whether any case's run failed)."""
+    total, grad, parts, failed = 0.0, 0.0, np.zeros(3), False
+    for tr in trims:
+        # z as the optimizers hand it (a JAX array): one compiled program for every caller
+        (J, aux), g = value_and_grad(jnp.asarray(z), *tr)
+        total += float(J)
+        grad = grad + np.asarray(g)
+        parts += np.asarray([float(a) for a in aux[:3]])
+        failed |= bool(aux[3])
+    return total, grad, parts, failed
+
+
 def gradient_check(value_and_grad, trims, z, h=1e-3, names=None):
     """Each component of the gradient at z beside the central difference of J with step h
     (in the factors' logarithms): [{factor, grad, central_difference, rel_err}], the
     factors named by `names` (the tuning's three when not given). The differences take J
     from the same compiled program as the gradient (one compilation)."""
-    # z as the optimizers hand it (a JAX array), so that the check runs their compiled program
-    value = lambda z, *tr: value_and_grad(jnp.asarray(z), *tr)[0]  # noqa: E731
-    g = sum(np.asarray(value_and_grad(jnp.asarray(z), *tr)[1]) for tr in trims)
+    J = lambda z: summed_over_cases(value_and_grad, trims, z)[0]  # noqa: E731
+    g = summed_over_cases(value_and_grad, trims, z)[1]
     rows = []
     for k, f in enumerate(TUNING_NAMES if names is None else names):
         e = np.zeros_like(z)
         e[k] = h
-        fd = sum((float(value(z + e, *tr)[0]) - float(value(z - e, *tr)[0])) / (2 * h) for tr in trims)
+        fd = (J(z + e) - J(z - e)) / (2 * h)
         rows.append({"factor": f, "grad": float(g[k]), "central_difference": fd,
                      "rel_err": abs(float(g[k]) - fd) / max(abs(fd), 1e-12)})
     return rows
@@ -204,13 +218,7 @@ def tune(system, ctrl, *, iterations: int = 8, rated=None, say=lambda s: None):
     history = []
 
     def fun(z):
-        total, grad = 0.0, np.zeros(3)
-        parts = np.zeros(2)
-        for tr in trims:
-            (J, aux), g = value_and_grad(jnp.asarray(z), *tr)
-            total += float(J)
-            grad += np.asarray(g)
-            parts += np.asarray([float(aux[0]), float(aux[1])])
+        total, grad, parts, _ = summed_over_cases(value_and_grad, trims, z)
         if not np.isfinite(total) or not np.all(np.isfinite(grad)):
             raise NonFiniteError(f"the tuning objective is not finite at factors {np.exp(z).tolist()}")
         history.append({"factors": np.exp(z).tolist(), "objective": total, "shortfall_s": float(parts[0]),
