@@ -47,7 +47,8 @@ from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.hybrid_energy import energy_balance
 from turboelectric.studies.hybrid_faults import fault_ride_through
 from turboelectric.studies.hybrid_mission import fly_both, mission_figure, mission_summary
-from turboelectric.studies.hybrid_split import SPLIT_ITERATIONS, check_iterations, optimize_split, with_split
+from turboelectric.studies.hybrid_split import SPLIT_ITERATIONS, check_iterations, optimize_split, split_section
+from turboelectric.studies.hybrid_split import with_split
 from turboelectric.studies.mission_profile import PROFILE_FILE, read_waypoints
 from turboelectric.studies.runner import EGT_RAISE, study_setup
 from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, summarize, takeoff_profile
@@ -303,7 +304,7 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
                                          **{q: v for q, v in r.items() if not isinstance(v, list)}}
                                         for k, both in ride.items() for name, r in both.items()]]})
         if split_record is not None:
-            mission_section.insert(0, _split_section(summary))
+            mission_section.insert(0, split_section(summary))
         write_report(tmp, "Load levelling: a battery on each DC bus", [
             {"title": "FAA takeoff with and without packs", "text": [_text(summary)], "figures": figs,
              "tables": [rows, sweep_rows]}, *mission_section])
@@ -324,35 +325,6 @@ def _text(s) -> str:
             f"{REQUIRED_T95_S:g} s and both stall margins at {REQUIRED_SM_PCT:g} % or more; {found}. Energy balance "
             f"of every run (studies.hybrid_energy: what each balance can show): largest relative residual "
             f"{s['energy_balance_rel_err']:.1e}.")
-
-
-def _split_section(s) -> dict:
-    """The optimized split's page section: what moved, what the objective and the flown
-    takeoffs say against the rule as designed."""
-    from turboelectric.studies import hybrid_split  # noqa: PLC0415
-
-    r, rule, opt = s["split"], s["takeoff"]["with_battery"], s["takeoff"]["optimized_split"]
-    a, b = r["start"], r["optimized"]
-    pulled = ("" if r["backtracks"] == 0 else
-              " The rule as designed is kept: no pull-back of the optimum held the stall-margin floor flown."
-              if r["kept_rule"] else
-              f" Flown, the optimum's margins fell below {r['SM_floor_flown_pct']:.1f} %: its factors' logarithms "
-              f"were halved {r['backtracks']} time(s), to {', '.join(f'{f:.2f}' for f in r['ramp_factor'])}.")
-    text = (f"The ramp factors at Nfc {', '.join(f'{k:g}' for k in r['knots_Nfc_pct'])} % went from "
-            f"{', '.join(f'{f:.2f}' for f in a['ramp_factor'])} to {', '.join(f'{f:.2f}' for f in b['ramp_factor'])} "
-            f"({r['evaluations']} evaluations of the objective and its gradient, {r['wall_s']:.0f} s): objective "
-            f"{a['objective']:.4f} → {b['objective']:.4f}, thrust shortfall {a['shortfall_s']:.4f} → "
-            f"{b['shortfall_s']:.4f} s, packs' throughput {a['pack_throughput_kWh']:.3f} → "
-            f"{b['pack_throughput_kWh']:.3f} kWh. Flown in the compiled loop, worst case: t95 {rule['t95_s']:.3f} → "
-            f"{opt['t95_s']:.3f} s, lowest LPC SM {rule['SM_LPC_min_pct']:.1f} → {opt['SM_LPC_min_pct']:.1f} %. "
-            + ("The gradient is zero at the start." if r["gradient_check"]["zero_gradient"] else
-               f"The gradient along its own direction against a central difference: relative error "
-               f"{r['gradient_check']['rel_err']:.1e}.") + pulled)
-    rows = [{"Nfc [%]": k, "ramp factor as designed": f0, "optimum": f1, "flown": f2}
-            for k, f0, f1, f2 in zip(r["knots_Nfc_pct"], a["ramp_factor"], b["ramp_factor"], r["ramp_factor"],
-                                     strict=True)]
-    return {"title": "The split between packs and generators, optimized by gradient",
-            "text": [hybrid_split.__doc__.split("\n\n")[2], text], "tables": [rows]}
 
 
 def _flat(m: dict) -> dict:

@@ -37,7 +37,7 @@ from turboelectric.studies.tune import PACK_WEIGHT_S_PER_KWH, TUNING_NAMES, make
 from turboelectric.studies.tune import summed_over_cases
 
 __all__ = ["SPLIT_RANGE", "SPLIT_CASES", "SPLIT_ITERATIONS", "check_iterations", "split_objective",
-           "optimize_split", "with_split"]
+           "optimize_split", "with_split", "split_section"]
 
 SPLIT_RANGE = (0.05, 20.0)  # each ramp factor's range [-]: from nearly all to none of the rise on the packs
 SPLIT_CASES = ("new", "eol")
@@ -153,3 +153,30 @@ def optimize_split(system, ctrl, *, iterations: int = SPLIT_ITERATIONS, profile=
         "iterations": int(res.nit), "evaluations": len(history), "optimizer_message": str(res.message),
         "gradient_check": check, "compile_and_first_s": compile_s, "wall_s": time.perf_counter() - t0,
         "history": history}
+
+
+def split_section(s) -> dict:
+    """The optimized split's page section of the hybrid study (its summary `s`): what
+    moved, what the objective and the flown takeoffs say against the rule as designed."""
+    r, rule, opt = s["split"], s["takeoff"]["with_battery"], s["takeoff"]["optimized_split"]
+    a, b = r["start"], r["optimized"]
+    pulled = ("" if r["backtracks"] == 0 else
+              " The rule as designed is kept: no pull-back of the optimum held the stall-margin floor flown."
+              if r["kept_rule"] else
+              f" Flown, the optimum's margins fell below {r['SM_floor_flown_pct']:.1f} %: its factors' logarithms "
+              f"were halved {r['backtracks']} time(s), to {', '.join(f'{f:.2f}' for f in r['ramp_factor'])}.")
+    text = (f"The ramp factors at Nfc {', '.join(f'{k:g}' for k in r['knots_Nfc_pct'])} % went from "
+            f"{', '.join(f'{f:.2f}' for f in a['ramp_factor'])} to {', '.join(f'{f:.2f}' for f in b['ramp_factor'])} "
+            f"({r['evaluations']} evaluations of the objective and its gradient, {r['wall_s']:.0f} s): objective "
+            f"{a['objective']:.4f} → {b['objective']:.4f}, thrust shortfall {a['shortfall_s']:.4f} → "
+            f"{b['shortfall_s']:.4f} s, packs' throughput {a['pack_throughput_kWh']:.3f} → "
+            f"{b['pack_throughput_kWh']:.3f} kWh. Flown in the compiled loop, worst case: t95 {rule['t95_s']:.3f} → "
+            f"{opt['t95_s']:.3f} s, lowest LPC SM {rule['SM_LPC_min_pct']:.1f} → {opt['SM_LPC_min_pct']:.1f} %. "
+            + ("The gradient is zero at the start." if r["gradient_check"]["zero_gradient"] else
+               f"The gradient along its own direction against a central difference: relative error "
+               f"{r['gradient_check']['rel_err']:.1e}.") + pulled)
+    rows = [{"Nfc [%]": k, "ramp factor as designed": f0, "optimum": f1, "flown": f2}
+            for k, f0, f1, f2 in zip(r["knots_Nfc_pct"], a["ramp_factor"], b["ramp_factor"], r["ramp_factor"],
+                                     strict=True)]
+    return {"title": "The split between packs and generators, optimized by gradient",
+            "text": [__doc__.split("\n\n")[2], text], "tables": [rows]}
