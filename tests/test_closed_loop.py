@@ -11,7 +11,7 @@ import pytest
 from turboelectric.control.closed_loop import (ACTIVE_NAMES, DT, RECORDED, RECORDED_COLUMN, simulate_cases,
                                               simulate_closed_loop)
 from turboelectric.control.design import with_limits
-from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, run_takeoff, summarize, takeoff_profile
+from turboelectric.studies.takeoff import rated_args, rated_thrust, run_takeoff, summarize, takeoff_profile
 
 COL = RECORDED_COLUMN
 CRUISE_ALT_M, CRUISE_MACH = 10668.0, 0.78
@@ -183,7 +183,7 @@ def test_end_of_life_takeoff_meets_the_designed_egt_limit(system, ctrl, takeoff_
     lim = _one_limits(ctrl)
     designed = dataclasses.replace(lim, EGT_max=lim.EGT_max / 1.05)
     programs = len(_chunk._programs)
-    res = simulate_closed_loop(system, with_limits(ctrl, designed), takeoff_profile(), health=CASES["mixed"])
+    res = simulate_closed_loop(system, with_limits(ctrl, designed), takeoff_profile(), health=system.health.pair("mixed"))
     # other limits are other values of the same arguments: the loop the takeoff compiled
     # flies them (a designed controller's leaves are as strongly typed as with_limits')
     assert programs >= 1 and len(_chunk._programs) == programs
@@ -324,7 +324,7 @@ def test_cases_flown_side_by_side_each_fly_as_alone(system, ctrl, takeoff_runs):
     prof = takeoff_profile()
     together = [takeoff_runs["new"], takeoff_runs["eol"]]
     for case, res in zip(("new", "eol"), together, strict=True):
-        alone = simulate_closed_loop(system, ctrl, prof, health=CASES[case])
+        alone = simulate_closed_loop(system, ctrl, prof, health=system.health.pair(case))
         np.testing.assert_allclose(np.asarray(res.records["gtf"])[:, :, COL["Fn"]],
                                    np.asarray(alone.records["gtf"])[:, :, COL["Fn"]], rtol=1e-6)
     fn_new, fn_eol = (np.asarray(r.records["gtf"])[-1, 0, COL["Fn"]] for r in together)

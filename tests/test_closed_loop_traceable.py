@@ -22,7 +22,7 @@ import pytest
 from turboelectric.control.closed_loop import RECORDED, TAILFAN_RECORDED, run_closed_loop, trim
 from turboelectric.control.gain_design import scheduled_fadec, scheduled_tailfan_gains
 from turboelectric.solvers.batches import stack
-from turboelectric.studies.takeoff import CASES, takeoff_profile
+from turboelectric.studies.takeoff import takeoff_profile
 
 FN, TF_FN = RECORDED.index("Fn"), TAILFAN_RECORDED.index("Fn")
 ONE = jnp.ones(2)
@@ -60,7 +60,7 @@ def numpy_ctrl(ctrl):
 @pytest.fixture(scope="module")
 def loop(system, numpy_ctrl):
     prof = takeoff_profile(duration_s=3.0, step_time_s=0.3)
-    trims = {c: trim(system, numpy_ctrl, prof, CASES[c])[:2] for c in ("new", "eol")}
+    trims = {c: trim(system, numpy_ctrl, prof, system.health.pair(c))[:2] for c in ("new", "eol")}
     # the system and the controller closed over: constants of the program, as a
     # benchmark or a study that differentiates one gain holds them
     run = jax.jit(lambda k, s0, base: run_closed_loop(system, with_gains(numpy_ctrl, k), s0, base, prof))

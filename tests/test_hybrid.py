@@ -16,7 +16,7 @@ from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECOR
 from turboelectric.electrical.battery import BatteryInputs
 from turboelectric.studies.hybrid import REQUIRED_SM_PCT, REQUIRED_T95_S, TAKEOFF_CASES, meets, with_packs
 from turboelectric.studies.hybrid_energy import energy_balance
-from turboelectric.studies.takeoff import CASES, takeoff_profile
+from turboelectric.studies.takeoff import takeoff_profile
 
 cli = CliRunner()
 PACK = BatteryInputs(energy_kWh=20.0, power_kW=250.0)
@@ -58,7 +58,7 @@ def split_program(system, ctrl):
     profile = takeoff_profile(duration_s=SPLIT_DURATION_S, step_time_s=SPLIT_STEP_S)
     objective = split_objective(system, hybrid, profile, rated_thrust(system, hybrid)[2], step_time_s=SPLIT_STEP_S)
     names = parameter_names(hybrid)
-    rows = gradient_check(objective, [trim(system, hybrid, profile, CASES["new"])[:2]], np.zeros(len(names)),
+    rows = gradient_check(objective, [trim(system, hybrid, profile, system.health.pair("new"))[:2]], np.zeros(len(names)),
                           h=1e-4, names=names)
     return hybrid, profile, objective, rows
 
@@ -99,7 +99,7 @@ def flown(system, ctrl):
     t = DT * np.arange(opened.pla_deg.shape[0])
     opened = dataclasses.replace(opened, connected=jnp.stack([jnp.where(t >= 6.0, 0.0, 1.0), jnp.ones(t.size)], 1))
     runs = simulate_cases(system, hybrid, [takeoff_profile()] * 2 + [opened],
-                          [CASES[c] for c in TAKEOFF_CASES] + [CASES["new"]])
+                          [system.health.pair(c) for c in TAKEOFF_CASES] + [system.health.pair("new")])
     return hybrid, dict(zip(TAKEOFF_CASES + ("string_open",), runs))
 
 
@@ -229,7 +229,7 @@ def test_the_packs_unload_the_gtfs_while_they_spool_up(flown, system, ctrl):
     """The generators take less from the LP spools during the acceleration than without
     packs, and the same once settled (both runs on the same schedule at full power)."""
     _, runs = flown
-    without = simulate_cases(system, ctrl, [takeoff_profile()], [CASES["new"]])[0]
+    without = simulate_cases(system, ctrl, [takeoff_profile()], [system.health.pair("new")])[0]
     P_with = np.asarray(runs["new"].records["gtf"])[:, :, RECORDED_COLUMN["P_LP_ext"]]
     P_without = np.asarray(without.records["gtf"])[:, :, RECORDED_COLUMN["P_LP_ext"]]
     t = np.asarray(without.t)

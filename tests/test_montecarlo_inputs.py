@@ -16,7 +16,7 @@ from turboelectric.errors import InputError
 from turboelectric.studies.montecarlo_inputs import (COMPONENTS, SCALARS, STUDY_FILE_KIND, FleetSamples,
                                                      MonteCarloSpec, draw_samples, dump_study_file,
                                                      read_study_file)
-from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
+from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE, GTFHealth, HealthSets
 from turboelectric.units import FT
 
 
@@ -145,8 +145,16 @@ def test_no_wear_is_a_new_engine_full_wear_end_of_life_and_the_deviation_adds():
     half = _by_hand(0.5, 0.002)
     gtf1, _ = half.health()
     assert np.allclose(gtf1.hpc.eff, 1.0 + 0.5 * (END_OF_LIFE.hpc.eff - 1.0) + 0.002, rtol=0, atol=1e-15)
-    other = _by_hand(1.0, 0.0).health(eol=END_OF_LIFE.__class__(hpt=TurbomachineHealth(flow=1.05, eff=0.9)))
+    other = _by_hand(1.0, 0.0).health(HealthSets(eol=END_OF_LIFE.__class__(hpt=TurbomachineHealth(flow=1.05, eff=0.9))))
     assert np.all(other[1].hpt.flow == 1.05) and np.all(other[1].fan.eff == 1.0)
+    # a system whose new engine is not the map as designed (a system file's [health_new]):
+    # the wear runs from its new health to its end of life
+    sets = HealthSets(new=GTFHealth(hpc=TurbomachineHealth(flow=1.0, eff=0.99)))
+    new_gtf1, _ = _by_hand(0.0, 0.0).health(sets)
+    worn_gtf1, _ = _by_hand(1.0, 0.0).health(sets)
+    half_gtf1, _ = _by_hand(0.5, 0.0).health(sets)
+    assert np.all(new_gtf1.hpc.eff == 0.99) and np.all(worn_gtf1.hpc.eff == END_OF_LIFE.hpc.eff)
+    assert np.allclose(half_gtf1.hpc.eff, 0.5 * (0.99 + END_OF_LIFE.hpc.eff), rtol=0, atol=1e-15)
     cols = half.columns()
     assert np.allclose(cols["GTF1_hpc_eff"], gtf1.hpc.eff) and np.all(cols["wear_GTF2"] == 0.5)
     assert list(cols)[:3] == ["wear_GTF1", "wear_GTF2", "GTF1_fan_flow"] and "elevation_ft" in cols

@@ -14,6 +14,7 @@ from turboelectric.solvers.steady import solve_steady
 from turboelectric.studies.design_point import design_point  # noqa: F401  (re-exported)
 from turboelectric.systems.defaults import build_system, default_design, default_system  # noqa: F401  (re-exported)
 from turboelectric.systems.gtf import GTFDesign
+from turboelectric.systems.starc_abl import STARCDesign
 from turboelectric.systems.system_file import dump_system, read_system_file  # noqa: F401  (re-exported)
 from turboelectric.systems.operating import baseline_inputs
 from turboelectric.systems.parameters import TABLE2_CHAIN_EFFICIENCY, GTFDesignInputs, health_named  # noqa: F401  (re-exported)
@@ -22,6 +23,10 @@ from turboelectric.units import RPM
 
 def _gtf_of(system) -> GTFDesign:
     return default_design() if system is None else system.gtf
+
+
+def _system_of(system) -> STARCDesign:
+    return default_system() if system is None else system
 
 
 def steady_point(alt_m, mach, *, nfc_pct=None, Wf=None, health="new", P_LP_ext=None, dT_isa=0.0,
@@ -33,8 +38,8 @@ def steady_point(alt_m, mach, *, nfc_pct=None, Wf=None, health="new", P_LP_ext=N
     if (nfc_pct is None) == (Wf is None):
         raise InputError("give exactly one of nfc_pct (corrected fan speed target) or Wf (fuel flow)")
     design = _gtf_of(system)
-    inputs = baseline_inputs(alt_m, mach, 100.0 if nfc_pct is None else nfc_pct, dT_isa, health_named(health),
-                             design.inputs)
+    inputs = baseline_inputs(alt_m, mach, 100.0 if nfc_pct is None else nfc_pct, dT_isa,
+                             _system_of(system).health.named(health), design.inputs)
     overrides = {k: jnp.asarray(v, float) for k, v in
                  {"Wf": Wf, "P_LP_ext": P_LP_ext, "VBV": VBV, "VAFN": VAFN}.items() if v is not None}
     if P_LP_ext is not None:
@@ -50,13 +55,15 @@ def steady_point(alt_m, mach, *, nfc_pct=None, Wf=None, health="new", P_LP_ext=N
 
 
 def _egt_limit_K(system=None) -> float:
-    """The FADEC's EGT limit by its rule (control.limits.egt_limit): the new engine's EGT at
-    sea-level static, maximum power. One point of the speed-target solve steady compiles anyway."""
+    """The FADEC's EGT limit by its rule (control.limits.egt_limit) at the system's margin:
+    the new engine's EGT at sea-level static, maximum power. One point of the speed-target
+    solve steady compiles anyway."""
     from turboelectric.control.limits import egt_limit  # noqa: PLC0415
 
     if system is None:
         return _embedded_egt_limit_K()
-    return float(egt_limit(steady_point(0.0, 0.0, nfc_pct=100.0, system=system)["EGT_K"]))
+    return float(egt_limit(steady_point(0.0, 0.0, nfc_pct=100.0, system=system)["EGT_K"],
+                           EGT_margin=system.limits.EGT_margin))
 
 
 @lru_cache(maxsize=1)
@@ -66,15 +73,16 @@ def _embedded_egt_limit_K() -> float:
 
 def operability_warnings(alt_m, mach, nfc_pct=None, *, gtfs=(), tailfan=None, system=None) -> list[str]:
     """What is wrong with a solved steady point for an engine to run there, one line each:
-    a stall margin below zero or below the controller's floor (control.limits.SM_FLOOR_PCT),
+    a stall margin below zero or below the floor the system's controller is designed to
+    (`STARCDesign.design_options.SM_floor_pct`),
     T4 above the schedules' ceiling (control.schedules.T4_MAX_K), EGT above the FADEC's
     limit, negative net thrust, a flight condition or power setting outside the 726-point
     envelope. `gtfs`: (name, record) pairs of GTF records (report.records.gtf_point_record);
     `tailfan`: the tail fan's record (SM_fan_pct, Fn_N). Empty when nothing is wrong."""
-    from turboelectric.control.limits import SM_FLOOR_PCT  # noqa: PLC0415
     from turboelectric.control.schedules import T4_MAX_K  # noqa: PLC0415
     from turboelectric.systems.envelope import outside_envelope  # noqa: PLC0415
 
+    SM_floor = _system_of(system).design_options.SM_floor_pct
     notes = []
     where = outside_envelope(float(alt_m), float(mach), None if nfc_pct is None else float(nfc_pct))
     if where is not None:
@@ -85,8 +93,8 @@ def operability_warnings(alt_m, mach, nfc_pct=None, *, gtfs=(), tailfan=None, sy
             sm = rec[key]
             if sm < 0.0:
                 notes.append(f"{name} {label} stall margin {sm:.1f} % is below zero: the compressor is past its surge line")
-            elif sm < SM_FLOOR_PCT:
-                notes.append(f"{name} {label} stall margin {sm:.1f} % is below the controller's {SM_FLOOR_PCT:g} % floor")
+            elif sm < SM_floor:
+                notes.append(f"{name} {label} stall margin {sm:.1f} % is below the controller's {SM_floor:g} % floor")
         if rec["Fn_N"] < 0.0:
             notes.append(f"{name} net thrust {rec['Fn_N']:,.0f} N is negative: it drags more than it pushes")
 
@@ -119,12 +127,12 @@ def starc_steady_point(alt_m, mach, nfc_pct, *, tailfan_power_W=None, tailfan_nc
     nfc_pct [%], the tail fan at a motor power [W] or corrected speed [%] (default: the
     baseline rule, the GTF's baseline extraction carried through the rated chain), one
     string open on request (1 or 2: the other motor carries the demand up to its rating)."""
-    from turboelectric.electrical.network import MOTOR_RATED_W  # noqa: PLC0415
     from turboelectric.solvers.starc_steady import solve_starc_steady  # noqa: PLC0415
     from turboelectric.systems.operating import baseline_starc_inputs  # noqa: PLC0415
     from turboelectric.systems.starc_abl import check_starc_request  # noqa: PLC0415
 
-    check_starc_request(nfc_pct, tailfan_power_W, tailfan_nc_pct, string_open)
+    motor_rated_W = float(_system_of(system).string.motor.P_rated_W)
+    check_starc_request(nfc_pct, tailfan_power_W, tailfan_nc_pct, string_open, motor_rated_W)
     connected = [1.0, 1.0]
     if string_open is not None:
         connected[int(string_open) - 1] = 0.0
@@ -137,10 +145,11 @@ def starc_steady_point(alt_m, mach, nfc_pct, *, tailfan_power_W=None, tailfan_nc
 
             tailfan_power_W = 2.0 * float(motor_power_for_extraction(system.string, baseline["LP_extraction_W"]))
     if tailfan_power_W is not None:
-        tailfan_power_W = min(float(tailfan_power_W), MOTOR_RATED_W * sum(connected))
+        tailfan_power_W = min(float(tailfan_power_W), motor_rated_W * sum(connected))
     guess = (tailfan_power_W or 2.0e6) / 2.0 / RATED_CHAIN_EFFICIENCY
-    system = default_system() if system is None else system
-    inputs = baseline_starc_inputs(alt_m, mach, nfc_pct, dT_isa, health_named(health1), health_named(health2),
+    system = _system_of(system)
+    inputs = baseline_starc_inputs(alt_m, mach, nfc_pct, dT_isa, system.health.named(health1),
+                                   system.health.named(health2),
                                    connected=connected, P_LP_ext_guess=guess, p=system.gtf.inputs)
     res = solve_starc_steady(system, inputs, gtf_nfc_pct=[nfc_pct, nfc_pct], tf_power_W=tailfan_power_W,
                              tf_nc_pct=tailfan_nc_pct)

@@ -82,7 +82,8 @@ def steady(
     """Solve one steady operating point of the GTF or of the STARC-ABL system.
 
     The point is solved wherever it is asked for; what makes it a point an engine cannot
-    run at (a stall margin below zero or below the controller's 10 % floor, T4 or EGT
+    run at (a stall margin below zero or below the controller's floor, 10 % unless the
+    system file says otherwise, T4 or EGT
     above their limits, negative thrust, a point outside the 726-point envelope) is listed
     under "warnings" and printed on stderr, one line each."""
     from turboelectric.api import operability_warnings, starc_steady_point, steady_point
@@ -99,10 +100,12 @@ def steady(
         if owner is not system and given:
             _fail(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} only to --system {owner.value}, "
                   f"not to --system {system.value}")
-    from turboelectric.electrical.network import MOTOR_RATED_W
+    from turboelectric.systems.spec import SystemSpec
 
-    if tailfan_power_w is not None and not 0.0 <= tailfan_power_w <= 2 * MOTOR_RATED_W:
-        _fail(f"--tailfan-power-w {tailfan_power_w:g} W is outside 0..{2 * MOTOR_RATED_W:g} W (two motors at their "
+    spec = _system_spec(system_file)
+    P_rated = 2 * (spec or SystemSpec()).strings.P_motor_rated_W
+    if tailfan_power_w is not None and not 0.0 <= tailfan_power_w <= P_rated:
+        _fail(f"--tailfan-power-w {tailfan_power_w:g} W is outside 0..{P_rated:g} W (two motors at their "
               "rating)" if tailfan_power_w > 0 else f"--tailfan-power-w {tailfan_power_w:g} W must be >= 0")
     if tailfan_power_w is not None and tailfan_nc_pct is not None:
         _fail("give at most one of --tailfan-power-w and --tailfan-nc-pct")
@@ -113,7 +116,6 @@ def steady(
     if not -40.0 <= dt_isa <= 40.0:
         _fail(f"--dt-isa {dt_isa:g} K is outside -40..40 K")
     _steady_ranges(nfc_pct, wf_kg_s, lp_extraction_w, vbv, vafn)
-    spec = _system_spec(system_file)
     with StageLog("turboelectric steady") as log:
         built = None if spec is None else _system(spec)
         log(f"solving {system.value} at {alt_ft:,.0f} ft, Mach {mach:g}")

@@ -71,7 +71,8 @@ class Health(str, Enum):
     eol = "eol"
 
 
-HEALTH_HELP = "new: a new engine; eol: end of life (every turbomachine's flow and efficiency scalars worn)."
+HEALTH_HELP = ("new: a new engine; eol: end of life (every turbomachine's flow and efficiency scalars worn; a system "
+               "file's [health_new] and [health_eol] say by how much).")
 
 
 class System(str, Enum):

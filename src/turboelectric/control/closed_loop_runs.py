@@ -27,7 +27,6 @@ from turboelectric.solvers.kept import kept
 from turboelectric.solvers.scan import packed_scan
 from turboelectric.solvers.starc_steady import plant_unknowns
 from turboelectric.solvers.transient import initial_carry
-from turboelectric.systems.parameters import NEW_ENGINE
 from turboelectric.systems.starc_abl import STARCDesign, STARCInputs
 
 __all__ = [
@@ -50,11 +49,14 @@ __all__ = [
 RECORD_CHUNK = 2048  # steps per batch of the recorded signals' evaluation (run_closed_loop)
 
 
-def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=(NEW_ENGINE, NEW_ENGINE)):
+def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=None):
     """Steady state at the profile's first sample, on the schedules and commands of its
     PLA: (LoopState, base STARCInputs, the STARC steady state). Eager (runs the system
-    Newton). With packs on the buses (ctrl.ems) they idle there, at their initial SOC."""
+    Newton). With packs on the buses (ctrl.ems) they idle there, at their initial SOC.
+    health: the (GTF1, GTF2) pair, by default the system's new engines."""
     from turboelectric.solvers.starc_steady import solve_starc_steady  # noqa: PLC0415 (solvers → control ok)
+
+    health = system.health.pair("new") if health is None else health
 
     r = jax.tree_util.tree_map(lambda v: np.asarray(v)[0], profile_rows(profile))
     alt, mach = r["alt_m"], r["mach"]
@@ -304,8 +306,8 @@ def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases:
 def simulate_cases(system: STARCDesign, ctrl: ControllerDesign, profiles: list, healths: list,
                    method: str = "euler", check: bool = True, lanes: int = CASE_BATCH) -> list[ClosedLoopResult]:
     """Trim each case at its first sample and fly them together (`run_cases`, `lanes` side
-    by side); health a (GTF1, GTF2) pair per case. Inputs are checked
-    eagerly."""
+    by side); health a (GTF1, GTF2) pair per case (None: the system's new engines). Inputs
+    are checked eagerly."""
     from turboelectric.control.power_management import check_pla  # noqa: PLC0415
 
     for p in profiles:
@@ -320,11 +322,11 @@ def simulate_cases(system: STARCDesign, ctrl: ControllerDesign, profiles: list, 
 
 
 def simulate_closed_loop(system: STARCDesign, ctrl: ControllerDesign, profile: Profile,
-                         health=(NEW_ENGINE, NEW_ENGINE), dt: float = DT, method: str = "euler",
+                         health=None, dt: float = DT, method: str = "euler",
                          check: bool = True) -> ClosedLoopResult:
     """Trim at the first sample, then fly the profile (one case of `simulate_cases`).
     Inputs are checked eagerly. dt is the controller's sample time DT (a profile with
-    its own dt_s sets the length of each sample)."""
+    its own dt_s sets the length of each sample); health as `trim`'s."""
     if dt != DT:
         raise InputError(f"the closed loop runs at the controller's sample time {DT} s, not dt = {dt}; give the "
                          "profile a dt_s to take other step lengths")

@@ -46,13 +46,22 @@ class ControllerTablesError(InputError):
 
 def system_fingerprint(system) -> str:
     """A short hash of every number of a built system (its parameters and what its design
-    derived from them), rounded to FINGERPRINT_DIGITS significant digits."""
+    derived from them, and the healths, margins and design options a controller is designed
+    to: `STARCDesign`'s static fields), rounded to FINGERPRINT_DIGITS significant digits."""
     h = hashlib.sha256()
-    for leaf in jax.tree_util.tree_leaves(system):
+    statics = [getattr(system, f.name) for f in dataclasses.fields(system) if f.metadata.get("static")]
+    for leaf in jax.tree_util.tree_leaves(system) + jax.tree_util.tree_leaves([_numbers(v) for v in statics]):
         a = np.asarray(leaf, float).ravel() + 0.0  # + 0.0: -0.0 and 0.0 are the same number
         h.update(str(a.shape).encode())
         h.update(" ".join(f"{v:.{FINGERPRINT_DIGITS - 1}e}" for v in a).encode())
     return "sha256:" + h.hexdigest()[:24]
+
+
+def _numbers(node):
+    """The numbers of a tree of frozen dataclasses, in field order, as nested lists."""
+    if dataclasses.is_dataclass(node) and not isinstance(node, type):
+        return [_numbers(getattr(node, f.name)) for f in dataclasses.fields(node)]
+    return float(node)
 
 
 def _describe(node, prefix: str, arrays: dict):

@@ -24,11 +24,10 @@ import jax.numpy as jnp
 from turboelectric.control.closed_loop import ControllerDesign
 from turboelectric.control.gain_design import build_tailfan_plant, design_gains, design_tailfan_gains, fadec_table
 from turboelectric.control.accel_design import design_accel_schedule
-from turboelectric.control.limits import SM_FLOOR_PCT, gtf_limits, tailfan_limits
+from turboelectric.control.limits import gtf_limits, tailfan_limits
 from turboelectric.control.power_management import build_power_management, operable_idle
-from turboelectric.control.schedules import VBV_IDLE_OPENING, schedules_from_steady, solve_schedule_points
+from turboelectric.control.schedules import schedules_from_steady, solve_schedule_points
 from turboelectric.solvers.pwlm import build_pwlm
-from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
 from turboelectric.systems.starc_abl import STARCDesign
 
 
@@ -40,11 +39,17 @@ def with_limits(ctrl: ControllerDesign, limits) -> ControllerDesign:
     return dataclasses.replace(ctrl, gtf_limits=pair)
 
 
-def design_controller(system: STARCDesign, *, vbv_idle_opening: float = VBV_IDLE_OPENING, egt_raise: float = 0.0,
+def design_controller(system: STARCDesign, *, vbv_idle_opening: float | None = None, egt_raise: float = 0.0,
                       progress=None) -> ControllerDesign:
-    """Design everything (module notes). egt_raise raises the EGT limit by that fraction
-    (the paper's 5 % after the end-of-life takeoff); progress(str) is told each stage."""
+    """Design everything (module notes) for the system's healths, at its limits' margins and
+    with its design options (`STARCDesign.health`, `.limits`, `.design_options`);
+    vbv_idle_opening, when given, replaces the system's. egt_raise raises the EGT limit by
+    that fraction (the paper's 5 % after the end-of-life takeoff); progress(str) is told
+    each stage."""
     say = progress or (lambda s: None)
+    options = system.design_options
+    vbv_idle_opening = options.vbv_idle_opening if vbv_idle_opening is None else vbv_idle_opening
+    new, eol = system.health.new, system.health.eol
     say("schedules on the envelope")
     # the schedules' extraction follows the system's own strings (and, through the design,
     # its own design extraction), so a system from a user's file is scheduled as itself
@@ -53,25 +58,26 @@ def design_controller(system: STARCDesign, *, vbv_idle_opening: float = VBV_IDLE
     # schedules are then built on that bleed.
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # its flagged points are reported by the new-engine build
-        worn = solve_schedule_points(system.gtf, system.tailfan, END_OF_LIFE, vbv_idle_opening,
+        worn = solve_schedule_points(system.gtf, system.tailfan, eol, vbv_idle_opening,
                                      string=system.string)
-    steady = solve_schedule_points(system.gtf, system.tailfan, NEW_ENGINE, vbv_idle_opening, VBV_at_least=worn.VBV,
+    steady = solve_schedule_points(system.gtf, system.tailfan, new, vbv_idle_opening, VBV_at_least=worn.VBV,
                                    string=system.string)
     sched = schedules_from_steady(steady)
     say("piecewise linear model")
-    pwlm = build_pwlm(system.gtf, envelope=steady.gtf)
+    pwlm = build_pwlm(system.gtf, new, envelope=steady.gtf)
     say("GTF gains at 726 points")
     gains = design_gains(pwlm)
     say("tail-fan gains")
     tf_gains = design_tailfan_gains(build_tailfan_plant(system.tailfan))
-    limits = gtf_limits(steady.gtf, egt_raise=egt_raise)
+    limits = gtf_limits(steady.gtf, system.limits, egt_raise=egt_raise)
     say("acceleration schedule from the stall-margin budget")
-    accel = design_accel_schedule(system, (steady, worn), pwlm, SM_floor_pct=SM_FLOOR_PCT)
+    accel = design_accel_schedule(system, (steady, worn), pwlm, SM_floor_pct=options.SM_floor_pct)
     pm = build_power_management(sched, gtf_nfc_floor_pct=operable_idle(sched, (worn, steady), limits.EGT_max))
     pair = jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), limits)
     return strongly_typed(ControllerDesign(
         pwlm=pwlm, gtf_gains=gains, fadec_table=fadec_table(pwlm, gains), tailfan_gains=tf_gains, schedules=sched,
-        power=pm, gtf_limits=pair, tailfan_limits=tailfan_limits(system.tailfan, sched), accel=accel))
+        power=pm, gtf_limits=pair, tailfan_limits=tailfan_limits(system.tailfan, sched, 2.0 * float(system.string.motor.P_rated_W)),
+        accel=accel))
 
 
 def strongly_typed(ctrl: ControllerDesign) -> ControllerDesign:

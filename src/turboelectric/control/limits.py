@@ -1,8 +1,10 @@
 """Operating limits of the GTF FADEC and the tail-fan controller, derived from the
 steady-state envelope of the new engine (not typed in).
 
-Rule (*assumed*, the paper gives no values): each maximum sits a stated margin above the
-highest value the new engine reaches in steady state anywhere in the 726-point envelope,
+Rule (*assumed*, the paper gives no values; the margins below are the defaults of
+`systems.control_inputs.LimitMargins`, which a system file may change): each maximum sits
+a stated margin above the highest value the new engine reaches in steady state anywhere
+in the 726-point envelope,
 so a new engine at full power runs just inside its limits, and an end-of-life engine (which
 runs hotter and faster for the same fan speed) can reach them — the paper's EGT finding.
 
@@ -30,10 +32,10 @@ import numpy as np
 
 from turboelectric.control.fadec import GTFLimits, TailFanLimits
 from turboelectric.electrical.network import TAIL_FAN_RATED_W
+from turboelectric.systems.control_inputs import SM_FLOOR_PCT, LimitMargins  # noqa: F401  (SM_FLOOR_PCT re-exported)
 from turboelectric.systems.envelope import POWER_SETTINGS_NFC_PCT
 
-SM_FLOOR_PCT = 10.0  # the stall-margin floor the controller is designed to keep [P §V.B.1]
-EGT_MARGIN = 0.03
+EGT_MARGIN = LimitMargins().EGT_margin
 
 
 def egt_limit(EGT_sls_max_K, *, EGT_margin=EGT_MARGIN, egt_raise=0.0):
@@ -41,9 +43,10 @@ def egt_limit(EGT_sls_max_K, *, EGT_margin=EGT_MARGIN, egt_raise=0.0):
     return EGT_sls_max_K * (1 + EGT_margin) * (1 + egt_raise)
 
 
-def gtf_limits(envelope, *, speed_margin=0.03, Ps3_margin=0.05, EGT_margin=EGT_MARGIN, egt_raise=0.0, t_accel=2.0,
-               t_decel=3.0, ru_band=(0.5, 1.6)) -> GTFLimits:
-    """GTFLimits from a solved 726-point envelope of the new engine (solvers.envelope)."""
+def gtf_limits(envelope, margins: LimitMargins = LimitMargins(), *, egt_raise=0.0) -> GTFLimits:
+    """GTFLimits from a solved 726-point envelope of the new engine (solvers.envelope), each
+    at its margin (module notes; a system's own: `STARCDesign.limits`)."""
+    m = margins
     o = envelope.outputs
     NL, NH, Ps3, EGT, Wf = (np.asarray(v, float) for v in (o.N_L, o.N_H, o.Ps3, o.EGT, o.Wf))
     ru = Wf / Ps3
@@ -54,12 +57,12 @@ def gtf_limits(envelope, *, speed_margin=0.03, Ps3_margin=0.05, EGT_margin=EGT_M
     span = NH_sls_max - NH_sls_idle
     f = lambda v: jnp.asarray(float(v))  # noqa: E731
     return GTFLimits(
-        N_L_max=f(NL.max() * (1 + speed_margin)), N_H_max=f(NH.max() * (1 + speed_margin)),
-        Ps3_max=f(Ps3.max() * (1 + Ps3_margin)), Ps3_min=f(0.6 * Ps3.min()),
-        EGT_max=f(egt_limit(EGT[0], EGT_margin=EGT_margin, egt_raise=egt_raise)),
-        RU_max=f(ru_band[1] * ru.max()), RU_min=f(ru_band[0] * ru.min()),
-        Ndot_max=f(span / t_accel), Ndot_min=f(-span / t_decel),
-        Wf_min=f(0.2 * Wf.min()), Wf_max=f(1.5 * Wf.max()))
+        N_L_max=f(NL.max() * (1 + m.speed_margin)), N_H_max=f(NH.max() * (1 + m.speed_margin)),
+        Ps3_max=f(Ps3.max() * (1 + m.Ps3_margin)), Ps3_min=f(m.Ps3_min_fraction * Ps3.min()),
+        EGT_max=f(egt_limit(EGT[0], EGT_margin=m.EGT_margin, egt_raise=egt_raise)),
+        RU_max=f(m.RU_band_high * ru.max()), RU_min=f(m.RU_band_low * ru.min()),
+        Ndot_max=f(span / m.t_accel_s), Ndot_min=f(-span / m.t_decel_s),
+        Wf_min=f(m.Wf_min_fraction * Wf.min()), Wf_max=f(m.Wf_max_factor * Wf.max()))
 
 
 def tailfan_limits(tailfan_design, schedules, motor_power_W=TAIL_FAN_RATED_W) -> TailFanLimits:

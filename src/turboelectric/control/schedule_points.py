@@ -80,7 +80,7 @@ from turboelectric.control.schedule_floors import (SM_LPC_FLOOR_TOL_PCT, _open_t
                                                    _open_VAFN_to_fan_floor, _raise_VBV_to_SM_floor,
                                                    _solve_with_T4_ceiling)
 from turboelectric.control.schedule_rules import VBV_IDLE_OPENING, scheduled_tailfan_VAFN, scheduled_VBV
-from turboelectric.electrical.network import MOTOR_RATED_W, TAIL_FAN_RATED_W, StringParams, solve_string
+from turboelectric.electrical.network import StringParams, solve_string
 from turboelectric.errors import ConvergenceError, InputError, LimitError
 from turboelectric.notes import ModelNote
 from turboelectric.solvers.steady import SteadyResult
@@ -171,7 +171,7 @@ def motor_power_for_extraction(string: StringParams, P_generator_W):
 
 def extraction_for_rated_motor(string: StringParams) -> float:
     """Generator shaft power [W] one string needs for its motor's rated shaft power."""
-    return float(solve_string(string, MOTOR_RATED_W, 1.0, 1.0).P_generator_shaft)
+    return float(solve_string(string, string.motor.P_rated_W, 1.0, 1.0).P_generator_shaft)
 
 
 def _note_unmet(unmet, at_max, pts, what, where, name, action):
@@ -248,7 +248,7 @@ def solve_schedule_points(design_gtf: GTFDesign, design_tailfan: TailFanDesign,
             f"{pts['nfc_pct'][i]:.0f} % (T4 {T_zero[i]:.1f} K): their extraction is left as demanded "
             f"(ScheduleSteady.T4_unmet marks them)", ModelNote, stacklevel=2)
 
-    P_tail = jnp.minimum(2.0 * motor_power_for_extraction(string, env.outputs.P_LP_ext), TAIL_FAN_RATED_W)
+    P_tail = jnp.minimum(2.0 * motor_power_for_extraction(string, env.outputs.P_LP_ext), 2.0 * string.motor.P_rated_W)
     tf_VAFN = scheduled_tailfan_VAFN(mach)
     tf_unmet = np.zeros(VBV_rule.shape, bool)
     if SM_fan_floor_pct is not None:

@@ -47,6 +47,7 @@ import jax.numpy as jnp
 # Table 2 ratings: the tail fan takes up to 2.6 MW from its two motors, 1.3 MW each.
 TAIL_FAN_RATED_W = 2.6e6
 MOTOR_RATED_W = 1.3e6
+V_BUS_NOMINAL = 1000.0  # the DC bus voltage [V] [SPEC]
 
 
 @jax.tree_util.register_dataclass
@@ -102,9 +103,11 @@ class Inverter:
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class Motor:
-    """Tail-fan motor. eff: shaft power out / electrical power in [-]."""
+    """Tail-fan motor. eff: shaft power out / electrical power in [-]; P_rated_W: its rated
+    shaft power [W], the most the tail-fan controller asks of it."""
 
     eff: float = 0.96
+    P_rated_W: float = MOTOR_RATED_W
 
 
 @jax.tree_util.register_dataclass
@@ -123,7 +126,7 @@ class StringParams:
     @classmethod
     def starc_abl(cls, eff_machine: float = 0.96, eff_converter: float = 0.98,
                   eff_cable: float = 0.996, P_motor_rated_W: float = MOTOR_RATED_W,
-                  V_nominal: float = 1000.0) -> "StringParams":
+                  V_nominal: float = V_BUS_NOMINAL) -> "StringParams":
         """A STARC-ABL string: Table 2 efficiencies; the cable sized so that its efficiency is
         eff_cable at the current the rated motor shaft power P_motor_rated_W [W] draws;
         V_nominal the DC bus voltage [V]. eff_machine applies to generator and motor,
@@ -132,7 +135,7 @@ class StringParams:
         return cls(generator=Generator(eff_machine), rectifier=Rectifier(eff_converter),
                    bus=DCBus(V_nominal),
                    cable=Cable.for_efficiency(eff_cable, P_rated_W=P_cable_in, V=V_nominal),
-                   inverter=Inverter(eff_converter), motor=Motor(eff_machine))
+                   inverter=Inverter(eff_converter), motor=Motor(eff_machine, P_motor_rated_W))
 
 
 @dataclass(frozen=True)
@@ -147,16 +150,19 @@ class StringEfficiencies:
     eff_cable: float = 0.996
     eff_inverter: float = 0.98
     eff_motor: float = 0.96
+    P_motor_rated_W: float = MOTOR_RATED_W
+    V_bus_nominal: float = V_BUS_NOMINAL
 
-    def params(self, P_motor_rated_W: float = MOTOR_RATED_W, V_nominal: float = 1000.0) -> StringParams:
-        """The string (`StringParams.starc_abl`'s sizing with each efficiency its own)."""
+    def params(self) -> StringParams:
+        """The string (`StringParams.starc_abl`'s sizing with each efficiency its own, the
+        motor's rating and the bus voltage these)."""
         # motor, inverter, cable: the same product in the same order as starc_abl's, so the
         # Table 2 efficiencies give its cable to the last bit
-        P_cable_in = P_motor_rated_W / (self.eff_motor * self.eff_inverter * self.eff_cable)
+        P_cable_in = self.P_motor_rated_W / (self.eff_motor * self.eff_inverter * self.eff_cable)
+        V = self.V_bus_nominal
         return StringParams(generator=Generator(self.eff_generator), rectifier=Rectifier(self.eff_rectifier),
-                            bus=DCBus(V_nominal),
-                            cable=Cable.for_efficiency(self.eff_cable, P_rated_W=P_cable_in, V=V_nominal),
-                            inverter=Inverter(self.eff_inverter), motor=Motor(self.eff_motor))
+                            bus=DCBus(V), cable=Cable.for_efficiency(self.eff_cable, P_rated_W=P_cable_in, V=V),
+                            inverter=Inverter(self.eff_inverter), motor=Motor(self.eff_motor, self.P_motor_rated_W))
 
 
 @jax.tree_util.register_dataclass

@@ -31,6 +31,7 @@ from turboelectric.control.schedules import plot_schedules, schedule_table
 from turboelectric.studies.tables import write_rows
 from turboelectric.units import FT, RPM
 from turboelectric.studies.runner import EGT_RAISE, study_setup
+from turboelectric.systems.control_inputs import LimitMargins
 
 TABLES_FILE = "controller.npz"
 CONTROLLER_FILE = "controller.toml"
@@ -40,32 +41,26 @@ POWER_LEVELS_SHOWN_PCT = (100.0, 80.0, 60.0)
 MARGINS_TITLE = "Loop margins and crossover at every node"  # the report's findings link to it
 CONDITIONS_SHOWN = ((0.0, 0.0), (0.0, 0.25), (20000.0, 0.6), (35000.0, 0.78), (40000.0, 0.85))
 
-def _limit_rules() -> dict:
-    """{limit: (unit, the rule it comes from)}, the rule's numbers read off `gtf_limits`'
-    own defaults so that the page cannot drift from the design."""
-    import inspect  # noqa: PLC0415
-
-    from turboelectric.control.limits import gtf_limits  # noqa: PLC0415
-
-    d = {k: v.default for k, v in inspect.signature(gtf_limits).parameters.items() if v.default is not v.empty}
+def _limit_rules(m: LimitMargins = LimitMargins()) -> dict:
+    """{limit: (unit, the rule it comes from)}, the rule's numbers the margins `m` the
+    controller was designed at (its system's, `STARCDesign.limits`)."""
     pct = lambda x: f"{100 * x:g} %"  # noqa: E731
-    lo, hi = d["ru_band"]
     return {
-        "N_L_max": ("rpm", f"{pct(d['speed_margin'])} over the new engine's highest steady N_L in the 726-point "
+        "N_L_max": ("rpm", f"{pct(m.speed_margin)} over the new engine's highest steady N_L in the 726-point "
                            "envelope"),
-        "N_H_max": ("rpm", f"{pct(d['speed_margin'])} over the highest steady N_H in the envelope"),
-        "Ps3_max": ("Pa", f"{pct(d['Ps3_margin'])} over the highest steady Ps3 in the envelope"),
-        "Ps3_min": ("Pa", "60 % of the lowest steady Ps3 (combustor pressure floor)"),
-        "EGT_max": ("K", f"{pct(d['EGT_margin'])} over the new engine's EGT at sea-level static, maximum power, "
+        "N_H_max": ("rpm", f"{pct(m.speed_margin)} over the highest steady N_H in the envelope"),
+        "Ps3_max": ("Pa", f"{pct(m.Ps3_margin)} over the highest steady Ps3 in the envelope"),
+        "Ps3_min": ("Pa", f"{pct(m.Ps3_min_fraction)} of the lowest steady Ps3 (combustor pressure floor)"),
+        "EGT_max": ("K", f"{pct(m.EGT_margin)} over the new engine's EGT at sea-level static, maximum power, "
                          "times (1 + egt_raise)"),
-        "RU_max": ("kg_s_per_Pa", f"{hi:g} × the envelope's highest steady Wf/Ps3 (rich blow-out side)"),
-        "RU_min": ("kg_s_per_Pa", f"{lo:g} × the envelope's lowest steady Wf/Ps3 (lean flame-out side)"),
-        "Ndot_max": ("rad_s2", f"fallback only: idle to maximum N_H at sea-level static in {d['t_accel']:g} s; the "
+        "RU_max": ("kg_s_per_Pa", f"{m.RU_band_high:g} × the envelope's highest steady Wf/Ps3 (rich blow-out side)"),
+        "RU_min": ("kg_s_per_Pa", f"{m.RU_band_low:g} × the envelope's lowest steady Wf/Ps3 (lean flame-out side)"),
+        "Ndot_max": ("rad_s2", f"fallback only: idle to maximum N_H at sea-level static in {m.t_accel_s:g} s; the "
                                "designed acceleration schedule replaces it (section below)"),
-        "Ndot_min": ("rad_s2", f"maximum N_H back to idle at sea-level static in {d['t_decel']:g} s (corrected, "
+        "Ndot_min": ("rad_s2", f"maximum N_H back to idle at sea-level static in {m.t_decel_s:g} s (corrected, "
                                "Ndot/δ2)"),
-        "Wf_min": ("kg_s", "0.2 × the envelope's lowest steady fuel flow (metering valve range)"),
-        "Wf_max": ("kg_s", "1.5 × the envelope's highest steady fuel flow"),
+        "Wf_min": ("kg_s", f"{m.Wf_min_fraction:g} × the envelope's lowest steady fuel flow (metering valve range)"),
+        "Wf_max": ("kg_s", f"{m.Wf_max_factor:g} × the envelope's highest steady fuel flow"),
     }
 
 
@@ -106,10 +101,10 @@ def _shown(value, unit: str) -> float:
     return value * (1.0 / RPM if unit == "rpm" else 1.0)
 
 
-def _limit_rows(ctrl) -> list[dict]:
+def _limit_rows(ctrl, margins: LimitMargins) -> list[dict]:
     rows = []
     lim = jax.tree_util.tree_map(lambda v: float(np.asarray(v)[0]), ctrl.gtf_limits)
-    for name, (unit, rule) in _limit_rules().items():
+    for name, (unit, rule) in _limit_rules(margins).items():
         v = _shown(getattr(lim, name), unit)
         rows.append({"what": f"GTF {name}", "value": f"{v:.6g} {SHOWN_UNIT[unit]}", "assumed": rule})
     tl = ctrl.tailfan_limits
@@ -340,7 +335,7 @@ def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progres
             {"title": "Limits and how each was derived",
              "text": "Every limit is derived from the new engine's steady envelope by the rule beside it "
                      "(control.limits); none is typed in.",
-             "tables": [_limit_rows(ctrl)]},
+             "tables": [_limit_rows(ctrl, system.limits)]},
         ]
         if "acceleration_schedule" in summary:
             a = summary["acceleration_schedule"]

@@ -43,9 +43,8 @@ import numpy as np
 
 from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, Command
 from turboelectric.control.closed_loop import simulate_closed_loop
-from turboelectric.electrical.detailed import (DT_S, DetailedInputs, DetailedSystem, settle, simulate,
+from turboelectric.electrical.detailed import (DT_S, DetailedInputs, DetailedSystem, LinkSizing, settle, simulate,
                                                starc_abl_detailed)
-from turboelectric.electrical.network import MOTOR_RATED_W
 from turboelectric.errors import InputError, NonFiniteError
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
 from turboelectric.systems.gtf import design_inputs_of
@@ -64,7 +63,7 @@ SPEED_COMMANDS = ("transient", "controller")
 
 
 def detailed_system(system, ctrl) -> DetailedSystem:
-    """The detailed system at the STARC-ABL default's ratings: generators rated at the low
+    """The detailed system at the system's motor rating and bus voltage: generators rated at the low
     spool's design speed (the top-of-climb extraction point); motors rated at their base
     speed, which control.limits puts at the tail fan's speed at sea-level static maximum
     power (where the full 1.3 MW each is needed at the lowest speed; above it, at altitude,
@@ -77,9 +76,10 @@ def detailed_system(system, ctrl) -> DetailedSystem:
     motor_rpm = float(lim.P_max / lim.torque_max) / RPM
     J_motor = 0.5 * float(tf.inertia_motors)
     J_fan = float(tf.inertia) - float(tf.inertia_motors)
-    d = starc_abl_detailed(GENERATOR_RATED_W, design_inputs_of(system.gtf).N_L_rpm, MOTOR_RATED_W, motor_rpm, J_fan,
-                           1.0, 1.0,
-                           motor_J=J_motor)
+    # the system's motor rating and bus voltage (a system file's, if it gives them)
+    d = starc_abl_detailed(GENERATOR_RATED_W, design_inputs_of(system.gtf).N_L_rpm, float(system.string.motor.P_rated_W),
+                           motor_rpm, J_fan, 1.0, 1.0, motor_J=J_motor,
+                           links=LinkSizing(V_dc=float(system.string.bus.V_nominal)))
     m = d.strings.motor
     slope = float(jnp.sum(1.5 * m.pole_pairs * m.psi_pm * m.I_max)) / float(d.J_shaft)
     return dataclasses.replace(d, speed=dataclasses.replace(d.speed, accel_max=slope, decel_max=slope))

@@ -62,12 +62,11 @@ def cruise_inputs(system, ctrl) -> DetailedInputs:
     from turboelectric.control.power_management import gtf_nfc_demand, tailfan_nc_command  # noqa: PLC0415
     from turboelectric.studies.powersplit import ScheduledPoint  # noqa: PLC0415
     from turboelectric.units import FT  # noqa: PLC0415
-    from turboelectric.systems.parameters import NEW_ENGINE  # noqa: PLC0415
 
     alt, mach, pla = CRUISE["alt_ft"] * FT, CRUISE["mach"], CRUISE["pla_deg"]
     nfc = float(gtf_nfc_demand(ctrl.power, pla, alt, mach))
     nc = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla, alt, mach))
-    o = ScheduledPoint(system, ctrl, alt, mach, NEW_ENGINE)(nfc, nc).outputs
+    o = ScheduledPoint(system, ctrl, alt, mach, system.health.new)(nfc, nc).outputs
     N_tf = float(o.tailfan.N)
     return DetailedInputs(omega_gen=jnp.asarray([float(o.gtf1.N_L), float(o.gtf2.N_L)]), omega_cmd=jnp.asarray(N_tf),
                           omega_load=jnp.asarray(N_tf), T_load=jnp.asarray(float(o.tailfan.P_motors) / N_tf),

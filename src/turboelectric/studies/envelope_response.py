@@ -236,7 +236,6 @@ def nonlinear_comparison(system, ctrl: ControllerDesign, resp: EnvelopeResponse,
     rise time and minimum HPC SM of GTF1 beside the PWLM's, the points flown side by side
     in the package's one compiled closed loop (control.closed_loop.run_cases)."""
     from turboelectric.control.closed_loop import RECORDED_COLUMN, constant_profile, simulate_cases  # noqa: PLC0415
-    from turboelectric.systems.parameters import NEW_ENGINE  # noqa: PLC0415
 
     col = RECORDED_COLUMN
     n = int(round(duration_s / DT))
@@ -249,7 +248,7 @@ def nonlinear_comparison(system, ctrl: ControllerDesign, resp: EnvelopeResponse,
         profiles.append(dataclasses.replace(p, pla_deg=jnp.where(jnp.asarray(t) >= step_time_s, float(resp.pla1_deg[i]),
                                                                  float(resp.pla0_deg[i]))))
     say(f"nonlinear steps at {len(picked)} points, side by side")
-    flown = simulate_cases(system, ctrl, profiles, [(NEW_ENGINE, NEW_ENGINE)] * len(picked))
+    flown = simulate_cases(system, ctrl, profiles, [system.health.pair("new")] * len(picked))
     rows = []
     for i, res in zip(picked, flown, strict=True):
         g = np.asarray(res.records["gtf"])[:, 0]

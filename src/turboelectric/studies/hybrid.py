@@ -51,7 +51,7 @@ from turboelectric.studies.hybrid_split import SPLIT_ITERATIONS, check_iteration
 from turboelectric.studies.hybrid_split import with_split
 from turboelectric.studies.mission_profile import PROFILE_FILE, read_waypoints
 from turboelectric.studies.runner import EGT_RAISE, study_setup
-from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, summarize, takeoff_profile
+from turboelectric.studies.takeoff import rated_args, rated_thrust, summarize, takeoff_profile
 from turboelectric.studies.tune import pack_throughput_kWh
 
 __all__ = ["TAKEOFF_CASES", "SWEEP_KW", "REQUIRED_T95_S", "REQUIRED_SM_PCT", "ASSUMED_WH_PER_KG",
@@ -115,7 +115,7 @@ def _pack_summary(ems: EMS | None, inputs: BatteryInputs) -> dict:
 def _fly(system, ctrl, say, label):
     say(f"takeoff {label}: cases {', '.join(TAKEOFF_CASES)}, side by side")
     return simulate_cases(system, ctrl, [takeoff_profile()] * len(TAKEOFF_CASES),
-                          [CASES[c] for c in TAKEOFF_CASES])
+                          [system.health.pair(c) for c in TAKEOFF_CASES])
 
 
 def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated, optimized: dict | None = None) -> list[str]:

@@ -32,7 +32,7 @@ import numpy as np
 from turboelectric.control.closed_loop import trim
 from turboelectric.control.ems import RAMP_NFC_PCT
 from turboelectric.errors import ConvergenceError, InputError, NonFiniteError
-from turboelectric.studies.takeoff import CASES, STEP_TIME_S, rated_thrust, takeoff_profile
+from turboelectric.studies.takeoff import STEP_TIME_S, rated_thrust, takeoff_profile
 from turboelectric.studies.tune import PACK_WEIGHT_S_PER_KWH, TUNING_NAMES, make_objective, parameter_names
 from turboelectric.studies.tune import summed_over_cases
 
@@ -111,7 +111,7 @@ def optimize_split(system, ctrl, *, iterations: int = SPLIT_ITERATIONS, profile=
     rated = rated_thrust(system, ctrl) if rated is None else rated
     value_and_grad = (split_objective(system, ctrl, profile, rated[2], step_time_s, pack_weight)
                       if objective is None else objective)
-    trims = [trim(system, ctrl, profile, CASES[k])[:2] for k in cases]
+    trims = [trim(system, ctrl, profile, system.health.pair(k))[:2] for k in cases]
     names = parameter_names(ctrl)[_N_TUNING:]
     history, seen = [], {}
 

@@ -63,11 +63,11 @@ import numpy as np
 
 from turboelectric.control.closed_loop import limit_violations
 from turboelectric.control.closed_loop import run_cases, trim
+from turboelectric.control.limits import SM_FLOOR_PCT
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_demand, tailfan_nc_command
 from turboelectric.errors import ConvergenceError, InputError
 from turboelectric.report.writer import release_memory
 from turboelectric.studies.powersplit import ScheduledPoint
-from turboelectric.systems.parameters import HEALTH, NEW_ENGINE
 from turboelectric.studies.mission_profile import (COLUMNS, DT_COARSE, FAST_LEVER_DEG_S, FINE_WINDOW_S,  # noqa: F401
                                                    PROFILE_FILE, ProfileError, Waypoints, mission_profile, phase_at,
                                                    read_waypoints, sample_times)  # (re-exported: the mission's table)
@@ -75,7 +75,6 @@ from turboelectric.studies.mission_figures import (mission_signals, still_air_ra
                                                    write_timeseries)
 from turboelectric.studies.runner import study_setup
 
-SM_FLOOR_PCT = 10.0  # the stall-margin design floor [P §V.B.1]
 
 DIFFERENCES = (
     "Deteriorated case: it flies an autothrottle (one lever offset giving the nominal's steady thrust off the "
@@ -87,7 +86,7 @@ DIFFERENCES = (
     "+2 degrees. Flight idle is raised at altitude where the envelope's 60 % Nfc has no LPC margin or too high "
     "an EGT.")
 
-# case → (health of GTF1, GTF2 as systems.parameters.HEALTH names), lever rule (module notes)
+# case → (health of GTF1, GTF2 as the names of STARCDesign.health), lever rule (module notes)
 CASES = {"nominal": (("new", "new"), "table"),
          "deteriorated": (("eol", "eol"), "autothrottle"),
          "optimized": (("new", "new"), "split")}
@@ -134,7 +133,7 @@ def _trim_one(system, ctrl, wp, i, rule, health, tf_offset):
     range."""
     pla = float(wp.pla_deg[i])
     alt, mach = float(wp.alt_m[i]), float(wp.mach[i])
-    target = _steady_thrust(ScheduledPoint(system, ctrl, alt, mach, NEW_ENGINE), ctrl, wp, i, pla, pla)
+    target = _steady_thrust(ScheduledPoint(system, ctrl, alt, mach, system.health.new), ctrl, wp, i, pla, pla)
     point = ScheduledPoint(system, ctrl, alt, mach, health)
     lo, hi = PLA_IDLE_DEG - pla, PLA_MAX_DEG - pla
 
@@ -171,9 +170,9 @@ def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES), progress=None):
         if c not in CASES:
             raise InputError(f"mission case {c!r} is not one of {', '.join(CASES)}")
     t, h = sample_times(wp)
-    levers = {c: lever_trims(system, ctrl, wp, CASES[c][1], HEALTH[CASES[c][0][0]]) for c in cases}
+    levers = {c: lever_trims(system, ctrl, wp, CASES[c][1], system.health.named(CASES[c][0][0])) for c in cases}
     profiles = [mission_profile(wp, (levers[c]["gtf_deg"], levers[c]["tailfan_deg"]), t, h) for c in cases]
-    trims = [trim(system, ctrl, p, tuple(HEALTH[k] for k in CASES[c][0]))[:2] for c, p in zip(cases, profiles)]
+    trims = [trim(system, ctrl, p, tuple(system.health.named(k) for k in CASES[c][0]))[:2] for c, p in zip(cases, profiles)]
     # The trims' compiled steady solver is not needed again, and the loop's compilation is
     # the run's memory peak: 0.55 GB less with it dropped first (3.8 GB in all).
     release_memory()

@@ -41,6 +41,7 @@ from turboelectric.studies.montecarlo_fleet import BLOCK, CASE_FIGURES, N_STEPS,
 from turboelectric.studies.montecarlo_inputs import FleetSamples, MonteCarloSpec, draw_samples
 from turboelectric.studies.montecarlo_stats import p_fail, quantiles, regression_sensitivities
 from turboelectric.studies.runner import study_setup
+from turboelectric.systems.parameters import HealthSets
 
 __all__ = ["CASES_MAX", "GRADIENT_CASES", "GRADIENT_CASES_MAX", "T95_REQUIRED_S", "WORST", "case_table",
            "fleet_gradients", "fleet_summary", "fly_fleet", "run_montecarlo"]
@@ -148,10 +149,11 @@ def _agreement(gradient: dict, regression: dict) -> dict:
             "inputs_compared": len(names)}
 
 
-def fleet_summary(cols: dict, samples: FleetSamples, gradients: dict | None = None) -> dict:
+def fleet_summary(cols: dict, samples: FleetSamples, gradients: dict | None = None,
+                  sets: HealthSets = HealthSets()) -> dict:
     """The JSON-ready answers (module notes) of a flown fleet; gradients: the mean
     sensitivities of the differentiated cases (`montecarlo_gradients.mean_sensitivities`),
-    or None where none were taken."""
+    or None where none were taken; sets: the system's healths (the worst cases' inputs)."""
     ok = cols["failure"] == ""
     req = _requirements(cols)
     summary = {"cases": int(samples.n), "failed_cases": int((~ok).sum()),
@@ -191,7 +193,7 @@ def fleet_summary(cols: dict, samples: FleetSamples, gradients: dict | None = No
             entry["agreement"] = _agreement(g, entry["regression"])
     summary["sensitivities"] = sens
     order = np.argsort(-_severity(cols), kind="stable")[:WORST]
-    table = samples.columns()
+    table = samples.columns(sets)
     cruise = ("cruise_failure", "cruise_limits_exceeded") if "cruise_failure" in cols else ()
     cruise_figures = [k for k in cols if k.startswith("cruise_") and k not in cruise
                       and not k.endswith("_took_control")]
@@ -203,12 +205,12 @@ def fleet_summary(cols: dict, samples: FleetSamples, gradients: dict | None = No
     return summary
 
 
-def case_table(cols: dict, samples: FleetSamples):
-    """The per-case table (a pyarrow Table): the case number, its inputs, its figures and
-    outcome, one row per case."""
+def case_table(cols: dict, samples: FleetSamples, sets: HealthSets = HealthSets()):
+    """The per-case table (a pyarrow Table): the case number, its inputs (the multipliers
+    between the healths `sets`), its figures and outcome, one row per case."""
     import pyarrow as pa  # noqa: PLC0415
 
-    data = {"case": cols["case"], **samples.columns(), **{k: v for k, v in cols.items() if k != "case"}}
+    data = {"case": cols["case"], **samples.columns(sets), **{k: v for k, v in cols.items() if k != "case"}}
     return pa.table({k: pa.array(np.asarray(v).tolist() if np.asarray(v).dtype == object else np.asarray(v))
                      for k, v in data.items()})
 
@@ -224,7 +226,7 @@ def fleet_gradients(system, ctrl, samples: FleetSamples, cols: dict, gradient_ca
         return None
     grads = case_gradients(system, ctrl, nominal_trims(system, ctrl), samples, cols["case"][picked],
                            cols["Fn_rated_N"][picked])
-    return mean_sensitivities(grads, samples, cols)
+    return mean_sensitivities(grads, samples, cols, system.health)
 
 
 def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None, workers: int | None = None,
@@ -273,7 +275,7 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
             grad_error = f"{type(err).__name__}: {err}"
             say(f"the gradients failed ({grad_error}); the fleet's results are written without them")
         grad_wall = time.perf_counter() - t1
-    summary = fleet_summary(cols, samples, gradients)
+    summary = fleet_summary(cols, samples, gradients, system.health)
     if grad_error is not None:
         for entry in summary["sensitivities"].values():
             entry["gradient"] = {"error": grad_error}
@@ -285,7 +287,7 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
     import pyarrow.parquet as pq  # noqa: PLC0415
 
     with atomic_folder(out, force=force) as tmp:
-        pq.write_table(case_table(cols, samples), tmp / "cases.parquet")
+        pq.write_table(case_table(cols, samples, system.health), tmp / "cases.parquet")
         write_page(tmp, summary, cols)
         write_json(tmp / "summary.json", summary)
     return summary

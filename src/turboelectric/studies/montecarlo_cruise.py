@@ -35,7 +35,6 @@ from turboelectric.studies.montecarlo_fleet import BLOCK, N_STEPS, flight_figure
 from turboelectric.studies.montecarlo_inputs import FleetSamples
 from turboelectric.studies.powersplit import CRUISE_PLA_DEG
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
-from turboelectric.systems.parameters import END_OF_LIFE
 from turboelectric.units import FT
 
 __all__ = ["CRUISE_ALT_M", "CRUISE_DT_MIN_K", "CRUISE_FIGURES", "CRUISE_MACH", "CRUISE_PLA_DEG", "CRUISE_STEP_PLA_DEG",
@@ -75,7 +74,7 @@ def nominal_cruise_z(system, ctrl) -> np.ndarray:
 
 def cruise_block_figures(system, ctrl, z_cruise, block: FleetSamples) -> dict:
     """The cruise step's columns (module notes) of one block of BLOCK cases."""
-    h1, h2 = block.health(END_OF_LIFE)
+    h1, h2 = block.health(system.health)
     dT = cruise_dT_isa(block.dT_isa_K)
     at = dict(alt_m=np.full(BLOCK, CRUISE_ALT_M), mach=np.full(BLOCK, CRUISE_MACH), dT_isa=dT, health1=h1,
               health2=h2)

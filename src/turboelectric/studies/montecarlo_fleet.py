@@ -38,7 +38,6 @@ from turboelectric.errors import InputError
 from turboelectric.solvers.batches import stack
 from turboelectric.studies.montecarlo_inputs import FleetSamples
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile, time_to_fraction
-from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
 
 __all__ = ["BLOCK", "CASE_FIGURES", "N_STEPS", "RATED_FIRST_STEP_PCT", "RATED_SEARCH_PCT", "RATED_SECANTS",
            "RATED_TOL", "WINDOW_S", "Nominal", "first_unconverged_s", "flight_figures", "fly_blocks", "fly_trimmed",
@@ -127,7 +126,7 @@ def _rated(system, ctrl, nominal: Nominal, alt, dT):
     Nfc, every case of the block at once, each trim started from the last. Returns the
     steady states and how far each lies from its corner (0 where it is rated at maximum
     lever; beyond RATED_TOL: not found, which the case's row says)."""
-    new = jax.tree_util.tree_map(lambda v: np.full(BLOCK, float(v)), NEW_ENGINE)
+    new = jax.tree_util.tree_map(lambda v: np.full(BLOCK, float(v)), system.health.new)
     at = dict(alt_m=alt, mach=np.zeros(BLOCK), dT_isa=dT, health1=new, health2=new)
     top = trim_batch(system, ctrl, nominal.z_max, pla_deg=np.full(BLOCK, PLA_MAX_DEG), **at)
     g0 = _limit_excess(ctrl, top.outputs)
@@ -224,7 +223,7 @@ def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
     """Every case's figures and outcome for one block of BLOCK cases (module notes), with
     the cruise step's (`montecarlo_cruise`) where the nominal trims include its start."""
     alt, dT = block.elevation_m, block.dT_isa_K
-    h1, h2 = block.health(END_OF_LIFE)
+    h1, h2 = block.health(system.health)
     zeros = np.zeros(BLOCK)
     start = trim_batch(system, ctrl, nominal.z_idle, alt_m=alt, mach=zeros, dT_isa=dT,
                        pla_deg=np.full(BLOCK, PLA_IDLE_DEG), health1=h1, health2=h2)

@@ -50,9 +50,9 @@ from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
 from turboelectric.solvers.kept import kept
 from turboelectric.studies.montecarlo_fleet import BLOCK, N_STEPS, Nominal, stand_ins
-from turboelectric.studies.montecarlo_inputs import COMPONENTS, ENGINES, SCALARS, FleetSamples, worn_multiplier
+from turboelectric.studies.montecarlo_inputs import COMPONENTS, ENGINES, SCALARS, FleetSamples, wear_slope
 from turboelectric.studies.takeoff import STEP_TIME_S
-from turboelectric.systems.parameters import END_OF_LIFE, GTFHealth, TurbomachineHealth
+from turboelectric.systems.parameters import GTFHealth, HealthSets, TurbomachineHealth
 
 __all__ = ["GRADIENT_FIGURES", "GRADIENT_LANES", "MULTIPLIERS", "CaseGradients", "case_gradients",
            "mean_sensitivities"]
@@ -145,7 +145,7 @@ def case_gradients(system, ctrl, nominal: Nominal, samples: FleetSamples, cases,
     chosen = samples.take(cases[idx])
     alt, dT = chosen.elevation_m, chosen.dT_isa_K
     if multipliers is None:
-        m = np.column_stack([chosen.multiplier(e, s, END_OF_LIFE) for e in range(len(ENGINES)) for s in SCALARS])
+        m = np.column_stack([chosen.multiplier(e, s, system.health) for e in range(len(ENGINES)) for s in SCALARS])
     else:
         m = np.asarray(multipliers, float)
         if m.shape != (cases.size, len(MULTIPLIERS)):
@@ -179,14 +179,16 @@ def case_gradients(system, ctrl, nominal: Nominal, samples: FleetSamples, cases,
     return CaseGradients(cases, y, dy)
 
 
-def mean_sensitivities(grads: CaseGradients, samples: FleetSamples, fleet_figures: dict) -> dict:
+def mean_sensitivities(grads: CaseGradients, samples: FleetSamples, fleet_figures: dict,
+                       sets: HealthSets = HealthSets()) -> dict:
     """Per figure: the mean derivative over the differentiated cases by each independent
     input of `FleetSamples.regression_inputs` that health moves (wear and scatter; the day
     and field are not differentiated), chain-ruled from the multipliers (module notes),
     and standardized with the fleet's spreads (`fleet_figures`: the figure's column over
-    every case, NaN where it failed) as the regression's coefficients are."""
+    every case, NaN where it failed) as the regression's coefficients are; `sets`: the
+    system's healths, which the wear moves the multipliers between."""
     inputs = samples.regression_inputs()
-    worn = {s: worn_multiplier(s, END_OF_LIFE) for s in SCALARS}
+    slope = {s: wear_slope(s, sets) for s in SCALARS}
     out = {}
     for i, figure in enumerate(GRADIENT_FIGURES):
         d = grads.jacobian[:, i, :]
@@ -202,7 +204,7 @@ def mean_sensitivities(grads: CaseGradients, samples: FleetSamples, fleet_figure
         by_input = {}
         for e, name in enumerate(ENGINES):
             block = mean[e * len(SCALARS):(e + 1) * len(SCALARS)]
-            by_input[f"wear_{name}"] = float(sum(block[j] * (worn[s] - 1.0) for j, s in enumerate(SCALARS)))
+            by_input[f"wear_{name}"] = float(sum(block[j] * slope[s] for j, s in enumerate(SCALARS)))
             by_input |= {f"{name}_{s}_scatter": float(block[j]) for j, s in enumerate(SCALARS)}
         standardized = {k: v * float(np.std(inputs[k][keep])) / float(np.std(y)) for k, v in by_input.items()}
         ranked = dict(sorted(standardized.items(), key=lambda kv: -abs(kv[1])))

@@ -36,12 +36,12 @@ from scipy.stats import qmc
 
 from turboelectric.components.health import TurbomachineHealth
 from turboelectric.errors import InputError
-from turboelectric.systems.parameters import END_OF_LIFE, GTFHealth
+from turboelectric.systems.parameters import END_OF_LIFE, GTFHealth, HealthSets
 from turboelectric.systems.system_file import did_you_mean, read_user_toml
 from turboelectric.units import FT
 
 __all__ = ["COMPONENTS", "ENGINES", "N_UNIFORMS", "SAMPLING", "SCALARS", "STUDY_FILE_KIND", "FleetSamples",
-           "MonteCarloSpec", "draw_samples", "dump_study_file", "read_study_file", "worn_multiplier"]
+           "MonteCarloSpec", "draw_samples", "dump_study_file", "read_study_file", "wear_slope", "worn_multiplier"]
 
 COMPONENTS = ("fan", "lpc", "hpc", "hpt", "lpt")
 SCALARS = tuple(f"{c}_{m}" for c in COMPONENTS for m in ("flow", "eff"))
@@ -185,10 +185,17 @@ def _frozen(a) -> np.ndarray:
     return out
 
 
-def worn_multiplier(scalar: str, eol: GTFHealth = END_OF_LIFE) -> float:
-    """The health multiplier `scalar` (one of SCALARS, "hpc_eff" say) at the end of life `eol`."""
+def worn_multiplier(scalar: str, health: GTFHealth = END_OF_LIFE) -> float:
+    """The health multiplier `scalar` (one of SCALARS, "hpc_eff" say) of `health` (by default
+    the embedded end of life)."""
     component, which = scalar.split("_")
-    return getattr(getattr(eol, component), which)
+    return getattr(getattr(health, component), which)
+
+
+def wear_slope(scalar: str, sets: HealthSets = HealthSets()) -> float:
+    """How far the multiplier `scalar` moves from new to end of life (`sets`, a system's
+    `STARCDesign.health`): its derivative by the wear fraction."""
+    return worn_multiplier(scalar, sets.eol) - worn_multiplier(scalar, sets.new)
 
 
 @dataclass(frozen=True, eq=False)
@@ -235,15 +242,17 @@ class FleetSamples:
         idx = idx if isinstance(idx, slice) else np.atleast_1d(np.asarray(idx))
         return FleetSamples(**{f.name: getattr(self, f.name)[idx] for f in dataclasses.fields(self)})
 
-    def multiplier(self, engine: int, scalar: str, eol: GTFHealth = END_OF_LIFE) -> np.ndarray:
+    def multiplier(self, engine: int, scalar: str, sets: HealthSets = HealthSets()) -> np.ndarray:
         """(N,) health multiplier `scalar` of engine 0 or 1: worn by its wear fraction on the
-        straight line from new (1.0) to `eol`, plus its deviation."""
-        return 1.0 + self.wear[:, engine] * (worn_multiplier(scalar, eol) - 1.0) + getattr(self, scalar)[:, engine]
+        straight line from new to end of life (`sets`: a system's `STARCDesign.health`, by
+        default the embedded healths), plus its deviation."""
+        return (worn_multiplier(scalar, sets.new) + self.wear[:, engine] * wear_slope(scalar, sets)
+                + getattr(self, scalar)[:, engine])
 
-    def health(self, eol: GTFHealth = END_OF_LIFE) -> tuple[GTFHealth, GTFHealth]:
+    def health(self, sets: HealthSets = HealthSets()) -> tuple[GTFHealth, GTFHealth]:
         """GTF1's and GTF2's health, each leaf an (N,) float array (`multiplier`)."""
-        return tuple(GTFHealth(**{c: TurbomachineHealth(flow=self.multiplier(e, f"{c}_flow", eol),
-                                                        eff=self.multiplier(e, f"{c}_eff", eol))
+        return tuple(GTFHealth(**{c: TurbomachineHealth(flow=self.multiplier(e, f"{c}_flow", sets),
+                                                        eff=self.multiplier(e, f"{c}_eff", sets))
                                   for c in COMPONENTS})
                      for e in range(len(ENGINES)))
 
@@ -263,12 +272,12 @@ class FleetSamples:
         return (tuple(f"wear_{name}" for name in ENGINES) + tuple(f"{name}_{s}_scatter" for name in ENGINES
                                                                   for s in SCALARS) + ("dT_isa_K", "elevation_m"))
 
-    def columns(self, eol: GTFHealth = END_OF_LIFE) -> dict[str, np.ndarray]:
+    def columns(self, sets: HealthSets = HealthSets()) -> dict[str, np.ndarray]:
         """Flat named (N,) columns for a per-case table: `wear_GTF1`, `wear_GTF2`, each engine's
         health multipliers (not the deviations), `dT_isa_K` and `elevation_ft` (feet, as
         airfields are quoted)."""
         out = {f"wear_{name}": self.wear[:, e] for e, name in enumerate(ENGINES)}
-        out |= {f"{name}_{s}": self.multiplier(e, s, eol) for e, name in enumerate(ENGINES) for s in SCALARS}
+        out |= {f"{name}_{s}": self.multiplier(e, s, sets) for e, name in enumerate(ENGINES) for s in SCALARS}
         return out | {"dT_isa_K": self.dT_isa_K, "elevation_ft": self.elevation_m / FT}
 
 

@@ -43,7 +43,6 @@ from turboelectric.electrical.network import StringParams
 from turboelectric.solvers.kept import SHORT_RUN
 from turboelectric.solvers.newton import NewtonStatus, newton_solve
 from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady, system_residual_and_state
-from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
 from turboelectric.units import FT, HP
 from turboelectric.studies.runner import study_setup
 
@@ -53,9 +52,13 @@ SWEEP_STEP_DEG = 1.0
 
 
 def case_setups(system):
-    """name -> (system, health of both GTFs)."""
-    better = dataclasses.replace(system, string=StringParams.starc_abl(eff_machine=0.98))
-    return {"nominal": (system, NEW_ENGINE), "end_of_life": (system, END_OF_LIFE), "machines_0.98": (better, NEW_ENGINE)}
+    """name -> (system, health of both GTFs): the system's own healths; the Table 2 strings
+    with both machines at 0.98, at the system's motor rating and bus voltage."""
+    s = system.string
+    better = dataclasses.replace(system, string=StringParams.starc_abl(
+        eff_machine=0.98, P_motor_rated_W=s.motor.P_rated_W, V_nominal=s.bus.V_nominal))
+    h = system.health
+    return {"nominal": (system, h.new), "end_of_life": (system, h.eol), "machines_0.98": (better, h.new)}
 
 
 class ScheduledPoint:

@@ -42,13 +42,13 @@ from turboelectric.report.names import GTF_SIGNALS, TAILFAN_SIGNALS
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
 from turboelectric.report.writer import jsonable, write_json  # noqa: F401  (the studies' JSON writers)
-from turboelectric.systems.parameters import END_OF_LIFE, NEW_ENGINE
+from turboelectric.systems.parameters import HEALTH_PAIRS
 from turboelectric.studies.runner import EGT_RAISE, study_setup
 
 
 STEP_TIME_S = 1.0
 DURATION_S = 10.0
-CASES = {"mixed": (NEW_ENGINE, END_OF_LIFE), "new": (NEW_ENGINE, NEW_ENGINE), "eol": (END_OF_LIFE, END_OF_LIFE)}
+CASES = tuple(HEALTH_PAIRS)  # each flies the system's healths: STARCDesign.health.pair(case)
 
 
 def takeoff_profile(duration_s=DURATION_S, step_time_s=STEP_TIME_S, pla_from=PLA_IDLE_DEG, pla_to=PLA_MAX_DEG,
@@ -154,7 +154,7 @@ def designed_egt_limit(ctrl, egt_raise):
 
 def findings(system, ctrl, rated, egt_raise, *, say=lambda s: None):
     """The paper's two takeoff findings on the Fig. 12 case (module notes): (summary, results)."""
-    health = CASES["mixed"]
+    health = system.health.pair("mixed")
     say("finding: EGT limit as designed")
     egt = simulate_closed_loop(system, designed_egt_limit(ctrl, egt_raise), takeoff_profile(), health=health)
     say("finding: VBV on the baseline rule")
@@ -284,7 +284,7 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     summary = {"cases": {}, "step_time_s": STEP_TIME_S, "pla_deg": [PLA_IDLE_DEG, PLA_MAX_DEG],
                "egt_raise": egt_raise}
     say(f"takeoff cases {', '.join(cases)}, side by side")
-    flown = simulate_cases(system, ctrl, [takeoff_profile()] * len(cases), [CASES[c] for c in cases])
+    flown = simulate_cases(system, ctrl, [takeoff_profile()] * len(cases), [system.health.pair(c) for c in cases])
     results = dict(zip(cases, flown, strict=True))
     for c, res in results.items():
         summary["cases"][c] = summarize(res, *rated_args(rated), limits=ctrl.gtf_limits)
@@ -294,7 +294,7 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
         if "mixed" in results:
             reference, ref = results["mixed"], summary["cases"]["mixed"]
         else:
-            reference = simulate_closed_loop(system, ctrl, takeoff_profile(), health=CASES["mixed"])
+            reference = simulate_closed_loop(system, ctrl, takeoff_profile(), health=system.health.pair("mixed"))
             ref = summarize(reference, *rated_args(rated))
     with atomic_folder(out, force=force) as tmp:
         sections = []

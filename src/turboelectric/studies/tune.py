@@ -44,14 +44,14 @@ import numpy as np
 from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, run_closed_loop
 from turboelectric.control.closed_loop import simulate_cases, trim
 from turboelectric.control.ems import RAMP_NFC_PCT
+from turboelectric.control.limits import SM_FLOOR_PCT
 from turboelectric.control.tuning import FACTOR_RANGE, Tuning, tuned, write_controller_file
 from turboelectric.errors import InputError, NonFiniteError
-from turboelectric.studies.takeoff import CASES, EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize
+from turboelectric.studies.takeoff import EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize
 from turboelectric.studies.takeoff import takeoff_profile
 from turboelectric.studies.runner import study_setup
 
 TUNED_CASES = ("new", "eol")
-SM_FLOOR_PCT = 10.0
 PENALTY_WEIGHT = 10.0
 GM_MIN_DB, PM_MIN_DEG = 6.0, 60.0
 LIMITED = ("N_L", "N_H", "Ps3", "EGT")
@@ -90,15 +90,16 @@ def pack_throughput_kWh(records, dt=DT):
     return jnp.sum(jnp.abs(records["battery"].P_pack)) * dt / 3.6e6
 
 
-def objective_terms(records, rated_total_N, limits, step_time_s=STEP_TIME_S, dt=DT):
-    """(shortfall [s], penalty) of one run's records (module notes). Traceable."""
+def objective_terms(records, rated_total_N, limits, step_time_s=STEP_TIME_S, dt=DT, SM_floor_pct=SM_FLOOR_PCT):
+    """(shortfall [s], penalty) of one run's records (module notes), the margins' penalty
+    below SM_floor_pct [%] (a system's: `STARCDesign.design_options.SM_floor_pct`). Traceable."""
     gtf, tf = records["gtf"], records["tailfan"]
     total = gtf[:, 0, _COL["Fn"]] + gtf[:, 1, _COL["Fn"]] + tf[:, _TF_FN]
     t = dt * jnp.arange(total.shape[0])
     after = (t >= step_time_s).astype(float)
     shortfall = jnp.sum(after * jnp.maximum(0.0, 0.95 - total / rated_total_N)) * dt
     margins = jnp.concatenate([gtf[:, :, _COL[k]] for k in ("SM_LPC", "SM_HPC", "SM_fan")] + [tf[:, [_TF_SM]]], axis=1)
-    penalty = jnp.sum(after[:, None] * jnp.maximum(0.0, SM_FLOOR_PCT - margins) ** 2) * dt
+    penalty = jnp.sum(after[:, None] * jnp.maximum(0.0, SM_floor_pct - margins) ** 2) * dt
     for name in LIMITED:
         ratio = gtf[:, :, _COL[name]] / getattr(limits, f"{name}_max")[None, :]
         penalty = penalty + jnp.sum(jnp.maximum(0.0, ratio - 1.0) ** 2) * 100.0 * dt
@@ -111,11 +112,11 @@ def make_objective(system, ctrl, profile, rated_total_N, step_time_s=STEP_TIME_S
     step's flow balance failed)) for one case, z the logarithms of `parameter_names(ctrl)`, the lever moved at step_time_s [s];
     with packs J adds pack_weight [s/kWh] times their throughput. Jitted with its gradient
     (one program serves every case: the trim enters as an argument)."""
-    limits = ctrl.gtf_limits
+    limits, floor = ctrl.gtf_limits, system.design_options.SM_floor_pct
 
     def J(z, state0, base):
         res = run_closed_loop(system, parameterized(ctrl, z), state0, base, profile, differentiable=True)
-        shortfall, penalty = objective_terms(res.records, rated_total_N, limits, step_time_s)
+        shortfall, penalty = objective_terms(res.records, rated_total_N, limits, step_time_s, SM_floor_pct=floor)
         if ctrl.ems is None:
             return shortfall + PENALTY_WEIGHT * penalty, (shortfall, penalty, jnp.zeros(()), res.failed)
         throughput = pack_throughput_kWh(res.records)
@@ -173,7 +174,7 @@ def loop_margins(ctrl, tuning: Tuning):
 def _flown(system, ctrl, rated, tuning: Tuning):
     """The takeoff of both tuned cases in the compiled loop: summary per case."""
     c = tuned(ctrl, tuning)
-    res = simulate_cases(system, c, [takeoff_profile()] * len(TUNED_CASES), [CASES[k] for k in TUNED_CASES])
+    res = simulate_cases(system, c, [takeoff_profile()] * len(TUNED_CASES), [system.health.pair(k) for k in TUNED_CASES])
     return {k: summarize(r, *rated_args(rated), limits=c.gtf_limits) for k, r in zip(TUNED_CASES, res, strict=True)}
 
 
@@ -195,9 +196,10 @@ def _record(flown, margins, tuning: Tuning, J=None):
     return out
 
 
-def constraints_met(record) -> bool:
-    """Every margin and limit of a flown controller's record (`_record`) within its bound."""
-    return bool(min(record["SM_LPC_min_pct"], record["SM_HPC_min_pct"], record["SM_fan_min_pct"]) >= SM_FLOOR_PCT
+def constraints_met(record, SM_floor_pct=SM_FLOOR_PCT) -> bool:
+    """Every margin and limit of a flown controller's record (`_record`) within its bound, the
+    stall margins at SM_floor_pct [%] (a system's design floor)."""
+    return bool(min(record["SM_LPC_min_pct"], record["SM_HPC_min_pct"], record["SM_fan_min_pct"]) >= SM_floor_pct
                 and record["limit_use_max_pct"] <= 100.5 and record["GM_dB_min"] >= GM_MIN_DB
                 and record["PM_deg_min"] >= PM_MIN_DEG)
 
@@ -213,7 +215,7 @@ def tune(system, ctrl, *, iterations: int = 8, rated=None, say=lambda s: None):
                          "studies.hybrid_split")
     profile = takeoff_profile()
     rated = rated_thrust(system, ctrl) if rated is None else rated
-    trims = [trim(system, ctrl, profile, CASES[k])[:2] for k in TUNED_CASES]
+    trims = [trim(system, ctrl, profile, system.health.pair(k))[:2] for k in TUNED_CASES]
     value_and_grad = make_objective(system, ctrl, profile, rated[2])
     history = []
 
@@ -265,7 +267,7 @@ def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_rais
     for backtracks in range(6):
         candidate = _factors(jnp.asarray(z))
         best = _record(_flown(system, ctrl, rated, candidate), loop_margins(ctrl, candidate), candidate)
-        if constraints_met(best):
+        if constraints_met(best, system.design_options.SM_floor_pct):
             tuning = candidate
             break
         z = 0.5 * z
@@ -274,7 +276,7 @@ def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_rais
     summary = {"designed": base, "tuned": best, "backtracks": backtracks,
                "cases": list(TUNED_CASES), "egt_raise": egt_raise, **record}
     for k in ("designed", "tuned"):
-        summary[k]["constraints_met"] = constraints_met(summary[k])
+        summary[k]["constraints_met"] = constraints_met(summary[k], system.design_options.SM_floor_pct)
     with atomic_folder(out, force=force) as tmp:
         # the designed tables beside the factors, so that --controller flies it without designing again
         fingerprint = system_fingerprint(system)

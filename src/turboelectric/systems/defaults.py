@@ -70,7 +70,8 @@ def _built(spec: SystemSpec) -> STARCDesign:
     gtf_maps, tailfan_map = spec_maps(spec)
     shipped = all(getattr(spec.maps, role) == EMBEDDED for role in ("fan", "lpc", "hpc", "hpt", "lpt"))
     gtf = default_design(spec.gtf) if shipped else design_gtf(spec.gtf, gtf_maps)
-    return build_starc_design(gtf, design_tailfan(spec.tailfan, tailfan_map), spec.strings.params())
+    return build_starc_design(gtf, design_tailfan(spec.tailfan, tailfan_map), spec.strings.params(),
+                              health=spec.health_sets(), limits=spec.limits, design_options=spec.controller_design)
 
 
 def default_system() -> STARCDesign:

@@ -118,14 +118,62 @@ END_OF_LIFE = GTFHealth(
 )
 
 HEALTH = {"new": NEW_ENGINE, "eol": END_OF_LIFE}
+COMPONENTS = ("fan", "lpc", "hpc", "hpt", "lpt")
+# the pair of healths (GTF1, GTF2) each named case flies
+HEALTH_PAIRS = {"mixed": ("new", "eol"), "new": ("new", "new"), "eol": ("eol", "eol")}
 
+
+@dataclass(frozen=True)
+class HealthSets:
+    """The two healths a system's studies fly its GTFs at: new (the maps as they are, by
+    default) and end of life. Part of the built system (`STARCDesign.health`), so that a
+    system file's deterioration reaches the controller's design and every study."""
+
+    new: GTFHealth = NEW_ENGINE
+    eol: GTFHealth = END_OF_LIFE
+
+    def named(self, name: str) -> GTFHealth:
+        """The health 'new' or 'eol'."""
+        if name not in HEALTH:
+            raise InputError(f"health {name!r} is not one of {sorted(HEALTH)}")
+        return getattr(self, name)
+
+    def pair(self, case: str) -> tuple[GTFHealth, GTFHealth]:
+        """GTF1's and GTF2's health in a named case of HEALTH_PAIRS ('mixed': new and end of life)."""
+        if case not in HEALTH_PAIRS:
+            raise InputError(f"health case {case!r} is not one of {', '.join(HEALTH_PAIRS)}")
+        return tuple(self.named(n) for n in HEALTH_PAIRS[case])
+
+
+@dataclass(frozen=True)
+class HealthInputs:
+    """One GTF's health as the flat inputs a system file gives: each turbomachine's flow and
+    efficiency multiplier (`components.health.TurbomachineHealth`) [-]."""
+
+    fan_flow: float = 1.0
+    fan_eff: float = 1.0
+    lpc_flow: float = 1.0
+    lpc_eff: float = 1.0
+    hpc_flow: float = 1.0
+    hpc_eff: float = 1.0
+    hpt_flow: float = 1.0
+    hpt_eff: float = 1.0
+    lpt_flow: float = 1.0
+    lpt_eff: float = 1.0
+
+    @classmethod
+    def of(cls, health: GTFHealth) -> "HealthInputs":
+        return cls(**{f"{c}_{k}": float(getattr(getattr(health, c), k)) for c in COMPONENTS for k in ("flow", "eff")})
+
+    def health(self) -> GTFHealth:
+        """The GTFHealth these inputs say."""
+        return GTFHealth(**{c: TurbomachineHealth(flow=getattr(self, f"{c}_flow"), eff=getattr(self, f"{c}_eff"))
+                            for c in COMPONENTS})
 
 def health_named(name: str) -> GTFHealth:
-    """Health by name ('new' or 'eol')."""
-    try:
-        return HEALTH[name]
-    except KeyError:
-        raise InputError(f"health {name!r} is not one of {sorted(HEALTH)}") from None
+    """The embedded health 'new' or 'eol' (a built system's own: `STARCDesign.health.named`)."""
+    return HealthSets().named(name)
+
 
 # Limits on inputs, checked at the API edge.
 VBV_MAX = 0.40  # largest bleed fraction of LPC exit flow the valve passes [-], *assumed*

@@ -21,10 +21,12 @@ from dataclasses import dataclass, field
 import jax
 import jax.numpy as jnp
 
-from turboelectric.electrical.network import StringParams, StringState, string_residual, string_solution
+from turboelectric.electrical.network import MOTOR_RATED_W, StringParams, StringState, string_residual, string_solution
 from turboelectric.errors import InputError, LimitError
+from turboelectric.systems.control_inputs import ControllerDesignOptions, LimitMargins
 from turboelectric.systems.gtf import GTFDesign, GTFInputs, GTFOutputs, evaluate
 from turboelectric.systems.gtf_dynamics import SpoolInertias, scaled_inertias
+from turboelectric.systems.parameters import HealthSets
 from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs, TailFanOutputs, evaluate_tailfan
 
 N_FLOW_GTF = 7
@@ -37,12 +39,21 @@ STATE_NAMES = ("N_L1", "N_H1", "N_L2", "N_H2", "N_tail")
 @dataclass(frozen=True)
 class STARCDesign:
     """The designed system: one GTF design shared by both engines (health differs by input),
-    their spool inertias, the tail fan, and the string parameters (same for both strings)."""
+    their spool inertias, the tail fan, and the string parameters (same for both strings).
+
+    Static (part of a compiled program's key, not its arguments): the healths its studies fly
+    the GTFs at (new, end of life), the margins of its operating limits and the options its
+    controller is designed with (`systems.control_inputs`): inputs of the system a system
+    file may change, which no evaluation of the plant reads."""
 
     gtf: GTFDesign
     inertias: SpoolInertias
     tailfan: TailFanDesign
     string: StringParams
+    health: HealthSets = field(default_factory=HealthSets, metadata=dict(static=True))
+    limits: LimitMargins = field(default_factory=LimitMargins, metadata=dict(static=True))
+    design_options: ControllerDesignOptions = field(default_factory=ControllerDesignOptions,
+                                                    metadata=dict(static=True))
 
 
 @jax.tree_util.register_dataclass
@@ -77,10 +88,14 @@ class STARCOutputs:
     TSFC: jax.Array
 
 
-def build_starc_design(gtf: GTFDesign, tailfan: TailFanDesign, string: StringParams | None = None) -> STARCDesign:
-    """Assemble a STARC-ABL design from its parts (Table 2 strings by default)."""
+def build_starc_design(gtf: GTFDesign, tailfan: TailFanDesign, string: StringParams | None = None, *,
+                       health: HealthSets = HealthSets(), limits: LimitMargins = LimitMargins(),
+                       design_options: ControllerDesignOptions = ControllerDesignOptions()) -> STARCDesign:
+    """Assemble a STARC-ABL design from its parts (Table 2 strings and the embedded healths,
+    margins and design options by default)."""
     return STARCDesign(gtf=gtf, inertias=scaled_inertias(gtf), tailfan=tailfan,
-                       string=StringParams.starc_abl() if string is None else string)
+                       string=StringParams.starc_abl() if string is None else string, health=health, limits=limits,
+                       design_options=design_options)
 
 
 def _no_cap(u: GTFInputs, P_ext) -> GTFInputs:
@@ -134,14 +149,15 @@ def starc_plant(design: STARCDesign, x, s, u: STARCInputs):
     return evaluate_starc(design, u, x, s)
 
 
-def check_starc_request(nfc_pct, tailfan_power_W, tailfan_nc_pct, string_open) -> None:
-    """Eager checks of a system request at the API edge, naming the input and its limit."""
-    from turboelectric.electrical.network import MOTOR_RATED_W  # noqa: PLC0415
-
+def check_starc_request(nfc_pct, tailfan_power_W, tailfan_nc_pct, string_open,
+                        motor_rated_W: float = MOTOR_RATED_W) -> None:
+    """Eager checks of a system request at the API edge, naming the input and its limit
+    (motor_rated_W: each motor's rating, the system's `string.motor.P_rated_W`)."""
     if tailfan_power_W is not None and tailfan_nc_pct is not None:
         raise InputError("give at most one of the tail-fan power and the tail-fan corrected speed")
-    if tailfan_power_W is not None and not 0.0 <= float(tailfan_power_W) <= 2 * MOTOR_RATED_W:
-        raise LimitError(f"tail-fan power {float(tailfan_power_W):g} W is outside 0..{2 * MOTOR_RATED_W:g} W "
+    P_max = 2 * float(motor_rated_W)
+    if tailfan_power_W is not None and not 0.0 <= float(tailfan_power_W) <= P_max:
+        raise LimitError(f"tail-fan power {float(tailfan_power_W):g} W is outside 0..{P_max:g} W "
                          "(two motors at their rating)")
     if tailfan_nc_pct is not None and not 30.0 <= float(tailfan_nc_pct) <= 110.0:
         raise LimitError(f"tail-fan corrected speed {float(tailfan_nc_pct):g} % is outside 30..110 %")

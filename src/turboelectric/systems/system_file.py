@@ -4,8 +4,13 @@
     kind = "turboelectric system"
     [gtf]      GTFDesignInputs (systems/parameters.py): one GTF at its design point
     [tailfan]  TailFanDesignInputs (systems/tailfan_parameters.py)
-    [strings]  StringEfficiencies (electrical/network.py): each string at its rating
+    [strings]  StringEfficiencies (electrical/network.py): each string's efficiencies at its
+               rating, the motor's rating and the bus voltage
     [battery]  BatteryInputs (electrical/battery.py): the battery on each DC bus, none by default
+    [health_new], [health_eol]  HealthInputs (systems/parameters.py): the healths the
+               controller is designed for and the studies fly
+    [limits]   LimitMargins (systems/control_inputs.py): the FADEC limits' margins
+    [controller_design]  ControllerDesignOptions (systems/control_inputs.py)
     [maps]     fan, lpc, hpc, hpt, lpt, tailfan: "embedded" or an NPSS/T-MATS map file,
                a path relative to the system file's folder
 
@@ -126,6 +131,10 @@ FIELDS: dict[str, dict[str, Field]] = {
         "eff_cable": _f("-", (0.9, 1.0), "DC cable at the rated motor's current [P Table 2]"),
         "eff_inverter": _f("-", _EFF, "inverter, AC out over DC in [P Table 2]"),
         "eff_motor": _f("-", _EFF, "motor, shaft out over electrical in [P Table 2]"),
+        # the tail fan's two motors: the controller caps the tail fan at twice this, and the
+        # cable is sized at the current it draws
+        "P_motor_rated_W": _f("W", (1.0e4, 1.0e7), "each motor's rated shaft power, 1.3 MW [P Table 2]"),
+        "V_bus_nominal": _f("V", (100.0, 1.0e4), "DC bus voltage the rectifier holds, 1 kV [SPEC]"),
     },
     # the cell [30Q]: Samsung SDI INR18650-30Q specification of product v1.0 (2015)
     "battery": {
@@ -164,11 +173,50 @@ FIELDS: dict[str, dict[str, Field]] = {
                                                             "descent, taxi) *assumed*"),
     },
 }
+def _health_fields(state: str, source: str) -> dict[str, Field]:
+    names = {"fan": "fan", "lpc": "LPC", "hpc": "HPC", "hpt": "HPT", "lpt": "LPT"}
+    flow = {"fan": "corrected flow", "lpc": "corrected flow", "hpc": "corrected flow", "hpt": "flow capacity",
+            "lpt": "flow capacity"}
+    return {f"{c}_{k}": _f("-", _HEALTH[k], f"{state} {name} {flow[c] if k == 'flow' else 'efficiency'} multiplier "
+                                             f"{source}")
+            for c, name in names.items() for k in ("flow", "eff")}
+
+
+# a multiplier a deterioration (or a production scatter) can reach with the maps still
+# meaning what they say
+_HEALTH = {"flow": (0.8, 1.2), "eff": (0.8, 1.05)}
+FIELDS["health_new"] = _health_fields("new engine's", "(1: the map as designed)")
+FIELDS["health_eol"] = _health_fields("end-of-life", "*assumed*, of the order of C-MAPSS40k's end of life")
+FIELDS["limits"] = {
+    "speed_margin": _f("-", (0.0, 0.2), "N_L_max, N_H_max over the envelope's highest speeds *assumed*"),
+    "Ps3_margin": _f("-", (0.0, 0.5), "Ps3_max over the envelope's highest Ps3 *assumed*"),
+    "Ps3_min_fraction": _f("-", (0.1, 1.0), "Ps3_min over the envelope's lowest Ps3, combustor floor *assumed*"),
+    "EGT_margin": _f("-", (0.0, 0.2), "EGT_max over the new engine's sea-level static maximum-power EGT *assumed*"),
+    "t_accel_s": _f("s", (0.5, 20.0), "idle to maximum N_H at sea-level static, the HP acceleration limit *assumed*"),
+    "t_decel_s": _f("s", (0.5, 20.0), "maximum to idle N_H, the deceleration limit the FADEC holds *assumed*"),
+    "RU_band_low": _f("-", (0.05, 1.0), "Wf/Ps3 floor over the envelope's lowest, lean flame-out *assumed*"),
+    "RU_band_high": _f("-", (1.0, 5.0), "Wf/Ps3 ceiling over the envelope's highest, rich blow-out *assumed*"),
+    "Wf_min_fraction": _f("-", (0.0, 1.0), "fuel-flow floor over the envelope's lowest, metering valve *assumed*"),
+    "Wf_max_factor": _f("-", (1.0, 5.0), "fuel-flow ceiling over the envelope's highest, metering valve *assumed*"),
+}
+FIELDS["controller_design"] = {
+    "SM_floor_pct": _f("%", (0.0, 30.0), "stall-margin floor the acceleration schedule keeps, new and end of life "
+                                          "[P §V.B.1]"),
+    "vbv_idle_opening": _f("-", (0.0, 0.4), "bleed fraction the VBV schedule adds at idle, 10 % [P §V.B.1]"),
+}
 SECTIONS = {"gtf": "GTF design inputs (systems/parameters.py: GTFDesignInputs)",
             "tailfan": "tail-fan design inputs (systems/tailfan_parameters.py: TailFanDesignInputs)",
             "strings": "each generator-to-motor string at its rating (electrical/network.py: StringEfficiencies)",
             "battery": ("the battery on each DC bus, none in the STARC-ABL (electrical/battery.py: BatteryInputs; "
-                        "the OCV curve is the embedded one); not yet flown by the studies (issue 22)"),
+                        "the OCV curve is the embedded one); flown by turboelectric hybrid, which sizes its packs "
+                        "from it"),
+            "health_new": ("the new engine's health, the one the controller is scheduled on (systems/parameters.py: "
+                           "NEW_ENGINE; components/health.py says what each multiplier scales)"),
+            "health_eol": ("the end-of-life health: sets the VBV bleed and the acceleration schedule's budget, and "
+                           "is what the studies fly as eol (systems/parameters.py: END_OF_LIFE)"),
+            "limits": ("the margins of the FADEC's limits over the new engine's steady envelope "
+                       "(systems/control_inputs.py: LimitMargins; control/limits.py gives each rule)"),
+            "controller_design": "options of the controller's design (systems/control_inputs.py: ControllerDesignOptions)",
             "maps": '"embedded" (the shipped NASA generic map) or an NPSS/T-MATS map file, relative to this file'}
 _MAP_ROLES = tuple(f.name for f in dataclasses.fields(MapFiles))
 
@@ -304,6 +352,10 @@ def _checked(spec: SystemSpec, at) -> SystemSpec:
         if not b.SOC_min < v <= b.SOC_max:
             raise InputError(f"{at('battery', key)}: battery.{key} = {v:g} must lie within the SOC window "
                              f"(SOC_min {b.SOC_min:g}, SOC_max {b.SOC_max:g}]")
+    lm = spec.limits
+    if not lm.RU_band_low < lm.RU_band_high:
+        raise InputError(f"{at('limits', 'RU_band_low')}: limits.RU_band_low = {lm.RU_band_low:g} must lie below "
+                         f"limits.RU_band_high = {lm.RU_band_high:g}")
     if not b.cell_V_min < b.cell_V_nominal < b.cell_V_max:
         raise InputError(f"{at('battery', 'cell_V_nominal')}: the cell's voltages must rise cell_V_min < "
                          f"cell_V_nominal < cell_V_max, not {b.cell_V_min:g}, {b.cell_V_nominal:g}, {b.cell_V_max:g}")
