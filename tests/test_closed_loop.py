@@ -11,7 +11,7 @@ import pytest
 from turboelectric.control.closed_loop import (ACTIVE_NAMES, DT, RECORDED, RECORDED_COLUMN, simulate_cases,
                                               simulate_closed_loop)
 from turboelectric.control.design import with_limits
-from turboelectric.studies.takeoff import rated_args, rated_thrust, run_takeoff, summarize, takeoff_profile
+from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, run_takeoff, summarize, takeoff_profile
 
 COL = RECORDED_COLUMN
 CRUISE_ALT_M, CRUISE_MACH = 10668.0, 0.78
@@ -102,7 +102,7 @@ def test_air_data_corrections_are_the_isentropic_ram_of_the_standard_atmosphere(
 def takeoff_runs(system, ctrl):
     # the three cases side by side in one call of the compiled loop (CASE_BATCH lanes), as
     # the takeoff study flies them
-    runs = simulate_cases(system, ctrl, [takeoff_profile()] * len(CASES), list(CASES.values()))
+    runs = simulate_cases(system, ctrl, [takeoff_profile()] * len(CASES), [system.health.pair(c) for c in CASES])
     return dict(zip(CASES, runs, strict=True))
 
 
