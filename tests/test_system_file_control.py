@@ -147,3 +147,19 @@ def test_config_check_lists_the_rest_of_the_system(tmp_path):
     assert json.loads(r.stdout)["differences"] == ["strings.V_bus_nominal: 1000.0 -> 1200.0",
                                                    "health_new.fan_eff: 1.0 -> 0.99",
                                                    "limits.t_accel_s: 2.0 -> 2.5"]
+
+
+def test_a_system_that_cannot_be_designed_is_one_error_line_whichever_command(tmp_path):
+    # T4 far below the cycle's: the core cannot drive its fan and the extraction, so no
+    # design bypass ratio exists; every command builds the system one way and says so alike
+    path = _edited(tmp_path, {"gtf.T4_K": "1000.0"})
+    lines = []
+    for args in (["design"], ["takeoff", "--out", str(tmp_path / "t")]):
+        r = runner.invoke(app, args + ["--system-file", str(path)])
+        assert r.exit_code == 2, r.output
+        errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
+        assert len(errors) == 1, r.stderr
+        lines.append(errors[0])
+    assert lines[0] == lines[1]
+    assert "cannot be designed: design bypass ratio cannot be solved" in lines[0] and "T4_K 1000 K" in lines[0]
+    assert not (tmp_path / "t").exists()

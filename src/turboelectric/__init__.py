@@ -38,8 +38,6 @@ def use_compilation_cache(folder) -> None:
     run asks for hundreds of them (lookups, eager array operations, each compiled again
     after every release), and loading one costs a fraction of compiling it
     (benchmarks/bench_compile.py measures both)."""
-    import os  # noqa: PLC0415
-
     os.makedirs(folder, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)

@@ -8,16 +8,21 @@ from functools import lru_cache
 
 import jax.numpy as jnp
 
+from turboelectric.control.limits import egt_limit
+from turboelectric.control.schedule_points import motor_power_for_extraction
+from turboelectric.control.schedules import T4_MAX_K
 from turboelectric.errors import InputError
 from turboelectric.report.records import gtf_point_record
+from turboelectric.solvers.starc_steady import solve_starc_steady
 from turboelectric.solvers.steady import solve_steady
 from turboelectric.studies.design_point import design_point  # noqa: F401  (re-exported)
 from turboelectric.systems.defaults import build_system, default_design, default_system  # noqa: F401  (re-exported)
+from turboelectric.systems.envelope import outside_envelope
 from turboelectric.systems.gtf import GTFDesign
-from turboelectric.systems.starc_abl import STARCDesign
-from turboelectric.systems.system_file import dump_system, read_system_file  # noqa: F401  (re-exported)
-from turboelectric.systems.operating import baseline_inputs
+from turboelectric.systems.operating import baseline_inputs, baseline_starc_inputs
 from turboelectric.systems.parameters import TABLE2_CHAIN_EFFICIENCY, GTFDesignInputs, health_named  # noqa: F401  (re-exported)
+from turboelectric.systems.starc_abl import STARCDesign, check_starc_request
+from turboelectric.systems.system_file import dump_system, read_system_file  # noqa: F401  (re-exported)
 from turboelectric.units import RPM
 
 
@@ -58,8 +63,6 @@ def _egt_limit_K(system=None) -> float:
     """The FADEC's EGT limit by its rule (control.limits.egt_limit) at the system's margin:
     the new engine's EGT at sea-level static, maximum power. One point of the speed-target
     solve steady compiles anyway."""
-    from turboelectric.control.limits import egt_limit  # noqa: PLC0415
-
     if system is None:
         return _embedded_egt_limit_K()
     return float(egt_limit(steady_point(0.0, 0.0, nfc_pct=100.0, system=system)["EGT_K"],
@@ -79,9 +82,6 @@ def operability_warnings(alt_m, mach, nfc_pct=None, *, gtfs=(), tailfan=None, sy
     limit, negative net thrust, a flight condition or power setting outside the 726-point
     envelope. `gtfs`: (name, record) pairs of GTF records (report.records.gtf_point_record);
     `tailfan`: the tail fan's record (SM_fan_pct, Fn_N). Empty when nothing is wrong."""
-    from turboelectric.control.schedules import T4_MAX_K  # noqa: PLC0415
-    from turboelectric.systems.envelope import outside_envelope  # noqa: PLC0415
-
     SM_floor = _system_of(system).design_options.SM_floor_pct
     notes = []
     where = outside_envelope(float(alt_m), float(mach), None if nfc_pct is None else float(nfc_pct))
@@ -127,10 +127,6 @@ def starc_steady_point(alt_m, mach, nfc_pct, *, tailfan_power_W=None, tailfan_nc
     nfc_pct [%], the tail fan at a motor power [W] or corrected speed [%] (default: the
     baseline rule, the GTF's baseline extraction carried through the rated chain), one
     string open on request (1 or 2: the other motor carries the demand up to its rating)."""
-    from turboelectric.solvers.starc_steady import solve_starc_steady  # noqa: PLC0415
-    from turboelectric.systems.operating import baseline_starc_inputs  # noqa: PLC0415
-    from turboelectric.systems.starc_abl import check_starc_request  # noqa: PLC0415
-
     motor_rated_W = float(_system_of(system).string.motor.P_rated_W)
     check_starc_request(nfc_pct, tailfan_power_W, tailfan_nc_pct, string_open, motor_rated_W)
     connected = [1.0, 1.0]
@@ -141,7 +137,6 @@ def starc_steady_point(alt_m, mach, nfc_pct, *, tailfan_power_W=None, tailfan_nc
         if system is None or system.string == default_system().string:
             tailfan_power_W = 2.0 * baseline["LP_extraction_W"] * RATED_CHAIN_EFFICIENCY
         else:  # a system file's strings: their own chain, as the schedules carry it
-            from turboelectric.control.schedule_points import motor_power_for_extraction  # noqa: PLC0415
 
             tailfan_power_W = 2.0 * float(motor_power_for_extraction(system.string, baseline["LP_extraction_W"]))
     if tailfan_power_W is not None:

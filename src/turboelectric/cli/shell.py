@@ -300,15 +300,14 @@ def _system(spec):
 
 
 def _on_system(study, spec):
-    """The study run on the system of a spec: designed inside the study's stage log, so a
-    design that fails ends the command with its error line like any stage."""
+    """The study run on the system of a spec, designed when the study starts (inside its
+    stage log) by `_system`, the one builder of every command: a design that fails ends
+    the command with the same error line whichever command it was."""
     if spec is None:
         return study
 
     def run(*args, **kwargs):
-        from turboelectric.systems.defaults import build_system
-
-        return study(*args, system=build_system(spec), **kwargs)
+        return study(*args, system=_system(spec), **kwargs)
 
     return run
 

@@ -40,7 +40,9 @@ from turboelectric.errors import ConvergenceError
 from turboelectric.gas.atmosphere import T0
 from turboelectric.solvers.newton import newton_solve
 from turboelectric.solvers.steady import solve_steady
+from turboelectric.systems.envelope import envelope_points, grid_axes, to_grid
 from turboelectric.systems.gtf import GTFInputs, evaluate, inlet_state
+from turboelectric.systems.gtf_dynamics import LINEAR_OUTPUTS
 from turboelectric.systems.starc_abl import STARCDesign
 
 NDOT_SCALE = 1000.0  # [rad/s²] scales the Ndot unknown to order one
@@ -142,9 +144,6 @@ def linear_budget(pwlm, steady: ScheduleSteady, SM_floor_pct: float):
     by how much). `steady`: the ScheduleSteady of any health; its steady margins with the
     PWLM's (new engine's) sensitivities. Returns Ndot at each grid point (n_alt, n_mach,
     n_power) [rad/s²], uncorrected."""
-    from turboelectric.systems.envelope import to_grid  # noqa: PLC0415
-    from turboelectric.systems.gtf_dynamics import LINEAR_OUTPUTS  # noqa: PLC0415
-
     B = np.asarray(pwlm.models.B)[..., 1, 0]  # ∂(dN_H/dt)/∂Wf
     D = np.asarray(pwlm.models.D)[..., LINEAR_OUTPUTS.index("SM_HPC"), 0]  # ∂SM_HPC/∂Wf at once
     SM = np.asarray(to_grid(steady.gtf.outputs.SM_HPC))
@@ -160,8 +159,6 @@ def design_accel_schedule(system: STARCDesign, steady_sets, pwlm=None, *, SM_flo
     has at that corrected speed (interpolated between its own power settings). With a
     PWLM the budget is its first-order one (`linear_budget`); without, the nonlinear
     acceleration line (`acceleration_budget`, a Newton solve per point)."""
-    from turboelectric.systems.envelope import envelope_points, grid_axes, to_grid  # noqa: PLC0415
-
     nfc = jnp.asarray(envelope_points()["nfc_pct"])
     rates, speeds = [], []
     for st in steady_sets:

@@ -15,17 +15,25 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control import fadec
-from turboelectric.control.ems import ems_init
 from turboelectric.control.closed_loop_records import ClosedLoopResult, check_closed_loop, recorded_at
-from turboelectric.control.closed_loop_step import DT, ControllerDesign, LoopState, Profile, TailFanSensed, gtf_sensed
-from turboelectric.control.closed_loop_step import make_loop_step, profile_rows
-from turboelectric.control.power_management import gtf_nfc_command, gtf_nfc_demand
+from turboelectric.control.closed_loop_step import (
+    DT,
+    ControllerDesign,
+    LoopState,
+    Profile,
+    TailFanSensed,
+    gtf_sensed,
+    make_loop_step,
+    profile_rows,
+)
+from turboelectric.control.ems import ems_init
+from turboelectric.control.power_management import check_pla, gtf_nfc_command, gtf_nfc_demand
 from turboelectric.control.schedules import schedule_at, scheduled_starc_inputs
 from turboelectric.errors import InputError
 from turboelectric.solvers.batches import pad_last, stack
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.scan import packed_scan
-from turboelectric.solvers.starc_steady import plant_unknowns
+from turboelectric.solvers.starc_steady import STARCSteadyError, plant_unknowns, solve_starc_steady
 from turboelectric.solvers.transient import initial_carry
 from turboelectric.systems.starc_abl import STARCDesign, STARCInputs
 
@@ -54,8 +62,6 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=N
     PLA: (LoopState, base STARCInputs, the STARC steady state). Eager (runs the system
     Newton). With packs on the buses (ctrl.ems) they idle there, at their initial SOC.
     health: the (GTF1, GTF2) pair, by default the system's new engines."""
-    from turboelectric.solvers.starc_steady import solve_starc_steady  # noqa: PLC0415 (solvers → control ok)
-
     health = system.health.pair("new") if health is None else health
 
     r = jax.tree_util.tree_map(lambda v: np.asarray(v)[0], profile_rows(profile))
@@ -64,7 +70,6 @@ def trim(system: STARCDesign, ctrl: ControllerDesign, profile: Profile, health=N
     # the loop's tail-fan command in steady state (closed_loop_step.control_step)
     nc = schedule_at(ctrl.schedules, alt, mach,
                      gtf_nfc_demand(ctrl.power, r["pla_deg"] + r["pla_offset_tailfan_deg"], alt, mach)).tailfan_nc_pct
-    from turboelectric.solvers.starc_steady import STARCSteadyError  # noqa: PLC0415
 
     def solve(level, tf_nc, z0=None):
         base = scheduled_starc_inputs(ctrl.schedules, alt, mach, level, r["dT_isa"], health1=health[0],
@@ -308,8 +313,6 @@ def simulate_cases(system: STARCDesign, ctrl: ControllerDesign, profiles: list, 
     """Trim each case at its first sample and fly them together (`run_cases`, `lanes` side
     by side); health a (GTF1, GTF2) pair per case (None: the system's new engines). Inputs
     are checked eagerly."""
-    from turboelectric.control.power_management import check_pla  # noqa: PLC0415
-
     for p in profiles:
         check_pla(p.pla_deg)
     trims = [trim(system, ctrl, p, h)[:2] for p, h in zip(profiles, healths, strict=True)]

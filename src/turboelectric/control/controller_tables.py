@@ -31,6 +31,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from turboelectric.control.closed_loop import ControllerDesign
 from turboelectric.errors import InputError
 
 FORMAT = "turboelectric controller tables 1"
@@ -178,8 +179,6 @@ def read_manifest(path: Path) -> dict:
 def load_tables(path: Path, system_id: str):
     """The ControllerDesign in `path`, refused (ControllerTablesError) unless the file was
     designed on the system of fingerprint `system_id`."""
-    from turboelectric.control.closed_loop import ControllerDesign  # noqa: PLC0415
-
     path = Path(path)
     where = f"controller tables {path}"
     manifest = read_manifest(path)

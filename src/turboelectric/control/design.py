@@ -16,14 +16,15 @@ Nothing is typed in: change the plant and everything follows.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import jax
 import jax.numpy as jnp
 
+from turboelectric.control.accel_design import design_accel_schedule
 from turboelectric.control.closed_loop import ControllerDesign
 from turboelectric.control.gain_design import build_tailfan_plant, design_gains, design_tailfan_gains, fadec_table
-from turboelectric.control.accel_design import design_accel_schedule
 from turboelectric.control.limits import gtf_limits, tailfan_limits
 from turboelectric.control.power_management import build_power_management, operable_idle
 from turboelectric.control.schedules import schedules_from_steady, solve_schedule_points
@@ -33,8 +34,6 @@ from turboelectric.systems.starc_abl import STARCDesign
 
 def with_limits(ctrl: ControllerDesign, limits) -> ControllerDesign:
     """The same controller with other GTF limits (one GTFLimits for both engines)."""
-    import dataclasses  # noqa: PLC0415
-
     pair = jax.tree_util.tree_map(lambda v: jnp.stack([jnp.asarray(v, float)] * 2), limits)
     return dataclasses.replace(ctrl, gtf_limits=pair)
 

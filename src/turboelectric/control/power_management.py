@@ -41,7 +41,7 @@ import numpy as np
 
 from turboelectric.control.schedules import Schedules, schedule_at
 from turboelectric.errors import InputError, LimitError
-from turboelectric.systems.envelope import flight_condition_weights
+from turboelectric.systems.envelope import flight_condition_weights, to_grid
 from turboelectric.systems.input_checks import first_bad
 
 PLA_IDLE_DEG = 51.0  # flight idle [P §V.B.1]
@@ -90,8 +90,6 @@ def operable_idle(sched: Schedules, steady_sets, EGT_max) -> np.ndarray:
     `steady_sets` (ScheduleSteady of each health): LPC margin floor met, steady EGT ≤
     EGT_max [K], the fans' nozzle floors met, steady HPC margin ≥ SM_HPC_IDLE_FLOOR_PCT.
     A condition with no operable setting gets the maximum."""
-    from turboelectric.systems.envelope import to_grid  # noqa: PLC0415
-
     ok = np.ones(np.shape(to_grid(steady_sets[0].SM_LPC_unmet)), bool)
     for st in steady_sets:
         for unmet in (st.SM_LPC_unmet, st.SM_fan_unmet, st.tailfan_SM_unmet):

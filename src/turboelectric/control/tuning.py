@@ -18,7 +18,9 @@ they are flown on.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +28,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
+from turboelectric.control.controller_tables import read_manifest
 from turboelectric.errors import InputError
 
 # what a factor may be: beyond these the designed loops' margins and the schedule's budget
@@ -78,8 +81,6 @@ def write_controller_file(path: Path, tuning: Tuning, *, egt_raise: float, note:
     folder; system: their system's fingerprint (both or neither)."""
     if (tables is None) != (system is None):
         raise InputError("a controller file's tables need the fingerprint of their system, and only they do")
-    import json  # noqa: PLC0415 (a JSON string is a TOML basic string)
-    import os  # noqa: PLC0415
 
     lines = [f"kind = {json.dumps(FILE_KIND)}", "", "[design]", f"egt_raise = {float(egt_raise)!r}"]
     if tables is not None:
@@ -134,8 +135,6 @@ def read_controller_file(path) -> ControllerFile:
             raise InputError(f"--controller {path}: design.{key} = {v!r} is not a file name / fingerprint string")
     where = None
     if tables is not None:
-        from turboelectric.control.controller_tables import read_manifest  # noqa: PLC0415
-
         where = (path.parent / tables).resolve()
         if not where.is_file():
             raise InputError(f"--controller {path}: design.tables = {tables!r} names {where}, which does not exist")

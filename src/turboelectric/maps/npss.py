@@ -61,21 +61,12 @@ from pathlib import Path
 
 import numpy as np
 
-from turboelectric.errors import InputError
+# the error is the parser's, raised by both: re-exported here, where users read maps
+from turboelectric.maps.npss_parser import MapFormatError, _Parser, _tokenize
 from turboelectric.maps.npss_writer import format_npss_map, write_npss_map
 from turboelectric.maps.types import CompressorMap, TurbineMap
 
 __all__ = ["MapFormatError", "read_npss_map", "write_npss_map", "format_npss_map"]
-
-
-class MapFormatError(InputError):
-    """A map file could not be read: `source` (file or '<text>'), `line` (1-based), `reason`."""
-
-    def __init__(self, source, line, reason):
-        self.source = source
-        self.line = line
-        self.reason = reason
-        super().__init__(f"{source}:{line}: {reason}")
 
 
 # --- from tables to maps ---------------------------------------------------------------------
@@ -216,8 +207,6 @@ def read_npss_map(path_or_text, *, source=None, name=None) -> CompressorMap | Tu
         'map').
     Raises MapFormatError (a ValueError) on any syntax or content error.
     """
-    from turboelectric.maps.npss_parser import _Parser, _tokenize  # noqa: PLC0415 (a cycle: it raises MapFormatError)
-
     if _looks_like_text(path_or_text):
         text = path_or_text
         source = source or "<text>"

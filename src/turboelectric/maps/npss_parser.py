@@ -9,10 +9,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from turboelectric.maps.npss import MapFormatError
+from turboelectric.errors import InputError
 
-# the reader in npss.py is this module's one caller; nothing here is public API
-__all__ = ["_Parser", "_Table", "_Tok", "_tokenize"]
+# the reader in npss.py is this module's one caller; nothing else here is public API (the
+# error is, as turboelectric.maps.npss.MapFormatError)
+__all__ = ["MapFormatError", "_Parser", "_Table", "_Tok", "_tokenize"]
+
+
+class MapFormatError(InputError):
+    """A map file could not be read: `source` (file or '<text>'), `line` (1-based), `reason`."""
+
+    def __init__(self, source, line, reason):
+        self.source = source
+        self.line = line
+        self.reason = reason
+        super().__init__(f"{source}:{line}: {reason}")
+
 
 # --- tokenizer -------------------------------------------------------------------------------
 

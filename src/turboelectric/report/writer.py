@@ -16,7 +16,9 @@ step is left half done.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import datetime
+import gc
 import hashlib
 import json
 import math
@@ -27,6 +29,9 @@ import tempfile
 import threading
 from pathlib import Path
 
+import jax
+
+from turboelectric import __version__
 from turboelectric.errors import InputError
 
 MANIFEST = ".turboelectric-output.json"
@@ -116,8 +121,6 @@ def check_output(target, *, force: bool = False, label: str = "output folder") -
 
 
 def _write_manifest(folder: Path) -> None:
-    from turboelectric import __version__  # noqa: PLC0415  (the package root imports jax; keep writer light)
-
     files = [{"path": rel, "size_bytes": p.stat().st_size, "sha256": _digest(p)}
              for p, rel in sorted((p, p.relative_to(folder).as_posix()) for p in folder.rglob("*") if not p.is_dir())
              if rel != MANIFEST]
@@ -218,11 +221,6 @@ def release_memory() -> None:
     the stages of a long run, whose programs share little, this keeps the peak at the
     largest stage's instead of the sum (`jax.clear_caches`; glibc's `malloc_trim`, where
     there is one, returns the freed heap the allocator would otherwise keep resident)."""
-    import ctypes  # noqa: PLC0415
-    import gc  # noqa: PLC0415
-
-    import jax  # noqa: PLC0415
-
     jax.clear_caches()
     gc.collect()
     try:

@@ -27,11 +27,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.control.controller_tables import save_tables, system_fingerprint
+from turboelectric.control.gain_design import loop_report
+from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_demand, tailfan_nc_command
 from turboelectric.control.schedules import plot_schedules, schedule_table
-from turboelectric.studies.tables import write_rows
-from turboelectric.units import FT, RPM
+from turboelectric.control.tuning import Tuning, write_controller_file
+from turboelectric.report.figures import plt, save
+from turboelectric.report.html import write_report
+from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.runner import EGT_RAISE, study_setup
+from turboelectric.studies.tables import write_rows
 from turboelectric.systems.control_inputs import LimitMargins
+from turboelectric.units import FT, RPM
 
 TABLES_FILE = "controller.npz"
 CONTROLLER_FILE = "controller.toml"
@@ -125,10 +132,6 @@ def _limits_json(ctrl) -> dict:
 
 
 def _figures(folder: Path, ctrl, rows) -> list[str]:
-    from turboelectric.control.power_management import (PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_demand,  # noqa: PLC0415
-                                                        tailfan_nc_command)
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415
-
     names = []
     plot_schedules(ctrl.schedules, folder / "fig7_extraction_and_tailfan_power.png")
     names.append("fig7_extraction_and_tailfan_power.png")
@@ -273,12 +276,6 @@ def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progres
     its loops, and write the page, its tables (CSV) and the controller file into `out`
     (atomically). Returns the summary (keys points, GM_dB_min, PM_deg_min,
     crossover_rad_s {min, median, max}, limits, ...)."""
-    from turboelectric.control.controller_tables import save_tables, system_fingerprint  # noqa: PLC0415
-    from turboelectric.control.gain_design import loop_report  # noqa: PLC0415
-    from turboelectric.control.tuning import Tuning, write_controller_file  # noqa: PLC0415
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
-
     egt_raise = EGT_RAISE if egt_raise is None else egt_raise
     run = study_setup(out, system=system, ctrl=ctrl, egt_raise=egt_raise, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say

@@ -33,6 +33,7 @@ detailed shaft's is continuous.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import time
 from pathlib import Path
@@ -41,15 +42,32 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, Command
-from turboelectric.control.closed_loop import simulate_closed_loop
-from turboelectric.electrical.detailed import (DT_S, DetailedInputs, DetailedSystem, LinkSizing, settle, simulate,
-                                               starc_abl_detailed)
+from turboelectric.control.closed_loop import (
+    DT,
+    RECORDED_COLUMN,
+    TAILFAN_RECORDED_COLUMN,
+    Command,
+    simulate_closed_loop,
+)
+from turboelectric.electrical.detailed import (
+    DT_S,
+    DetailedInputs,
+    DetailedSystem,
+    LinkSizing,
+    settle,
+    simulate,
+    starc_abl_detailed,
+)
 from turboelectric.errors import InputError, NonFiniteError
+from turboelectric.report.figures import plt, save
+from turboelectric.report.html import write_report
+from turboelectric.report.writer import atomic_folder, write_json
+from turboelectric.solvers.tailfan_steady import solve_tailfan
+from turboelectric.studies.runner import study_setup
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
 from turboelectric.systems.gtf import design_inputs_of
+from turboelectric.systems.tailfan import TailFanInputs
 from turboelectric.units import RPM
-from turboelectric.studies.runner import study_setup
 
 GENERATOR_RATED_W = 1.44e6  # [SPEC §1.1]: each GTF supplies up to 1.44 MW to its generator
 STEADY_WINDOW_S = 1.0
@@ -100,9 +118,6 @@ def fan_map_table(system, result, profile, points: int = FAN_TABLE_POINTS):
     steady solve at each speed (its flow balance at that speed, which is what the
     closed loop's plant solves at every step). One solve per distinct condition; the speeds
     span FAN_TABLE_SPAN of the transient's own tail-fan speeds, within the fan's limit."""
-    from turboelectric.solvers.tailfan_steady import solve_tailfan  # noqa: PLC0415
-    from turboelectric.systems.tailfan import TailFanInputs  # noqa: PLC0415
-
     tf = np.asarray(result.records["tailfan"])
     N_tf = tf[:, TAILFAN_RECORDED_COLUMN["N"]]
     n = N_tf.size
@@ -214,8 +229,6 @@ def compare(system, ctrl, result, dsys: DetailedSystem | None = None, *, profile
 
 
 def _figure(folder: Path, c: dict) -> str:
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415
-
     labels = {"generator_power": "generator power (GTF1)", "tailfan_required_power": "tail-fan required power",
               "motor_power": "motor power (motor 1)", SPEED: "tail-fan speed"}
     fig, axes = plt.subplots(len(QUANTITIES) + 1, 1, figsize=(8.0, 9.5), sharex=True)
@@ -265,11 +278,6 @@ DIFFERENCES = (
 def run_electrical_compare(out: Path, *, system=None, ctrl=None, progress=None, force: bool = False) -> dict:
     """The study into `out` (atomically): figure, the time series (CSV), summary.json and
     index.html."""
-    import csv  # noqa: PLC0415
-
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
-
     run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     say("electrical comparison: the takeoff on the power-flow strings")

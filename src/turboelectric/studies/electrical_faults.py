@@ -26,6 +26,7 @@ derating drive holds its link a few percent under 1 kV).
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 from pathlib import Path
 
@@ -33,11 +34,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.control.power_management import gtf_nfc_demand, tailfan_nc_command
 from turboelectric.electrical import battery
 from turboelectric.electrical.detailed import DetailedInputs, settle, simulate
 from turboelectric.errors import InputError, NonFiniteError
-from turboelectric.units import RPM
+from turboelectric.report.figures import plt, save
+from turboelectric.report.html import write_report
+from turboelectric.report.writer import atomic_folder, write_json
+from turboelectric.studies.electrical_compare import detailed_system
+from turboelectric.studies.powersplit import ScheduledPoint
 from turboelectric.studies.runner import study_setup
+from turboelectric.units import FT, RPM
 
 KINDS = ("generator-trip", "string-open", "dc-short-limited")
 SAMPLE_S = 1e-3
@@ -59,10 +66,6 @@ CRUISE = {"alt_ft": 35000.0, "mach": 0.78, "pla_deg": 72.0}
 
 def cruise_inputs(system, ctrl) -> DetailedInputs:
     """The detailed model's drive at the cruise point (module notes), constant."""
-    from turboelectric.control.power_management import gtf_nfc_demand, tailfan_nc_command  # noqa: PLC0415
-    from turboelectric.studies.powersplit import ScheduledPoint  # noqa: PLC0415
-    from turboelectric.units import FT  # noqa: PLC0415
-
     alt, mach, pla = CRUISE["alt_ft"] * FT, CRUISE["mach"], CRUISE["pla_deg"]
     nfc = float(gtf_nfc_demand(ctrl.power, pla, alt, mach))
     nc = float(tailfan_nc_command(ctrl.power, ctrl.schedules, pla, alt, mach))
@@ -113,8 +116,6 @@ def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration
     """The event's response: (t, records, summary) with the summary of the module notes;
     battery a pack on each rectifier link (electrical.detailed_battery.DetailedBattery),
     whose power, SOC and ride-through the summary then gives too (`ride_through`)."""
-    from turboelectric.studies.electrical_compare import detailed_system  # noqa: PLC0415
-
     dsys = detailed_system(system, ctrl) if dsys is None else dsys
     if battery is not None:
         dsys = dataclasses.replace(dsys, battery=battery)
@@ -203,8 +204,6 @@ def ride_through(bat, pack_state, rec, tail) -> dict:
 
 
 def _figure(folder: Path, r: dict) -> str:
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415
-
     t, rec, s = r["t"], r["records"], r["summary"]
     fig, axes = plt.subplots(4, 1, figsize=(8.0, 8.5), sharex=True)
     for k, lab in ((0, "string 1"), (1, "string 2")):
@@ -232,11 +231,6 @@ def _figure(folder: Path, r: dict) -> str:
 def run_fault_study(out: Path, kind: str, at_s: float = 0.5, *, system=None, ctrl=None, progress=None,
                     force: bool = False) -> dict:
     """One event into `out` (atomically): figure, records (CSV), summary.json, index.html."""
-    import csv  # noqa: PLC0415
-
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
-
     if kind not in KINDS:
         raise InputError(f"fault kind {kind!r} is not one of {', '.join(KINDS)}")
     if not AT_S_MIN <= at_s <= AT_S_MAX:

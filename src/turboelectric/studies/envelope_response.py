@@ -28,6 +28,7 @@ PWLM is from it.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 from dataclasses import dataclass
 
@@ -37,15 +38,26 @@ import numpy as np
 
 from turboelectric.control import fadec
 from turboelectric.control.accel_schedule import scheduled_limits
-from turboelectric.control.closed_loop import DT, ControllerDesign, air_data_delta, scheduled_loop_gains
+from turboelectric.control.closed_loop import (
+    DT,
+    RECORDED_COLUMN,
+    ControllerDesign,
+    air_data_delta,
+    constant_profile,
+    scheduled_loop_gains,
+    simulate_cases,
+)
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command, gtf_nfc_demand
 from turboelectric.control.schedules import schedule_at
 from turboelectric.errors import ConvergenceError
+from turboelectric.report.figures import plt, save
+from turboelectric.report.html import write_report
+from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.solvers.pwlm import interpolate
+from turboelectric.studies.runner import study_setup
 from turboelectric.systems.envelope import envelope_points
 from turboelectric.systems.gtf_dynamics import LINEAR_OUTPUTS
 from turboelectric.units import FT
-from turboelectric.studies.runner import study_setup
 
 STEP_FRACTION = 0.10
 DURATION_S = 15.0
@@ -235,8 +247,6 @@ def nonlinear_comparison(system, ctrl: ControllerDesign, resp: EnvelopeResponse,
     """The same step on the nonlinear closed-loop STARC-ABL (both GTFs new) at a few points:
     rise time and minimum HPC SM of GTF1 beside the PWLM's, the points flown side by side
     in the package's one compiled closed loop (control.closed_loop.run_cases)."""
-    from turboelectric.control.closed_loop import RECORDED_COLUMN, constant_profile, simulate_cases  # noqa: PLC0415
-
     col = RECORDED_COLUMN
     n = int(round(duration_s / DT))
     t = DT * np.arange(n)
@@ -263,8 +273,6 @@ def nonlinear_comparison(system, ctrl: ControllerDesign, resp: EnvelopeResponse,
 
 
 def _figures(folder, resp: EnvelopeResponse, tailfan_rise_s):
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415
-
     names = []
     r = resp.rise_time_s
     finite = np.isfinite(r)
@@ -308,12 +316,6 @@ def _figures(folder, resp: EnvelopeResponse, tailfan_rise_s):
 
 def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=None, force: bool = False) -> dict:
     """The study into `out` (atomically): figures, per-point CSV, summary.json, index.html."""
-    import csv  # noqa: PLC0415
-
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder  # noqa: PLC0415
-    from turboelectric.report.writer import write_json  # noqa: PLC0415
-
     run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     say("10 % PLA steps at 726 points on the PWLM")

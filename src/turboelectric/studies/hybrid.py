@@ -42,13 +42,19 @@ from turboelectric.control.design import strongly_typed
 from turboelectric.control.ems import EMS, ems_from_inputs
 from turboelectric.electrical.battery import BatteryInputs
 from turboelectric.errors import InputError
+from turboelectric.report.figures import plt, save
 from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.hybrid_energy import energy_balance
 from turboelectric.studies.hybrid_faults import fault_ride_through
 from turboelectric.studies.hybrid_mission import fly_both, mission_figure, mission_summary
-from turboelectric.studies.hybrid_split import SPLIT_ITERATIONS, check_iterations, optimize_split, split_section
-from turboelectric.studies.hybrid_split import with_split
+from turboelectric.studies.hybrid_split import (
+    SPLIT_ITERATIONS,
+    check_iterations,
+    optimize_split,
+    split_section,
+    with_split,
+)
 from turboelectric.studies.mission_profile import PROFILE_FILE, read_waypoints
 from turboelectric.studies.runner import EGT_RAISE, study_setup
 from turboelectric.studies.takeoff import rated_args, rated_thrust, summarize, takeoff_profile
@@ -119,8 +125,6 @@ def _fly(system, ctrl, say, label):
 
 
 def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated, optimized: dict | None = None) -> list[str]:
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415 (matplotlib only where a figure is drawn)
-
     col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
     fig, axes = plt.subplots(2, 2, figsize=(11.0, 7.6))
     for c, ls in zip(TAKEOFF_CASES, ("-", "--"), strict=True):

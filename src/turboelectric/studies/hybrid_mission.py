@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from turboelectric.report.figures import plt, save
 from turboelectric.studies.hybrid_energy import energy_balance
 from turboelectric.studies.mission import fly_mission
 from turboelectric.studies.mission_figures import mission_signals
@@ -73,8 +74,6 @@ def mission_summary(t, h, without, with_, ems) -> dict:
 
 
 def mission_figure(folder, t, without, with_) -> str:
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415 (matplotlib only where a figure is drawn)
-
     b = with_.records["battery"]
     fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9.0, 8.0), sharex=True)
     minutes = np.asarray(t) / 60.0

@@ -28,13 +28,19 @@ import dataclasses
 import time
 
 import numpy as np
+from scipy.optimize import minimize
 
 from turboelectric.control.closed_loop import trim
 from turboelectric.control.ems import RAMP_NFC_PCT
 from turboelectric.errors import ConvergenceError, InputError, NonFiniteError
 from turboelectric.studies.takeoff import STEP_TIME_S, rated_thrust, takeoff_profile
-from turboelectric.studies.tune import PACK_WEIGHT_S_PER_KWH, TUNING_NAMES, make_objective, parameter_names
-from turboelectric.studies.tune import summed_over_cases
+from turboelectric.studies.tune import (
+    PACK_WEIGHT_S_PER_KWH,
+    TUNING_NAMES,
+    make_objective,
+    parameter_names,
+    summed_over_cases,
+)
 
 __all__ = ["SPLIT_RANGE", "SPLIT_CASES", "SPLIT_ITERATIONS", "check_iterations", "split_objective",
            "optimize_split", "with_split", "split_section"]
@@ -98,8 +104,6 @@ def optimize_split(system, ctrl, *, iterations: int = SPLIT_ITERATIONS, profile=
     whose takeoff did not converge is never the result.
     objective: `split_objective` of these arguments already compiled (it is built here
     when not given)."""
-    from scipy.optimize import minimize  # noqa: PLC0415
-
     if ctrl.ems is None:
         raise InputError("the split between packs and generators needs packs on the buses (ControllerDesign.ems)")
     check_iterations(iterations)

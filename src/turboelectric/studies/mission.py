@@ -57,24 +57,33 @@ top-of-descent chop.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
 
-from turboelectric.control.closed_loop import limit_violations
-from turboelectric.control.closed_loop import run_cases, trim
+from turboelectric.control.closed_loop import ClosedLoopError, check_closed_loop, limit_violations, run_cases, trim
 from turboelectric.control.limits import SM_FLOOR_PCT
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_demand, tailfan_nc_command
 from turboelectric.errors import ConvergenceError, InputError
-from turboelectric.report.writer import release_memory
+from turboelectric.report.html import write_report
+from turboelectric.report.writer import atomic_folder, release_memory, write_json
+from turboelectric.studies.mission_figures import mission_signals, still_air_range_nmi, write_figures, write_timeseries
+from turboelectric.studies.mission_profile import (  # noqa: F401
+    COLUMNS,
+    DT_COARSE,
+    FAST_LEVER_DEG_S,
+    FINE_WINDOW_S,
+    PROFILE_FILE,
+    ProfileError,
+    Waypoints,
+    mission_profile,
+    phase_at,
+    read_waypoints,  # (re-exported: the mission's table)
+    sample_times,
+)
 from turboelectric.studies.powersplit import ScheduledPoint
-from turboelectric.studies.mission_profile import (COLUMNS, DT_COARSE, FAST_LEVER_DEG_S, FINE_WINDOW_S,  # noqa: F401
-                                                   PROFILE_FILE, ProfileError, Waypoints, mission_profile, phase_at,
-                                                   read_waypoints, sample_times)  # (re-exported: the mission's table)
-from turboelectric.studies.mission_figures import (mission_signals, still_air_range_nmi, write_figures,
-                                                   write_timeseries)
 from turboelectric.studies.runner import study_setup
-
 
 DIFFERENCES = (
     "Deteriorated case: it flies an autothrottle (one lever offset giving the nominal's steady thrust off the "
@@ -164,8 +173,6 @@ def fly_mission(system, ctrl, wp: Waypoints, cases=tuple(CASES), progress=None):
     progress(steps done, steps) after each call of it). Returns (t, h, {case: ClosedLoopResult},
     {case: lever_trims}); raises ClosedLoopError naming the case, the time and the
     residual if any case's flow balance fails."""
-    from turboelectric.control.closed_loop import ClosedLoopError, check_closed_loop  # noqa: PLC0415
-
     for c in cases:
         if c not in CASES:
             raise InputError(f"mission case {c!r} is not one of {', '.join(CASES)}")
@@ -272,11 +279,6 @@ def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ct
     """The study into `out` (atomically): both figures, the 1 s time series of every case,
     summary.json, index.html. `ctrl`, a controller designed with the EGT limit raised 5 %,
     skips the design."""
-    import time  # noqa: PLC0415
-
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
-
     wp = read_waypoints(PROFILE_FILE if profile is None else profile)
     run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say

@@ -11,8 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.control.closed_loop import RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
-from turboelectric.studies.mission_profile import Waypoints
 from turboelectric.gas.atmosphere import isa
+from turboelectric.report.figures import plt, save
+from turboelectric.studies.mission_profile import Waypoints
 from turboelectric.units import FT
 
 __all__ = ["NMI", "PLOT_STEP_S", "mission_signals", "still_air_range_nmi", "write_figures", "write_timeseries"]
@@ -50,8 +51,6 @@ def _resampled(t, v, grid):
 
 
 def write_figures(folder: Path, wp: Waypoints, t, results, paper_profile: bool = True) -> list[str]:
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415
-
     grid = np.arange(0.0, t[-1], PLOT_STEP_S)
     minutes = grid / 60.0
     fig, axes = plt.subplots(3, 1, figsize=(9.0, 6.4), sharex=True)

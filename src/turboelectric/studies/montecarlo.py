@@ -33,11 +33,18 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from scipy.stats import spearmanr
 
 from turboelectric.control.closed_loop import DT
 from turboelectric.control.limits import SM_FLOOR_PCT
 from turboelectric.errors import InputError
+from turboelectric.report.writer import atomic_folder, write_json
+from turboelectric.studies.montecarlo_cruise import CRUISE_ALT_M, CRUISE_MACH, CRUISE_PLA_DEG, CRUISE_STEP_PLA_DEG
+from turboelectric.studies.montecarlo_dask import fly_on_cluster
 from turboelectric.studies.montecarlo_fleet import BLOCK, CASE_FIGURES, N_STEPS, WINDOW_S, fly_blocks, nominal_trims
+from turboelectric.studies.montecarlo_gradients import case_gradients, mean_sensitivities
 from turboelectric.studies.montecarlo_inputs import FleetSamples, MonteCarloSpec, draw_samples
 from turboelectric.studies.montecarlo_stats import p_fail, quantiles, regression_sensitivities
 from turboelectric.studies.runner import study_setup
@@ -66,7 +73,6 @@ def fly_fleet(system, ctrl, samples: FleetSamples, *, workers: int | None = None
     nominal = nominal_trims(system, ctrl, cruise=cruise)
     if workers is None and scheduler is None:
         return fly_blocks(system, ctrl, nominal, samples, range(-(-samples.n // BLOCK)), progress=progress)
-    from turboelectric.studies.montecarlo_dask import fly_on_cluster  # noqa: PLC0415 (dask only for a cluster run)
 
     return fly_on_cluster(system, ctrl, nominal, samples, workers=workers, scheduler=scheduler, progress=progress)
 
@@ -112,9 +118,6 @@ def _severity(cols: dict) -> np.ndarray:
 
 def _cruise_summary(cols: dict) -> dict:
     """The cruise step's distributions over its converged cases (module notes)."""
-    from turboelectric.studies.montecarlo_cruise import (CRUISE_ALT_M, CRUISE_MACH, CRUISE_PLA_DEG,  # noqa: PLC0415
-                                                         CRUISE_STEP_PLA_DEG)
-
     ok = cols["cruise_failure"] == ""
     out = {"condition": {"alt_m": CRUISE_ALT_M, "mach": CRUISE_MACH, "pla_from_deg": CRUISE_PLA_DEG,
                          "pla_to_deg": CRUISE_STEP_PLA_DEG, "rise_s_max": CRUISE_RISE_REQUIRED_S},
@@ -138,8 +141,6 @@ def _agreement(gradient: dict, regression: dict) -> dict:
     """How the two sensitivities of one figure compare over the inputs both give (health's:
     wear and scatter): each one's largest driver, and the rank correlation of the
     coefficients' magnitudes (Spearman's: 1 when both order the inputs alike)."""
-    from scipy.stats import spearmanr  # noqa: PLC0415
-
     g, r = gradient["coefficients"], regression["coefficients"]
     names = [k for k in g if k in r]
     a, b = np.abs([g[k] for k in names]), np.abs([r[k] for k in names])
@@ -208,8 +209,6 @@ def fleet_summary(cols: dict, samples: FleetSamples, gradients: dict | None = No
 def case_table(cols: dict, samples: FleetSamples, sets: HealthSets = HealthSets()):
     """The per-case table (a pyarrow Table): the case number, its inputs (the multipliers
     between the healths `sets`), its figures and outcome, one row per case."""
-    import pyarrow as pa  # noqa: PLC0415
-
     data = {"case": cols["case"], **samples.columns(sets), **{k: v for k, v in cols.items() if k != "case"}}
     return pa.table({k: pa.array(np.asarray(v).tolist() if np.asarray(v).dtype == object else np.asarray(v))
                      for k, v in data.items()})
@@ -218,9 +217,6 @@ def case_table(cols: dict, samples: FleetSamples, sets: HealthSets = HealthSets(
 def fleet_gradients(system, ctrl, samples: FleetSamples, cols: dict, gradient_cases: int) -> dict | None:
     """The mean sensitivities (`montecarlo_gradients.mean_sensitivities`) of the first
     `gradient_cases` converged cases of a flown fleet, on this process; None for none."""
-    from turboelectric.studies.montecarlo_fleet import nominal_trims  # noqa: PLC0415
-    from turboelectric.studies.montecarlo_gradients import case_gradients, mean_sensitivities  # noqa: PLC0415
-
     picked = np.flatnonzero(cols["failure"] == "")[:gradient_cases]
     if picked.size == 0:
         return None
@@ -236,8 +232,7 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
     the cruise lever step, differentiate the first `gradient_cases` converged ones (0:
     none), write summary.json, cases.parquet, the figures and a page into `out`
     (atomically). Returns the summary."""
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
-    from turboelectric.studies.montecarlo_page import write_page  # noqa: PLC0415
+    from turboelectric.studies.montecarlo_page import write_page  # noqa: PLC0415 (a cycle: it imports us)
 
     if isinstance(cases, bool) or not isinstance(cases, (int, np.integer)) or not 1 <= cases <= CASES_MAX:
         raise InputError(f"--cases {cases!r} is not a whole number of cases in 1..{CASES_MAX:,}")
@@ -284,8 +279,6 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
                          "gradients_wall_s": grad_wall}
     summary["sampling"] = {"method": spec.sampling, "seed": spec.seed}
     summary["workers"] = workers if workers else (scheduler or "this process")
-    import pyarrow.parquet as pq  # noqa: PLC0415
-
     with atomic_folder(out, force=force) as tmp:
         pq.write_table(case_table(cols, samples, system.health), tmp / "cases.parquet")
         write_page(tmp, summary, cols)

@@ -20,8 +20,10 @@ from __future__ import annotations
 
 import uuid
 
+import jax
 import numpy as np
 
+from turboelectric import use_compilation_cache
 from turboelectric.errors import InputError
 from turboelectric.studies.montecarlo_fleet import BLOCK, Nominal, fly_blocks
 from turboelectric.studies.montecarlo_inputs import FleetSamples
@@ -41,8 +43,6 @@ class ClusterError(InputError):
 
 def _task(system, ctrl, nominal: Nominal, part: FleetSamples, first_case: int, cache: str | None) -> dict:
     if cache:
-        from turboelectric import use_compilation_cache  # noqa: PLC0415 (on the worker, before its first compile)
-
         use_compilation_cache(cache)
     cols = fly_blocks(system, ctrl, nominal, part, range(-(-part.n // BLOCK)))
     cols["case"] = cols["case"] + first_case
@@ -76,13 +76,12 @@ def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, wor
     LocalCluster of `workers` processes or on the cluster at `scheduler`; progress(cases
     done) as tasks finish."""
     from dask.distributed import LocalCluster, as_completed  # noqa: PLC0415 (only for a cluster run)
-    from distributed.scheduler import KilledWorker  # noqa: PLC0415
+    from distributed.scheduler import KilledWorker  # noqa: PLC0415 (as above)
 
     if (workers is None) == (scheduler is None):
         raise InputError("give either a number of workers or a scheduler address")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise InputError(f"--workers {workers!r} is not a whole number of worker processes (1 or more)")
-    import jax  # noqa: PLC0415
 
     # the folder this process compiles into (the command sets it from TURBOELECTRIC_JAX_CACHE
     # or its default), for the workers to share

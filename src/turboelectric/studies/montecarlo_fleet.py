@@ -29,9 +29,19 @@ from dataclasses import dataclass
 import jax
 import numpy as np
 
-from turboelectric.control.closed_loop import (ACTIVE_NAMES, DT, RECORDED_COLUMN, TAILFAN_ACTIVE_NAMES,
-                                               TAILFAN_RECORDED_COLUMN, WIDE_BATCH, ClosedLoopResult, fly_lanes,
-                                               lane_rows, limit_violations, trim)
+from turboelectric.control.closed_loop import (
+    ACTIVE_NAMES,
+    DT,
+    RECORDED_COLUMN,
+    TAILFAN_ACTIVE_NAMES,
+    TAILFAN_RECORDED_COLUMN,
+    WIDE_BATCH,
+    ClosedLoopResult,
+    fly_lanes,
+    lane_rows,
+    limit_violations,
+    trim,
+)
 from turboelectric.control.closed_loop_trims import trim_batch
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
@@ -81,7 +91,7 @@ def nominal_trims(system, ctrl, cruise: bool = False) -> Nominal:
     top = trim(system, ctrl, takeoff_profile(duration_s=2 * DT, step_time_s=0.0, pla_from=PLA_MAX_DEG))[2]
     z_cruise = None
     if cruise:
-        from turboelectric.studies.montecarlo_cruise import nominal_cruise_z  # noqa: PLC0415
+        from turboelectric.studies.montecarlo_cruise import nominal_cruise_z  # noqa: PLC0415 (a cycle: it imports us)
 
         z_cruise = nominal_cruise_z(system, ctrl)
     return Nominal(z_idle=np.asarray(idle.newton.x), z_max=np.asarray(top.newton.x), z_cruise=z_cruise)
@@ -248,7 +258,7 @@ def _block_figures(system, ctrl, nominal: Nominal, block: FleetSamples) -> dict:
     out = masked(out | {"limits_exceeded": np.array(exceeded, dtype=object), "failure": failure}, CASE_FIGURES,
                  failure)
     if nominal.z_cruise is not None:
-        from turboelectric.studies.montecarlo_cruise import cruise_block_figures  # noqa: PLC0415
+        from turboelectric.studies.montecarlo_cruise import cruise_block_figures  # noqa: PLC0415 (a cycle, as above)
 
         out |= cruise_block_figures(system, ctrl, nominal.z_cruise, block)
     return out

@@ -9,17 +9,15 @@ from pathlib import Path
 import numpy as np
 
 from turboelectric.control.limits import SM_FLOOR_PCT
+from turboelectric.report.figures import plt, save
+from turboelectric.report.html import write_report
+from turboelectric.studies.montecarlo import T95_REQUIRED_S, WORST
 from turboelectric.studies.takeoff import STEP_TIME_S
 
 __all__ = ["write_page"]
 
 
 def _figures(folder: Path, cols: dict) -> list[str]:
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    from turboelectric.report.figures import save  # noqa: PLC0415
-    from turboelectric.studies.montecarlo import T95_REQUIRED_S  # noqa: PLC0415
-
     ok = cols["failure"] == ""
     panels = (("t95_s", "t95 of total thrust [s]", T95_REQUIRED_S), ("SM_LPC_min_pct", "min LPC SM [%]", SM_FLOOR_PCT),
               ("SM_HPC_min_pct", "min HPC SM [%]", SM_FLOOR_PCT), ("EGT_max_K", "peak EGT [K]", None))
@@ -91,9 +89,6 @@ def _worst_rows(summary: dict) -> list[dict]:
 
 def write_page(folder: Path, summary: dict, cols: dict) -> None:
     """The figures and the page (report.html) into `folder` (the run's atomic folder)."""
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.studies.montecarlo import WORST  # noqa: PLC0415
-
     figs = _figures(folder, cols)
     rows = [{"requirement": k, "failed cases": v["cases"], "P(fail)": v["p"], "95 % low": v["ci95"][0],
              "95 % high": v["ci95"][1]} for k, v in summary["p_fail"].items()]

@@ -19,11 +19,22 @@ from pathlib import Path
 
 import numpy as np
 
+from turboelectric.control.design import design_controller
 from turboelectric.errors import InputError
-from turboelectric.report.html import write_report
+from turboelectric.report.html import anchor, broken_links, write_report
 from turboelectric.report.progress import collect_notes
-from turboelectric.report.writer import atomic_folder, check_output, release_memory
+from turboelectric.report.writer import atomic_folder, check_output, release_memory, write_json
+from turboelectric.studies.controller import MARGINS_TITLE, run_controller
+from turboelectric.studies.electrical_compare import run_electrical_compare
+from turboelectric.studies.envelope_response import run_envelope_study
+from turboelectric.studies.mission import run_mission
+from turboelectric.studies.powersplit import run_powersplit
 from turboelectric.studies.steady_stage import envelope_study, steady_stage
+from turboelectric.studies.takeoff import EGT_RAISE, run_takeoff
+from turboelectric.studies.validation_page import TITLE as VALIDATION_TITLE
+from turboelectric.studies.validation_page import run_table1
+from turboelectric.systems.defaults import default_system
+from turboelectric.units import HP
 
 STAGES = ("steady", "validation", "controller", "takeoff", "electrical", "envelope", "powersplit", "mission")
 TABLE1_FINDING = "mean |difference| vs the truth model: core W / Pt / Tt, bypass W / Pt / Tt [%]"
@@ -62,11 +73,6 @@ def findings_rows(summary: dict) -> list[dict]:
     "about", "approximately" or "nearly" within ±50 % of it (`about`), with one it quotes to
     two digits within ±25 % (`quoted`), both with the same sign. A value the study never
     reached (inf in the summary, null in its JSON) meets no bound."""
-    from turboelectric.report.html import anchor  # noqa: PLC0415
-    from turboelectric.studies.controller import MARGINS_TITLE  # noqa: PLC0415
-    from turboelectric.studies.validation_page import TITLE as VALIDATION_TITLE  # noqa: PLC0415
-    from turboelectric.units import HP  # noqa: PLC0415
-
     about, quoted = 0.5, 0.25
     # where each study's page explains its differences: (subfolder, that section's title)
     why = {"Table 1": ("validation", VALIDATION_TITLE), "Table A.1": ("validation", VALIDATION_TITLE),
@@ -242,18 +248,6 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
     (report.writer.check_output). The model's notes met on the way (report.progress.
     collect_notes) are summary["notes"] and a section of the front page. validate_live > 0
     adds that many live pyCycle points to the validation stage (turboelectric[validate])."""
-    from turboelectric.systems.defaults import default_system  # noqa: PLC0415
-    from turboelectric.control.design import design_controller  # noqa: PLC0415
-    from turboelectric.report.writer import write_json  # noqa: PLC0415
-    from turboelectric.studies.electrical_compare import run_electrical_compare  # noqa: PLC0415
-    from turboelectric.studies.envelope_response import run_envelope_study  # noqa: PLC0415
-    from turboelectric.studies.controller import run_controller  # noqa: PLC0415
-    from turboelectric.studies.mission import run_mission  # noqa: PLC0415
-    from turboelectric.studies.powersplit import run_powersplit  # noqa: PLC0415
-    from turboelectric.studies.takeoff import EGT_RAISE, run_takeoff  # noqa: PLC0415
-    from turboelectric.studies.validation_page import TITLE as VALIDATION_TITLE  # noqa: PLC0415
-    from turboelectric.studies.validation_page import run_table1  # noqa: PLC0415
-
     stages = STAGES if stages is None else tuple(stages)
     unknown = [s for s in stages if s not in STAGES]
     if unknown:
@@ -340,7 +334,6 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
             front.append({"title": "Model notes (limitations met in this run)",
                           "tables": [[{"note": n} for n in notes]]})
         index = write_report(folder, "turboelectric: the STARC-ABL studies of Chapman et al.", front + sections)
-        from turboelectric.report.html import broken_links  # noqa: PLC0415
 
         broken = broken_links(index)
         if broken:

@@ -30,21 +30,26 @@ stops where the projected gradient vanishes or its step stalls.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from scipy.optimize import minimize
 
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command, tailfan_nc_command
 from turboelectric.control.schedules import scheduled_starc_inputs
 from turboelectric.electrical.network import StringParams
+from turboelectric.report.figures import plt, save
+from turboelectric.report.html import write_report
+from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.solvers.kept import SHORT_RUN
 from turboelectric.solvers.newton import NewtonStatus, newton_solve
 from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady, system_residual_and_state
-from turboelectric.units import FT, HP
 from turboelectric.studies.runner import study_setup
+from turboelectric.units import FT, HP
 
 CRUISE_PLA_DEG = 72.0
 CRUISE_CONDITIONS = ((35000 * FT, 0.72), (35000 * FT, 0.75), (35000 * FT, 0.78), (35000 * FT, 0.80))
@@ -196,8 +201,6 @@ def gradient_optimum(system, ctrl, alt_m, mach, health, baseline, z_baseline, *,
     z_baseline: the baseline steady state's Newton unknowns (the first start).
     Returns the optimum's lever, GTF Nfc, TSFC change against the baseline, the gradient
     there [1/deg, relative], iterations and model evaluations."""
-    from scipy.optimize import minimize  # noqa: PLC0415
-
     alt_m, mach = float(alt_m), float(mach)
     Fn_target = float(baseline["Fn_total_N"])
     T0 = float(baseline["TSFC_kg_per_N_s"])
@@ -257,8 +260,6 @@ def run_sweeps(system, ctrl, conditions=CRUISE_CONDITIONS, cases=None, say=lambd
 
 
 def _figures(folder, results):
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415
-
     names = []
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.2))
     for case, by_cond in results.items():
@@ -303,11 +304,6 @@ def _figures(folder, results):
 def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS, cases=None, progress=None,
                    force: bool = False) -> dict:
     """The study into `out` (atomically): figures, the sweeps as CSV, summary.json, index.html."""
-    import csv  # noqa: PLC0415
-
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
-
     run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     results = run_sweeps(system, ctrl, conditions, cases, say=say)

@@ -16,11 +16,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.errors import InputError, LimitError
+from turboelectric.gas.atmosphere import ALT_MAX, ALT_MIN
 from turboelectric.report.writer import atomic_folder, check_output
 from turboelectric.solvers.starc_steady import plant_unknowns, solve_starc_steady
 from turboelectric.solvers.transient import check_transient, simulate
 from turboelectric.studies.tables import read_table
+from turboelectric.systems import tailfan_parameters
+from turboelectric.systems.gtf import check_gtf_inputs
 from turboelectric.systems.operating import baseline_starc_inputs
+from turboelectric.systems.parameters import VAFN_RANGE, VBV_MAX
 from turboelectric.systems.starc_abl import STATE_NAMES, STARCDesign, starc_plant
 from turboelectric.units import FT, RPM
 
@@ -46,10 +50,6 @@ def _column_limits() -> dict:
     """Each column's accepted range (lo, hi, unit, why) in the table's own units, from the
     models' own input checks, so a bad value is named on its line before any solve; a
     None bound is open, and fuel flow must be above its 0."""
-    from turboelectric.gas.atmosphere import ALT_MAX, ALT_MIN  # noqa: PLC0415
-    from turboelectric.systems import tailfan_parameters  # noqa: PLC0415
-    from turboelectric.systems.parameters import VAFN_RANGE, VBV_MAX  # noqa: PLC0415
-
     fuel = (0.0, None, " kg/s", " (a burning engine)")
     return {"alt_ft": (ALT_MIN / FT, ALT_MAX / FT, " ft", " (the atmosphere model)"),
             "mach": (0.0, 1.0, "", " (the models are subsonic)"), "dT_isa_K": (-40.0, 40.0, " K", ""),
@@ -141,7 +141,6 @@ def run_simulation(design: STARCDesign, table: dict[str, np.ndarray], dt: float 
     t = table["t_s"][0] + dt * np.arange(n)
     series = _inputs_at(table, t, design.gtf.inputs)
     first = jax.tree_util.tree_map(lambda a: a[0], series)
-    from turboelectric.systems.gtf import check_gtf_inputs  # noqa: PLC0415
 
     check_gtf_inputs(series.gtf1)
     check_gtf_inputs(series.gtf2)

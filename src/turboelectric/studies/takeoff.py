@@ -29,22 +29,35 @@ in the summary):
 
 from __future__ import annotations
 
+import csv
+import dataclasses
 from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
 
-from turboelectric.control.closed_loop import ACTIVE_NAMES, DT, RECORDED, TAILFAN_ACTIVE_NAMES, TAILFAN_RECORDED
-from turboelectric.control.closed_loop import RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
-from turboelectric.control.closed_loop import constant_profile
-from turboelectric.control.closed_loop import simulate_cases, simulate_closed_loop
-from turboelectric.report.names import GTF_SIGNALS, TAILFAN_SIGNALS
+from turboelectric.control.closed_loop import (
+    ACTIVE_NAMES,
+    DT,
+    RECORDED,
+    RECORDED_COLUMN,
+    TAILFAN_ACTIVE_NAMES,
+    TAILFAN_RECORDED,
+    TAILFAN_RECORDED_COLUMN,
+    constant_profile,
+    simulate_cases,
+    simulate_closed_loop,
+    trim,
+)
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
-from turboelectric.report.writer import jsonable, write_json  # noqa: F401  (the studies' JSON writers)
-from turboelectric.systems.parameters import HEALTH_PAIRS
+from turboelectric.report.figures import plt, save
+from turboelectric.report.html import write_report
+from turboelectric.report.names import GTF_SIGNALS, TAILFAN_SIGNALS
+from turboelectric.report.writer import atomic_folder, jsonable, write_json  # noqa: F401  (the studies' JSON writers)
 from turboelectric.studies.runner import EGT_RAISE, study_setup
-
+from turboelectric.systems.operating import baseline_VBV
+from turboelectric.systems.parameters import HEALTH_PAIRS
 
 STEP_TIME_S = 1.0
 DURATION_S = 10.0
@@ -125,8 +138,6 @@ def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=S
 def rated_thrust(system, ctrl):
     """Steady thrust of the all-new system at PLA 80° at sea-level static: (per GTF, tail
     fan, total) [N]."""
-    from turboelectric.control.closed_loop import trim  # noqa: PLC0415
-
     _, _, ss = trim(system, ctrl, takeoff_profile(duration_s=2 * DT, step_time_s=0.0, pla_from=PLA_MAX_DEG))
     o = ss.outputs
     return float(o.gtf1.Fn), float(o.tailfan.Fn), float(o.Fn_total)
@@ -135,10 +146,6 @@ def rated_thrust(system, ctrl):
 def baseline_vbv(ctrl):
     """The controller with its VBV table replaced by the baseline rule alone (no idle
     opening, no LPC stall-margin floor); everything else unchanged."""
-    import dataclasses  # noqa: PLC0415
-
-    from turboelectric.systems.operating import baseline_VBV  # noqa: PLC0415
-
     sc = ctrl.schedules
     rule = baseline_VBV(sc.nfc_pct[None, None, :], sc.mach[:, :, None])
     return dataclasses.replace(ctrl, schedules=dataclasses.replace(sc, VBV=jnp.broadcast_to(rule, sc.VBV.shape)))
@@ -146,8 +153,6 @@ def baseline_vbv(ctrl):
 
 def designed_egt_limit(ctrl, egt_raise):
     """The controller with its EGT limit back at the designed value (the raise undone)."""
-    import dataclasses  # noqa: PLC0415
-
     lim = ctrl.gtf_limits
     return dataclasses.replace(ctrl, gtf_limits=dataclasses.replace(lim, EGT_max=lim.EGT_max / (1.0 + egt_raise)))
 
@@ -178,8 +183,6 @@ def findings(system, ctrl, rated, egt_raise, *, say=lambda s: None):
 
 
 def _findings_figure(folder: Path, results, reference, rated):
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415
-
     col = RECORDED_COLUMN
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.0, 4.2))
     for name, res, ls in (("EGT limit raised 5 %", reference, "-"), ("EGT limit as designed", results["egt_designed"], "--")):
@@ -206,8 +209,6 @@ def _findings_figure(folder: Path, results, reference, rated):
 
 
 def _figures(folder: Path, name: str, result, rated, step_time_s=STEP_TIME_S):
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415
-
     t = np.asarray(result.t)
     rec = {k: np.asarray(v) for k, v in result.records.items()}
     gtf = rec["gtf"]
@@ -270,11 +271,6 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     """Run the takeoff cases (and the paper's two findings) and write figures, time series
     and summary.json into `out` (atomically). Returns the summary. `ctrl`, a controller
     designed with the same `egt_raise`, skips the design."""
-    import csv  # noqa: PLC0415
-
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder  # noqa: PLC0415
-
     for c in cases:
         if c not in CASES:
             raise InputError(f"takeoff case {c!r} is not one of {', '.join(CASES)}")

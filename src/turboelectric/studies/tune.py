@@ -40,16 +40,26 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+from scipy.optimize import minimize
 
-from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, run_closed_loop
-from turboelectric.control.closed_loop import simulate_cases, trim
+from turboelectric.control.closed_loop import (
+    DT,
+    RECORDED_COLUMN,
+    TAILFAN_RECORDED_COLUMN,
+    run_closed_loop,
+    simulate_cases,
+    trim,
+)
+from turboelectric.control.controller_tables import save_tables, system_fingerprint
 from turboelectric.control.ems import RAMP_NFC_PCT
+from turboelectric.control.gain_design import loop_report
 from turboelectric.control.limits import SM_FLOOR_PCT
 from turboelectric.control.tuning import FACTOR_RANGE, Tuning, tuned, write_controller_file
 from turboelectric.errors import InputError, NonFiniteError
-from turboelectric.studies.takeoff import EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize
-from turboelectric.studies.takeoff import takeoff_profile
+from turboelectric.report.html import write_report
+from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.runner import study_setup
+from turboelectric.studies.takeoff import EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize, takeoff_profile
 
 TUNED_CASES = ("new", "eol")
 PENALTY_WEIGHT = 10.0
@@ -160,10 +170,6 @@ def gradient_check(value_and_grad, trims, z, h=1e-3, names=None):
 def loop_margins(ctrl, tuning: Tuning):
     """(min GM [dB], min PM [deg]) of the set-point loops at all PWLM nodes with the
     tuning's gains (python-control, `gain_design.loop_report`)."""
-    import dataclasses  # noqa: PLC0415
-
-    from turboelectric.control.gain_design import loop_report  # noqa: PLC0415
-
     g = ctrl.gtf_gains
     table = dataclasses.replace(g, Kp=np.asarray(g.Kp) * float(tuning.Kp_scale),
                                 Ki=np.asarray(g.Ki) * float(tuning.Ki_scale))
@@ -207,8 +213,6 @@ def constraints_met(record, SM_floor_pct=SM_FLOOR_PCT) -> bool:
 def tune(system, ctrl, *, iterations: int = 8, rated=None, say=lambda s: None):
     """Tune the factors (module notes); rated: `takeoff.rated_thrust` of this controller
     when the caller has it. Returns (Tuning, record of the optimization)."""
-    from scipy.optimize import minimize  # noqa: PLC0415
-
     if ctrl.ems is not None:
         raise InputError("the tuning moves the controller's three factors on the STARC-ABL without packs; "
                          "a controller with packs (ControllerDesign.ems) has its split optimized by "
@@ -248,10 +252,6 @@ def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_rais
     """Tune, fly both controllers, write summary.json, controller.toml with its tables
     controller.npz (the tuned controller, for `--controller`) and a page into `out`
     (atomically)."""
-    from turboelectric.control.controller_tables import save_tables, system_fingerprint  # noqa: PLC0415
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, write_json  # noqa: PLC0415
-
     run = study_setup(out, system=system, ctrl=ctrl, egt_raise=egt_raise, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     rated = rated_thrust(system, ctrl)

@@ -16,16 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
+from turboelectric.report.figures import plt, save
+from turboelectric.report.html import write_report
 from turboelectric.studies.tables import write_rows
-from turboelectric.validation.compare import PAPER_TABLE1, PAPER_TABLE_A1, QUANTITIES
+from turboelectric.validation.compare import PAPER_TABLE1, PAPER_TABLE_A1, QUANTITIES, _figure_a1, run_validation
 from turboelectric.validation.pycycle_gtf import BYPASS_STATIONS, CORE_STATIONS, MODEL_DIFFERENCES
+from turboelectric.validation.table1 import gtf_table1, tailfan_table_a1
 
 TITLE = "Steady-state match against pyCycle (paper Table 1, Table A.1, Fig. A.1)"
 
 
 def _station_means_figure(folder: Path, tables: dict) -> str:
-    from turboelectric.report.figures import plt, save  # noqa: PLC0415
-
     stations = [st for _, st in CORE_STATIONS + BYPASS_STATIONS]
     fresh = {h: t for h, t in tables.items() if t["fresh"]}
     fig, axes = plt.subplots(1, max(len(fresh), 1), figsize=(6.5 * max(len(fresh), 1), 3.8), squeeze=False)
@@ -55,10 +56,6 @@ def run_table1(folder: Path, envelopes: dict, tailfan_design, *, live_points: in
     {"new", "eol": our 726-point steady envelope on the baseline rules}; live_points > 0
     adds that many live pyCycle points (needs turboelectric[validate]). Returns the summary
     {new, eol, tailfan: each `validation.table1`'s result without its per-point rows, live}."""
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.validation.compare import _figure_a1  # noqa: PLC0415
-    from turboelectric.validation.table1 import gtf_table1, tailfan_table_a1  # noqa: PLC0415
-
     say = progress or (lambda s: None)
     folder.mkdir(parents=True, exist_ok=True)
     say("Table 1 from the pyCycle cache, inputs checked fresh")
@@ -105,8 +102,6 @@ def run_table1(folder: Path, envelopes: dict, tailfan_design, *, live_points: in
     summary = {h: {k: v for k, v in t.items() if k != "rows"} for h, t in tables.items()}
     summary["tailfan"] = tailfan
     if live_points > 0:
-        from turboelectric.validation.compare import run_validation  # noqa: PLC0415
-
         say(f"{live_points} live pyCycle points")
         live = run_validation(live_points, "new", "CEA", say, system=system)
         summary["live"] = {"points": len(live["points"]), "failed_points": len(live["failed_points"]),

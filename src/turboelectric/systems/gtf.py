@@ -19,14 +19,26 @@ from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from turboelectric.components import (bleed, burner, compressor, convergent_nozzle, duct, mix,
-                                      ram_inlet, split, static_state_at_area, turbine)
-from turboelectric.gas.atmosphere import flight_totals
+from turboelectric.components import (
+    bleed,
+    burner,
+    compressor,
+    convergent_nozzle,
+    duct,
+    mix,
+    ram_inlet,
+    split,
+    static_state_at_area,
+    turbine,
+)
+from turboelectric.gas.atmosphere import check_flight_condition, flight_totals
 from turboelectric.gas.station import P_STD, T_STD
 from turboelectric.maps.scaling import MapScalars
 from turboelectric.maps.types import CompressorMap, TurbineMap
-from turboelectric.systems.parameters import GTFDesignInputs, GTFHealth, NEW_ENGINE
+from turboelectric.systems.input_checks import finite_in, first_bad
+from turboelectric.systems.parameters import NEW_ENGINE, VAFN_RANGE, VBV_MAX, GTFDesignInputs, GTFHealth
 
 FLOW_INDEPENDENTS = ("Wc2", "BPR", "Rline_fan", "Rline_LPC", "Rline_HPC", "PR_HPT", "PR_LPT")
 FLOW_RESIDUALS = ("fan_flow", "LPC_flow", "HPC_flow", "HPT_flow", "LPT_flow", "core_nozzle_flow",
@@ -308,12 +320,6 @@ def check_gtf_inputs(inputs: GTFInputs, *, fuel_given: bool = True) -> None:
 
     Eager (plain numpy): call it at the API edge, never under jit.
     """
-    import numpy as np
-
-    from turboelectric.gas.atmosphere import check_flight_condition
-    from turboelectric.systems.input_checks import finite_in, first_bad
-    from turboelectric.systems.parameters import VAFN_RANGE, VBV_MAX
-
     check_flight_condition(inputs.alt_m, inputs.mach, inputs.dT_isa)
 
     if fuel_given:

@@ -13,6 +13,7 @@ efficiency, the burner from T4, turbines from the power their spool needs.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from functools import partial
 
@@ -125,9 +126,17 @@ def design_BPR(p: GTFDesignInputs) -> float:
 
     b0, b1 = 0.6 * p.BPR, 0.5 * p.BPR
     e0, e1 = lpt_pr_error(b0), lpt_pr_error(b1)
+    start = f"{e0:.3g} at BPR {b0:.4g} and {e1:.3g} at BPR {b1:.4g}"
     for _ in range(30):  # secant: PR_LPT is smooth and monotone in BPR
         if abs(e1) < 1e-13:
             break
+        if not (math.isfinite(e0) and math.isfinite(e1) and b1 > 0.0) or e1 == e0:
+            # a cycle whose core cannot drive its fan and extraction (a T4 far too low, say):
+            # no bypass ratio keeps the LPT's pressure ratio
+            raise ConvergenceError(
+                f"design bypass ratio cannot be solved: the LPT pressure ratio's relative error is {start} "
+                f"(T4_K {p.T4_K:g} K, LP_extraction_W {p.LP_extraction_W:g} W: a core that cannot drive its fan "
+                "and extraction)")
         b0, b1, e0 = b1, b1 - e1 * (b1 - b0) / (e1 - e0), e1
         e1 = lpt_pr_error(b1)
     if not abs(e1) < 1e-10:

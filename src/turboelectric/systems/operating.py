@@ -23,6 +23,8 @@ import jax.numpy as jnp
 
 from turboelectric.systems.gtf import GTFInputs
 from turboelectric.systems.parameters import NEW_ENGINE, GTFDesignInputs, GTFHealth
+from turboelectric.systems.starc_abl import STARCInputs
+from turboelectric.systems.tailfan import TailFanInputs
 
 VBV_CLOSED_ABOVE_NFC_PCT = 97.0  # *assumed*
 VBV_AT_60_PCT_STATIC = 0.10  # *assumed* bleed fraction at 60 % Nfc, Mach 0
@@ -67,9 +69,6 @@ def baseline_starc_inputs(alt_m, mach, nfc_pct, dT_isa=0.0, health1: GTFHealth =
     only a starting guess (the network sets it); the motor torques are left to a solver
     target or to the caller. p: the GTF's design inputs (its HP extraction and extraction
     cap)."""
-    from turboelectric.systems.starc_abl import STARCInputs  # noqa: PLC0415 (same layer)
-    from turboelectric.systems.tailfan import TailFanInputs  # noqa: PLC0415
-
     def gtf(h):
         u = baseline_inputs(alt_m, mach, nfc_pct, dT_isa, h, p)
         if P_LP_ext_guess is not None:

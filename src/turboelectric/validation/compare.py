@@ -8,15 +8,37 @@ absolute value over the stations of a path (core, bypass) and over the points.
 
 from __future__ import annotations
 
+import csv
+import time
+
+import jax.numpy as jnp
 import numpy as np
 
 from turboelectric.errors import InputError
-from turboelectric.systems.gtf import design_inputs_of
+from turboelectric.gas import thermo
 from turboelectric.gas.station import P_STD, T_STD
+from turboelectric.maps.library import load_map
+from turboelectric.report.figures import plt, save
+from turboelectric.report.html import write_report
+from turboelectric.report.writer import atomic_folder, check_output, write_json
+from turboelectric.solvers.envelope import solve_envelope
+from turboelectric.solvers.steady import solve_steady
+from turboelectric.systems.defaults import default_design
+from turboelectric.systems.envelope import envelope_points
+from turboelectric.systems.gtf import design_inputs_of
+from turboelectric.systems.gtf_design import design_inputs_as_operating_point
 from turboelectric.systems.parameters import GTFDesignInputs, health_named
-from turboelectric.validation.pycycle_gtf import (BYPASS_STATIONS, CORE_STATIONS, OffDesignPoint, PycycleError,
-                                                  PycycleOffDesign, design_pycycle)
 from turboelectric.units import FT, RPM
+from turboelectric.validation.pycycle_gtf import (
+    BYPASS_STATIONS,
+    CORE_STATIONS,
+    MODEL_DIFFERENCES,
+    OffDesignPoint,
+    PycycleError,
+    PycycleOffDesign,
+    design_pycycle,
+)
+from turboelectric.validation.pycycle_tailfan import compare_tailfan
 
 QUANTITIES = ("W", "Pt", "Tt")
 
@@ -24,8 +46,6 @@ QUANTITIES = ("W", "Pt", "Tt")
 def sample_points(n: int | None) -> np.ndarray:
     """Indices into `envelope_points()`: all 726 when n is None, else n spread over the
     envelope (every flight condition's power settings in turn, evenly strided)."""
-    from turboelectric.systems.envelope import envelope_points  # noqa: PLC0415
-
     total = envelope_points()["alt_m"].size
     if n is None or n >= total:
         return np.arange(total)
@@ -36,9 +56,6 @@ def sample_points(n: int | None) -> np.ndarray:
 
 def our_envelope(health: str, design=None):
     """Our 726 steady envelope points (baseline rules) on `design` (default the embedded GTF)."""
-    from turboelectric.solvers.envelope import solve_envelope  # noqa: PLC0415
-    from turboelectric.systems.defaults import default_design  # noqa: PLC0415
-
     design = default_design() if design is None else design
     return design, solve_envelope(design, health_named(health))
 
@@ -87,8 +104,6 @@ def table1(rows: list[dict]) -> dict:
 def cruise_index() -> int:
     """The envelope point of Fig. A.1: the highest power setting at the condition nearest
     35,000 ft, Mach 0.78."""
-    from turboelectric.systems.envelope import envelope_points  # noqa: PLC0415
-
     pts = envelope_points()
     d = np.abs(pts["alt_m"] - 35000.0 * FT) / 1000.0 + np.abs(pts["mach"] - 0.78) * 10.0 - pts["nfc_pct"] / 1e4
     return int(np.argmin(d))
@@ -99,10 +114,6 @@ def gas_property_differences(at_design, pd) -> dict:
     temperature and our FAR (`at_design`: our GTFOutputs at the design point): {station:
     {cp_pct, gamma_pct}} and the means over the stations (a difference here is a property
     difference, not a modeling one)."""
-    import jax.numpy as jnp  # noqa: PLC0415
-
-    from turboelectric.gas import thermo  # noqa: PLC0415
-
     rows = {}
     for st, (T, cp, gam) in pd.properties.items():
         FAR = jnp.asarray(float(at_design.stations[st].FAR))
@@ -131,7 +142,6 @@ def run_validation(points: int | None = 12, health: str = "new", thermo: str = "
     built from the same design inputs, on its own copy of the NASA generic maps."""
     if fuel not in ("heat", "mass"):
         raise InputError(f"fuel {fuel!r} is not one of 'heat', 'mass'")
-    import time  # noqa: PLC0415
 
     say = progress or (lambda s: None)
     design = None if system is None else _on_shipped_maps(system).gtf
@@ -167,8 +177,6 @@ def run_validation(points: int | None = 12, health: str = "new", thermo: str = "
                      "Fn_pct": 100.0 * (float(np.asarray(res.outputs.Fn)[i]) / truth["Fn_N"] - 1.0),
                      "stations": station_differences(ours, truth["stations"])})
     summary = table1(rows)
-    from turboelectric.solvers.steady import solve_steady  # noqa: PLC0415
-    from turboelectric.systems.gtf_design import design_inputs_as_operating_point  # noqa: PLC0415
 
     at_design = solve_steady(design, design_inputs_as_operating_point(p, design)).outputs
     ours_design = {k: (float(v.W), float(v.Pt), float(v.Tt)) for k, v in at_design.stations.items()}
@@ -189,13 +197,6 @@ PAPER_TABLE1 = {"new": {"core": {"W_pct": 0.33, "Pt_pct": 0.26, "Tt_pct": 0.16},
 
 
 def _figure_a1(folder, result) -> str:
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    from turboelectric.report.figures import save  # noqa: PLC0415
-
     row = next(r for r in result["points"] if r["index"] == result["cruise_index"])
     stations = [st for _, st in CORE_STATIONS + BYPASS_STATIONS]
     fig, ax = plt.subplots(figsize=(8, 3.6))
@@ -225,8 +226,6 @@ PAPER_TABLE_A1 = {"W_pct": 2.62, "Pt_pct": 0.67, "Tt_pct": 0.11}
 def _on_shipped_maps(system):
     """The system, if its maps are pyCycle's: pyCycle runs on its own copy of the NASA
     generic maps, so a system on other maps would be compared map against map."""
-    from turboelectric.maps.library import load_map  # noqa: PLC0415
-
     g = system.gtf
     for role, m, shipped in zip(("fan", "lpc", "hpc", "hpt", "lpt", "tailfan"),
                                 (g.fan_map, g.lpc_map, g.hpc_map, g.hpt_map, g.lpt_map, system.tailfan.fan_map),
@@ -244,14 +243,6 @@ def run_validation_study(out, points: int | None = 12, health: str = "new", ther
     per-station differences (points.csv), Fig. A.1's bars at cruise and index.html with
     Table 1's layout beside the paper's; with tailfan_speeds > 0 also the tail fan against
     pyCycle at every flight condition and that many corrected speeds (Table A.1)."""
-    from turboelectric.validation.pycycle_tailfan import compare_tailfan  # noqa: PLC0415
-
-    import csv  # noqa: PLC0415
-
-    from turboelectric.report.html import write_report  # noqa: PLC0415
-    from turboelectric.report.writer import atomic_folder, check_output, write_json  # noqa: PLC0415
-    from turboelectric.validation.pycycle_gtf import MODEL_DIFFERENCES  # noqa: PLC0415
-
     out = check_output(out, force=force)
     result = run_validation(points, health, thermo, progress, system=system)
     if tailfan_speeds > 0:

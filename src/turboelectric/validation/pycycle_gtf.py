@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from turboelectric.errors import ConvergenceError
+from turboelectric.maps.library import load_map
 from turboelectric.systems.parameters import GTFDesignInputs
 from turboelectric.units import FT, RANKINE
 from turboelectric.validation.pycycle_gtf_model import HPC_BLEEDS, _make_problem, _require_pycycle, _thermo, use_newton
@@ -133,8 +134,6 @@ def _set_flight(prob, alt_m, mach, dT_isa):
 def design_pycycle(p: GTFDesignInputs, design_W_kg_s: float, design_BPR: float, thermo: str = "CEA") -> PycycleDesign:
     """Design the pyCycle GTF at our design point: our inlet flow and BPR (which our design
     sizes from the extraction rule), pressure ratios, efficiencies, T4, speeds, extraction."""
-    from turboelectric.maps.library import load_map  # noqa: PLC0415
-
     t0 = time.perf_counter()
     prob = _make_problem(True, thermo, p)
     sv = prob.set_val

@@ -8,6 +8,9 @@ it and runs it at our points.
 
 from __future__ import annotations
 
+import os
+import tempfile
+
 from turboelectric.errors import InputError
 from turboelectric.systems.parameters import GTFDesignInputs
 
@@ -19,13 +22,11 @@ HPC_BLEEDS = ("cool_hpt_in", "cool_hpt_out", "bleed_lpt")
 def _require_pycycle():
     # OpenMDAO writes each problem's reports and coloring files under the working folder
     # (a <name>_out per problem): send them to a temporary one instead of the user's tree.
-    import os  # noqa: PLC0415
-    import tempfile  # noqa: PLC0415
 
     os.environ.setdefault("OPENMDAO_WORKDIR", os.path.join(tempfile.gettempdir(), "turboelectric-openmdao"))
     os.makedirs(os.environ["OPENMDAO_WORKDIR"], exist_ok=True)
     try:
-        import openmdao.api as om  # noqa: PLC0415
+        import openmdao.api as om  # noqa: PLC0415 (the optional [validate] extra)
         import pycycle.api as pyc  # noqa: PLC0415
     except ImportError as e:  # the extra is optional
         raise ImportError("the pyCycle validation needs the optional extra: pip install 'turboelectric[validate]' "

@@ -11,8 +11,14 @@ from __future__ import annotations
 
 import time
 
+import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.solvers.tailfan_steady import solve_tailfan
+from turboelectric.systems.envelope import flight_conditions
+from turboelectric.systems.tailfan import TailFanInputs
+from turboelectric.systems.tailfan_design import design_tailfan
+from turboelectric.systems.tailfan_parameters import TailFanDesignInputs
 from turboelectric.units import FT, RPM
 from turboelectric.validation.pycycle_gtf import _check, _require_pycycle, _set_flight, _thermo, use_newton
 
@@ -84,14 +90,6 @@ def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None, p=Non
     differences of W, Pt, Tt at stations 2, 13, 18, and their mean absolute values
     (Table A.1's layout: W_pct, Pt_pct, Tt_pct). Each point also keeps what pyCycle was
     handed (inlet recovery, shaft speed) and its stations, for the cache (`validation.cache`)."""
-    import jax.numpy as jnp  # noqa: PLC0415
-
-    from turboelectric.solvers.tailfan_steady import solve_tailfan  # noqa: PLC0415
-    from turboelectric.systems.envelope import flight_conditions  # noqa: PLC0415
-    from turboelectric.systems.tailfan import TailFanInputs  # noqa: PLC0415
-    from turboelectric.systems.tailfan_design import design_tailfan  # noqa: PLC0415
-    from turboelectric.systems.tailfan_parameters import TailFanDesignInputs  # noqa: PLC0415
-
     say = progress or (lambda s: None)
     p = TailFanDesignInputs() if p is None else p  # the design inputs: a system file's, or the embedded
     d = design_tailfan(p)

@@ -21,12 +21,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.solvers.tailfan_steady import solve_tailfan
+from turboelectric.systems.tailfan import TailFanInputs
 from turboelectric.validation.cache import HANDED, TAILFAN_HANDED, read_cache, read_tailfan_cache
 from turboelectric.validation.compare import PAPER_TABLE1, PAPER_TABLE_A1, QUANTITIES, cruise_index
 from turboelectric.validation.pycycle_gtf import BYPASS_STATIONS, CORE_STATIONS
-from turboelectric.validation.pycycle_tailfan import TAILFAN_STATIONS
+from turboelectric.validation.pycycle_tailfan import TAILFAN_STATIONS, tailfan_design_record
 
 # How far a recomputed input may sit from the cached one and still be the same input:
 # the cache stores repr() floats of a Newton solution converged far below this, so an
@@ -128,13 +131,6 @@ def tailfan_table_a1(design) -> dict:
     at the cached flight conditions and corrected speeds, its recovery and shaft speed
     checked against what pyCycle was handed, then W, Pt, Tt at stations 2, 13, 18.
     Returns {fresh, check, points, failed_points, paper, and when fresh W_pct, Pt_pct, Tt_pct}."""
-    import jax.numpy as jnp  # noqa: PLC0415
-
-    from turboelectric.solvers.tailfan_steady import solve_tailfan  # noqa: PLC0415
-    from turboelectric.systems.tailfan import TailFanInputs  # noqa: PLC0415
-
-    from turboelectric.validation.pycycle_tailfan import tailfan_design_record  # noqa: PLC0415
-
     rows, cached_design = read_tailfan_cache()
     ok = [r for r in rows if r["status"] == "converged"]
     col = lambda k: jnp.asarray([r[k] for r in ok])  # noqa: E731
