@@ -59,7 +59,7 @@ def main(argv=None) -> None:
     result = {"dt_s": DT, "steps": n, "simulated_s": n * DT}
     if stages:
         result["design"] = stages
-    state0, base, _ = trim(system, ctrl, prof, CASES["mixed"])
+    state0, base, _ = trim(system, ctrl, prof, system.health.pair("mixed"))
     runs = {}
     for method in ("euler",) if args.smoke else ("euler", "rk4"):
         run = runs[method] = jax.jit(lambda s0, p, m=method: run_closed_loop(system, ctrl, s0, base, p, DT, method=m))
@@ -84,7 +84,7 @@ def main(argv=None) -> None:
         finish(result, args.out, args.smoke)
         return
     # the three takeoff cases at once
-    trims = [trim(system, ctrl, prof, h)[:2] for h in CASES.values()]
+    trims = [trim(system, ctrl, prof, h)[:2] for h in (system.health.pair(c) for c in CASES)]
     stacked = jax.tree_util.tree_map(lambda *v: jnp.stack(v), *trims)
     run = jax.jit(jax.vmap(lambda s0, b: run_closed_loop(system, ctrl, s0, b, prof, DT)))
     jax.block_until_ready(run(*stacked))

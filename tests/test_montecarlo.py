@@ -68,7 +68,7 @@ def test_batched_trim_solves_the_eager_trims_system(system, ctrl, nominal, sampl
     """Two solvers from different starts (the eager one from the parts solved alone, the
     batch from the nominal case) find the same steady state: the system has one."""
     b = samples.take(np.arange(16))
-    h1, h2 = b.health(END_OF_LIFE)
+    h1, h2 = b.health(system.health)
     tb = trim_batch(system, ctrl, nominal.z_idle, alt_m=b.elevation_m, mach=np.zeros(16), dT_isa=b.dT_isa_K,
                     pla_deg=np.full(16, 51.0), health1=h1, health2=h2)
     assert np.asarray(tb.converged).all()
@@ -84,7 +84,7 @@ def test_a_case_in_its_block_flies_as_the_same_case_alone(system, ctrl, samples,
     study's simulate_cases and time_to_fraction): the same t95 and stall margins."""
     j = 3
     b = samples.take(np.arange(16))
-    h1, h2 = b.health(END_OF_LIFE)
+    h1, h2 = b.health(system.health)
     r = simulate_cases(system, ctrl, [_profile(b.elevation_m[j], b.dT_isa_K[j])], [(_one(h1, j), _one(h2, j))])[0]
     g, tf = np.asarray(r.records["gtf"]), np.asarray(r.records["tailfan"])
     col = RECORDED_COLUMN
@@ -118,7 +118,7 @@ def test_a_cruise_step_in_its_block_flies_as_alone_and_settles_on_the_stepped_le
                                atol=1e-12)
     assert (b.dT_isa_K < T_MIN + 1.0 - Ts).any()  # the block holds such a day (the case below)
     j = 3
-    h1, h2 = b.health(END_OF_LIFE)
+    h1, h2 = b.health(system.health)
     r = simulate_cases(system, ctrl, [cruise_profile(fleet["cruise_dT_isa_K"][j])], [(_one(h1, j), _one(h2, j))])[0]
     g, tf = np.asarray(r.records["gtf"]), np.asarray(r.records["tailfan"])
     col = RECORDED_COLUMN

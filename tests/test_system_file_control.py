@@ -163,3 +163,17 @@ def test_a_system_that_cannot_be_designed_is_one_error_line_whichever_command(tm
     assert lines[0] == lines[1]
     assert "cannot be designed: design bypass ratio cannot be solved" in lines[0] and "T4_K 1000 K" in lines[0]
     assert not (tmp_path / "t").exists()
+
+
+def test_the_open_loop_run_and_the_steady_stage_fly_the_files_new_engines(tmp_path):
+    from turboelectric.studies.simulate import COLUMNS, _inputs_at
+
+    system = build_system(read_system_file(_edited(tmp_path, {"health_new.fan_eff": "0.99"})))
+    table = {k: np.full(2, 1.0 if default is None else default) for k, (default, _) in COLUMNS.items()}
+    table["t_s"] = np.array([0.0, 1.0])
+    u = _inputs_at(table, np.array([0.0, 0.5]), system)
+    for gtf in (u.gtf1, u.gtf2):
+        assert np.all(np.asarray(gtf.health.fan.eff) == 0.99) and np.all(np.asarray(gtf.health.hpc.eff) == 1.0)
+    # the steady point of the new engine is the file's: a less efficient fan needs more
+    # fuel for the same corrected fan speed
+    assert steady_point(0.0, 0.0, nfc_pct=95.0, system=system)["Wf_kg_s"] > steady_point(0.0, 0.0, nfc_pct=95.0)["Wf_kg_s"]

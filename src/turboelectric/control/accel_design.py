@@ -40,6 +40,7 @@ from turboelectric.errors import ConvergenceError
 from turboelectric.gas.atmosphere import T0
 from turboelectric.solvers.newton import newton_solve
 from turboelectric.solvers.steady import solve_steady
+from turboelectric.systems.control_inputs import SM_FLOOR_PCT
 from turboelectric.systems.envelope import envelope_points, grid_axes, to_grid
 from turboelectric.systems.gtf import GTFInputs, evaluate, inlet_state
 from turboelectric.systems.gtf_dynamics import LINEAR_OUTPUTS
@@ -150,7 +151,7 @@ def linear_budget(pwlm, steady: ScheduleSteady, SM_floor_pct: float):
     return B * (SM - SM_floor_pct) / np.where(D < 0.0, -D, np.inf)
 
 
-def design_accel_schedule(system: STARCDesign, steady_sets, pwlm=None, *, SM_floor_pct: float = 10.0,
+def design_accel_schedule(system: STARCDesign, steady_sets, pwlm=None, *, SM_floor_pct: float = SM_FLOOR_PCT,
                           budget_fraction: float = BUDGET_FRACTION) -> AccelSchedule:
     """The acceleration schedule from the HPC stall-margin budget (module notes) of every
     engine in `steady_sets` (ScheduleSteady of each health, the 726 points each): at each

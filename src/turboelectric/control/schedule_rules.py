@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from turboelectric.systems.control_inputs import VBV_IDLE_OPENING  # re-exported: the default a system file may change
 from turboelectric.systems.operating import baseline_VBV
 from turboelectric.systems.parameters import VBV_MAX
 from turboelectric.systems.tailfan_parameters import VAFN_RANGE as TAILFAN_VAFN_RANGE
@@ -28,8 +29,6 @@ __all__ = [
     "scheduled_tailfan_VAFN",
 ]
 
-# [P §V.B.1]: "the VBV schedule was altered to have the valve open by 10 % during idle".
-VBV_IDLE_OPENING = 0.10  # added bleed fraction [-]
 VBV_IDLE_NFC_PCT = 60.0  # flight idle, the envelope's lowest power setting [% Nfc]
 VBV_IDLE_TAPER_END_NFC_PCT = 76.0  # *assumed*: the idle opening is gone by 76 % Nfc
 # *assumed* tail-fan nozzle rule (see the module notes): fully open at rest, design area

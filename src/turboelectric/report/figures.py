@@ -3,18 +3,29 @@ no physics happens here."""
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from turboelectric.maps.lookup import stall_line
 
-from turboelectric.maps.lookup import stall_line  # noqa: E402
+
+# Figures made as Figure objects that belong to no backend (savefig draws them with Agg):
+# importing the report, which every study does, leaves a notebook's backend as it is, and a
+# figure is freed with its last reference (pyplot would keep it until closed).
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs):
+    """(figure, axes) as `matplotlib.pyplot.subplots` gives them, on a backend-free Figure."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
+def new_figure(figsize=None) -> Figure:
+    """An empty backend-free Figure."""
+    return Figure(figsize=figsize)
 
 
 def compressor_map_with_points(cmap, scalars, Wc_points, PR_points, color, color_label, title):
     """Scaled map (speed lines, surge line) with operating points coloured by `color`."""
-    fig, ax = plt.subplots(figsize=(6.0, 4.5))
+    fig, ax = subplots(figsize=(6.0, 4.5))
     s_Wc, s_PR = float(scalars.s_Wc), float(scalars.s_PR)
     # The speed lines as tabulated (a map lookup here compiled a program per map, about
     # a second each); the surge line too when its R-line is a tabulated one.
@@ -39,7 +50,7 @@ def compressor_map_with_points(cmap, scalars, Wc_points, PR_points, color, color
 
 
 def envelope_conditions(alt_ft, mach, value, label, title):
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    fig, ax = subplots(figsize=(6.0, 4.2))
     sc = ax.scatter(mach, alt_ft, c=value, s=40, cmap="viridis")
     fig.colorbar(sc, ax=ax, label=label)
     ax.set_xlabel("Mach [-]")
@@ -50,7 +61,7 @@ def envelope_conditions(alt_ft, mach, value, label, title):
 
 
 def lines(x, ys: dict, xlabel, ylabel, title):
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    fig, ax = subplots(figsize=(6.0, 4.2))
     for name, y in ys.items():
         ax.plot(x, y, marker="o", ms=3, label=name)
     ax.set_xlabel(xlabel)
@@ -64,4 +75,3 @@ def lines(x, ys: dict, xlabel, ylabel, title):
 
 def save(fig, path) -> None:
     fig.savefig(path, dpi=110)
-    plt.close(fig)

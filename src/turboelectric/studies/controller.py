@@ -32,7 +32,7 @@ from turboelectric.control.gain_design import loop_report
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_demand, tailfan_nc_command
 from turboelectric.control.schedules import plot_schedules, schedule_table
 from turboelectric.control.tuning import Tuning, write_controller_file
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.runner import EGT_RAISE, study_setup
@@ -137,7 +137,7 @@ def _figures(folder: Path, ctrl, rows) -> list[str]:
     names.append("fig7_extraction_and_tailfan_power.png")
 
     pla = np.linspace(PLA_IDLE_DEG, PLA_MAX_DEG, 59)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    fig, (a1, a2) = subplots(1, 2, figsize=(10, 4))
     for alt_ft, mach in CONDITIONS_SHOWN:
         a, m = jnp.asarray(alt_ft * FT), jnp.asarray(mach)
         nfc = jax.vmap(lambda p, a=a, m=m: gtf_nfc_demand(ctrl.power, p, a, m))(jnp.asarray(pla))
@@ -159,7 +159,7 @@ def _figures(folder: Path, ctrl, rows) -> list[str]:
 
     sc = ctrl.schedules
     alts, machs, nfc = np.asarray(sc.alt_m) / FT, np.asarray(sc.mach), np.asarray(sc.nfc_pct)
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    fig, axes = subplots(1, 3, figsize=(13, 4))
     for j, (name, label) in enumerate((("VBV", "VBV bleed fraction [-]"), ("VAFN", "GTF VAFN area ratio [-]"),
                                        ("tailfan_VAFN", "tail-fan VAFN area ratio [-]"))):
         table = np.asarray(getattr(sc, name))
@@ -177,7 +177,7 @@ def _figures(folder: Path, ctrl, rows) -> list[str]:
     names.append("vbv_vafn_schedules.png")
 
     r = {k: np.array([row[k] for row in rows]) for k in rows[0]}
-    fig, axes = plt.subplots(2, len(POWER_LEVELS_SHOWN_PCT), figsize=(13, 7))
+    fig, axes = subplots(2, len(POWER_LEVELS_SHOWN_PCT), figsize=(13, 7))
     for j, p in enumerate(POWER_LEVELS_SHOWN_PCT):
         sel = np.isclose(r["Nfc_pct"], p)
         for i, (key, label) in enumerate((("Kp_kg_s_per_pct", "Kp [kg/s per %]"),
@@ -191,7 +191,7 @@ def _figures(folder: Path, ctrl, rows) -> list[str]:
     save(fig, folder / "gains.png")
     names.append("gains.png")
 
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+    fig, axes = subplots(2, 3, figsize=(13, 7))
     for j, (key, label, req) in enumerate((("GM_dB", "gain margin [dB]", GM_REQUIRED_DB),
                                            ("PM_deg", "phase margin [deg]", PM_REQUIRED_DEG),
                                            # the design places the gain crossover at one target wherever the
@@ -221,7 +221,7 @@ def _figures(folder: Path, ctrl, rows) -> list[str]:
         knots, rates = np.asarray(acc.NHc_knots), np.asarray(acc.Ndot_corrected)
         frac = float(np.asarray(acc.budget_fraction))
         a_alts, a_machs = np.asarray(acc.alt_m) / FT, np.asarray(acc.mach)
-        fig, ax = plt.subplots(figsize=(7.5, 4.5))
+        fig, ax = subplots(figsize=(7.5, 4.5))
         for c, (alt_ft, mach) in enumerate(CONDITIONS_SHOWN):
             ia = int(np.argmin(np.abs(a_alts - alt_ft)))
             im = int(np.argmin(np.abs(a_machs[ia] - mach)))

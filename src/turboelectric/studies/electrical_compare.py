@@ -59,7 +59,7 @@ from turboelectric.electrical.detailed import (
     starc_abl_detailed,
 )
 from turboelectric.errors import InputError, NonFiniteError
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.solvers.tailfan_steady import solve_tailfan
@@ -231,7 +231,7 @@ def compare(system, ctrl, result, dsys: DetailedSystem | None = None, *, profile
 def _figure(folder: Path, c: dict) -> str:
     labels = {"generator_power": "generator power (GTF1)", "tailfan_required_power": "tail-fan required power",
               "motor_power": "motor power (motor 1)", SPEED: "tail-fan speed"}
-    fig, axes = plt.subplots(len(QUANTITIES) + 1, 1, figsize=(8.0, 9.5), sharex=True)
+    fig, axes = subplots(len(QUANTITIES) + 1, 1, figsize=(8.0, 9.5), sharex=True)
     for ax, q in zip(axes, (*QUANTITIES, SPEED), strict=True):
         ax.plot(c["t"], c["diff"][q], "k-", lw=1.0)
         ax.axhline(0.0, color="0.6", lw=0.6)

@@ -38,7 +38,7 @@ from turboelectric.control.power_management import gtf_nfc_demand, tailfan_nc_co
 from turboelectric.electrical import battery
 from turboelectric.electrical.detailed import DetailedInputs, settle, simulate
 from turboelectric.errors import InputError, NonFiniteError
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.electrical_compare import detailed_system
@@ -205,7 +205,7 @@ def ride_through(bat, pack_state, rec, tail) -> dict:
 
 def _figure(folder: Path, r: dict) -> str:
     t, rec, s = r["t"], r["records"], r["summary"]
-    fig, axes = plt.subplots(4, 1, figsize=(8.0, 8.5), sharex=True)
+    fig, axes = subplots(4, 1, figsize=(8.0, 8.5), sharex=True)
     for k, lab in ((0, "string 1"), (1, "string 2")):
         axes[0].plot(t, rec["V_r"][:, k], label=f"{lab}, rectifier end")
         axes[0].plot(t, rec["V_i"][:, k], "--", label=f"{lab}, inverter end")

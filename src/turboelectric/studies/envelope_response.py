@@ -50,7 +50,7 @@ from turboelectric.control.closed_loop import (
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command, gtf_nfc_demand
 from turboelectric.control.schedules import schedule_at
 from turboelectric.errors import ConvergenceError
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import new_figure, save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.solvers.pwlm import interpolate
@@ -276,7 +276,7 @@ def _figures(folder, resp: EnvelopeResponse, tailfan_rise_s):
     names = []
     r = resp.rise_time_s
     finite = np.isfinite(r)
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = subplots(figsize=(6.4, 4.2))
     ax.hist(r[finite], bins=30, color="tab:blue", alpha=0.8, label="GTF (PWLM + FADEC)")
     ax.hist(tailfan_rise_s[np.isfinite(tailfan_rise_s)], bins=30, color="tab:orange", alpha=0.6,
             label="tail fan (designed linear loops)")
@@ -289,7 +289,7 @@ def _figures(folder, resp: EnvelopeResponse, tailfan_rise_s):
     fig.tight_layout()
     save(fig, folder / "envelope_rise_time_hist.png")
     names.append("envelope_rise_time_hist.png")
-    fig = plt.figure(figsize=(7.0, 5.2))
+    fig = new_figure(figsize=(7.0, 5.2))
     ax = fig.add_subplot(projection="3d")
     sc = ax.scatter(resp.mach[finite], resp.alt_m[finite] / FT / 1000.0, resp.nfc0_pct[finite], c=r[finite],
                     cmap="viridis", s=10)
@@ -301,7 +301,7 @@ def _figures(folder, resp: EnvelopeResponse, tailfan_rise_s):
     fig.tight_layout()
     save(fig, folder / "envelope_rise_time_3d.png")
     names.append("envelope_rise_time_3d.png")
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = subplots(figsize=(6.4, 4.2))
     ax.hist(resp.SM_HPC_min_pct, bins=40, color="tab:green")
     ax.axvline(10.0, color="tab:red", ls=":", lw=1, label="10 %")
     ax.set_xlabel("minimum HPC stall margin in the response [%]")

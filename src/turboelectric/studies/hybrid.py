@@ -42,7 +42,7 @@ from turboelectric.control.design import strongly_typed
 from turboelectric.control.ems import EMS, ems_from_inputs
 from turboelectric.electrical.battery import BatteryInputs
 from turboelectric.errors import InputError
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.hybrid_energy import energy_balance
@@ -126,7 +126,7 @@ def _fly(system, ctrl, say, label):
 
 def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated, optimized: dict | None = None) -> list[str]:
     col, tcol = RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
-    fig, axes = plt.subplots(2, 2, figsize=(11.0, 7.6))
+    fig, axes = subplots(2, 2, figsize=(11.0, 7.6))
     for c, ls in zip(TAKEOFF_CASES, ("-", "--"), strict=True):
         for name, runs, color in (("without packs", without, "tab:blue"), ("with packs", with_, "tab:orange")):
             r = runs[c]

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.studies.hybrid_energy import energy_balance
 from turboelectric.studies.mission import fly_mission
 from turboelectric.studies.mission_figures import mission_signals
@@ -75,7 +75,7 @@ def mission_summary(t, h, without, with_, ems) -> dict:
 
 def mission_figure(folder, t, without, with_) -> str:
     b = with_.records["battery"]
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9.0, 8.0), sharex=True)
+    fig, (a1, a2, a3) = subplots(3, 1, figsize=(9.0, 8.0), sharex=True)
     minutes = np.asarray(t) / 60.0
     a1.plot(minutes, np.asarray(b.SOC)[:, 0], label="bus 1")
     a1.set_ylabel("pack SOC [-]")

@@ -9,7 +9,8 @@ the tail fan's rise to the packs while the GTF passes that speed.
 
 Objective, summed over the new and the end-of-life pair on the FAA takeoff: the tuning's
 (studies.tune.objective_terms: the thrust shortfall integral after the lever's step, a
-smooth surrogate of t95, and the penalties on every stall margin below 10 % and every limit
+smooth surrogate of t95, and the penalties on every stall margin below the system's design
+floor (10 % embedded; `STARCDesign.design_options`) and every limit
 above its maximum) plus PACK_WEIGHT_S_PER_KWH (*assumed*) times the energy through both
 packs, so that the packs give only where it buys thrust. The battery's limits are the
 rule's own (control.ems.pack_limits: converter rating, cells' current, SOC fade): a split

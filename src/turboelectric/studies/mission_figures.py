@@ -12,7 +12,7 @@ import numpy as np
 
 from turboelectric.control.closed_loop import RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN
 from turboelectric.gas.atmosphere import isa
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.studies.mission_profile import Waypoints
 from turboelectric.units import FT
 
@@ -53,7 +53,7 @@ def _resampled(t, v, grid):
 def write_figures(folder: Path, wp: Waypoints, t, results, paper_profile: bool = True) -> list[str]:
     grid = np.arange(0.0, t[-1], PLOT_STEP_S)
     minutes = grid / 60.0
-    fig, axes = plt.subplots(3, 1, figsize=(9.0, 6.4), sharex=True)
+    fig, axes = subplots(3, 1, figsize=(9.0, 6.4), sharex=True)
     for ax, (v, label) in zip(axes, ((wp.alt_m / FT, "altitude [ft]"), (wp.mach, "Mach [-]"),
                                      (wp.pla_deg, "PLA [deg]")), strict=True):
         ax.plot(minutes, np.interp(grid, wp.t_s, v), color="k")
@@ -76,7 +76,7 @@ def write_figures(folder: Path, wp: Waypoints, t, results, paper_profile: bool =
             ("EGT_K", "EGT [K]", lambda s: s[:, 0]), ("P_LP_ext_W", "power extracted [MW]", lambda s: s / 1e6),
             ("TSFC_kg_per_N_s", "TSFC [mg/(N·s)]", lambda s: s * 1e6))
     style = {"nominal": "k-", "deteriorated": "r-", "optimized": "b-"}
-    fig, axes = plt.subplots(len(rows), 2, figsize=(12.0, 11.0), sharex=True)
+    fig, axes = subplots(len(rows), 2, figsize=(12.0, 11.0), sharex=True)
     for i, (k, label, pick) in enumerate(rows):
         for c, s in sig.items():
             # nominal drawn wider so the optimized case, on top of it outside cruise, leaves it visible

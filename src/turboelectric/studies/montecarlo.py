@@ -13,7 +13,7 @@ cases with their inputs, and which inputs drive the stall margins and the respon
 
 Requirements, per case: t95 of the total thrust within 5 s (14 CFR 33.73, the takeoff
 study's rule, rated thrust of the all-new system on the case's own day and field); LPC
-and HPC stall margins at or above the controller's 10 % floor after the step; no limit
+and HPC stall margins at or above the paper's 10 % floor (SM_FLOOR_PCT) after the step; no limit
 exceeded (`control.closed_loop.limit_violations`). The cruise step's, each named with
 `cruise_`: its thrust's rise time within 5 s, the same margins and limits. A case that
 does not converge fails every requirement of that flight (the conservative count) and is

@@ -2,7 +2,7 @@
 to the next, how it is drawn, and the study file a user edits to change it.
 
 Each case is one aircraft: two GTFs and one takeoff day. Each GTF has a wear fraction (0
-new, 1 end of life: `systems.parameters.END_OF_LIFE`), drawn uniformly and independently
+new, 1 end of life: the system's `STARCDesign.health`), drawn uniformly and independently
 per engine, and on top of its worn health multipliers an engine-to-engine scatter: one
 additive deviation on each of the ten multipliers (`SCALARS`), normal, with a flow-efficiency
 correlation within each component. The day is an ISA deviation and an airfield elevation,
@@ -75,7 +75,7 @@ FILE_KEYS: dict[str, dict[str, _Key]] = {
                                       f"{c} flow-efficiency correlation of the scatter *assumed*")
                     for c in COMPONENTS},
     "wear": {
-        "low": _Key("wear_low", "-", 0.0, 1.0, 1.0, "least wear, 0 new, 1 end of life (parameters.END_OF_LIFE)"),
+        "low": _Key("wear_low", "-", 0.0, 1.0, 1.0, "least wear, 0 new, 1 end of life (the system's healths)"),
         "high": _Key("wear_high", "-", 0.0, 1.0, 1.0, "most wear; uniform between, each engine its own"),
     },
     "ambient": {

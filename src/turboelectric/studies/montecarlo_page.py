@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from turboelectric.control.limits import SM_FLOOR_PCT
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.studies.montecarlo import T95_REQUIRED_S, WORST
 from turboelectric.studies.takeoff import STEP_TIME_S
@@ -21,7 +21,7 @@ def _figures(folder: Path, cols: dict) -> list[str]:
     ok = cols["failure"] == ""
     panels = (("t95_s", "t95 of total thrust [s]", T95_REQUIRED_S), ("SM_LPC_min_pct", "min LPC SM [%]", SM_FLOOR_PCT),
               ("SM_HPC_min_pct", "min HPC SM [%]", SM_FLOOR_PCT), ("EGT_max_K", "peak EGT [K]", None))
-    fig, axes = plt.subplots(2, 4, figsize=(15, 6.5))
+    fig, axes = subplots(2, 4, figsize=(15, 6.5))
     for j, (k, label, req) in enumerate(panels):
         v = cols[k][ok]
         finite = v[np.isfinite(v)]

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from turboelectric.control.controller_tables import system_fingerprint
 from turboelectric.control.design import design_controller
 from turboelectric.errors import InputError
 from turboelectric.report.html import anchor, broken_links, write_report
@@ -282,7 +283,7 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
             system = default_system()
         if "validation" in stages:
             if envelopes is None:
-                envelopes = {h: envelope_study(h, system.gtf)[0] for h in ("new", "eol")}
+                envelopes = {h: envelope_study(h, system)[0] for h in ("new", "eol")}
             summary["validation"] = stage("validation", lambda: run_table1(
                 folder / "validation", envelopes, system.tailfan, live_points=validate_live, progress=say,
                 system=system))
@@ -322,6 +323,10 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
         t0 = time.perf_counter()
         summary["findings"] = findings_rows(summary)
         summary["assumptions"] = [{"what": k, "assumed": v} for k, v in ASSUMPTIONS]
+        if system_fingerprint(system) != system_fingerprint(default_system()):
+            summary["assumptions"].append({"what": "system", "assumed": (
+                "not the embedded STARC-ABL (a system file's): where a line above gives a value of the embedded "
+                f"system, this run's system ({system_fingerprint(system)}) may give another")})
         summary["notes"] = list(notes)
         agree = sum(r["verdict"] == "agrees" for r in summary["findings"])
         front = [{"title": "Our figures next to the paper's", "id": "findings",

@@ -42,7 +42,7 @@ from scipy.optimize import minimize
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG, gtf_nfc_command, tailfan_nc_command
 from turboelectric.control.schedules import scheduled_starc_inputs
 from turboelectric.electrical.network import StringParams
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.solvers.kept import SHORT_RUN
@@ -261,7 +261,7 @@ def run_sweeps(system, ctrl, conditions=CRUISE_CONDITIONS, cases=None, say=lambd
 
 def _figures(folder, results):
     names = []
-    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.2))
+    fig, axes = subplots(1, 2, figsize=(11.0, 4.2))
     for case, by_cond in results.items():
         for key, e in by_cond.items():
             if not key.endswith(("0.75", "0.80")):
@@ -285,7 +285,7 @@ def _figures(folder, results):
     if key is not None:
         e = nominal[key]
         x = [r["tailfan_PLA_deg"] - e["baseline"]["tailfan_PLA_deg"] for r in e["rows"]]
-        fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.4), sharex=True)
+        fig, axes = subplots(2, 2, figsize=(10.0, 6.4), sharex=True)
         for ax, (k, label) in zip(axes.flat, (("GTF_SM_HPC_pct", "HPC SM [%]"), ("GTF_SM_LPC_pct", "LPC SM [%]"),
                                               ("GTF_T4_K", "T4 [K]"), ("tailfan_thrust_fraction", "tail-fan thrust share [-]")),
                                   strict=True):

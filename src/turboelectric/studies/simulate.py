@@ -114,9 +114,12 @@ def read_inputs(path: Path, design: STARCDesign | None = None) -> dict[str, np.n
     return out
 
 
-def _inputs_at(table: dict[str, np.ndarray], t: np.ndarray, p=None):
+def _inputs_at(table: dict[str, np.ndarray], t: np.ndarray, design: STARCDesign):
+    """The table's inputs at the times t, both GTFs at the system's new health."""
     v = {k: np.interp(t, table["t_s"], table[k]) for k in COLUMNS}
-    base = baseline_starc_inputs(v["alt_ft"] * FT, v["mach"], np.full(t.shape, 100.0), v["dT_isa_K"], p=p)
+    new = design.health.new
+    base = baseline_starc_inputs(v["alt_ft"] * FT, v["mach"], np.full(t.shape, 100.0), v["dT_isa_K"], health1=new,
+                                 health2=new, p=design.gtf.inputs)
 
     def gtf(u, i):
         return dataclasses.replace(u, Wf=jnp.asarray(v[f"GTF{i}_Wf_kg_s"]), VBV=jnp.asarray(v[f"GTF{i}_VBV"]),
@@ -139,7 +142,7 @@ def run_simulation(design: STARCDesign, table: dict[str, np.ndarray], dt: float 
     t_end = float(table["t_s"][-1] - table["t_s"][0])
     n = max(1, int(round(t_end / dt)))
     t = table["t_s"][0] + dt * np.arange(n)
-    series = _inputs_at(table, t, design.gtf.inputs)
+    series = _inputs_at(table, t, design)
     first = jax.tree_util.tree_map(lambda a: a[0], series)
 
     check_gtf_inputs(series.gtf1)

@@ -18,11 +18,10 @@ from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.steady import solve_steady
 from turboelectric.studies.design_point import design_point
 from turboelectric.studies.tables import write_rows
-from turboelectric.systems.defaults import default_design
+from turboelectric.systems.defaults import default_system
 from turboelectric.systems.envelope import envelope_points
-from turboelectric.systems.operating import baseline_inputs
 from turboelectric.systems.gtf import design_inputs_of
-from turboelectric.systems.parameters import HEALTH
+from turboelectric.systems.operating import baseline_inputs
 from turboelectric.units import FT
 
 __all__ = ["EXTRACTION_SWEEP", "envelope_study", "extraction_sweep", "steady_stage"]
@@ -30,27 +29,30 @@ __all__ = ["EXTRACTION_SWEEP", "envelope_study", "extraction_sweep", "steady_sta
 EXTRACTION_SWEEP = {"alt_m": 35000 * FT, "mach": 0.78, "Nfc_pct": 90.0}
 
 
-def envelope_study(health: str, design=None):
-    """Solve the envelope of `design` (default the embedded GTF); returns (result, seconds
-    of the solve after compilation)."""
-    design = default_design() if design is None else design
-    solve_envelope(design, HEALTH[health], check=False)  # compile
+def envelope_study(health: str, system=None):
+    """Solve the envelope of the GTF of `system` (default the embedded one) at its health
+    `health` ('new' or 'eol': `STARCDesign.health`); returns (result, seconds of the solve
+    after compilation)."""
+    system = default_system() if system is None else system
+    design, h = system.gtf, system.health.named(health)
+    solve_envelope(design, h, check=False)  # compile
     t0 = time.perf_counter()
-    res = jax.block_until_ready(solve_envelope(design, HEALTH[health]))
+    res = jax.block_until_ready(solve_envelope(design, h))
     return res, time.perf_counter() - t0
 
 
-def extraction_sweep(n=9, design=None):
+def extraction_sweep(n=9, system=None):
     """LP extraction from 0 to the design value at fixed corrected fan speed at
     cruise (Fig. 4 trend). Point by point, each from the last: the single-point solve is
     compiled for the trims anyway, and a batch of nine would be a program of its own.
-    design: the GTF (default the embedded one), swept up to its own design extraction."""
+    system: its GTF (default the embedded one), new, swept up to its own design extraction."""
     c = EXTRACTION_SWEEP
-    design = default_design() if design is None else design
+    system = default_system() if system is None else system
+    design = system.gtf
     p_design = design_inputs_of(design)
     p_ext = np.linspace(0.0, p_design.LP_extraction_W, n)
     base = baseline_inputs(jnp.asarray(c["alt_m"], float), jnp.asarray(c["mach"], float),
-                           jnp.asarray(c["Nfc_pct"], float), p=p_design)
+                           jnp.asarray(c["Nfc_pct"], float), health=system.health.new, p=p_design)
     x, points = None, []
     for p in p_ext:
         inputs = dataclasses.replace(base, P_LP_ext=jnp.asarray(p, float), LP_ext_max_fraction=jnp.asarray(1.0))
@@ -90,14 +92,15 @@ def steady_stage(folder: Path, health: str, say, system=None) -> tuple[dict, lis
     report sections, {"new", "eol": the envelopes})."""
     pts = envelope_points()
     say("design point")
-    design = default_design() if system is None else system.gtf
+    system = default_system() if system is None else system
+    design = system.gtf
     dp = design_point(system)
     say("steady envelope, new engine (compiles once)")
-    env_new, t_new = envelope_study("new", design)
+    env_new, t_new = envelope_study("new", system)
     say("steady envelope, end of life")
-    env_eol, t_eol = envelope_study("eol", design)
+    env_eol, t_eol = envelope_study("eol", system)
     say("LP extraction sweep")
-    p_ext, sweep = extraction_sweep(design=design)
+    p_ext, sweep = extraction_sweep(system=system)
     say("steady figures")
 
     rows_new = _envelope_rows(env_new, pts)

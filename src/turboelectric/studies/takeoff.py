@@ -51,7 +51,7 @@ from turboelectric.control.closed_loop import (
 )
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.report.names import GTF_SIGNALS, TAILFAN_SIGNALS
 from turboelectric.report.writer import atomic_folder, jsonable, write_json  # noqa: F401  (the studies' JSON writers)
@@ -184,7 +184,7 @@ def findings(system, ctrl, rated, egt_raise, *, say=lambda s: None):
 
 def _findings_figure(folder: Path, results, reference, rated):
     col = RECORDED_COLUMN
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.0, 4.2))
+    fig, (a1, a2) = subplots(1, 2, figsize=(11.0, 4.2))
     for name, res, ls in (("EGT limit raised 5 %", reference, "-"), ("EGT limit as designed", results["egt_designed"], "--")):
         t, g = np.asarray(res.t), np.asarray(res.records["gtf"])
         a1.plot(t, g[:, 1, col["Fn"]] / rated[0] * 100.0, ls=ls, label=f"GTF2 (end of life), {name}")
@@ -213,7 +213,7 @@ def _figures(folder: Path, name: str, result, rated, step_time_s=STEP_TIME_S):
     rec = {k: np.asarray(v) for k, v in result.records.items()}
     gtf = rec["gtf"]
     col = RECORDED_COLUMN
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = subplots(figsize=(6.4, 4.4))
     ax.plot(t, gtf[:, 0, col["Fn"]] / 1e3, label="GTF1 Fn")
     ax.plot(t, gtf[:, 1, col["Fn"]] / 1e3, label="GTF2 Fn")
     ax.plot(t, rec["tailfan"][:, TAILFAN_RECORDED_COLUMN["Fn"]] / 1e3, label="tail fan Fn")
@@ -232,7 +232,7 @@ def _figures(folder: Path, name: str, result, rated, step_time_s=STEP_TIME_S):
     ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="lower right")
     fig.tight_layout()
     save(fig, folder / f"takeoff_{name}_thrust.png")
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = subplots(figsize=(6.4, 4.4))
     for i in range(2):
         ax.plot(t, gtf[:, i, col["SM_LPC"]], label=f"GTF{i + 1} LPC SM")
         ax.plot(t, gtf[:, i, col["SM_HPC"]], ls="--", label=f"GTF{i + 1} HPC SM")

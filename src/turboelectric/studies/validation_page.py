@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.studies.tables import write_rows
 from turboelectric.validation.compare import PAPER_TABLE1, PAPER_TABLE_A1, QUANTITIES, _figure_a1, run_validation
@@ -29,7 +29,7 @@ TITLE = "Steady-state match against pyCycle (paper Table 1, Table A.1, Fig. A.1)
 def _station_means_figure(folder: Path, tables: dict) -> str:
     stations = [st for _, st in CORE_STATIONS + BYPASS_STATIONS]
     fresh = {h: t for h, t in tables.items() if t["fresh"]}
-    fig, axes = plt.subplots(1, max(len(fresh), 1), figsize=(6.5 * max(len(fresh), 1), 3.8), squeeze=False)
+    fig, axes = subplots(1, max(len(fresh), 1), figsize=(6.5 * max(len(fresh), 1), 3.8), squeeze=False)
     for ax, (health, t) in zip(axes[0], fresh.items()):
         x = np.arange(len(stations))
         for j, q in enumerate(QUANTITIES):

@@ -126,8 +126,9 @@ HEALTH_PAIRS = {"mixed": ("new", "eol"), "new": ("new", "new"), "eol": ("eol", "
 @dataclass(frozen=True)
 class HealthSets:
     """The two healths a system's studies fly its GTFs at: new (the maps as they are, by
-    default) and end of life. Part of the built system (`STARCDesign.health`), so that a
-    system file's deterioration reaches the controller's design and every study."""
+    default) and end of life. Part of the built system (`STARCDesign.health`, a static
+    field: its multipliers are Python floats, hashed with the system), so that a system
+    file's deterioration reaches the controller's design and every study."""
 
     new: GTFHealth = NEW_ENGINE
     eol: GTFHealth = END_OF_LIFE
@@ -169,6 +170,7 @@ class HealthInputs:
         """The GTFHealth these inputs say."""
         return GTFHealth(**{c: TurbomachineHealth(flow=getattr(self, f"{c}_flow"), eff=getattr(self, f"{c}_eff"))
                             for c in COMPONENTS})
+
 
 def health_named(name: str) -> GTFHealth:
     """The embedded health 'new' or 'eol' (a built system's own: `STARCDesign.health.named`)."""

@@ -173,6 +173,8 @@ FIELDS: dict[str, dict[str, Field]] = {
                                                             "descent, taxi) *assumed*"),
     },
 }
+
+
 def _health_fields(state: str, source: str) -> dict[str, Field]:
     names = {"fan": "fan", "lpc": "LPC", "hpc": "HPC", "hpt": "HPT", "lpt": "LPT"}
     flow = {"fan": "corrected flow", "lpc": "corrected flow", "hpc": "corrected flow", "hpt": "flow capacity",
@@ -213,7 +215,7 @@ SECTIONS = {"gtf": "GTF design inputs (systems/parameters.py: GTFDesignInputs)",
             "health_new": ("the new engine's health, the one the controller is scheduled on (systems/parameters.py: "
                            "NEW_ENGINE; components/health.py says what each multiplier scales)"),
             "health_eol": ("the end-of-life health: sets the VBV bleed and the acceleration schedule's budget, and "
-                           "is what the studies fly as eol (systems/parameters.py: END_OF_LIFE)"),
+                           "is what every command flies as eol (systems/parameters.py: END_OF_LIFE)"),
             "limits": ("the margins of the FADEC's limits over the new engine's steady envelope "
                        "(systems/control_inputs.py: LimitMargins; control/limits.py gives each rule)"),
             "controller_design": "options of the controller's design (systems/control_inputs.py: ControllerDesignOptions)",
@@ -354,7 +356,10 @@ def _checked(spec: SystemSpec, at) -> SystemSpec:
                              f"(SOC_min {b.SOC_min:g}, SOC_max {b.SOC_max:g}]")
     lm = spec.limits
     if not lm.RU_band_low < lm.RU_band_high:
-        raise InputError(f"{at('limits', 'RU_band_low')}: limits.RU_band_low = {lm.RU_band_low:g} must lie below "
+        # the line of whichever of the two the file gives
+        given = [at("limits", k) for k in ("RU_band_low", "RU_band_high")]
+        where = next((w for w in given if ", line " in w), at("limits"))
+        raise InputError(f"{where}: limits.RU_band_low = {lm.RU_band_low:g} must lie below "
                          f"limits.RU_band_high = {lm.RU_band_high:g}")
     if not b.cell_V_min < b.cell_V_nominal < b.cell_V_max:
         raise InputError(f"{at('battery', 'cell_V_nominal')}: the cell's voltages must rise cell_V_min < "

@@ -18,7 +18,7 @@ from turboelectric.errors import InputError
 from turboelectric.gas import thermo
 from turboelectric.gas.station import P_STD, T_STD
 from turboelectric.maps.library import load_map
-from turboelectric.report.figures import plt, save
+from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, check_output, write_json
 from turboelectric.solvers.envelope import solve_envelope
@@ -27,7 +27,7 @@ from turboelectric.systems.defaults import default_design
 from turboelectric.systems.envelope import envelope_points
 from turboelectric.systems.gtf import design_inputs_of
 from turboelectric.systems.gtf_design import design_inputs_as_operating_point
-from turboelectric.systems.parameters import GTFDesignInputs, health_named
+from turboelectric.systems.parameters import GTFDesignInputs, HealthSets
 from turboelectric.units import FT, RPM
 from turboelectric.validation.pycycle_gtf import (
     BYPASS_STATIONS,
@@ -54,10 +54,11 @@ def sample_points(n: int | None) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, total - 1, n)).astype(int))
 
 
-def our_envelope(health: str, design=None):
-    """Our 726 steady envelope points (baseline rules) on `design` (default the embedded GTF)."""
+def our_envelope(health: str, design=None, sets: HealthSets = HealthSets()):
+    """Our 726 steady envelope points (baseline rules) on `design` (default the embedded GTF)
+    at the health `health` of `sets` (a system's `STARCDesign.health`)."""
     design = default_design() if design is None else design
-    return design, solve_envelope(design, health_named(health))
+    return design, solve_envelope(design, sets.named(health))
 
 
 def _station_values(out, i) -> dict:
@@ -148,7 +149,7 @@ def run_validation(points: int | None = 12, health: str = "new", thermo: str = "
     p = GTFDesignInputs() if design is None else design_inputs_of(design)
     say("designing both models")
     t0 = time.perf_counter()
-    design, res = our_envelope(health, design)
+    design, res = our_envelope(health, design, HealthSets() if system is None else system.health)
     ours_s = time.perf_counter() - t0
     W_des = float(design.Wc2_des) * float(design.Pt2_des) / P_STD / np.sqrt(float(design.Tt2_des) / T_STD)
     pd = design_pycycle(p, W_des, float(design.BPR_des), thermo)
@@ -199,7 +200,7 @@ PAPER_TABLE1 = {"new": {"core": {"W_pct": 0.33, "Pt_pct": 0.26, "Tt_pct": 0.16},
 def _figure_a1(folder, result) -> str:
     row = next(r for r in result["points"] if r["index"] == result["cruise_index"])
     stations = [st for _, st in CORE_STATIONS + BYPASS_STATIONS]
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig, ax = subplots(figsize=(8, 3.6))
     x = np.arange(len(stations))
     for j, q in enumerate(QUANTITIES):
         ax.bar(x + (j - 1) * 0.27, [row["stations"][st][q] for st in stations], width=0.27, label=q)
