@@ -42,7 +42,7 @@ CLASSES = _package_exception_classes()
 
 def test_the_walk_finds_the_package_exceptions():
     # a walk that imported nothing would pass the test below vacuously
-    for name in ("turboelectric.maps.npss.MapFormatError", "turboelectric.solvers.steady.SteadyStateError",
+    for name in ("turboelectric.maps.npss_parser.MapFormatError", "turboelectric.solvers.steady.SteadyStateError",
                  "turboelectric.studies.tables.TableError", "turboelectric.report.writer.OutputFolderError",
                  "turboelectric.errors.LimitError", *NOT_ERRORS):
         assert name in CLASSES, name

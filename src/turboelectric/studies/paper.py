@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from turboelectric.control.controller_tables import system_fingerprint
-from turboelectric.control.design import design_controller
+from turboelectric.control import design
 from turboelectric.errors import InputError
 from turboelectric.report.html import anchor, broken_links, write_report
 from turboelectric.report.progress import collect_notes
@@ -293,7 +293,9 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
         envelopes = None  # the 726-point results are not needed past here
 
         if ctrl is None and (needs_ctrl or "controller" in stages):
-            ctrl = stage("design", lambda: design_controller(system, egt_raise=EGT_RAISE, progress=say))
+            # through its module, as studies.runner does: whoever replaces the design (a test,
+            # a user's own) replaces it here too
+            ctrl = stage("design", lambda: design.design_controller(system, egt_raise=EGT_RAISE, progress=say))
         if "controller" in stages:
             summary["controller"] = stage("controller", lambda: run_controller(
                 folder / "controller", system=system, ctrl=ctrl, egt_raise=EGT_RAISE, progress=say))
@@ -323,7 +325,7 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
         t0 = time.perf_counter()
         summary["findings"] = findings_rows(summary)
         summary["assumptions"] = [{"what": k, "assumed": v} for k, v in ASSUMPTIONS]
-        if system_fingerprint(system) != system_fingerprint(default_system()):
+        if system is not None and system_fingerprint(system) != system_fingerprint(default_system()):
             summary["assumptions"].append({"what": "system", "assumed": (
                 "not the embedded STARC-ABL (a system file's): where a line above gives a value of the embedded "
                 f"system, this run's system ({system_fingerprint(system)}) may give another")})
