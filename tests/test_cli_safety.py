@@ -12,6 +12,7 @@ import textwrap
 import time
 import warnings
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -449,8 +450,8 @@ def test_a_study_reports_its_stages_on_a_non_terminal_stderr(monkeypatch, tmp_pa
     def slow(out, *, progress, force=False, nonlinear=True):
         progress("10 % PLA steps")
         time.sleep(2.5)
-        return {"rise_time_s": {"median": 1.0, "p95": 2.0, "max": 3.0}, "count_rise_over_3s": 0,
-                "count_rise_over_5s": 0, "count_SM_HPC_below_10pct": 0}
+        return SimpleNamespace(rise_time_s=SimpleNamespace(median=1.0, p95=2.0, max=3.0), count_rise_over_3s=0,
+                               count_rise_over_5s=0, count_SM_HPC_below_10pct=0)
 
     monkeypatch.setattr(envelope_response, "run_envelope_study", slow)
     r = runner.invoke(app, ["envelope", "--out", str(tmp_path / "never-written")])

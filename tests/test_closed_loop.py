@@ -12,6 +12,7 @@ from turboelectric.control.closed_loop import (ACTIVE_NAMES, DT, RECORDED, RECOR
                                               simulate_closed_loop)
 from turboelectric.control.design import with_limits
 from turboelectric.studies.takeoff import CASES, rated_args, rated_thrust, run_takeoff, summarize, takeoff_profile
+from turboelectric.studies.summary_types import PerGTF
 
 COL = RECORDED_COLUMN
 CRUISE_ALT_M, CRUISE_MACH = 10668.0, 0.78
@@ -115,12 +116,12 @@ def takeoff(system, ctrl, takeoff_runs):
 @pytest.mark.slow
 def test_faa_takeoff_95_percent_thrust_within_5_s_new_and_end_of_life(takeoff):
     for case in ("mixed", "new", "eol"):
-        t95 = takeoff[case]["t95_s"]
-        assert t95["GTF1"] < 5.0 and t95["GTF2"] < 5.0 and t95["total"] < 5.0, (case, t95)
+        t95 = takeoff[case].t95_s
+        assert t95.GTF1 < 5.0 and t95.GTF2 < 5.0 and t95.total < 5.0, (case, t95)
     # the paper's Fig. 12: the new engine answers faster than the end-of-life one
-    mixed = takeoff["mixed"]["t95_s"]
-    assert mixed["GTF1"] < mixed["GTF2"]
-    assert takeoff["new"]["t95_s"]["total"] < takeoff["eol"]["t95_s"]["total"]
+    mixed = takeoff["mixed"].t95_s
+    assert mixed.GTF1 < mixed.GTF2
+    assert takeoff["new"].t95_s.total < takeoff["eol"].t95_s.total
 
 
 @pytest.mark.slow
@@ -128,11 +129,11 @@ def test_takeoff_times_are_the_papers(takeoff):
     # Fig. 12a: new and end-of-life GTFs both reach 95 % of rated thrust in less than 3 s,
     # the new one "about a half second faster" (taken here as a quarter to one second)
     for case in ("mixed", "new", "eol"):
-        t95 = takeoff[case]["t95_s"]
-        assert max(t95["GTF1"], t95["GTF2"], t95["tailfan"]) < 3.0, (case, t95)
-    mixed = takeoff["mixed"]["t95_s"]
-    assert 0.25 <= mixed["GTF2"] - mixed["GTF1"] <= 1.0, mixed
-    assert 0.25 <= takeoff["eol"]["t95_s"]["GTF1"] - takeoff["new"]["t95_s"]["GTF1"] <= 1.0
+        t95 = takeoff[case].t95_s
+        assert max(t95.GTF1, t95.GTF2, t95.tailfan) < 3.0, (case, t95)
+    mixed = takeoff["mixed"].t95_s
+    assert 0.25 <= mixed.GTF2 - mixed.GTF1 <= 1.0, mixed
+    assert 0.25 <= takeoff["eol"].t95_s.GTF1 - takeoff["new"].t95_s.GTF1 <= 1.0
 
 
 @pytest.mark.slow
@@ -155,7 +156,7 @@ def test_takeoff_is_no_faster_than_the_acceleration_schedule_allows(ctrl, takeof
         # of overshoot is the loop's own, more is a leak that would void the bound)
         Ndot = np.diff(N_H) / np.diff(t)
         assert np.all(Ndot[after[1:]] <= 1.05 * allowed[1:][after[1:]]), case
-        t95 = takeoff[case]["t95_s"]["GTF1"]
+        t95 = takeoff[case].t95_s.GTF1
         i0 = np.searchsorted(t, STEP_TIME_S)
         i95 = np.searchsorted(t, STEP_TIME_S + t95)
         grid = np.linspace(N_H[i0], N_H[i95], 2001)
@@ -167,8 +168,8 @@ def test_takeoff_is_no_faster_than_the_acceleration_schedule_allows(ctrl, takeof
 @pytest.mark.slow
 def test_faa_takeoff_keeps_10_percent_stall_margin(takeoff):
     for case, s in takeoff.items():
-        assert min(s["SM_LPC_min_pct"].values()) >= 10.0, (case, s["SM_LPC_min_pct"])
-        assert min(s["SM_HPC_min_pct"].values()) >= 10.0, (case, s["SM_HPC_min_pct"])
+        assert min(s.SM_LPC_min_pct.values()) >= 10.0, (case, s.SM_LPC_min_pct)
+        assert min(s.SM_HPC_min_pct.values()) >= 10.0, (case, s.SM_HPC_min_pct)
 
 
 @pytest.mark.slow
@@ -205,22 +206,22 @@ def test_takeoff_study_reports_the_papers_two_findings(system, ctrl, tmp_path):
 
     assert json.loads((out / "summary.json").read_text()) == jsonable(summary)
     assert (out / "index.html").exists() and (out / "takeoff_findings.png").stat().st_size > 0
-    f = summary["findings"]
-    raised = summary["cases"]["mixed"]
+    f = summary.findings
+    raised = summary.cases["mixed"]
     # EGT: on the designed limit the end-of-life GTF2 is held by its EGT regulator and falls
     # short of the thrust it makes on the raised limit; the new GTF1 settles below it (its
     # EGT loop may pace the fuel on the way up, test_end_of_life_takeoff_meets_the_designed_egt_limit)
-    e = f["EGT_designed_limit"]
-    assert e["EGT_regulator_holds_at_end"] == {"GTF1": False, "GTF2": True}
-    assert e["EGT_regulator_in_control"]["GTF2"] and e["EGT_max_K"]["GTF1"] < e["EGT_limit_K"]
-    assert e["t95_s"]["GTF2"] > raised["t95_s"]["GTF2"]
-    assert e["EGT_max_K"]["GTF2"] <= e["EGT_limit_K"] * 1.005
+    e = f.EGT_designed_limit
+    assert e.EGT_regulator_holds_at_end == PerGTF(GTF1=False, GTF2=True)
+    assert e.EGT_regulator_in_control.GTF2 and e.EGT_max_K.GTF1 < e.EGT_limit_K
+    assert e.t95_s.GTF2 > raised.t95_s.GTF2
+    assert e.EGT_max_K.GTF2 <= e.EGT_limit_K * 1.005
     # VBV: on the baseline rule the LPC margin of each engine dips lower than on the
     # schedule with the idle opening, and the end-of-life engine below 10 %
-    v = f["VBV_baseline_rule"]
+    v = f.VBV_baseline_rule
     for g in ("GTF1", "GTF2"):
-        assert v["SM_LPC_min_pct"][g] < raised["SM_LPC_min_pct"][g] - 1.0
-    assert v["SM_LPC_min_pct"]["GTF2"] < 10.0 <= raised["SM_LPC_min_pct"]["GTF2"]
+        assert getattr(v.SM_LPC_min_pct, g) < getattr(raised.SM_LPC_min_pct, g) - 1.0
+    assert v.SM_LPC_min_pct.GTF2 < 10.0 <= raised.SM_LPC_min_pct.GTF2
 
 
 def _slam(system, ctrl, alt, mach):

@@ -72,13 +72,11 @@ def test_envelope_study_reports_all_726_points(system, ctrl, tmp_path):
     out = tmp_path / "envelope"
     summary = run_envelope_study(out, system=system, ctrl=ctrl, nonlinear=False)
     assert json.loads((out / "summary.json").read_text())["points"] == 726
-    for k in ("median", "p95", "max"):
-        assert k in summary["rise_time_s"]
-    assert summary["count_rise_over_5s"] <= summary["count_rise_over_3s"] <= 726
+    assert summary.count_rise_over_5s <= summary.count_rise_over_3s <= 726
     rows = (out / "envelope_steps.csv").read_text().splitlines()
     assert len(rows) == 727
     for f in ("envelope_rise_time_hist.png", "envelope_rise_time_3d.png", "envelope_SM_HPC_hist.png"):
         assert (out / f).stat().st_size > 0
     # the paper's shape: most responses within 3 s, and the tail fan faster than the GTFs
-    assert summary["rise_time_s"]["median"] < 3.0
-    assert summary["tailfan_rise_time_s"]["median"] < summary["rise_time_s"]["median"]
+    assert summary.rise_time_s.median < 3.0
+    assert summary.tailfan_rise_time_s.median < summary.rise_time_s.median

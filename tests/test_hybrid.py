@@ -206,7 +206,7 @@ def test_the_ems_ramps_the_generators_and_its_packs_idle_once_the_takeoff_settle
         # settled at takeoff power, the generators carry everything: the packs idle
         assert np.all(np.abs(P_bus[t > 8.0]) < 1.0), c
         energy = energy_balance(r, DT, ems)
-        assert energy["rel_err"] < 1e-6, c
+        assert energy.rel_err < 1e-6, c
 
 
 def test_an_open_strings_pack_gives_nothing_and_the_other_rides_the_step(flown):
@@ -222,7 +222,7 @@ def test_an_open_strings_pack_gives_nothing_and_the_other_rides_the_step(flown):
     # ramps up to it, then idles again
     assert P_bus[(t >= 6.0) & (t < 6.5), 1].max() > 100e3
     assert np.all(np.abs(P_bus[t > 9.5, 1]) < 1.0)
-    assert energy_balance(r, DT, hybrid.ems)["rel_err"] < 1e-6
+    assert energy_balance(r, DT, hybrid.ems).rel_err < 1e-6
 
 
 def test_the_packs_unload_the_gtfs_while_they_spool_up(flown, system, ctrl):
@@ -238,14 +238,14 @@ def test_the_packs_unload_the_gtfs_while_they_spool_up(flown, system, ctrl):
     np.testing.assert_allclose(P_with[-1], P_without[-1], rtol=2e-3)
     # the published run's balance closes too, with no pack in it, from each GTF's fuel on
     balance = energy_balance(without, DT)
-    assert balance["rel_err"] < 1e-6 and {"engine1", "engine2"} <= set(balance)
+    assert balance.rel_err < 1e-6 and balance.engine1.throughput_J > 0.0 and balance.engine2.throughput_J > 0.0
     # and it can fail: the VBV's and customer bleed's flux left out (what leaves overboard
     # at idle, the VBV open), or the spools' acceleration (a takeoff spools up), opens it
     for left_out in ("H_bleeds", "P_spool_acceleration"):
         e = without.records["engines"]
         broken = dataclasses.replace(without, records={
             **without.records, "engines": dataclasses.replace(e, **{left_out: 0.0 * getattr(e, left_out)})})
-        assert energy_balance(broken, DT)["engine1"]["rel_err"] > 1e-4, left_out
+        assert energy_balance(broken, DT).engine1.rel_err > 1e-4, left_out
     tf = np.asarray(without.records["tailfan"])[:, TAILFAN_RECORDED_COLUMN["P_motors"]]
     assert tf[-1] > 1e6
 
@@ -323,20 +323,20 @@ def test_a_pack_on_the_healthy_link_rides_the_fan_through_a_string_opening(syste
 
     r = fault_ride_through(system, ctrl, PACK.pack(), 1e3 * PACK.power_kW, lambda m: None, kinds=("string-open",),
                            duration_s=3.0)["string-open"]
-    wo, w = r["without_battery"], r["with_battery"]
-    assert wo["fan_power_kept_pct"] < 95.0
-    assert w["fan_power_kept_pct"] > 99.5
-    assert w["carrying_string"] == 2
-    P_open, P_healthy = w["battery_P_end_W"]
+    wo, w = r.without_battery, r.with_battery
+    assert wo.fan_power_kept_pct < 95.0
+    assert w.fan_power_kept_pct > 99.5
+    assert w.carrying_string == 2
+    P_open, P_healthy = w.battery_P_end_W
     assert abs(P_open) < 1.0 and P_healthy > 50e3
     # the pack gives at least what the fan lacked without it, and less than the whole fan
-    lacked_W = (1.0 - wo["fan_power_kept_pct"] / 100.0) * wo["fan_power_before_W"]
-    assert lacked_W < P_healthy < wo["fan_power_before_W"]
-    assert w["ride_through_s"] > 60.0 and w["ride_through_limit"] in ("SOC_low", "V_low", "I_discharge", "T_cell")
-    assert w["battery_SOC_end"][1] < w["battery_SOC_end"][0] == pytest.approx(0.8, abs=1e-12)
+    lacked_W = (1.0 - wo.fan_power_kept_pct / 100.0) * wo.fan_power_before_W
+    assert lacked_W < P_healthy < wo.fan_power_before_W
+    assert w.ride_through_s > 60.0 and w.ride_through_limit in ("SOC_low", "V_low", "I_discharge", "T_cell")
+    assert w.battery_SOC_end[1] < w.battery_SOC_end[0] == pytest.approx(0.8, abs=1e-12)
     # the mechanism: without the pack the healthy link sags into the motor drive's
     # derating (below 95 % of 1 kV at the inverter), with it the droop holds it above
-    assert wo["healthy_bus_final_V"] < 950.0 < w["healthy_bus_final_V"]
+    assert wo.healthy_bus_final_V < 950.0 < w.healthy_bus_final_V
 
 
 def test_jit_vmap_and_grad_through_the_ems_rule():

@@ -21,10 +21,10 @@ from turboelectric.cli import app
 from turboelectric.control.closed_loop import RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, Profile, simulate_cases, trim
 from turboelectric.control.closed_loop_trims import trim_batch
 from turboelectric.studies import montecarlo_fleet as mf
-from turboelectric.studies.montecarlo import _requirements, _severity, fleet_summary
+from turboelectric.studies.montecarlo_summary import SensitivityFigures, _requirements, _severity, fleet_summary
 from turboelectric.studies.montecarlo_inputs import MonteCarloSpec, draw_samples
 from turboelectric.report.writer import jsonable
-from turboelectric.studies.takeoff import STEP_TIME_S, time_to_fraction
+from turboelectric.studies.takeoff_metrics import STEP_TIME_S, time_to_fraction
 from turboelectric.systems.parameters import END_OF_LIFE
 
 runner = CliRunner()
@@ -195,13 +195,14 @@ def test_a_case_that_does_not_converge_is_counted_with_its_inputs(system, ctrl, 
     assert (cols["failure"] != "").all() and all("trim at idle" in f for f in cols["failure"])
     assert np.isnan(cols["t95_s"]).all()
     s = fleet_summary(cols, samples.take(np.arange(16)))
-    assert s["failed_cases"] == 16 and s["p_fail"]["not_converged"]["p"] == 1.0
-    takeoff = ("t95_over_5s", "SM_LPC_HPC_below_10pct", "limit_exceeded", "any", "not_converged")
-    assert all(s["p_fail"][k]["cases"] == 16 for k in takeoff)
+    p = s.p_fail
+    assert s.failed_cases == 16 and p.not_converged.p == 1.0
+    assert all(r.cases == 16 for r in (p.t95_over_5s, p.SM_LPC_HPC_below_10pct, p.limit_exceeded, p.any,
+                                       p.not_converged))
     # the cruise step started from its own trim: flown, and counted apart
-    assert (cols["cruise_failure"] == "").sum() >= 14 and s["p_fail"]["cruise_not_converged"]["p"] < 0.2
+    assert (cols["cruise_failure"] == "").sum() >= 14 and p.cruise_not_converged.p < 0.2
     # no figure is made of them: their rows say why, their figures are null in the JSON
-    assert "t95_s" not in s and all(w["failure"] for w in s["worst_cases"])
+    assert s.t95_s is None and "t95_s" not in jsonable(s) and all(w["failure"] for w in s.worst_cases)
     json.dumps(jsonable(s), allow_nan=False)
 
 
@@ -354,17 +355,17 @@ def test_mean_derivative_agrees_with_the_regression_over_the_fleet(one_input_fle
     k = MULTIPLIERS.index("GTF1_hpc_eff")
     slope = np.polyfit(x, cols["SM_HPC_min_pct"], 1)[0]
     assert slope > 0.0 and grads.jacobian[:, 2, k].mean() == pytest.approx(slope, rel=0.15)
-    sens = mean_sensitivities(grads, samples, cols)["SM_HPC_min_pct"]
+    sens = mean_sensitivities(grads, samples, cols).SM_HPC_min_pct
     reg = regression_sensitivities(samples.regression_inputs(), cols["SM_HPC_min_pct"])
-    assert next(iter(sens["coefficients"])) == "GTF1_hpc_eff_scatter"
-    assert sens["coefficients"]["GTF1_hpc_eff_scatter"] == pytest.approx(reg.coefficients["GTF1_hpc_eff_scatter"],
+    assert next(iter(sens.coefficients)) == "GTF1_hpc_eff_scatter"
+    assert sens.coefficients["GTF1_hpc_eff_scatter"] == pytest.approx(reg.coefficients["GTF1_hpc_eff_scatter"],
                                                                          rel=0.15)
     # the summary sets both side by side and says where they agree
-    s = fleet_summary(cols, samples, {"SM_HPC_min_pct": sens})
-    entry = s["sensitivities"]["SM_HPC_min_pct"]
-    assert entry["gradient"] is sens and entry["regression"]["cases"] == 16
-    agree = entry["agreement"]
-    assert agree["largest_by_gradient"] == agree["largest_by_regression"] == "GTF1_hpc_eff_scatter"
+    s = fleet_summary(cols, samples, SensitivityFigures(SM_HPC_min_pct=sens))
+    entry = s.sensitivities.SM_HPC_min_pct
+    assert entry.gradient is sens and entry.regression.cases == 16
+    agree = entry.agreement
+    assert agree.largest_by_gradient == agree.largest_by_regression == "GTF1_hpc_eff_scatter"
     json.dumps(jsonable(s), allow_nan=False)
 
 
@@ -391,20 +392,20 @@ def test_mean_sensitivities_chain_rule_and_standardization_by_hand():
     sy = figures["t95_s"][keep].std()
     worn = {s: getattr(getattr(END_OF_LIFE, s.split("_")[0]), s.split("_")[1]) for s in SCALARS}
     dwear = sum(mean[10 + j] * (worn[s] - 1.0) for j, s in enumerate(SCALARS))  # GTF2's block
-    t = out["t95_s"]
-    assert t["cases"] == 3 and t["cases_left_out"] == 1
-    assert t["mean_derivative"]["wear_GTF2"] == pytest.approx(dwear, rel=1e-12)
-    assert t["coefficients"]["wear_GTF2"] == pytest.approx(dwear * samples.wear[keep, 1].std() / sy, rel=1e-12)
+    t = out.t95_s
+    assert t.cases == 3 and t.cases_left_out == 1
+    assert t.mean_derivative["wear_GTF2"] == pytest.approx(dwear, rel=1e-12)
+    assert t.coefficients["wear_GTF2"] == pytest.approx(dwear * samples.wear[keep, 1].std() / sy, rel=1e-12)
     k = MULTIPLIERS.index("GTF1_hpt_eff")
-    assert t["coefficients"]["GTF1_hpt_eff_scatter"] == pytest.approx(
+    assert t.coefficients["GTF1_hpt_eff_scatter"] == pytest.approx(
         mean[k] * samples.hpt_eff[keep, 0].std() / sy, rel=1e-12)
     s = fleet_summary({"case": np.arange(30), "failure": np.array([""] * 30, dtype=object),
                        "limits_exceeded": np.array([""] * 30, dtype=object),
                        **{k: np.ones(30) for k in mf.CASE_FIGURES}, **figures}, samples, out)
-    entry = s["sensitivities"]["SM_HPC_min_pct"]
-    assert set(entry) == {"regression", "gradient", "agreement"}
-    assert entry["agreement"]["inputs_compared"] == 22  # wear and ten scatters per engine
-    assert -1.0 <= entry["agreement"]["rank_correlation"] <= 1.0
+    entry = s.sensitivities.SM_HPC_min_pct
+    assert set(jsonable(entry)) == {"regression", "gradient", "agreement"}
+    assert entry.agreement.inputs_compared == 22  # wear and ten scatters per engine
+    assert -1.0 <= entry.agreement.rank_correlation <= 1.0
 
 
 def test_a_batch_with_an_ambient_beyond_the_gas_properties_is_refused_naming_it():

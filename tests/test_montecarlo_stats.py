@@ -11,6 +11,7 @@ import pytest
 from scipy.stats import binomtest
 
 from turboelectric.errors import InputError
+from turboelectric.report.writer import jsonable
 from turboelectric.studies.montecarlo_stats import (PERCENTILES, Regression, p_fail, quantiles,
                                                     regression_sensitivities, wilson_interval)
 
@@ -48,10 +49,10 @@ def test_p_fail_counts_the_failed_cases_with_their_interval():
     failed[[3, 99, 5000]] = True
     out = p_fail(failed)
     ref = binomtest(3, 10000).proportion_ci(method="wilson")
-    assert out["p"] == 3 / 10000 and out["cases"] == 3 and out["n"] == 10000
-    assert out["ci95"] == pytest.approx([ref.low, ref.high], rel=1e-10)
-    assert json.loads(json.dumps(out)) == out
-    assert p_fail(np.zeros(5, dtype=bool))["ci95"][0] == 0.0
+    assert out.p == 3 / 10000 and out.cases == 3 and out.n == 10000
+    assert out.ci95 == pytest.approx((ref.low, ref.high), rel=1e-10)
+    assert json.loads(json.dumps(jsonable(out))) == {"p": out.p, "ci95": list(out.ci95), "cases": 3, "n": 10000}
+    assert p_fail(np.zeros(5, dtype=bool)).ci95[0] == 0.0
     for bad in (np.zeros(5), np.zeros((2, 2), dtype=bool), np.zeros(0, dtype=bool)):
         with pytest.raises(InputError, match="boolean"):
             p_fail(bad)

@@ -12,6 +12,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from turboelectric.report.writer import jsonable
 from turboelectric.studies.paper import STAGES
 
 
@@ -19,7 +20,7 @@ from turboelectric.studies.paper import STAGES
 def test_paper_report_is_complete(paper_report):
     out, summary = paper_report
     on_disk = json.loads((out / "summary.json").read_text())  # strict JSON: no NaN, no Infinity
-    assert on_disk["headline"] == summary["headline"]
+    assert on_disk == jsonable(summary)  # the document is the typed summary, key for key
     assert set(on_disk["stage_wall_s"]) >= set(STAGES)  # "design" only when not handed a designed controller
     for health in ("new", "eol"):
         env = on_disk["steady"]["envelope"][health]
@@ -80,53 +81,53 @@ def test_takeoff_beats_the_papers_three_seconds_inside_every_margin(paper_report
     # to do better on the new engine (2 s) and to keep every stall margin at 10 % and every
     # FADEC maximum within 0.5 % on the way
     _, summary = paper_report
-    cases = summary["takeoff"]["cases"]
-    assert cases["new"]["t95_s"]["GTF1"] <= 2.0 and cases["new"]["t95_s"]["GTF2"] <= 2.0
+    cases = summary.takeoff.cases
+    assert cases["new"].t95_s.GTF1 <= 2.0 and cases["new"].t95_s.GTF2 <= 2.0
     for name, c in cases.items():
-        assert all(v < 3.0 for v in c["t95_s"].values()), (name, c["t95_s"])
-        for q in ("SM_LPC_min_pct", "SM_HPC_min_pct", "SM_fan_min_pct"):
-            assert min(c[q].values()) >= 10.0, (name, q, c[q])
-        assert max(v for use in c["limit_use_pct"].values() for v in use.values()) <= 100.5, (name, c["limit_use_pct"])
+        assert all(v < 3.0 for v in c.t95_s.values()), (name, c.t95_s)
+        for q in (c.SM_LPC_min_pct, c.SM_HPC_min_pct, c.SM_fan_min_pct):
+            assert min(q.values()) >= 10.0, (name, q)
+        assert max(v for use in c.limit_use_pct.values() for v in use.values()) <= 100.5, (name, c.limit_use_pct)
 
 
 def test_envelope_steps_rise_in_time_without_spending_the_hpc_margin(paper_report):
     # the paper: no 10 % PLA step slower than 5 s, few over 3 s, about 5 of 726 with the HPC
     # margin below 10 %; ours holds 0, at most 5 % of the points, and at most 5
     _, summary = paper_report
-    env = summary["envelope_response"]
-    assert env["points"] == 726
-    assert env["count_rise_over_5s"] == 0 and env["count_never_rising"] == 0
-    assert env["count_rise_over_3s"] <= 36
-    assert env["count_SM_HPC_below_10pct"] <= 5
+    env = summary.envelope_response
+    assert env.points == 726
+    assert env.count_rise_over_5s == 0 and env.count_never_rising == 0
+    assert env.count_rise_over_3s <= 36
+    assert env.count_SM_HPC_below_10pct <= 5
 
 
 def test_three_cases_fly_the_mission_within_limits(paper_report):
     out, summary = paper_report
-    m = summary["mission"]
-    assert m["range_nmi"] == pytest.approx(900.0, abs=5.0)
-    for c, s in m["cases"].items():
-        assert s["limit_violations"] == [], (c, s["limit_violations"])
-        assert s["EGT_max_K"] <= s["EGT_limit_K"] * 1.005, c
-    nominal, opt = m["cases"]["nominal"], m["cases"]["optimized"]
+    m = summary.mission
+    assert m.range_nmi == pytest.approx(900.0, abs=5.0)
+    for c, s in m.cases.items():
+        assert s.limit_violations == (), (c, s.limit_violations)
+        assert s.EGT_max_K <= s.EGT_limit_K * 1.005, c
+    nominal, opt = m.cases["nominal"], m.cases["optimized"]
     # the optimized power split burns less per unit thrust at cruise, taking less power from the GTFs
-    assert opt["cruise_TSFC_change_pct"] < 0.0 and opt["power_extracted_cruise_change_pct"] < 0.0
+    assert opt.cruise_TSFC_change_pct < 0.0 and opt.power_extracted_cruise_change_pct < 0.0
     # fuel is the integral of the recorded fuel flows: the 1 s series integrates to the total within 0.5 %
     import csv
 
     with (out / "mission" / "mission_timeseries.csv").open() as f:
         rows = list(csv.DictReader(f))
     burned = sum(float(r["nominal_Wf_total_kg_s"]) for r in rows)  # 1 s grid
-    assert burned == pytest.approx(nominal["fuel_burned_kg"], rel=5e-3)
+    assert burned == pytest.approx(nominal.fuel_burned_kg, rel=5e-3)
 
 
 @pytest.mark.slow
 def test_deteriorated_case_has_less_hpc_margin_and_more_extraction(paper_report):
-    m = paper_report[1]["mission"]["cases"]
+    m = paper_report[1].mission.cases
     d = m["deteriorated"]
-    assert d["SM_HPC_mean_change_pct"] < 0.0 and d["power_extracted_mean_change_pct"] > 0.0
+    assert d.SM_HPC_mean_change_pct < 0.0 and d.power_extracted_mean_change_pct > 0.0
     # both come with the thrust the aircraft needs: the autothrottle holds the cruise thrust
-    assert abs(d["cruise_Fn_change_pct"]) < 0.5 and d["GTF_lever_offset_cruise_deg"] > 0.0
-    assert abs(m["optimized"]["cruise_Fn_change_pct"]) < 0.5
+    assert abs(d.cruise_Fn_change_pct) < 0.5 and d.GTF_lever_offset_cruise_deg > 0.0
+    assert abs(m["optimized"].cruise_Fn_change_pct) < 0.5
 
 
 @pytest.mark.slow
@@ -170,18 +171,18 @@ def test_detailed_electrical_model_agrees_with_the_power_flow_on_the_takeoff(pap
     # torque limit at a lower speed, where the detailed machines' copper loss (current
     # squared) takes more than Table 2's constant efficiency says; the report's finding
     # keeps the paper's 3 % and says "differs" when it is exceeded.
-    el = paper_report[1]["electrical_compare"]
-    for q, transient in (("generator_power", 3.5), ("tailfan_required_power", 3.0), ("motor_power", 3.0)):
-        assert el[q]["max_transient_diff_pct"] < transient, (q, el[q])
-        assert abs(el[q]["steady_diff_pct"]) < 1.0, (q, el[q])
+    el = paper_report[1].electrical_compare
+    for d, transient in ((el.generator_power, 3.5), (el.tailfan_required_power, 3.0), (el.motor_power, 3.0)):
+        assert d.max_transient_diff_pct < transient, d
+        assert abs(d.steady_diff_pct) < 1.0, d
     # the detailed model's own DC link stays regulated through the lever slam
-    lo, hi = el["DC_link_range_V"]
+    lo, hi = el.DC_link_range_V
     assert 950.0 < lo and hi < 1050.0
     # the detailed tail-fan shaft runs on the fan's map at its own speed: the map (the tail fan's steady
     # solve) and the power flow's shaft balance agree once the shaft is steady, and the detailed drive
     # makes the transient's speed against that map
-    assert abs(el["fan_map_vs_powerflow_torque"]["steady_diff_pct"]) < 0.01
-    assert el["tailfan_speed"]["max_transient_diff_pct"] < 0.1 and abs(el["tailfan_speed"]["steady_diff_pct"]) < 1e-3
+    assert abs(el.fan_map_vs_powerflow_torque.steady_diff_pct) < 0.01
+    assert el.tailfan_speed.max_transient_diff_pct < 0.1 and abs(el.tailfan_speed.steady_diff_pct) < 1e-3
 
 
 @pytest.mark.slow
@@ -189,21 +190,21 @@ def test_generator_trip_at_cruise_leaves_the_fan_over_half_its_power(system, ctr
     from turboelectric.studies.electrical_faults import run_fault
 
     r = run_fault(system, ctrl, "generator-trip", 0.3, duration_s=3.0)
-    s = r["summary"]
-    assert s["fan_power_kept_pct"] >= 50.0
-    lo, hi = s["healthy_bus_excursion_pct"]
+    s = r.summary
+    assert s.fan_power_kept_pct >= 50.0
+    lo, hi = s.healthy_bus_excursion_pct
     assert -10.0 <= lo and hi <= 10.0
     # the healthy string carries the fan, and power balances there: the generator gives what its motor
     # takes plus the chain's losses, nothing from nowhere
-    assert s["healthy_string_share_pct"] > 95.0
-    rec, t = r["records"], r["t"]
+    assert s.healthy_string_share_pct > 95.0
+    rec, t = r.records, r.t
     late = t > t[-1] - 0.2
     assert np.all(rec["P_gen_shaft"][late, 1] > rec["P_motor_shaft"][late, 1])
     assert all(np.all(np.isfinite(v)) for v in rec.values())
     # a limited DC short, cleared by opening the string: the faulted link discharges to nothing
     # (below the float range within 3 s) and everything stays finite; the healthy side as above
-    short = run_fault(system, ctrl, "dc-short-limited", 0.3, duration_s=3.0)["summary"]
-    assert short["fan_power_kept_pct"] >= 50.0 and short["healthy_bus_excursion_pct"][0] >= -10.0
+    short = run_fault(system, ctrl, "dc-short-limited", 0.3, duration_s=3.0).summary
+    assert short.fan_power_kept_pct >= 50.0 and short.healthy_bus_excursion_pct[0] >= -10.0
 
 
 def test_every_column_and_key_of_the_main_report_keeps_the_naming_scheme(paper_report):
@@ -233,12 +234,12 @@ def test_controller_page_meets_the_papers_margins_and_saves_the_controller_the_s
     from turboelectric.control.tuning import read_controller_file
 
     out, summary = paper_report
-    c = summary["controller"]
-    assert c["points"] == 726
-    assert c["GM_dB_min"] >= 6.0 and c["PM_deg_min"] >= 60.0 and c["count_GM_below_6dB"] == 0
-    wc = c["crossover_rad_s"]
-    assert 0.0 < wc["min"] <= wc["median"] <= wc["max"] < 100.0
-    assert c["limits"]["GTF_EGT_max_K"] == pytest.approx(float(np.asarray(ctrl.gtf_limits.EGT_max)[0]))
+    c = summary.controller
+    assert c.points == 726
+    assert c.GM_dB_min >= 6.0 and c.PM_deg_min >= 60.0 and c.count_GM_below_6dB == 0
+    wc = c.crossover_rad_s
+    assert 0.0 < wc.min <= wc.median <= wc.max < 100.0
+    assert c.limits["GTF_EGT_max_K"] == pytest.approx(float(np.asarray(ctrl.gtf_limits.EGT_max)[0]))
     spec = read_controller_file(out / "controller" / "controller.toml")
     assert spec.tables == (out / "controller" / "controller.npz").resolve()
     loaded = controller_of(system, spec)
@@ -249,9 +250,9 @@ def test_controller_page_meets_the_papers_margins_and_saves_the_controller_the_s
     with pytest.raises(ControllerTablesError, match="redesign with"):
         load_tables(spec.tables, "sha256:another-system")
     # the findings table sets the margins and Table 1 beside the paper's
-    rows = {r["study"]: r for r in summary["findings"]}
+    rows = {r["study"]: r for r in summary.findings}
     assert rows["controller (§IV.B)"]["verdict"] == "agrees"
-    assert summary["validation"]["new"]["fresh"] and summary["validation"]["eol"]["fresh"]
+    assert summary.validation.new.fresh and summary.validation.eol.fresh
     assert rows["Table 1 (new)"]["verdict"] == "agrees"
 
 

@@ -7,11 +7,13 @@ import copy
 import importlib
 import inspect
 from html.parser import HTMLParser
+from types import SimpleNamespace
 
 import pytest
 
 from turboelectric.report.html import broken_links, fmt, header, quantity, write_report
 from turboelectric.studies.paper import findings_rows
+from turboelectric.studies.summary_types import PaperSummary
 
 # the definitions, not the package's constants
 LBF_N = 4.4482216152605
@@ -144,7 +146,7 @@ def _summary_within():
 
     def split(pct, hp, vs):
         return {"optimum": {"TSFC_change_pct": pct, "tailfan_offset_deg": -3.0, "extraction_change_per_string_hp": hp},
-                "baseline_TSFC_vs_nominal_pct": vs}
+                "baseline_TSFC_vs_nominal_pct": vs, "gradient_optimum": None}
 
     return {
         # median ≤ 3 s, max ≤ 5 s, none over 5 s; 4 of 726 below 10 % HPC SM (about 5)
@@ -158,7 +160,9 @@ def _summary_within():
         # t95 under 3 s; LPC SM held ≥ 10 as scheduled, below 10 on the baseline rule; the designed
         # EGT limit holds the end-of-life engine short of 95 %
         "takeoff": {"cases": {"mixed": {"t95_s": {"GTF1": 2.1, "GTF2": 2.6},
-                                        "SM_LPC_min_pct": {"GTF1": 12.0, "GTF2": 10.5}}},
+                                        "SM_LPC_min_pct": {"GTF1": 12.0, "GTF2": 10.5},
+                                        "SM_HPC_min_pct": {"GTF1": 18.0, "GTF2": 15.0},
+                                        "SM_fan_min_pct": {"GTF1": 14.0, "GTF2": 13.0, "tailfan": 16.0}}},
                     "findings": {"EGT_designed_limit": {"t95_s": {"GTF2": INF},
                                                         "EGT_regulator_in_control": {"GTF1": False, "GTF2": True}},
                                  "VBV_baseline_rule": {"SM_LPC_min_pct": {"GTF1": 7.0, "GTF2": 1.0}}}},
@@ -204,12 +208,40 @@ def _summary_outside():
     return s
 
 
+class _Fields(SimpleNamespace):
+    """A summary record's stand-in: the fields a test gives, by name."""
+
+    def values(self):
+        return list(vars(self).values())
+
+    def items(self):
+        return list(vars(self).items())
+
+
+def _typed(d):
+    """The paper's summary from the nested dicts above: records by attribute, the cases (and
+    the power split's conditions under them) still by name: studies.summary_types' layout,
+    only the fields findings_rows reads."""
+    def walk(v, by_name=False):
+        if not isinstance(v, dict):
+            return v
+        if by_name:  # a case's value is a record, or (the power split's) conditions by name
+            return {k: walk(x, by_name=not x.keys().isdisjoint(CONDITIONS) if isinstance(x, dict) else False)
+                    for k, x in v.items()}
+        return _Fields(**{k: walk(x, by_name=k == "cases") for k, x in v.items()})
+
+    return PaperSummary(**{k: walk(v) for k, v in d.items()})
+
+
+CONDITIONS = {"35000 ft, M 0.75", "35000 ft, M 0.78", "35000 ft, M 0.80"}
+
+
 def test_findings_agree_within_their_criterion_and_differ_outside():
-    within, outside = findings_rows(_summary_within()), findings_rows(_summary_outside())
+    within, outside = findings_rows(_typed(_summary_within())), findings_rows(_typed(_summary_outside()))
     assert [r["finding"] for r in within] == [r["finding"] for r in outside]
-    # one row per finding: 3 envelope, 3 electrical, 4 takeoff, 3 power split (the M 0.78 sweep is not
+    # one row per finding: 3 envelope, 3 electrical, 5 takeoff, 3 power split (the M 0.78 sweep is not
     # one of Fig. 14's), 7 mission
-    assert len(within) == 20
+    assert len(within) == 21
     for r in within:
         assert r["verdict"] == "agrees" and "verdict_href" not in r and r["criterion"], r
     for r in outside:
@@ -222,7 +254,7 @@ def test_power_split_optimum_agrees_within_half_the_papers_figure(pct, verdict):
     # the paper's "approximately 0.5 %" better: within ±50 % of -0.5 %, i.e. -0.25 to -0.75 %
     s = _summary_within()
     s["powersplit"]["cases"]["nominal"]["35000 ft, M 0.75"]["optimum"]["TSFC_change_pct"] = pct
-    row = next(r for r in findings_rows(s) if r["finding"] == "nominal, 35000 ft, M 0.75")
+    row = next(r for r in findings_rows(_typed(s)) if r["finding"] == "nominal, 35000 ft, M 0.75")
     assert row["verdict"] == verdict
 
 
@@ -241,7 +273,7 @@ def test_every_difference_links_to_its_explanation(tmp_path):
         (tmp_path / sub).mkdir()
         write_report(tmp_path / sub, sub, [{"title": "Something else first"},
                                            {"title": title, "text": "why ours differs"}])
-    rows = findings_rows(_summary_outside())
+    rows = findings_rows(_typed(_summary_outside()))
     front = write_report(tmp_path, "front", [{"title": "Our figures next to the paper's", "tables": [rows]}])
     page = Page(front.read_text())
     linked = dict(page.links)

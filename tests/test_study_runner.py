@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from turboelectric.cli import app
-from turboelectric.report.writer import OutputFolderError
+from turboelectric.report.writer import OutputFolderError, jsonable
 from turboelectric.control import design as control_design
 from turboelectric.studies import runner as study_runner
 
@@ -64,8 +64,8 @@ def test_the_envelope_study_alone_and_in_the_paper_run_agree(tmp_path, monkeypat
     r = cli.invoke(app, ["envelope", "--out", str(tmp_path / "alone"), "--json"])
     assert r.exit_code == 0, r.output
     alone = json.loads(r.stdout)
-    staged = run_paper(tmp_path / "paper", stages=("envelope",))["envelope_response"]
-    a, b = dict(_numbers(alone)), dict(_numbers(json.loads(json.dumps(staged, default=float))))
+    staged = jsonable(run_paper(tmp_path / "paper", stages=("envelope",)).envelope_response)
+    a, b = dict(_numbers(alone)), dict(_numbers(staged))
     assert a.keys() == b.keys()
     assert len(a) > 20
     worst = max(abs(a[k] - b[k]) / max(abs(a[k]), 1e-300) for k in a if not (math.isnan(a[k]) and math.isnan(b[k])))

@@ -115,12 +115,12 @@ def test_live_pycycle_at_three_points_agrees_with_the_cache_and_the_model(tmp_pa
     result = run_validation_study(tmp_path / "validate", points=3, health="new", thermo="CEA", tailfan_speeds=0)
     assert (tmp_path / "validate" / "index.html").exists()
     assert (tmp_path / "validate" / "fig_a1_stations_at_cruise.png").stat().st_size > 10_000
-    for path in ("core", "bypass"):
-        for q in ("W_pct", "Pt_pct", "Tt_pct"):
-            assert result[path][q] < NEW_ENGINE_LIMIT_PCT, (path, q, result[path][q])
+    for path, means in (("core", result.core), ("bypass", result.bypass)):
+        for q, x in means.items():
+            assert x < NEW_ENGINE_LIMIT_PCT, (path, q, x)
     cached = {r["index"]: r for r in read_cache("new") if r["status"] == "converged"}
     compared = 0
-    for row in result["points"]:
+    for row in result.points:
         c = cached.get(row["index"])
         if c is None:
             continue
@@ -142,9 +142,9 @@ def test_live_pycycle_tail_fan_matches_ours_at_every_flight_condition():
     from turboelectric.validation.pycycle_tailfan import compare_tailfan
 
     r = compare_tailfan(n_speeds=1, thermo="CEA")
-    assert len(r["points"]) == 66 and not r["failed_points"]
-    for q in ("W_pct", "Pt_pct", "Tt_pct"):
-        assert r[q] < NEW_ENGINE_LIMIT_PCT, (q, r[q])
+    assert len(r.points) == 66 and not r.failed_points
+    for q, x in (("W_pct", r.W_pct), ("Pt_pct", r.Pt_pct), ("Tt_pct", r.Tt_pct)):
+        assert x < NEW_ENGINE_LIMIT_PCT, (q, x)
 
 
 def test_table1_stage_finds_its_cache_fresh_on_this_model_and_stale_on_a_changed_one():
@@ -159,14 +159,14 @@ def test_table1_stage_finds_its_cache_fresh_on_this_model_and_stale_on_a_changed
     from turboelectric.validation.table1 import gtf_table1
 
     fresh = gtf_table1(solve_envelope(default_design(), NEW_ENGINE), "new")
-    assert fresh["fresh"] and fresh["points"] >= 0.95 * 726
-    assert all(fresh[p][q] < NEW_ENGINE_LIMIT_PCT for p in ("core", "bypass") for q in ("W_pct", "Pt_pct", "Tt_pct"))
+    assert fresh.fresh and fresh.points >= 0.95 * 726
+    assert all(x < NEW_ENGINE_LIMIT_PCT for p in (fresh.core, fresh.bypass) for x in p.values())
 
     changed = default_design(dataclasses.replace(GTFDesignInputs(), dPqP_burner=0.045))
     stale = gtf_table1(solve_envelope(changed, NEW_ENGINE), "new")
-    assert not stale["fresh"] and "core" not in stale
-    assert "stale" in stale["check"] and "Wf_ours_kg_s" in stale["check"]
-    assert "tools/make_pycycle_cache.py --health new" in stale["check"]
+    assert not stale.fresh and stale.core is None
+    assert "stale" in stale.check and "Wf_ours_kg_s" in stale.check
+    assert "tools/make_pycycle_cache.py --health new" in stale.check
 
 
 def test_table_a1_stage_checks_the_tail_fan_cache_against_the_current_tail_fan():
@@ -177,11 +177,11 @@ def test_table_a1_stage_checks_the_tail_fan_cache_against_the_current_tail_fan()
     from turboelectric.validation.table1 import tailfan_table_a1
 
     fresh = tailfan_table_a1(design_tailfan())
-    assert fresh["fresh"] and fresh["points"] >= 250
+    assert fresh.fresh and fresh.points >= 250
     # within the paper's T-MATS tail fan against NPSS (Table A.1: 2.62 / 0.67 / 0.11 %)
-    assert fresh["W_pct"] < 2.62 and fresh["Pt_pct"] < 0.67 and fresh["Tt_pct"] < 0.11
+    assert fresh.W_pct < 2.62 and fresh.Pt_pct < 0.67 and fresh.Tt_pct < 0.11
     stale = tailfan_table_a1(design_tailfan(dataclasses.replace(TailFanDesignInputs(), k_BLI=0.25)))
-    assert not stale["fresh"] and "recovery" in stale["check"] and "--tailfan-speeds" in stale["check"]
+    assert not stale.fresh and "recovery" in stale.check and "--tailfan-speeds" in stale.check
     # a fan efficiency moves no point's handed speed or recovery, only pyCycle's design
     worse = tailfan_table_a1(design_tailfan(dataclasses.replace(TailFanDesignInputs(), eff_fan=0.95)))
-    assert not worse["fresh"] and "design s_eff" in worse["check"] and "recovery" not in worse["check"]
+    assert not worse.fresh and "design s_eff" in worse.check and "recovery" not in worse.check

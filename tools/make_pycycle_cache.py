@@ -36,11 +36,11 @@ def main() -> None:
     if args.tailfan_speeds > 0:
         result = compare_tailfan(args.tailfan_speeds, args.thermo, progress=lambda s: print(s, flush=True))
         path = write_tailfan_cache(result, CACHE_DIR / "pycycle_tailfan.csv", command, date)
-        print(f"written {path}: {len(result['points'])} points, {len(result['failed_points'])} failed")
+        print(f"written {path}: {len(result.points)} points, {len(result.failed_points)} failed")
         return
     result = run_validation(args.points, args.health, args.thermo, progress=lambda s: print(s, flush=True))
     path = write_cache(result, CACHE_DIR / f"pycycle_{args.health}.csv", command, date)
-    print(f"written {path}: {len(result['points'])} points, {len(result['failed_points'])} failed")
+    print(f"written {path}: {len(result.points)} points, {len(result.failed_points)} failed")
 
 
 if __name__ == "__main__":

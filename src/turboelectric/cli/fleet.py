@@ -68,23 +68,22 @@ def montecarlo(cases: int = typer.Option(1000, "--cases", help="Aircraft to draw
             check_scheduler(scheduler)
         except TurboelectricError as err:
             _fail(str(err))
-    summary = _run_study("montecarlo", _flown(run_montecarlo, controller=controller, system_file=system_file),
+    summary, notes = _run_study("montecarlo", _flown(run_montecarlo, controller=controller, system_file=system_file),
                          out, cases, spec=spec, workers=workers, scheduler=scheduler, gradient_cases=gradient_cases,
                          cruise_step=cruise_step, force=force)
     if as_json:
-        _echo_json(summary)
+        _echo_json(summary, notes)
         return
-    p = summary["p_fail"]
-    typer.echo(f"{summary['cases']:,} cases, {summary['failed_cases']} takeoffs did not converge; P(fail): "
-               + ", ".join(f"{k} {v['p']:.4f} [{v['ci95'][0]:.4f}, {v['ci95'][1]:.4f}]" for k, v in p.items()))
-    if "t95_s" in summary:
-        t = summary["t95_s"]
-        typer.echo(f"t95 p50 {t['p50']:.2f} s, p99 {t['p99']:.2f} s; min LPC SM p1 "
-                   f"{summary['SM_LPC_min_pct']['p1']:.1f} %, min HPC SM p1 {summary['SM_HPC_min_pct']['p1']:.1f} %")
-    if "cruise_step" in summary:
-        c = summary["cruise_step"]
-        typer.echo(f"cruise step: {c['failed_cases']} did not converge"
-                   + (f"; rise p50 {c['rise_s']['p50']:.2f} s, p99 {c['rise_s']['p99']:.2f} s; min LPC SM p1 "
-                      f"{c['SM_LPC_min_pct']['p1']:.1f} %, min HPC SM p1 {c['SM_HPC_min_pct']['p1']:.1f} %"
-                      if "rise_s" in c else ""))
-    typer.echo(f"{summary['timing']['fleet_wall_s']:.0f} s of flying; written to {out}")
+    typer.echo(f"{summary.cases:,} cases, {summary.failed_cases} takeoffs did not converge; P(fail): "
+               + ", ".join(f"{k} {v.p:.4f} [{v.ci95[0]:.4f}, {v.ci95[1]:.4f}]" for k, v in summary.p_fail.items()))
+    if summary.t95_s is not None:
+        t = summary.t95_s
+        typer.echo(f"t95 p50 {t.p50:.2f} s, p99 {t.p99:.2f} s; min LPC SM p1 "
+                   f"{summary.SM_LPC_min_pct.p1:.1f} %, min HPC SM p1 {summary.SM_HPC_min_pct.p1:.1f} %")
+    if summary.cruise_step is not None:
+        c = summary.cruise_step
+        typer.echo(f"cruise step: {c.failed_cases} did not converge"
+                   + (f"; rise p50 {c.rise_s.p50:.2f} s, p99 {c.rise_s.p99:.2f} s; min LPC SM p1 "
+                      f"{c.SM_LPC_min_pct.p1:.1f} %, min HPC SM p1 {c.SM_HPC_min_pct.p1:.1f} %"
+                      if c.rise_s is not None else ""))
+    typer.echo(f"{summary.timing.fleet_wall_s:.0f} s of flying; written to {out}")

@@ -74,32 +74,32 @@ def hybrid(battery_kwh: float = typer.Option(None, "--battery-kwh",
     if not sweep or any(not (k >= 0.0 and k < float("inf")) for k in sweep):
         _fail(f"--sweep-kw {sweep_kw!r}: each power must be finite and 0 or more")
     out = _output(out, force)
-    summary = _run_study("hybrid", _flown(run_hybrid, controller=controller, system_file=system_file), out,
+    summary, notes = _run_study("hybrid", _flown(run_hybrid, controller=controller, system_file=system_file), out,
                          battery_kwh=battery_kwh, battery_kw=battery_kw, cell_inputs=cell, sweep_kw=sweep, mission=mission,
                          mission_profile=mission_profile, faults=faults, pybamm=pybamm, split=split,
                          split_iterations=split_iterations, force=force)
     if as_json:
-        _echo_json(summary)
+        _echo_json(summary, notes)
     else:
-        for name, s in summary["takeoff"].items():
-            typer.echo(f"{name}: t95 {s['t95_s']:.3f} s, min LPC SM {s['SM_LPC_min_pct']:.1f} %, min HPC SM "
-                       f"{s['SM_HPC_min_pct']:.1f} %, peak EGT {s['EGT_max_K']:.1f} K")
-        r = summary["split"]
+        for name, s in summary.takeoff.items():
+            typer.echo(f"{name}: t95 {s.t95_s:.3f} s, min LPC SM {s.SM_LPC_min_pct:.1f} %, min HPC SM "
+                       f"{s.SM_HPC_min_pct:.1f} %, peak EGT {s.EGT_max_K:.1f} K")
+        r = summary.split
         if r is not None:
             typer.echo("optimized split: ramp factors at Nfc " + ", ".join(
-                f"{k:g} %: {f:.2f}" for k, f in zip(r["knots_Nfc_pct"], r["ramp_factor"], strict=True)))
-        sp = summary["smallest_pack"]
+                f"{k:g} %: {f:.2f}" for k, f in zip(r.knots_Nfc_pct, r.ramp_factor, strict=True)))
+        sp = summary.smallest_pack
         typer.echo("smallest pack meeting t95 < 3 s and SM >= 10 %: " + (
-            "none in the sweep" if sp["kW"] is None else f"{sp['kWh']:g} kWh / {sp['kW']:g} kW per bus"))
-        m = summary["mission"]
+            "none in the sweep" if sp.kW is None else f"{sp.kWh:g} kWh / {sp.kW:g} kW per bus"))
+        m = summary.mission
         if m is not None:
-            f = m["fuel_burned_kg"]
-            typer.echo(f"mission: fuel {f['without_battery']:.1f} kg without packs, {f['with_battery']:.1f} kg with; "
-                       f"net with the packs' mass {m['net_fuel_effect_pct']:+.2f} %; SOC {m['SOC']['start']:.3f} -> "
-                       f"{m['SOC']['end']:.3f}")
-        for kind, r in (summary["faults"] or {}).items():
-            typer.echo(f"{kind}: fan keeps {r['without_battery']['fan_power_kept_pct']:.1f} % without packs, "
-                       f"{r['with_battery']['fan_power_kept_pct']:.1f} % with, for about "
-                       f"{r['with_battery']['ride_through_s'] / 60:.1f} min")
-        typer.echo(f"energy balance: largest relative residual {summary['energy_balance_rel_err']:.1e}")
+            f = m.fuel_burned_kg
+            typer.echo(f"mission: fuel {f.without_battery:.1f} kg without packs, {f.with_battery:.1f} kg with; "
+                       f"net with the packs' mass {m.net_fuel_effect_pct:+.2f} %; SOC {m.SOC.start:.3f} -> "
+                       f"{m.SOC.end:.3f}")
+        for kind, r in (summary.faults or {}).items():
+            typer.echo(f"{kind}: fan keeps {r.without_battery.fan_power_kept_pct:.1f} % without packs, "
+                       f"{r.with_battery.fan_power_kept_pct:.1f} % with, for about "
+                       f"{r.with_battery.ride_through_s / 60:.1f} min")
+        typer.echo(f"energy balance: largest relative residual {summary.energy_balance_rel_err:.1e}")
         typer.echo(f"written to {out}")

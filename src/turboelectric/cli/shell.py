@@ -201,11 +201,12 @@ def _emit_nested(record: dict, prefix: str = "") -> None:
         else:
             typer.echo(f"{prefix + key:>40s}  {value}")
 
-def _run_study(name: str, study, *args, **kwargs) -> dict:
+def _run_study(name: str, study, *args, **kwargs):
     """Run a study function that reports its stages through `progress` (a StageLog on
-    stderr); a bad input or a failed solve ends the command with its message. The model's
-    notes met on the way (report.progress.collect_notes) are printed one line each and
-    returned as summary["notes"]."""
+    stderr); a bad input or a failed solve ends the command with its message. Returns
+    (the study's summary, the model's notes): those met on the way (report.progress.
+    collect_notes) after the summary's own, each printed as a line; `_echo_json` adds
+    them to the summary's JSON."""
     with StageLog(f"turboelectric {name}") as log, collect_notes() as notes:
         try:
             summary = study(*args, progress=log, **kwargs)
@@ -213,10 +214,11 @@ def _run_study(name: str, study, *args, **kwargs) -> dict:
             _fail(str(err))
         except OSError as err:  # the file system refused what the run writes
             _fail(f"{err.strerror or err}: {err.filename}" if err.filename else str(err))
-    summary["notes"] = list(dict.fromkeys([*summary.get("notes", []), *notes.lines()]))
-    for line in summary["notes"]:
+    own = summary.get("notes", []) if isinstance(summary, dict) else getattr(summary, "notes", [])
+    lines = list(dict.fromkeys([*own, *notes.lines()]))
+    for line in lines:
         typer.echo(f"note: {line}", err=True)
-    return summary
+    return summary, lines
 
 
 CONTROLLER_HELP = ("A controller file: `turboelectric controller` writes the designed one (controller.toml with "
@@ -269,8 +271,13 @@ def controller_of(system, spec, progress=None):
     return design_controller(system, egt_raise=spec.egt_raise, progress=progress)
 
 
-def _echo_json(summary: dict) -> None:
-    typer.echo(json.dumps(writer.jsonable(summary), indent=2, allow_nan=False))
+def _echo_json(summary, notes: list[str] | None = None) -> None:
+    """The summary (a typed one or a dict) as strict JSON on stdout, with `notes` (the
+    model's, `_run_study`'s) where given."""
+    doc = writer.jsonable(summary)
+    if notes is not None:
+        doc["notes"] = notes
+    typer.echo(json.dumps(doc, indent=2, allow_nan=False))
 
 
 SYSTEM_FILE_HELP = ("A system file (TOML): every design input of the system with its unit, range and source; "

@@ -5,7 +5,6 @@ then runs its study inside a stage log (cli.shell._run_study)."""
 
 from __future__ import annotations
 
-import json
 from enum import Enum
 from pathlib import Path
 
@@ -44,16 +43,16 @@ def takeoff(out: Path = typer.Option(Path("out/takeoff"), "--out", help=OUT_HELP
     cases = ("mixed", "new", "eol") if health == TakeoffCase.all else (health.value,)
     _check_egt_raise(egt_raise)
     out = _output(out, force)
-    summary = _run_study("takeoff", _flown(run_takeoff, controller=controller, system_file=system_file, takes_egt_raise=True),
+    summary, notes = _run_study("takeoff", _flown(run_takeoff, controller=controller, system_file=system_file, takes_egt_raise=True),
                          out, cases,
                          egt_raise=egt_raise, force=force)
     if as_json:
-        _echo_json(summary)
+        _echo_json(summary, notes)
     else:
-        for c, s in summary["cases"].items():
-            typer.echo(f"{c}: t95 total {s['t95_s']['total']:.2f} s, GTF1 {s['t95_s']['GTF1']:.2f} s, "
-                       f"GTF2 {s['t95_s']['GTF2']:.2f} s; min LPC SM {min(s['SM_LPC_min_pct'].values()):.1f} %, "
-                       f"min HPC SM {min(s['SM_HPC_min_pct'].values()):.1f} %")
+        for c, s in summary.cases.items():
+            typer.echo(f"{c}: t95 total {s.t95_s.total:.2f} s, GTF1 {s.t95_s.GTF1:.2f} s, "
+                       f"GTF2 {s.t95_s.GTF2:.2f} s; min LPC SM {min(s.SM_LPC_min_pct.values()):.1f} %, "
+                       f"min HPC SM {min(s.SM_HPC_min_pct.values()):.1f} %")
         typer.echo(f"written to {out}")
 
 
@@ -72,13 +71,13 @@ def controller(out: Path = typer.Option(Path("out/controller"), "--out", help=OU
 
     _check_egt_raise(egt_raise)
     out = _output(out, force)
-    summary = _run_study("controller", _flown(run_controller, system_file=system_file), out, egt_raise=egt_raise, force=force)
+    summary, notes = _run_study("controller", _flown(run_controller, system_file=system_file), out, egt_raise=egt_raise, force=force)
     if as_json:
-        _echo_json(summary)
+        _echo_json(summary, notes)
     else:
-        wc = summary["crossover_rad_s"]
-        typer.echo(f"{summary['points']} nodes: GM >= {summary['GM_dB_min']:.1f} dB, PM >= {summary['PM_deg_min']:.1f} "
-                   f"deg, crossover {wc['min']:.2f} / {wc['median']:.2f} / {wc['max']:.2f} rad/s (min / median / max)")
+        wc = summary.crossover_rad_s
+        typer.echo(f"{summary.points} nodes: GM >= {summary.GM_dB_min:.1f} dB, PM >= {summary.PM_deg_min:.1f} "
+                   f"deg, crossover {wc.min:.2f} / {wc.median:.2f} / {wc.max:.2f} rad/s (min / median / max)")
         typer.echo(f"written to {out}; fly it with --controller {out / CONTROLLER_FILE}")
 
 
@@ -94,15 +93,15 @@ def envelope(out: Path = typer.Option(Path("out/envelope"), "--out", help=OUT_HE
     from turboelectric.studies.envelope_response import run_envelope_study
 
     out = _output(out, force)
-    summary = _run_study("envelope", _flown(run_envelope_study, controller=controller, system_file=system_file), out,
+    summary, notes = _run_study("envelope", _flown(run_envelope_study, controller=controller, system_file=system_file), out,
                          nonlinear=nonlinear, force=force)
     if as_json:
-        _echo_json(summary)
+        _echo_json(summary, notes)
     else:
-        r = summary["rise_time_s"]
-        typer.echo(f"rise time median {r['median']:.2f} s, p95 {r['p95']:.2f} s, max {r['max']:.2f} s; "
-                   f"over 3 s: {summary['count_rise_over_3s']}, over 5 s: {summary['count_rise_over_5s']}; "
-                   f"HPC SM below 10 %: {summary['count_SM_HPC_below_10pct']}")
+        r = summary.rise_time_s
+        typer.echo(f"rise time median {r.median:.2f} s, p95 {r.p95:.2f} s, max {r.max:.2f} s; "
+                   f"over 3 s: {summary.count_rise_over_3s}, over 5 s: {summary.count_rise_over_5s}; "
+                   f"HPC SM below 10 %: {summary.count_SM_HPC_below_10pct}")
         typer.echo(f"written to {out}")
 
 
@@ -120,16 +119,15 @@ def tune(out: Path = typer.Option(Path("out/tune"), "--out", help=OUT_HELP),
     if not 1 <= iterations <= 50:
         _fail(f"--iterations {iterations} is outside 1..50")
     out = _output(out, force)
-    summary = _run_study("tune", _flown(run_tune, system_file=system_file), out, iterations=iterations, force=force)
+    summary, notes = _run_study("tune", _flown(run_tune, system_file=system_file), out, iterations=iterations, force=force)
     if as_json:
-        _echo_json(summary)
+        _echo_json(summary, notes)
     else:
-        for k in ("designed", "tuned"):
-            s = summary[k]
-            typer.echo(f"{k}: worst t95 {s['t95_s_max']:.2f} s; min LPC / HPC / fan SM {s['SM_LPC_min_pct']:.1f} / "
-                       f"{s['SM_HPC_min_pct']:.1f} / {s['SM_fan_min_pct']:.1f} %; GM {s['GM_dB_min']:.1f} dB, "
-                       f"PM {s['PM_deg_min']:.1f} deg; factors {s['factors']}")
-        typer.echo(f"{summary['iterations']} iterations, {summary['wall_s']:.0f} s; written to {out}")
+        for k, s in (("designed", summary.designed), ("tuned", summary.tuned)):
+            typer.echo(f"{k}: worst t95 {s.t95_s_max:.2f} s; min LPC / HPC / fan SM {s.SM_LPC_min_pct:.1f} / "
+                       f"{s.SM_HPC_min_pct:.1f} / {s.SM_fan_min_pct:.1f} %; GM {s.GM_dB_min:.1f} dB, "
+                       f"PM {s.PM_deg_min:.1f} deg; factors {dict(s.factors.items())}")
+        typer.echo(f"{summary.iterations} iterations, {summary.wall_s:.0f} s; written to {out}")
 
 
 @app.command()
@@ -142,20 +140,20 @@ def powersplit(out: Path = typer.Option(Path("out/powersplit"), "--out", help=OU
     from turboelectric.studies.powersplit import run_powersplit
 
     out = _output(out, force)
-    summary = _run_study("powersplit", _flown(run_powersplit, controller=controller, system_file=system_file), out,
+    summary, notes = _run_study("powersplit", _flown(run_powersplit, controller=controller, system_file=system_file), out,
                          force=force)
     if as_json:
-        _echo_json(summary)
+        _echo_json(summary, notes)
     else:
-        for case, by in summary["cases"].items():
+        for case, by in summary.cases.items():
             for key, v in by.items():
-                o = v["optimum"]
-                typer.echo(f"{case}, {key}: optimum tail-fan {o['tailfan_offset_deg']:+.0f} deg, GTF "
-                           f"{o['GTF_offset_deg']:+.1f} deg, TSFC {o['TSFC_change_pct']:+.2f} %, extraction "
-                           f"{o['extraction_change_per_string_hp']:+.0f} hp per string; baseline vs nominal "
-                           f"{v['baseline_TSFC_vs_nominal_pct']:+.2f} %"
-                           + (f"; gradient optimum {v['gradient_optimum']['tailfan_offset_deg']:+.2f} deg, "
-                              f"{v['gradient_optimum']['TSFC_change_pct']:+.3f} %" if "gradient_optimum" in v else ""))
+                o, g = v.optimum, v.gradient_optimum
+                typer.echo(f"{case}, {key}: optimum tail-fan {o.tailfan_offset_deg:+.0f} deg, GTF "
+                           f"{o.GTF_offset_deg:+.1f} deg, TSFC {o.TSFC_change_pct:+.2f} %, extraction "
+                           f"{o.extraction_change_per_string_hp:+.0f} hp per string; baseline vs nominal "
+                           f"{v.baseline_TSFC_vs_nominal_pct:+.2f} %"
+                           + (f"; gradient optimum {g.tailfan_offset_deg:+.2f} deg, "
+                              f"{g.TSFC_change_pct:+.3f} %" if g is not None else ""))
         typer.echo(f"written to {out}")
 
 
@@ -178,18 +176,18 @@ def mission(profile: Path = typer.Option(None, "--profile",
             read_waypoints(profile)  # a bad table fails before minutes of controller design
         except TurboelectricError as err:
             _fail(str(err))
-    summary = _run_study("mission", _flown(run_mission, controller=controller, system_file=system_file), out, profile,
+    summary, notes = _run_study("mission", _flown(run_mission, controller=controller, system_file=system_file), out, profile,
                          force=force)
     if as_json:
-        _echo_json(summary)
+        _echo_json(summary, notes)
     else:
-        typer.echo(f"range {summary['range_nmi']:.0f} nmi in {summary['duration_s'] / 60:.0f} min")
-        for c, s in summary["cases"].items():
-            v = s["limit_violations"]
-            typer.echo(f"{c}: cruise TSFC {s.get('cruise_TSFC_change_pct', 0.0):+.2f} %, mean HPC SM "
-                       f"{s.get('SM_HPC_mean_change_pct', 0.0):+.1f} %, extraction "
-                       f"{s.get('power_extracted_mean_change_pct', 0.0):+.2f} %; min LPC SM {s['SM_LPC_min_pct']:.1f} %, "
-                       f"max EGT {s['EGT_max_K']:.0f} K; "
+        typer.echo(f"range {summary.range_nmi:.0f} nmi in {summary.duration_s / 60:.0f} min")
+        for c, s in summary.cases.items():
+            v = s.limit_violations
+            typer.echo(f"{c}: cruise TSFC {s.cruise_TSFC_change_pct or 0.0:+.2f} %, mean HPC SM "
+                       f"{s.SM_HPC_mean_change_pct or 0.0:+.1f} %, extraction "
+                       f"{s.power_extracted_mean_change_pct or 0.0:+.2f} %; min LPC SM {s.SM_LPC_min_pct:.1f} %, "
+                       f"max EGT {s.EGT_max_K:.0f} K; "
                        + ("within limits" if not v else f"{len(v)} limit violations"))
         typer.echo(f"written to {out}")
 
@@ -205,16 +203,17 @@ def electrical_compare(out: Path = typer.Option(Path("out/electrical-compare"), 
     from turboelectric.studies.electrical_compare import QUANTITIES, run_electrical_compare
 
     out = _output(out, force)
-    summary = _run_study("electrical-compare", _flown(run_electrical_compare, controller=controller, system_file=system_file),
+    summary, notes = _run_study("electrical-compare", _flown(run_electrical_compare, controller=controller, system_file=system_file),
                          out, force=force)
     if as_json:
-        _echo_json(summary)
+        _echo_json(summary, notes)
     else:
         for q in QUANTITIES:
-            typer.echo(f"{q}: transient {summary[q]['max_transient_diff_pct']:.2f} %, steady "
-                       f"{summary[q]['steady_diff_pct']:+.2f} % (paper: within 3 % / 1 %)")
-        typer.echo(f"detailed model: {summary['simulated_s']:.1f} s simulated in "
-                   f"{summary['detailed_wall_with_compile_s']:.1f} s (compile included)")
+            d = getattr(summary, q)
+            typer.echo(f"{q}: transient {d.max_transient_diff_pct:.2f} %, steady "
+                       f"{d.steady_diff_pct:+.2f} % (paper: within 3 % / 1 %)")
+        typer.echo(f"detailed model: {summary.simulated_s:.1f} s simulated in "
+                   f"{summary.detailed_wall_with_compile_s:.1f} s (compile included)")
         typer.echo(f"written to {out}")
 
 
@@ -240,16 +239,16 @@ def fault(kind: FaultKind = typer.Option(..., "--kind", help="The event on strin
         _fail(f"--at {at:g} s is outside {AT_S_MIN:g}..{AT_S_MAX:g} s: the response is measured against the "
               f"settled cruise before the event, so the event needs at least {AT_S_MIN * 1e3:g} ms of it before")
     out = _output(out, force)
-    summary = _run_study("fault", _flown(run_fault_study, controller=controller, system_file=system_file), out, kind.value, at,
+    summary, notes = _run_study("fault", _flown(run_fault_study, controller=controller, system_file=system_file), out, kind.value, at,
                          force=force)
     if as_json:
-        _echo_json(summary)
+        _echo_json(summary, notes)
     else:
-        lo, hi = summary["healthy_bus_excursion_pct"]
-        typer.echo(f"{summary['kind']} at {summary['at_s']:g} s: healthy bus {lo:+.1f} / {hi:+.1f} %, motor torque dip "
-                   f"{summary['motor_torque_dip_pct']:+.1f} %, fan keeps {summary['fan_power_kept_pct']:.1f} % of its "
-                   f"power, healthy string carries {summary['healthy_string_share_pct']:.1f} %, recovery "
-                   f"{summary['recovery_s']:.3f} s")
+        lo, hi = summary.healthy_bus_excursion_pct
+        typer.echo(f"{summary.kind} at {summary.at_s:g} s: healthy bus {lo:+.1f} / {hi:+.1f} %, motor torque dip "
+                   f"{summary.motor_torque_dip_pct:+.1f} %, fan keeps {summary.fan_power_kept_pct:.1f} % of its "
+                   f"power, healthy string carries {summary.healthy_string_share_pct:.1f} %, recovery "
+                   f"{summary.recovery_s:.3f} s")
         typer.echo(f"written to {out}")
 
 
@@ -290,24 +289,24 @@ def validate(against: TruthModel = typer.Option(..., "--against", help="The inde
         _fail(f"--tailfan-speeds {tailfan_speeds} must be >= 0 (0 skips the tail fan)")
     out = _output(out, force)
     try:
-        summary = _run_study("validate", _flown(run_validation_study, system_file=system_file), out,
+        summary, notes = _run_study("validate", _flown(run_validation_study, system_file=system_file), out,
                              None if all_points else points, health.value, thermo.value,
                              tailfan_speeds=tailfan_speeds, force=force)
     except ImportError as err:  # the optional extra is not installed
         _fail(str(err))
-    keep = {k: summary[k] for k in ("health", "thermo", "core", "bypass", "gas", "seconds_per_point")}
-    keep["failed_points"] = len(summary["failed_points"])
-    if "tailfan" in summary:
-        keep["tailfan"] = {k: summary["tailfan"][k] for k in ("W_pct", "Pt_pct", "Tt_pct", "seconds_per_point")}
+    keep = {k: getattr(summary, k) for k in ("health", "thermo", "core", "bypass", "gas", "seconds_per_point")}
+    keep["failed_points"] = len(summary.failed_points)
+    tf = summary.tailfan
+    if tf is not None:
+        keep["tailfan"] = {"W_pct": tf.W_pct, "Pt_pct": tf.Pt_pct, "Tt_pct": tf.Tt_pct,
+                           "seconds_per_point": tf.seconds_per_point}
     if as_json:
         _echo_json(keep)
     else:
-        for path in ("core", "bypass"):
-            v = summary[path]
-            typer.echo(f"{path}: W {v['W_pct']:.3f} %, Pt {v['Pt_pct']:.3f} %, Tt {v['Tt_pct']:.3f} % (mean |difference|)")
-        if "tailfan" in keep:
-            v = keep["tailfan"]
-            typer.echo(f"tail fan: W {v['W_pct']:.3f} %, Pt {v['Pt_pct']:.3f} %, Tt {v['Tt_pct']:.3f} %")
+        for path, v in (("core", summary.core), ("bypass", summary.bypass)):
+            typer.echo(f"{path}: W {v.W_pct:.3f} %, Pt {v.Pt_pct:.3f} %, Tt {v.Tt_pct:.3f} % (mean |difference|)")
+        if tf is not None:
+            typer.echo(f"tail fan: W {tf.W_pct:.3f} %, Pt {tf.Pt_pct:.3f} %, Tt {tf.Tt_pct:.3f} %")
         typer.echo(f"written to {out}")
 
 
@@ -339,6 +338,6 @@ def paper(out: Path = typer.Option(Path("out/paper"), "--out", help=OUT_HELP),
             _fail(f"--validate-live needs pyCycle: {err}")
     study = _flown(run_paper, controller=controller, system_file=system_file, egt_raise_must_be=EGT_RAISE)
     out = _output(out, force)
-    summary = _run_study("paper", study, out, health=health.value, force=force, validate_live=validate_live)
+    summary, notes = _run_study("paper", study, out, health=health.value, force=force, validate_live=validate_live)
     typer.echo(f"report written to {out}/index.html")
-    typer.echo(json.dumps(summary["headline"], indent=2))
+    _echo_json(summary.headline)

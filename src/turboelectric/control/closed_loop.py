@@ -16,7 +16,8 @@ from __future__ import annotations
 
 from turboelectric.control.closed_loop_records import (LIMIT_TOLERANCE, RECORDED, RECORDED_COLUMN, TAILFAN_RECORDED,
                                                       TAILFAN_RECORDED_COLUMN, ClosedLoopError, ClosedLoopResult,
-                                                      check_closed_loop, limit_violations, recorded_at)
+                                                      LimitViolation, check_closed_loop, limit_violations,
+                                                      recorded_at)
 from turboelectric.control.closed_loop_runs import (CASE_BATCH, CHUNK_STEPS, QUIET_ATOL, QUIET_RTOL, RECORD_CHUNK,
                                                    WIDE_BATCH, fly_lanes, lane_rows, run_cases, run_closed_loop, simulate_cases,
                                                    simulate_closed_loop, trim)
@@ -61,6 +62,7 @@ __all__ = [
     "ClosedLoopError",
     "check_closed_loop",
     "LIMIT_TOLERANCE",
+    "LimitViolation",
     "limit_violations",
     "RECORD_CHUNK",
     "CASE_BATCH",

@@ -34,6 +34,7 @@ __all__ = [
     "ClosedLoopError",
     "check_closed_loop",
     "LIMIT_TOLERANCE",
+    "LimitViolation",
     "limit_violations",
 ]
 
@@ -110,10 +111,22 @@ def check_closed_loop(result: ClosedLoopResult) -> None:
 LIMIT_TOLERANCE = 0.005  # the Min/Max regulators hold a limit by feedback: 0.5 % transient overshoot allowed
 
 
+@dataclass(frozen=True)
+class LimitViolation:
+    """A limit a run exceeded: the engine, the quantity and its limit, the worst value, when
+    it first crossed [s] and for how long in all [s]."""
+
+    engine: str
+    quantity: str
+    limit: float
+    worst: float
+    first_t_s: float
+    duration_s: float
+
+
 def limit_violations(result: ClosedLoopResult, ctrl: ControllerDesign, *, tol: float = LIMIT_TOLERANCE,
-                     engines=("GTF1", "GTF2")) -> list[dict]:
-    """Every limit the run exceeded (an empty list: flown within limits), each as
-    {"engine", "quantity", "limit", "worst", "first_t_s", "duration_s"}. Checked: the
+                     engines=("GTF1", "GTF2")) -> list[LimitViolation]:
+    """Every limit the run exceeded (an empty list: flown within limits). Checked: the
     limits the FADEC protects (N_L, N_H, Ps3, EGT maxima, the ratio unit Wf/Ps3 both
     ways) and the tail fan's speed and motor power, each with `tol` of overshoot; and
     surge itself (a stall margin of a compressor or fan at or below zero), with none.
@@ -131,9 +144,9 @@ def limit_violations(result: ClosedLoopResult, ctrl: ControllerDesign, *, tol: f
         bad = value > allowed if upper else value < allowed
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
-            found.append({"engine": engine, "quantity": quantity, "limit": float(limit),
-                          "worst": float(value.max() if upper else value.min()), "first_t_s": float(t[k]),
-                          "duration_s": float(np.sum(h[bad]))})
+            found.append(LimitViolation(engine=engine, quantity=quantity, limit=float(limit),
+                                        worst=float(value.max() if upper else value.min()), first_t_s=float(t[k]),
+                                        duration_s=float(np.sum(h[bad]))))
 
     L = jax.tree_util.tree_map(np.asarray, ctrl.gtf_limits)
     for i, e in enumerate(engines):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import dataclasses
 import datetime
 import gc
 import hashlib
@@ -199,7 +200,13 @@ def atomic_folder(target, *, force: bool = False):
 
 def jsonable(data):
     """`data` with every non-finite float as None: strict JSON has no Infinity or NaN (a
-    time never reached is inf in Python and null in a report's JSON)."""
+    time never reached is inf in Python and null in a report's JSON). A dataclass (the
+    studies' typed summaries) is its fields by name (metadata `json_name` where the JSON's
+    is no Python name), in order, less those declared omittable (metadata `json_omit_none`)
+    while None."""
+    if dataclasses.is_dataclass(data) and not isinstance(data, type):
+        return {f.metadata.get("json_name", f.name): jsonable(getattr(data, f.name)) for f in dataclasses.fields(data)
+                if not (f.metadata.get("json_omit_none") and getattr(data, f.name) is None)}
     if isinstance(data, dict):
         return {k: jsonable(v) for k, v in data.items()}
     if isinstance(data, (list, tuple)):

@@ -36,6 +36,16 @@ from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.runner import EGT_RAISE, study_setup
+from turboelectric.studies.summary_types import (
+    AccelerationSchedule,
+    ControllerSummary,
+    IdleToMax,
+    MarginRequirement,
+    Node,
+    Range,
+    Spread,
+    TailfanLoops,
+)
 from turboelectric.studies.tables import write_rows
 from turboelectric.systems.control_inputs import LimitMargins
 from turboelectric.units import FT, RPM
@@ -99,8 +109,8 @@ def _node_rows(ctrl, report) -> list[dict]:
     return rows
 
 
-def _where(row) -> dict:
-    return {"alt_ft": row["alt_ft"], "mach": row["mach"], "Nfc_pct": row["Nfc_pct"]}
+def _where(row) -> Node:
+    return Node(alt_ft=row["alt_ft"], mach=row["mach"], Nfc_pct=row["Nfc_pct"])
 
 
 def _shown(value, unit: str) -> float:
@@ -242,48 +252,48 @@ def _figures(folder: Path, ctrl, rows) -> list[str]:
 
 
 
-def controller_summary(ctrl, report) -> tuple[dict, list[dict]]:
-    """The JSON summary of a designed controller and its per-node rows (python-control
-    margins `report` of `gain_design.loop_report`)."""
+def controller_summary(ctrl, report, *, egt_raise=None, system=None) -> tuple[ControllerSummary, list[dict]]:
+    """The summary of a designed controller and its per-node rows (python-control margins
+    `report` of `gain_design.loop_report`); `egt_raise` and the `system` fingerprint it
+    was designed with, where known."""
     rows = _node_rows(ctrl, report)
     gm = min(rows, key=lambda r: r["GM_dB"])
     pm = min(rows, key=lambda r: r["PM_deg"])
     wc = np.array([r["crossover_rad_s"] for r in rows])
     tf = ctrl.tailfan_gains.gains
-    summary = {
-        "points": len(rows), "GM_dB_min": gm["GM_dB"], "GM_dB_min_at": _where(gm),
-        "PM_deg_min": pm["PM_deg"], "PM_deg_min_at": _where(pm),
-        "crossover_rad_s": {"min": float(wc.min()), "median": float(np.median(wc)), "max": float(wc.max())},
-        "count_GM_below_6dB": int(sum(r["GM_dB"] < GM_REQUIRED_DB for r in rows)),
-        "count_PM_below_60deg": int(sum(r["PM_deg"] < PM_REQUIRED_DEG for r in rows)),
-        "requirement": {"GM_dB": GM_REQUIRED_DB, "PM_deg": PM_REQUIRED_DEG},
-        "tailfan": {"nodes": int(np.size(tf.gm_db)), "design_GM_dB_min": float(np.min(np.asarray(tf.gm_db))),
-                    "design_PM_deg_min": float(np.min(np.asarray(tf.pm_deg)))},
-        "limits": _limits_json(ctrl),
-    }
+    accel = None
     if ctrl.accel is not None:
         rates = np.asarray(ctrl.accel.Ndot_corrected) * float(np.asarray(ctrl.accel.scale))
-        summary["acceleration_schedule"] = {
-            "Ndot_corrected_rad_s2": {"min": float(rates.min()), "max": float(rates.max())},
-            "sea_level_static_Ndot_corrected_rad_s2": {"idle": float(rates[0, 0, 0]), "max": float(rates[0, 0, -1])},
-            "SM_HPC_floor_pct": float(np.asarray(ctrl.accel.SM_floor_pct)),
-            "budget_fraction": float(np.asarray(ctrl.accel.budget_fraction))}
+        accel = AccelerationSchedule(
+            Ndot_corrected_rad_s2=Range(min=float(rates.min()), max=float(rates.max())),
+            sea_level_static_Ndot_corrected_rad_s2=IdleToMax(idle=float(rates[0, 0, 0]), max=float(rates[0, 0, -1])),
+            SM_HPC_floor_pct=float(np.asarray(ctrl.accel.SM_floor_pct)),
+            budget_fraction=float(np.asarray(ctrl.accel.budget_fraction)))
+    summary = ControllerSummary(
+        points=len(rows), GM_dB_min=gm["GM_dB"], GM_dB_min_at=_where(gm),
+        PM_deg_min=pm["PM_deg"], PM_deg_min_at=_where(pm),
+        crossover_rad_s=Spread(min=float(wc.min()), median=float(np.median(wc)), max=float(wc.max())),
+        count_GM_below_6dB=int(sum(r["GM_dB"] < GM_REQUIRED_DB for r in rows)),
+        count_PM_below_60deg=int(sum(r["PM_deg"] < PM_REQUIRED_DEG for r in rows)),
+        requirement=MarginRequirement(GM_dB=GM_REQUIRED_DB, PM_deg=PM_REQUIRED_DEG),
+        tailfan=TailfanLoops(nodes=int(np.size(tf.gm_db)), design_GM_dB_min=float(np.min(np.asarray(tf.gm_db))),
+                             design_PM_deg_min=float(np.min(np.asarray(tf.pm_deg)))),
+        limits=_limits_json(ctrl), acceleration_schedule=accel, egt_raise=egt_raise, system=system)
     return summary, rows
 
 
-def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progress=None, force: bool = False) -> dict:
+def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progress=None,
+                   force: bool = False) -> ControllerSummary:
     """Design the controller (unless `ctrl` is given, designed with `egt_raise`), check
     its loops, and write the page, its tables (CSV) and the controller file into `out`
-    (atomically). Returns the summary (keys points, GM_dB_min, PM_deg_min,
-    crossover_rad_s {min, median, max}, limits, ...)."""
+    (atomically). Returns the summary."""
     egt_raise = EGT_RAISE if egt_raise is None else egt_raise
     run = study_setup(out, system=system, ctrl=ctrl, egt_raise=egt_raise, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     say("loop margins at every PWLM node (python-control)")
-    summary, rows = controller_summary(ctrl, loop_report(ctrl.gtf_gains, ctrl.pwlm))
-    summary["egt_raise"] = egt_raise
     fingerprint = system_fingerprint(system)
-    summary["system"] = fingerprint
+    summary, rows = controller_summary(ctrl, loop_report(ctrl.gtf_gains, ctrl.pwlm), egt_raise=egt_raise,
+                                       system=fingerprint)
     say("controller figures")
     with atomic_folder(out, force=force) as folder:
         figs = _figures(folder, ctrl, rows)
@@ -294,8 +304,8 @@ def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progres
                               system=fingerprint, note="the designed controller (turboelectric controller); fly it "
                                                        "with --controller this-file")
         write_json(folder / "summary.json", summary)
-        gm, pm, wc = summary["GM_dB_min_at"], summary["PM_deg_min_at"], summary["crossover_rad_s"]
-        at = lambda w: f"{w['alt_ft']:,.0f} ft, Mach {w['mach']:.2f}, {w['Nfc_pct']:.0f} % Nfc"  # noqa: E731
+        gm, pm, wc = summary.GM_dB_min_at, summary.PM_deg_min_at, summary.crossover_rad_s
+        at = lambda w: f"{w.alt_ft:,.0f} ft, Mach {w.mach:.2f}, {w.Nfc_pct:.0f} % Nfc"  # noqa: E731
         sections = [
             {"title": "Power management (PLA to commands)",
              "text": "The lever maps linearly onto each flight condition's idle-to-maximum corrected fan speed; the "
@@ -308,42 +318,42 @@ def run_controller(out: Path, *, system=None, ctrl=None, egt_raise=None, progres
                      "(solid) and highest (dashed) Mach number of altitude rows. The full tables: schedules.csv.",
              "figures": ["fig7_extraction_and_tailfan_power.png", "vbv_vafn_schedules.png"]},
             {"title": "Set-point gains over altitude × Mach × power",
-             "text": f"PI gains from fuel flow to corrected fan speed at the {summary['points']} PWLM nodes, each "
+             "text": f"PI gains from fuel flow to corrected fan speed at the {summary.points} PWLM nodes, each "
                      "designed on its node's linear model for the crossover, margins and overshoot of the loop "
                      "specification (control.gain_design). Every node: loop_margins.csv.",
              "figures": ["gains.png"]},
             {"title": MARGINS_TITLE,
              "text": f"python-control, on the loop rebuilt in its own algebra (PI, fuel-valve lag, the sample "
-                     f"delay as a Padé, the sensor lag): gain margin at least {summary['GM_dB_min']:.1f} dB (at "
-                     f"{at(gm)}), phase margin at least {summary['PM_deg_min']:.1f}° (at {at(pm)}), against the "
-                     f"paper's {GM_REQUIRED_DB:g} dB and {PM_REQUIRED_DEG:g}°; crossover {wc['min']:.2f} / "
-                     f"{wc['median']:.2f} / {wc['max']:.2f} rad/s (min / median / max). This checks the gains "
+                     f"delay as a Padé, the sensor lag): gain margin at least {summary.GM_dB_min:.1f} dB (at "
+                     f"{at(gm)}), phase margin at least {summary.PM_deg_min:.1f}° (at {at(pm)}), against the "
+                     f"paper's {GM_REQUIRED_DB:g} dB and {PM_REQUIRED_DEG:g}°; crossover {wc.min:.2f} / "
+                     f"{wc.median:.2f} / {wc.max:.2f} rad/s (min / median / max). This checks the gains "
                      "against the linear models they were designed on, not against the nonlinear plant (the "
                      "takeoff and envelope studies do that). The tail fan's loops: gain margin at least "
-                     f"{summary['tailfan']['design_GM_dB_min']:.1f} dB, phase margin at least "
-                     f"{summary['tailfan']['design_PM_deg_min']:.1f}° at its {summary['tailfan']['nodes']} nodes "
+                     f"{summary.tailfan.design_GM_dB_min:.1f} dB, phase margin at least "
+                     f"{summary.tailfan.design_PM_deg_min:.1f}° at its {summary.tailfan.nodes} nodes "
                      "(the design's own reading).",
              "tables": [[{"quantity": k, "value": v} for k, v in (
-                 ("GM_dB_min", summary["GM_dB_min"]), ("PM_deg_min", summary["PM_deg_min"]),
-                 ("crossover_rad_s min", wc["min"]), ("crossover_rad_s median", wc["median"]),
-                 ("crossover_rad_s max", wc["max"]), ("nodes below 6 dB", summary["count_GM_below_6dB"]),
-                 ("nodes below 60°", summary["count_PM_below_60deg"]))]],
+                 ("GM_dB_min", summary.GM_dB_min), ("PM_deg_min", summary.PM_deg_min),
+                 ("crossover_rad_s min", wc.min), ("crossover_rad_s median", wc.median),
+                 ("crossover_rad_s max", wc.max), ("nodes below 6 dB", summary.count_GM_below_6dB),
+                 ("nodes below 60°", summary.count_PM_below_60deg))]],
              "figures": ["loop_margins.png"]},
             {"title": "Limits and how each was derived",
              "text": "Every limit is derived from the new engine's steady envelope by the rule beside it "
                      "(control.limits); none is typed in.",
              "tables": [_limit_rows(ctrl, system.limits)]},
         ]
-        if "acceleration_schedule" in summary:
-            a = summary["acceleration_schedule"]
+        if summary.acceleration_schedule is not None:
+            a = summary.acceleration_schedule
             sections.append({
                 "title": "Acceleration schedule and the stall-margin budget it spends",
                 "text": f"The most corrected HP-spool acceleration the FADEC allows, on corrected HP speed and flight "
-                        f"condition: {100 * a['budget_fraction']:.0f} % of the smaller HPC stall-margin budget (to "
-                        f"{a['SM_HPC_floor_pct']:g} %) of the new and the end-of-life engine, read off the PWLM to "
+                        f"condition: {100 * a.budget_fraction:.0f} % of the smaller HPC stall-margin budget (to "
+                        f"{a.SM_HPC_floor_pct:g} %) of the new and the end-of-life engine, read off the PWLM to "
                         f"first order (control.accel_design). At sea-level static it runs from "
-                        f"{a['sea_level_static_Ndot_corrected_rad_s2']['idle']:.0f} rad/s² at idle to "
-                        f"{a['sea_level_static_Ndot_corrected_rad_s2']['max']:.0f} rad/s² at maximum power.",
+                        f"{a.sea_level_static_Ndot_corrected_rad_s2.idle:.0f} rad/s² at idle to "
+                        f"{a.sea_level_static_Ndot_corrected_rad_s2.max:.0f} rad/s² at maximum power.",
                 "figures": ["acceleration_schedule.png"]})
         sections.append({
             "title": "The controller file",

@@ -64,6 +64,7 @@ from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.solvers.tailfan_steady import solve_tailfan
 from turboelectric.studies.runner import study_setup
+from turboelectric.studies.summary_types import DiffBounds, DiffStats, ElectricalCompareSummary
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
 from turboelectric.systems.gtf import design_inputs_of
 from turboelectric.systems.tailfan import TailFanInputs
@@ -179,12 +180,12 @@ def _interp_rows(x, xp, fp):
     return fp[r, k - 1] + w * (fp[r, k] - fp[r, k - 1])
 
 
-def _stats(t, d):
+def _stats(t, d) -> DiffStats:
     after = t >= STEP_TIME_S
     last = t >= t[-1] - STEADY_WINDOW_S
-    return {"max_transient_diff_pct": float(np.max(np.abs(d[after]))),
-            "max_transient_diff_at_s": float(t[after][np.argmax(np.abs(d[after]))]),
-            "steady_diff_pct": float(np.mean(d[last])), "initial_diff_pct": float(d[0])}
+    return DiffStats(max_transient_diff_pct=float(np.max(np.abs(d[after]))),
+                     max_transient_diff_at_s=float(t[after][np.argmax(np.abs(d[after]))]),
+                     steady_diff_pct=float(np.mean(d[last])), initial_diff_pct=float(d[0]))
 
 
 def compare(system, ctrl, result, dsys: DetailedSystem | None = None, *, profile=None,
@@ -215,16 +216,15 @@ def compare(system, ctrl, result, dsys: DetailedSystem | None = None, *, profile
             raise NonFiniteError(f"electrical comparison: the detailed model's {q} is not finite "
                                    f"(first at t = {t[~np.isfinite(v)][0]:.3f} s)")
     diff = {q: 100.0 * (detail[q] / flow[q] - 1.0) for q in (*QUANTITIES, SPEED)}
-    summary = {q: _stats(t, diff[q]) for q in (*QUANTITIES, SPEED)}
     # the fan's map at the transient's own speed against the power flow's shaft balance: what
     # the tail-fan power would differ by at equal speeds
     Q_map = _interp_rows(N_tf, table[0][1:], table[1][1:])
-    summary["fan_map_vs_powerflow_torque"] = _stats(t, 100.0 * (Q_map / Q_flow - 1.0))
-    summary["speed_command"] = speed_command
-    summary["detailed_wall_with_compile_s"] = wall
-    summary["simulated_s"] = float(t[-1] - t[0] + DT)
-    summary["integrator_step_s"] = DT_S
-    summary["DC_link_range_V"] = [float(np.min(rec["V_r"])), float(np.max(rec["V_r"]))]
+    summary = ElectricalCompareSummary(
+        **{q: _stats(t, diff[q]) for q in (*QUANTITIES, SPEED)},
+        fan_map_vs_powerflow_torque=_stats(t, 100.0 * (Q_map / Q_flow - 1.0)), speed_command=speed_command,
+        detailed_wall_with_compile_s=wall, simulated_s=float(t[-1] - t[0] + DT), integrator_step_s=DT_S,
+        DC_link_range_V=(float(np.min(rec["V_r"])), float(np.max(rec["V_r"]))),
+        paper=DiffBounds(max_transient_diff_pct=3.0, steady_diff_pct=1.0), differences=DIFFERENCES)
     return {"t": t, "flow": flow, "detailed": detail, "diff": diff, "summary": summary}
 
 
@@ -275,7 +275,8 @@ DIFFERENCES = (
     "two speed controllers rather than the two electrical models.")
 
 
-def run_electrical_compare(out: Path, *, system=None, ctrl=None, progress=None, force: bool = False) -> dict:
+def run_electrical_compare(out: Path, *, system=None, ctrl=None, progress=None,
+                           force: bool = False) -> ElectricalCompareSummary:
     """The study into `out` (atomically): figure, the time series (CSV), summary.json and
     index.html."""
     run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
@@ -284,8 +285,7 @@ def run_electrical_compare(out: Path, *, system=None, ctrl=None, progress=None, 
     result = simulate_closed_loop(system, ctrl, takeoff_profile())
     say("electrical comparison: the detailed model through it (RK4 at 20 µs)")
     c = compare(system, ctrl, result)
-    summary = {**c["summary"], "paper": {"max_transient_diff_pct": 3.0, "steady_diff_pct": 1.0},
-               "differences": DIFFERENCES}
+    summary = c["summary"]
     with atomic_folder(out, force=force) as tmp:
         fig = _figure(tmp, c)
         with open(tmp / "electrical_compare.csv", "w", newline="") as f:
@@ -297,13 +297,14 @@ def run_electrical_compare(out: Path, *, system=None, ctrl=None, progress=None, 
                                         + [c["diff"][q] for q in QUANTITIES]
                                         + [c["flow"][SPEED] / RPM, c["detailed"][SPEED] / RPM,
                                            c["diff"][SPEED]]).tolist())
-        rows = [{"quantity": q, "max transient diff [%]": summary[q]["max_transient_diff_pct"],
-                 "steady diff [%]": summary[q]["steady_diff_pct"], "paper": "within 3 % / 1 %"} for q in QUANTITIES]
-        rows += [{"quantity": SPEED, "max transient diff [%]": summary[SPEED]["max_transient_diff_pct"],
-                  "steady diff [%]": summary[SPEED]["steady_diff_pct"], "paper": "-"},
+        rows = [{"quantity": q, "max transient diff [%]": getattr(summary, q).max_transient_diff_pct,
+                 "steady diff [%]": getattr(summary, q).steady_diff_pct, "paper": "within 3 % / 1 %"}
+                for q in QUANTITIES]
+        rows += [{"quantity": SPEED, "max transient diff [%]": summary.tailfan_speed.max_transient_diff_pct,
+                  "steady diff [%]": summary.tailfan_speed.steady_diff_pct, "paper": "-"},
                  {"quantity": "fan map vs power-flow shaft balance (torque)",
-                  "max transient diff [%]": summary["fan_map_vs_powerflow_torque"]["max_transient_diff_pct"],
-                  "steady diff [%]": summary["fan_map_vs_powerflow_torque"]["steady_diff_pct"], "paper": "-"}]
+                  "max transient diff [%]": summary.fan_map_vs_powerflow_torque.max_transient_diff_pct,
+                  "steady diff [%]": summary.fan_map_vs_powerflow_torque.steady_diff_pct, "paper": "-"}]
         write_report(tmp, "Detailed electrical model against the power flow (paper Fig. 13)", [
             {"title": "FAA takeoff", "text": DIFFERENCES, "figures": [fig], "tables": [rows]}])
         write_json(tmp / "summary.json", summary)

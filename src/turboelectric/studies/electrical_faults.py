@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+from dataclasses import dataclass
 from pathlib import Path
 
 import jax
@@ -40,6 +41,7 @@ from turboelectric.electrical.detailed import DetailedInputs, settle, simulate
 from turboelectric.errors import InputError, NonFiniteError
 from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
+from turboelectric.report.summary import Record, optional
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.electrical_compare import detailed_system
 from turboelectric.studies.powersplit import ScheduledPoint
@@ -111,9 +113,55 @@ def _run(dsys, u0, series):
     return simulate(dsys, x0, series, SAMPLE_S)
 
 
+@dataclass(frozen=True)
+class RideThrough(Record):
+    """How the packs carry the event (`ride_through`), each figure per string's pack."""
+
+    battery_P_end_W: tuple[float, float]
+    battery_P_pack_end_W: tuple[float, float]
+    battery_SOC_end: tuple[float, float]
+    battery_ride_through_s: tuple[float, float]
+    battery_ride_through_limit: tuple[str, str]
+
+
+@dataclass(frozen=True)
+class FaultSummary(Record):
+    """One event on string 1 against the settled cruise before it (module notes); the
+    packs' figures where the run had packs on the links."""
+
+    kind: str
+    at_s: float
+    string: int
+    healthy_bus_V_min: float
+    healthy_bus_V_max: float
+    healthy_bus_excursion_pct: tuple[float, float]
+    motor_torque_dip_pct: float
+    fan_power_kept_pct: float
+    fan_speed_kept_pct: float
+    healthy_string_share_pct: float
+    recovery_s: float
+    fan_power_before_W: float
+    healthy_bus_final_V: float
+    battery_P_end_W: tuple[float, float] | None = optional()
+    battery_P_pack_end_W: tuple[float, float] | None = optional()
+    battery_SOC_end: tuple[float, float] | None = optional()
+    battery_ride_through_s: tuple[float, float] | None = optional()
+    battery_ride_through_limit: tuple[str, str] | None = optional()
+
+
+@dataclass(frozen=True)
+class FaultRun:
+    """An event's response: the sample times [s], the detailed model's records by signal
+    (electrical.detailed.simulate's) and the summary."""
+
+    t: np.ndarray
+    records: dict[str, np.ndarray]
+    summary: FaultSummary
+
+
 def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration_s: float | None = None,
-              battery=None) -> dict:
-    """The event's response: (t, records, summary) with the summary of the module notes;
+              battery=None) -> FaultRun:
+    """The event's response, with the summary of the module notes;
     battery a pack on each rectifier link (electrical.detailed_battery.DetailedBattery),
     whose power, SOC and ride-through the summary then gives too (`ride_through`)."""
     dsys = detailed_system(system, ctrl) if dsys is None else dsys
@@ -139,22 +187,19 @@ def run_fault(system, ctrl, kind: str, at_s: float = 0.5, *, dsys=None, duration
     V_end = float(np.mean(rec["V_i"][tail, 1]))
     off = (np.abs(rec["omega"] - w_end) > RECOVERY_BAND * w_end) | (np.abs(rec["V_i"][:, 1] - V_end) > RECOVERY_BAND * V_end)
     late = np.flatnonzero(off & after)
-    summary = {
-        "kind": kind, "at_s": at_s, "string": 1,
-        "healthy_bus_V_min": float(healthy_V.min()), "healthy_bus_V_max": float(healthy_V.max()),
-        "healthy_bus_excursion_pct": [100.0 * (float(healthy_V.min()) / V_nom - 1.0),
-                                      100.0 * (float(healthy_V.max()) / V_nom - 1.0)],
-        "motor_torque_dip_pct": 100.0 * (float(T_total[after].min()) / float(np.mean(T_total[before])) - 1.0),
-        "fan_power_kept_pct": 100.0 * float(np.mean(rec["P_fan"][tail])) / float(np.mean(rec["P_fan"][before])),
-        "fan_speed_kept_pct": 100.0 * w_end / float(np.mean(rec["omega"][before])),
-        "healthy_string_share_pct": 100.0 * float(np.mean(P_shaft[tail, 1])) / float(np.mean(P_shaft[tail].sum(axis=1))),
-        "recovery_s": float(t[late[-1]] - at_s + SAMPLE_S) if late.size else 0.0,
-        "fan_power_before_W": float(np.mean(rec["P_fan"][before])),
-        "healthy_bus_final_V": V_end,
-    }
-    if battery is not None:
-        summary.update(ride_through(battery, x_end.battery.pack, rec, tail))
-    return {"t": t, "records": rec, "summary": summary}
+    packs = {} if battery is None else dict(ride_through(battery, x_end.battery.pack, rec, tail).items())
+    summary = FaultSummary(
+        kind=kind, at_s=at_s, string=1,
+        healthy_bus_V_min=float(healthy_V.min()), healthy_bus_V_max=float(healthy_V.max()),
+        healthy_bus_excursion_pct=(100.0 * (float(healthy_V.min()) / V_nom - 1.0),
+                                   100.0 * (float(healthy_V.max()) / V_nom - 1.0)),
+        motor_torque_dip_pct=100.0 * (float(T_total[after].min()) / float(np.mean(T_total[before])) - 1.0),
+        fan_power_kept_pct=100.0 * float(np.mean(rec["P_fan"][tail])) / float(np.mean(rec["P_fan"][before])),
+        fan_speed_kept_pct=100.0 * w_end / float(np.mean(rec["omega"][before])),
+        healthy_string_share_pct=100.0 * float(np.mean(P_shaft[tail, 1])) / float(np.mean(P_shaft[tail].sum(axis=1))),
+        recovery_s=float(t[late[-1]] - at_s + SAMPLE_S) if late.size else 0.0,
+        fan_power_before_W=float(np.mean(rec["P_fan"][before])), healthy_bus_final_V=V_end, **packs)
+    return FaultRun(t=t, records=rec, summary=summary)
 
 
 RIDE_STEP_S = 1.0  # the held power's extrapolation: its step [s] and its horizon
@@ -178,7 +223,7 @@ def _held(pack, state, P_W, T_coolant_K):
     return jax.vmap(one)(state, P_W)
 
 
-def ride_through(bat, pack_state, rec, tail) -> dict:
+def ride_through(bat, pack_state, rec, tail) -> RideThrough:
     """How the packs carry the event: each one's power into its link at the run's end and
     at its terminals [W], its SOC then, and how long it could go on at that terminal power
     from its state at the run's end [s], with the limit that ends it (SOC floor, cell
@@ -198,13 +243,13 @@ def ride_through(bat, pack_state, rec, tail) -> dict:
         k = int(np.argmax(bad))
         lasts.append(k * RIDE_STEP_S)
         ended.append(_PACK_LIMITS[int(np.argmax(~inside[i, k]))])
-    return {"battery_P_end_W": P_end.tolist(), "battery_P_pack_end_W": P_pack.tolist(),
-            "battery_SOC_end": rec["SOC"][-1].tolist(), "battery_ride_through_s": lasts,
-            "battery_ride_through_limit": ended}
+    return RideThrough(battery_P_end_W=tuple(P_end.tolist()), battery_P_pack_end_W=tuple(P_pack.tolist()),
+                       battery_SOC_end=tuple(rec["SOC"][-1].tolist()), battery_ride_through_s=tuple(lasts),
+                       battery_ride_through_limit=tuple(ended))
 
 
-def _figure(folder: Path, r: dict) -> str:
-    t, rec, s = r["t"], r["records"], r["summary"]
+def _figure(folder: Path, r: FaultRun) -> str:
+    t, rec, s = r.t, r.records, r.summary
     fig, axes = subplots(4, 1, figsize=(8.0, 8.5), sharex=True)
     for k, lab in ((0, "string 1"), (1, "string 2")):
         axes[0].plot(t, rec["V_r"][:, k], label=f"{lab}, rectifier end")
@@ -217,19 +262,19 @@ def _figure(folder: Path, r: dict) -> str:
     axes[3].plot(t, rec["P_fan"] / 1e6, "k-")
     axes[3].set_ylabel("fan power [MW]")
     for ax in axes:
-        ax.axvline(s["at_s"], color="tab:red", lw=0.7)
+        ax.axvline(s.at_s, color="tab:red", lw=0.7)
         ax.grid(alpha=0.3)
     for ax in axes[:3]:
         ax.legend(fontsize=7)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{s['kind']} on string 1 at {s['at_s']:g} s, cruise demand")
+    fig.suptitle(f"{s.kind} on string 1 at {s.at_s:g} s, cruise demand")
     fig.tight_layout()
     save(fig, folder / "fault.png")
     return "fault.png"
 
 
 def run_fault_study(out: Path, kind: str, at_s: float = 0.5, *, system=None, ctrl=None, progress=None,
-                    force: bool = False) -> dict:
+                    force: bool = False) -> FaultSummary:
     """One event into `out` (atomically): figure, records (CSV), summary.json, index.html."""
     if kind not in KINDS:
         raise InputError(f"fault kind {kind!r} is not one of {', '.join(KINDS)}")
@@ -242,15 +287,15 @@ def run_fault_study(out: Path, kind: str, at_s: float = 0.5, *, system=None, ctr
     r = run_fault(system, ctrl, kind, at_s)
     with atomic_folder(out, force=force) as tmp:
         fig = _figure(tmp, r)
-        rec = r["records"]
+        rec = r.records
         with open(tmp / "fault.csv", "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(CSV_COLUMNS)
-            cols = ([r["t"]] + [rec[k][:, i] for k, _ in _PER_STRING for i in range(2)]
+            cols = ([r.t] + [rec[k][:, i] for k, _ in _PER_STRING for i in range(2)]
                     + [rec["omega"] / RPM, rec["P_fan"]])
             w.writerows(np.column_stack(cols).tolist())
-        rows = [{"quantity": k, "value": v} for k, v in r["summary"].items() if not isinstance(v, (list, dict))]
+        rows = [{"quantity": k, "value": v} for k, v in r.summary.items() if not isinstance(v, tuple)]
         write_report(tmp, f"Electrical fault: {kind} (detailed model, cruise demand)",
                      [{"title": "Response", "figures": [fig], "tables": [rows]}])
-        write_json(tmp / "summary.json", r["summary"])
-    return r["summary"]
+        write_json(tmp / "summary.json", r.summary)
+    return r.summary

@@ -55,6 +55,7 @@ from turboelectric.report.html import write_report
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.solvers.pwlm import interpolate
 from turboelectric.studies.runner import study_setup
+from turboelectric.studies.summary_types import EnvelopePaper, EnvelopeSummary, LimiterUse, RiseTimes, TailfanRiseTimes
 from turboelectric.systems.envelope import envelope_points
 from turboelectric.systems.gtf_dynamics import LINEAR_OUTPUTS
 from turboelectric.units import FT
@@ -204,31 +205,34 @@ def envelope_response(ctrl: ControllerDesign, duration_s: float = DURATION_S, dt
                             limiter_active=np.any(active != 0, axis=1), t=t, nfc=nfc, active=active)
 
 
-def summarize(resp: EnvelopeResponse) -> dict:
+def summarize(resp: EnvelopeResponse, tailfan_rise_s, nonlinear: list[dict] | None = None) -> EnvelopeSummary:
+    """The study's summary of the PWLM responses `resp`, the tail fan's designed rise times
+    and, where run, the nonlinear reruns' table."""
     r = resp.rise_time_s
     finite = r[np.isfinite(r)]
-    return {
-        "points": int(r.size),
-        "rise_time_s": {"median": float(np.median(r)), "p95": float(np.percentile(r, 95)), "max": float(np.max(r)),
-                        "min": float(np.min(finite)) if finite.size else float("inf")},
-        "count_rise_over_3s": int(np.sum(r > 3.0)),
-        "count_rise_over_5s": int(np.sum(r > 5.0)),
-        "count_SM_HPC_below_10pct": int(np.sum(resp.SM_HPC_min_pct < 10.0)),
-        # of those, the points already below 10 % in steady state before the step
-        "count_SM_HPC_below_10pct_at_start": int(np.sum(resp.SM_HPC_start_pct < 10.0)),
-        "count_never_rising": int(np.sum(~np.isfinite(r))),
-        # points below the altitude idle, whose step starts from that idle instead
-        "count_started_at_altitude_idle": int(np.sum(resp.nfc0_pct > resp.nfc_point_pct + 1e-9)),
-        "SM_HPC_min_pct": float(np.min(resp.SM_HPC_min_pct)),
-        "SM_LPC_min_pct": float(np.min(resp.SM_LPC_min_pct)),
-        "overshoot_max_pct": float(np.max(resp.overshoot_pct)),
-        "count_limiter_active": int(np.sum(resp.limiter_active)),
-        # points at which each limit regulator took control at some sample, and the share
-        # of all samples it held
-        "limiters": {name: {"points": int(np.sum(np.any(resp.active == k, axis=1))),
-                            "share_of_samples": float(np.mean(resp.active == k))}
-                     for k, name in enumerate(fadec.ACTIVE) if k > 0 and np.any(resp.active == k)},
-    }
+    tf = np.asarray(tailfan_rise_s).reshape(-1)
+    return EnvelopeSummary(
+        points=int(r.size),
+        rise_time_s=RiseTimes(median=float(np.median(r)), p95=float(np.percentile(r, 95)), max=float(np.max(r)),
+                              min=float(np.min(finite)) if finite.size else float("inf")),
+        count_rise_over_3s=int(np.sum(r > 3.0)),
+        count_rise_over_5s=int(np.sum(r > 5.0)),
+        count_SM_HPC_below_10pct=int(np.sum(resp.SM_HPC_min_pct < 10.0)),
+        count_SM_HPC_below_10pct_at_start=int(np.sum(resp.SM_HPC_start_pct < 10.0)),
+        count_never_rising=int(np.sum(~np.isfinite(r))),
+        count_started_at_altitude_idle=int(np.sum(resp.nfc0_pct > resp.nfc_point_pct + 1e-9)),
+        SM_HPC_min_pct=float(np.min(resp.SM_HPC_min_pct)),
+        SM_LPC_min_pct=float(np.min(resp.SM_LPC_min_pct)),
+        overshoot_max_pct=float(np.max(resp.overshoot_pct)),
+        count_limiter_active=int(np.sum(resp.limiter_active)),
+        limiters={name: LimiterUse(points=int(np.sum(np.any(resp.active == k, axis=1))),
+                                   share_of_samples=float(np.mean(resp.active == k)))
+                  for k, name in enumerate(fadec.ACTIVE) if k > 0 and np.any(resp.active == k)},
+        tailfan_rise_time_s=TailfanRiseTimes(median=float(np.median(tf)), p95=float(np.percentile(tf, 95)),
+                                             max=float(np.max(tf)), nodes=int(tf.size)),
+        paper=EnvelopePaper(rise_time="most <= 3 s, all <= 5 s, longest at high altitude",
+                            count_SM_HPC_below_10pct="about 5 of 726", tailfan="shorter than the GTFs'"),
+        nonlinear_comparison=nonlinear)
 
 
 # Points rerun on the nonlinear closed loop: sea level, mid altitude and cruise, at low,
@@ -314,20 +318,15 @@ def _figures(folder, resp: EnvelopeResponse, tailfan_rise_s):
     return names
 
 
-def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=None, force: bool = False) -> dict:
+def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=None,
+                       force: bool = False) -> EnvelopeSummary:
     """The study into `out` (atomically): figures, per-point CSV, summary.json, index.html."""
     run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     say("10 % PLA steps at 726 points on the PWLM")
     resp = envelope_response(ctrl)
-    summary = summarize(resp)
     tf_rise = np.asarray(ctrl.tailfan_gains.gains.rise_time_s).reshape(-1)
-    summary["tailfan_rise_time_s"] = {"median": float(np.median(tf_rise)), "p95": float(np.percentile(tf_rise, 95)),
-                                      "max": float(np.max(tf_rise)), "nodes": int(tf_rise.size)}
-    summary["paper"] = {"rise_time": "most <= 3 s, all <= 5 s, longest at high altitude",
-                        "count_SM_HPC_below_10pct": "about 5 of 726", "tailfan": "shorter than the GTFs'"}
-    if nonlinear:
-        summary["nonlinear_comparison"] = nonlinear_comparison(system, ctrl, resp, say=say)
+    summary = summarize(resp, tf_rise, nonlinear_comparison(system, ctrl, resp, say=say) if nonlinear else None)
     with atomic_folder(out, force=force) as tmp:
         figs = _figures(tmp, resp, tf_rise)
         fields = {"alt_m": "alt_m", "mach": "mach", "Nfc_start_pct": "nfc0_pct", "PLA_start_deg": "pla0_deg",
@@ -339,17 +338,17 @@ def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=
             w.writerow(list(fields))
             for i in range(resp.rise_time_s.size):
                 w.writerow([getattr(resp, k)[i] for k in fields.values()])
-        r = summary["rise_time_s"]
-        rows = [{"finding": "rise time median / p95 / max [s]", "ours": f"{r['median']:.2f} / {r['p95']:.2f} / {r['max']:.2f}",
+        r = summary.rise_time_s
+        rows = [{"finding": "rise time median / p95 / max [s]", "ours": f"{r.median:.2f} / {r.p95:.2f} / {r.max:.2f}",
                  "paper": "most <= 3 s, all <= 5 s"},
                 {"finding": "points rising in more than 3 s / 5 s", "ours":
-                 f"{summary['count_rise_over_3s']} / {summary['count_rise_over_5s']}", "paper": "few / 0"},
+                 f"{summary.count_rise_over_3s} / {summary.count_rise_over_5s}", "paper": "few / 0"},
                 {"finding": "points with minimum HPC SM below 10 %", "ours":
-                 f"{summary['count_SM_HPC_below_10pct']} ({summary['count_SM_HPC_below_10pct_at_start']} already "
+                 f"{summary.count_SM_HPC_below_10pct} ({summary.count_SM_HPC_below_10pct_at_start} already "
                  "below in steady state)", "paper": "about 5"},
-                {"finding": "tail-fan rise time median [s]", "ours": f"{summary['tailfan_rise_time_s']['median']:.2f}",
+                {"finding": "tail-fan rise time median [s]", "ours": f"{summary.tailfan_rise_time_s.median:.2f}",
                  "paper": "shorter than the GTFs'"}]
-        text = (f"{summary['count_never_rising']} points never reach 90 % of their step: they start at idle at "
+        text = (f"{summary.count_never_rising} points never reach 90 % of their step: they start at idle at "
                 "40,000 ft, where the steady EGT of the model is above the EGT limit, so the EGT regulator cuts fuel "
                 "from the first sample, and there the EGT rises as fuel falls (its steady gain from fuel is "
                 "negative at high altitude and low power). Most of the points below 10 % HPC stall margin are below "
@@ -357,7 +356,7 @@ def run_envelope_study(out, *, system=None, ctrl=None, nonlinear=True, progress=
                 "The PWLM is scheduled on the current Nfc, so a response runs through the models it crosses; the "
                 "nonlinear reruns show how close that is to the full model.")
         sections = [{"title": "10 % PLA step at every envelope point (paper Fig. 10, 11)", "text": text,
-                     "figures": figs, "tables": [rows] + ([summary["nonlinear_comparison"]] if nonlinear else [])}]
+                     "figures": figs, "tables": [rows] + ([summary.nonlinear_comparison] if nonlinear else [])}]
         write_report(tmp, "Envelope study: PWLM step responses", sections)
         write_json(tmp / "summary.json", summary)
     return summary

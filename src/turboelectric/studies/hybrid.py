@@ -44,6 +44,7 @@ from turboelectric.electrical.battery import BatteryInputs
 from turboelectric.errors import InputError
 from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
+from turboelectric.report.summary import Record
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.hybrid_energy import energy_balance
 from turboelectric.studies.hybrid_faults import fault_ride_through
@@ -55,9 +56,22 @@ from turboelectric.studies.hybrid_split import (
     split_section,
     with_split,
 )
+from turboelectric.studies.hybrid_summary import (
+    CaseMetrics,
+    EMSSettings,
+    HybridMission,
+    HybridRequirements,
+    HybridSummary,
+    HybridTakeoff,
+    HybridTakeoffs,
+    PackSummary,
+    PackSweepPoint,
+    SmallestPack,
+)
 from turboelectric.studies.mission_profile import PROFILE_FILE, read_waypoints
 from turboelectric.studies.runner import EGT_RAISE, study_setup
 from turboelectric.studies.takeoff import rated_args, rated_thrust, summarize, takeoff_profile
+from turboelectric.studies.takeoff_metrics import TakeoffMetrics
 from turboelectric.studies.tune import pack_throughput_kWh
 
 __all__ = ["TAKEOFF_CASES", "SWEEP_KW", "REQUIRED_T95_S", "REQUIRED_SM_PCT", "ASSUMED_WH_PER_KG",
@@ -78,14 +92,14 @@ def with_packs(system, ctrl, inputs: BatteryInputs, **settings):
     return strongly_typed(ctrl if ems is None else dataclasses.replace(ctrl, ems=ems))
 
 
-def case_metrics(summary: dict, result, ems: EMS | None) -> dict:
+def case_metrics(metrics: TakeoffMetrics, result, ems: EMS | None) -> CaseMetrics:
     """One takeoff's figures: the total thrust's t95, the lower of the GTFs' margins, the
     higher peak EGT, and the packs' use."""
-    m = {"t95_s": summary["t95_s"]["total"], "t95_tailfan_s": summary["t95_s"]["tailfan"],
-         "t95_gtf_s": max(summary["t95_s"]["GTF1"], summary["t95_s"]["GTF2"]),
-         "SM_LPC_min_pct": min(summary["SM_LPC_min_pct"].values()),
-         "SM_HPC_min_pct": min(summary["SM_HPC_min_pct"].values()),
-         "EGT_max_K": max(summary["EGT_max_K"].values())}
+    m = {"t95_s": metrics.t95_s.total, "t95_tailfan_s": metrics.t95_s.tailfan,
+         "t95_gtf_s": max(metrics.t95_s.GTF1, metrics.t95_s.GTF2),
+         "SM_LPC_min_pct": min(metrics.SM_LPC_min_pct.values()),
+         "SM_HPC_min_pct": min(metrics.SM_HPC_min_pct.values()),
+         "EGT_max_K": max(metrics.EGT_max_K.values())}
     if ems is not None:
         b = result.records["battery"]
         P_bus, soc = np.asarray(b.P_bus), np.asarray(b.SOC)
@@ -94,28 +108,28 @@ def case_metrics(summary: dict, result, ems: EMS | None) -> dict:
                   "pack_I_max_A": float(np.asarray(b.I_pack).max()),
                   "pack_T_cell_max_K": float(np.asarray(b.T_cell).max()),
                   "pack_throughput_kWh": float(pack_throughput_kWh(result.records))})
-    return m
+    return CaseMetrics(**m)
 
 
-def meets(m: dict) -> bool:
-    return (m["t95_s"] < REQUIRED_T95_S and m["SM_LPC_min_pct"] >= REQUIRED_SM_PCT
-            and m["SM_HPC_min_pct"] >= REQUIRED_SM_PCT)
+def meets(m: CaseMetrics) -> bool:
+    return m.t95_s < REQUIRED_T95_S and m.SM_LPC_min_pct >= REQUIRED_SM_PCT and m.SM_HPC_min_pct >= REQUIRED_SM_PCT
 
 
 def _lowest_margin(cases: dict) -> float:
     """The lowest LPC or HPC stall margin of the cases' `case_metrics` [%]."""
-    return min(min(m["SM_LPC_min_pct"], m["SM_HPC_min_pct"]) for m in cases.values())
+    return min(min(m.SM_LPC_min_pct, m.SM_HPC_min_pct) for m in cases.values())
 
 
-def _pack_summary(ems: EMS | None, inputs: BatteryInputs) -> dict:
+def _pack_summary(ems: EMS | None, inputs: BatteryInputs) -> PackSummary:
     if ems is None:
-        return {"energy_kWh": 0.0, "power_kW": 0.0, "mass_kg_per_bus": 0.0}
+        return PackSummary(energy_kWh=0.0, power_kW=0.0, mass_kg_per_bus=0.0)
     p = ems.pack
-    usable = float(p.usable_energy_Wh) / 1e3
-    return {"energy_kWh": inputs.energy_kWh, "power_kW": inputs.power_kW, "n_series": float(p.n_series),
-            "n_parallel": float(p.n_parallel), "nominal_energy_kWh": float(p.energy_Wh) / 1e3,
-            "usable_energy_kWh": usable, "mass_kg_per_bus": float(p.mass_kg), "mass_kg_total": 2 * float(p.mass_kg),
-            "mass_kg_total_at_assumed_Wh_per_kg": {f"{w:g}": 2 * float(p.energy_Wh) / w for w in ASSUMED_WH_PER_KG}}
+    return PackSummary(
+        energy_kWh=inputs.energy_kWh, power_kW=inputs.power_kW, n_series=float(p.n_series),
+        n_parallel=float(p.n_parallel), nominal_energy_kWh=float(p.energy_Wh) / 1e3,
+        usable_energy_kWh=float(p.usable_energy_Wh) / 1e3, mass_kg_per_bus=float(p.mass_kg),
+        mass_kg_total=2 * float(p.mass_kg),
+        mass_kg_total_at_assumed_Wh_per_kg={f"{w:g}": 2 * float(p.energy_Wh) / w for w in ASSUMED_WH_PER_KG})
 
 
 def _fly(system, ctrl, say, label):
@@ -150,11 +164,11 @@ def _figures(folder: Path, without: dict, with_: dict, sweep: list, rated, optim
     axes[1, 0].set_ylabel("bus 1 power [kW]")
     for a in axes.flat[:3]:
         a.set_xlabel("time [s]")
-    kw = [s["power_kW"] for s in sweep]
+    kw = [s.power_kW for s in sweep]
     ax2 = axes[1, 1].twinx()
     for c, ls in zip(TAKEOFF_CASES, ("-", "--"), strict=True):
-        axes[1, 1].plot(kw, [s["cases"][c]["t95_s"] for s in sweep], "o" + ls, color="tab:blue", label=f"{c}: t95")
-        ax2.plot(kw, [s["cases"][c]["SM_LPC_min_pct"] for s in sweep], "s" + ls, color="tab:orange",
+        axes[1, 1].plot(kw, [s.cases[c].t95_s for s in sweep], "o" + ls, color="tab:blue", label=f"{c}: t95")
+        ax2.plot(kw, [s.cases[c].SM_LPC_min_pct for s in sweep], "s" + ls, color="tab:orange",
                  label=f"{c}: LPC SM")
     axes[1, 1].axhline(REQUIRED_T95_S, color="tab:blue", ls=":", lw=1)
     ax2.axhline(REQUIRED_SM_PCT, color="tab:orange", ls=":", lw=1)
@@ -174,7 +188,7 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
                sweep_kw=SWEEP_KW, mission: bool = True, mission_profile=None, faults: bool = True,
                fault_duration_s: float | None = None, system=None, ctrl=None, egt_raise: float = EGT_RAISE,
                pybamm: bool = True, split: bool = True, split_iterations: int = SPLIT_ITERATIONS, progress=None,
-               force: bool = False) -> dict:
+               force: bool = False) -> HybridSummary:
     """The takeoff with and without the packs of battery_kwh [kW·h] and battery_kw [kW] on
     each bus (the rest of the packs' inputs, the cell among them, cell_inputs': default
     the embedded cell), the sweep over sweep_kw at battery_kwh (each power once, in
@@ -237,8 +251,8 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
         else:
             candidate, opt_runs, optimized, bal, kept_rule = start, with_runs, with_, balance_with, True
         balances.update({f"optimized_split.{k}": v for k, v in bal.items()})
-        split_record.update(ramp_factor=candidate.tolist(), backtracks=backtracks, kept_rule=kept_rule,
-                            SM_floor_flown_pct=floor)
+        split_record = dataclasses.replace(split_record, ramp_factor=tuple(candidate.tolist()), backtracks=backtracks,
+                                           kept_rule=kept_rule, SM_floor_flown_pct=floor)
     sweep = []
     for kw in sweep_kw:
         if kw == 0.0:
@@ -249,63 +263,61 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
             c = with_packs(system, ctrl, dataclasses.replace(inputs, power_kW=kw))
             _, metrics, bal = fly(c, f"sweep {battery_kwh:g} kWh / {kw:g} kW")
             balances.update({f"sweep_{kw:g}kW.{k}": v for k, v in bal.items()})
-        sweep.append({"energy_kWh": float(battery_kwh) if kw else 0.0, "power_kW": kw, "cases": metrics,
-                      "meets": all(meets(m) for m in metrics.values())})
+        sweep.append(PackSweepPoint(energy_kWh=float(battery_kwh) if kw else 0.0, power_kW=kw, cases=metrics,
+                                    meets=all(meets(m) for m in metrics.values())))
     flight = None
     if wp is not None:
         t, h, m_without, m_with = fly_both(system, published, hybrid, wp, say)
-        flight = mission_summary(t, h, m_without, m_with, hybrid.ems)
-        flight["profile"] = str(PROFILE_FILE.name if mission_profile is None else mission_profile)
-        balances.update({f"mission.{k}": v for k, v in flight["energy_balance"].items()})
+        flight = mission_summary(t, h, m_without, m_with, hybrid.ems,
+                                 profile=str(PROFILE_FILE.name if mission_profile is None else mission_profile))
+        balances.update({f"mission.{k}": v for k, v in flight.energy_balance.items()})
     ride = (fault_ride_through(system, ctrl, hybrid.ems.pack, float(hybrid.ems.converter.P_rated_W), say,
                                duration_s=fault_duration_s, SOC_initial=float(hybrid.ems.SOC_initial))
             if faults else None)
-    sufficient = [s for s in sorted(sweep, key=lambda s: s["power_kW"]) if s["meets"]]
-    smallest = ({"kWh": sufficient[0]["energy_kWh"], "kW": sufficient[0]["power_kW"]} if sufficient
-                else {"kWh": None, "kW": None})
-    worst = lambda cases, k, f: f(m[k] for m in cases.values())  # noqa: E731
-    summary = {
-        "pack": _pack_summary(hybrid.ems, inputs),
-        "takeoff": {name: {"t95_s": worst(cases, "t95_s", max), "SM_LPC_min_pct": worst(cases, "SM_LPC_min_pct", min),
-                           "SM_HPC_min_pct": worst(cases, "SM_HPC_min_pct", min),
-                           "EGT_max_K": worst(cases, "EGT_max_K", max), "cases": cases}
-                    for name, cases in (("with_battery", with_), ("without_battery", without),
-                                        ("ems_law_without_pack", law_only), ("optimized_split", optimized))
-                    if cases is not None},
-        "requirements": {"t95_s_below": REQUIRED_T95_S, "SM_min_pct": REQUIRED_SM_PCT},
-        "sweep": sweep,
-        "smallest_pack": {**smallest, "without_battery_meets": all(meets(m) for m in without.values())},
-        "energy_balance": balances,
-        "energy_balance_rel_err": max(b["rel_err"] for b in balances.values()),
-        "mission": flight,
-        "faults": ride,
-        "ems": {k: float(getattr(hybrid.ems, k)) for k in ("ramp_W_per_s", "recharge_W", "SOC_initial", "SOC_target",
-                                                            "pla_recharge_max_deg")},
-        "split": split_record,
-        "egt_raise": egt_raise,
-    }
-    summary["pybamm_voltage_max_err_pct"], summary["pybamm"] = _pybamm(pybamm, say)
+    sufficient = [s for s in sorted(sweep, key=lambda s: s.power_kW) if s.meets]
+    worst = lambda cases, k, f: f(getattr(m, k) for m in cases.values())  # noqa: E731
+
+    def takeoff(cases):
+        return None if cases is None else HybridTakeoff(
+            t95_s=worst(cases, "t95_s", max), SM_LPC_min_pct=worst(cases, "SM_LPC_min_pct", min),
+            SM_HPC_min_pct=worst(cases, "SM_HPC_min_pct", min), EGT_max_K=worst(cases, "EGT_max_K", max), cases=cases)
+
+    pybamm_err, pybamm_record = _pybamm(pybamm, say)
+    summary = HybridSummary(
+        pack=_pack_summary(hybrid.ems, inputs),
+        takeoff=HybridTakeoffs(with_battery=takeoff(with_), without_battery=takeoff(without),
+                               ems_law_without_pack=takeoff(law_only), optimized_split=takeoff(optimized)),
+        requirements=HybridRequirements(t95_s_below=REQUIRED_T95_S, SM_min_pct=REQUIRED_SM_PCT),
+        sweep=tuple(sweep),
+        smallest_pack=SmallestPack(kWh=sufficient[0].energy_kWh if sufficient else None,
+                                   kW=sufficient[0].power_kW if sufficient else None,
+                                   without_battery_meets=all(meets(m) for m in without.values())),
+        energy_balance=balances, energy_balance_rel_err=max(b.rel_err for b in balances.values()),
+        mission=flight, faults=ride,
+        ems=EMSSettings(**{k: float(getattr(hybrid.ems, k)) for k in ("ramp_W_per_s", "recharge_W", "SOC_initial",
+                                                                       "SOC_target", "pla_recharge_max_deg")}),
+        split=split_record, egt_raise=egt_raise, pybamm_voltage_max_err_pct=pybamm_err, pybamm=pybamm_record)
     with atomic_folder(out, force=force) as tmp:
         figs = _figures(tmp, without_runs, with_runs, sweep, rated, opt_runs)
         mission_section = []
         if flight is not None:
             m = flight
-            mission_section = [{"title": f"Mission ({m['profile']}), nominal case", "text": [_mission_text(m)],
+            mission_section = [{"title": f"Mission ({m.profile}), nominal case", "text": [_mission_text(m)],
                                 "figures": [mission_figure(tmp, t, m_without, m_with)],
                                 "tables": [[{"quantity": k, "value": v} for k, v in _flat(m).items()]]}]
         rows = [{"case": c, "packs": name, **{k: v for k, v in m.items() if not k.startswith("pack_")}}
                 for name, cases in (("none", without), (f"{battery_kwh:g} kWh / {battery_kw:g} kW", with_),
                                     ("EMS law, none", law_only), ("optimized split", optimized or {}))
                 for c, m in cases.items()]
-        sweep_rows = [{"pack power per bus [kW]": s["power_kW"],
-                       **{f"{c} t95 [s]": s["cases"][c]["t95_s"] for c in TAKEOFF_CASES},
-                       **{f"{c} min LPC SM [%]": s["cases"][c]["SM_LPC_min_pct"] for c in TAKEOFF_CASES},
-                       "meets": s["meets"]} for s in sweep]
+        sweep_rows = [{"pack power per bus [kW]": s.power_kW,
+                       **{f"{c} t95 [s]": s.cases[c].t95_s for c in TAKEOFF_CASES},
+                       **{f"{c} min LPC SM [%]": s.cases[c].SM_LPC_min_pct for c in TAKEOFF_CASES},
+                       "meets": s.meets} for s in sweep]
         if ride is not None:
             mission_section.append({"title": "Electrical faults at cruise demand (detailed model)",
                                     "text": [_fault_text(ride)], "tables": [[
                                         {"event": k, "packs": name.replace("_", " "),
-                                         **{q: v for q, v in r.items() if not isinstance(v, list)}}
+                                         **{q: v for q, v in r.items() if not isinstance(v, tuple)}}
                                         for k, both in ride.items() for name, r in both.items()]]})
         if split_record is not None:
             mission_section.insert(0, split_section(summary))
@@ -316,54 +328,54 @@ def run_hybrid(out: Path, *, battery_kwh: float, battery_kw: float, cell_inputs:
     return summary
 
 
-def _text(s) -> str:
-    w, wo, law = (s["takeoff"][k] for k in ("with_battery", "without_battery", "ems_law_without_pack"))
-    sp = s["smallest_pack"]
-    found = ("no pack in the sweep meets them" if sp["kW"] is None else
-             "the system without packs already meets them" if sp["kW"] == 0.0 else
-             f"the smallest pack in the sweep that meets them is {sp['kWh']:g} kWh / {sp['kW']:g} kW per bus")
-    return (f"Worst case of new and end-of-life engines: t95 of total thrust {wo['t95_s']:.3f} s without packs, "
-            f"{w['t95_s']:.3f} s with them, {law['t95_s']:.3f} s under the EMS's law with no pack to give (the "
-            f"control law's share of the difference); lowest LPC stall margin {wo['SM_LPC_min_pct']:.1f} %, "
-            f"{w['SM_LPC_min_pct']:.1f} % and {law['SM_LPC_min_pct']:.1f} %. Requirements: t95 below "
+def _text(s: HybridSummary) -> str:
+    w, wo, law = s.takeoff.with_battery, s.takeoff.without_battery, s.takeoff.ems_law_without_pack
+    sp = s.smallest_pack
+    found = ("no pack in the sweep meets them" if sp.kW is None else
+             "the system without packs already meets them" if sp.kW == 0.0 else
+             f"the smallest pack in the sweep that meets them is {sp.kWh:g} kWh / {sp.kW:g} kW per bus")
+    return (f"Worst case of new and end-of-life engines: t95 of total thrust {wo.t95_s:.3f} s without packs, "
+            f"{w.t95_s:.3f} s with them, {law.t95_s:.3f} s under the EMS's law with no pack to give (the "
+            f"control law's share of the difference); lowest LPC stall margin {wo.SM_LPC_min_pct:.1f} %, "
+            f"{w.SM_LPC_min_pct:.1f} % and {law.SM_LPC_min_pct:.1f} %. Requirements: t95 below "
             f"{REQUIRED_T95_S:g} s and both stall margins at {REQUIRED_SM_PCT:g} % or more; {found}. Energy balance "
             f"of every run (studies.hybrid_energy: what each balance can show): largest relative residual "
-            f"{s['energy_balance_rel_err']:.1e}.")
+            f"{s.energy_balance_rel_err:.1e}.")
 
 
-def _flat(m: dict) -> dict:
+def _flat(m: HybridMission) -> dict:
     """The mission summary's numbers, one row each (its balances left to summary.json)."""
     rows = {}
     for k, v in m.items():
         if k in ("energy_balance", "profile"):
             continue
-        if isinstance(v, dict):
+        if isinstance(v, Record):
             rows.update({f"{k} {kk}": vv for kk, vv in v.items()})
         else:
             rows[k] = v
     return rows
 
 
-def _mission_text(m: dict) -> str:
-    f = m["fuel_burned_kg"]
-    return (f"Fuel burned in the loop: {f['without_battery']:.1f} kg without packs, {f['with_battery']:.1f} kg with "
-            f"them; the packs' {m['pack_mass_kg_total']:.0f} kg cost about {m['pack_mass_fuel_kg']:.1f} kg more at "
-            f"an assumed {m['aircraft_mass_kg_assumed']:.0f} kg take-off mass (Breguet, module notes of "
-            f"studies.hybrid_mission): net {m['net_fuel_effect_kg']:+.1f} kg ({m['net_fuel_effect_pct']:+.2f} %). "
-            f"SOC {m['SOC']['start']:.3f} at the start, {m['SOC']['min']:.3f} at its lowest, {m['SOC']['end']:.3f} at "
-            f"the end ({m['SOC_deficit_kWh']:.3f} kWh short of the start, not counted in the net effect); "
-            f"{m['throughput_kWh']:.2f} kWh through the packs.")
+def _mission_text(m: HybridMission) -> str:
+    f = m.fuel_burned_kg
+    return (f"Fuel burned in the loop: {f.without_battery:.1f} kg without packs, {f.with_battery:.1f} kg with "
+            f"them; the packs' {m.pack_mass_kg_total:.0f} kg cost about {m.pack_mass_fuel_kg:.1f} kg more at "
+            f"an assumed {m.aircraft_mass_kg_assumed:.0f} kg take-off mass (Breguet, module notes of "
+            f"studies.hybrid_mission): net {m.net_fuel_effect_kg:+.1f} kg ({m.net_fuel_effect_pct:+.2f} %). "
+            f"SOC {m.SOC.start:.3f} at the start, {m.SOC.min:.3f} at its lowest, {m.SOC.end:.3f} at "
+            f"the end ({m.SOC_deficit_kWh:.3f} kWh short of the start, not counted in the net effect); "
+            f"{m.throughput_kWh:.2f} kWh through the packs.")
 
 
 def _fault_text(ride: dict) -> str:
     parts = []
     for kind, r in ride.items():
-        w, wo = r["with_battery"], r["without_battery"]
-        held = ("with no limit reached within the extrapolation's horizon" if not np.isfinite(w["ride_through_s"])
-                else f"for about {w['ride_through_s'] / 60:.1f} min at that power, until the "
-                     f"{w['ride_through_limit']} limit (an extrapolation from the run's end)")
-        parts.append(f"{kind}: the fan keeps {wo['fan_power_kept_pct']:.1f} % of its power without packs, "
-                     f"{w['fan_power_kept_pct']:.1f} % with them, string {w['carrying_string']}'s pack carrying it "
+        w, wo = r.with_battery, r.without_battery
+        held = ("with no limit reached within the extrapolation's horizon" if not np.isfinite(w.ride_through_s)
+                else f"for about {w.ride_through_s / 60:.1f} min at that power, until the "
+                     f"{w.ride_through_limit} limit (an extrapolation from the run's end)")
+        parts.append(f"{kind}: the fan keeps {wo.fan_power_kept_pct:.1f} % of its power without packs, "
+                     f"{w.fan_power_kept_pct:.1f} % with them, string {w.carrying_string}'s pack carrying it "
                      + held)
     return "; ".join(parts) + ". The GTFs are held: the first seconds of the electrical system's response."
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from turboelectric.control.closed_loop import RECORDED_COLUMN
 from turboelectric.errors import InputError, NonFiniteError
+from turboelectric.studies.hybrid_summary import Balance, RunBalances
 
 __all__ = ["energy_balance"]
 
@@ -61,9 +62,8 @@ def _ocv_integral(soc_table, ocv_table, a, b):
     return F(b) - F(a)
 
 
-def energy_balance(result, dt_s, ems=None) -> dict:
-    """The run's balances (module notes) as {name: {"residual_J", "throughput_J", "rel_err"}}
-    and "rel_err" the largest; `result` a ClosedLoopResult of the package's loop (its
+def energy_balance(result, dt_s, ems=None) -> RunBalances:
+    """The run's balances (module notes), `rel_err` the largest; `result` a ClosedLoopResult of the package's loop (its
     records hold the strings' and the GTFs' flows: control.closed_loop_records.StringFlows,
     systems.gtf.GTFEnergyFlows), dt_s the steps' lengths [s] (n,) or one length, ems the run's control.ems.EMS (None: no packs). The
     run's last step, whose end state is not recorded, is left out of the pack's balance."""
@@ -124,11 +124,12 @@ def energy_balance(result, dt_s, ems=None) -> dict:
             P_pack = np.asarray(b.P_pack)[:, i]
             out[f"terminal{i + 1}"] = {"residual_J": float(np.sum(np.abs(V[:, i] * I[:, i] - P_pack) * h[:, 0])),
                                        "throughput_J": float(np.sum(np.abs(P_pack) * h[:, 0]))}
+    balances = {}
     for name, v in out.items():
         if not (np.isfinite(v["residual_J"]) and np.isfinite(v["throughput_J"])):
             raise NonFiniteError(f"the {name} energy balance is not finite (residual {v['residual_J']!r} J, "
                                  f"throughput {v['throughput_J']!r} J): the run carries a NaN or inf")
-        v["rel_err"] = abs(v["residual_J"]) / v["throughput_J"] if v["throughput_J"] > 0.0 else 0.0
-    out["rel_err"] = max(v["rel_err"] for v in out.values())
-    return out
+        balances[name] = Balance(**v, rel_err=abs(v["residual_J"]) / v["throughput_J"] if v["throughput_J"] > 0.0
+                                 else 0.0)
+    return RunBalances(**balances, rel_err=max(b.rel_err for b in balances.values()))
 

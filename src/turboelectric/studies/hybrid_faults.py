@@ -21,6 +21,7 @@ from turboelectric.electrical.battery import EMS_SOC_INITIAL, Pack
 from turboelectric.electrical.detailed_battery import detailed_battery
 from turboelectric.studies.electrical_compare import detailed_system
 from turboelectric.studies.electrical_faults import run_fault
+from turboelectric.studies.hybrid_summary import FaultsBothWays, FaultWithPacks
 
 __all__ = ["FAULT_KINDS", "FAULT_AT_S", "fault_ride_through"]
 
@@ -31,8 +32,9 @@ _KEPT = ("fan_power_kept_pct", "fan_speed_kept_pct", "healthy_bus_excursion_pct"
 
 
 def fault_ride_through(system, ctrl, pack: Pack, P_rated_W: float, say, kinds=FAULT_KINDS,
-                       duration_s: float | None = None, SOC_initial: float = EMS_SOC_INITIAL) -> dict:
-    """{kind: {without_battery: {...}, with_battery: {..., battery_*}}} of each event on
+                       duration_s: float | None = None, SOC_initial: float = EMS_SOC_INITIAL
+                       ) -> dict[str, FaultsBothWays]:
+    """Each event (by kind) without and with the packs: each event on
     string 1 at FAULT_AT_S with `pack` behind a converter of P_rated_W [W] on each link,
     at SOC_initial [-], flown duration_s (default the fault study's)."""
     dsys = detailed_system(system, ctrl)
@@ -42,13 +44,14 @@ def fault_ride_through(system, ctrl, pack: Pack, P_rated_W: float, say, kinds=FA
         one = {}
         for name, b in (("without_battery", None), ("with_battery", bat)):
             say(f"fault {kind} on the detailed model, {name.replace('_', ' ')}")
-            s = run_fault(system, ctrl, kind, FAULT_AT_S, dsys=dsys, duration_s=duration_s, battery=b)["summary"]
-            one[name] = {k: s[k] for k in _KEPT}
+            s = run_fault(system, ctrl, kind, FAULT_AT_S, dsys=dsys, duration_s=duration_s, battery=b).summary
+            kept = {k: getattr(s, k) for k in _KEPT}
             if b is not None:
                 # the pack that carries the event: the one giving the more power
-                k = int(np.argmax(s["battery_P_pack_end_W"]))
-                one[name].update({q: s[q] for q in ("battery_P_end_W", "battery_P_pack_end_W", "battery_SOC_end")})
-                one[name].update({"ride_through_s": s["battery_ride_through_s"][k],
-                                  "ride_through_limit": s["battery_ride_through_limit"][k], "carrying_string": k + 1})
-        out[kind] = one
+                k = int(np.argmax(s.battery_P_pack_end_W))
+                kept |= {"battery_P_end_W": s.battery_P_end_W, "battery_P_pack_end_W": s.battery_P_pack_end_W,
+                         "battery_SOC_end": s.battery_SOC_end, "ride_through_s": s.battery_ride_through_s[k],
+                         "ride_through_limit": s.battery_ride_through_limit[k], "carrying_string": k + 1}
+            one[name] = FaultWithPacks(**kept)
+        out[kind] = FaultsBothWays(**one)
     return out

@@ -23,6 +23,7 @@ import numpy as np
 
 from turboelectric.report.figures import save, subplots
 from turboelectric.studies.hybrid_energy import energy_balance
+from turboelectric.studies.hybrid_summary import HybridMission, MissionBalances, SOCRange, WithAndWithout
 from turboelectric.studies.mission import fly_mission
 from turboelectric.studies.mission_figures import mission_signals
 
@@ -44,7 +45,7 @@ def fly_both(system, published, hybrid, wp, say):
     return t, h, runs["without"], runs["with"]
 
 
-def mission_summary(t, h, without, with_, ems) -> dict:
+def mission_summary(t, h, without, with_, ems, profile: str | None = None) -> HybridMission:
     """Fuel each way, the packs' use and mass, the net fuel effect, both runs' energy
     balance (module notes)."""
     fuel = {name: float(np.sum(mission_signals(r)["Wf_kg_s"] * h)) for name, r in (("without", without),
@@ -54,23 +55,22 @@ def mission_summary(t, h, without, with_, ems) -> dict:
     mass = 2.0 * float(ems.pack.mass_kg)
     landing = AIRCRAFT_MASS_KG - fuel["with"]
     mass_fuel = fuel["with"] * mass / landing
-    return {
-        "fuel_burned_kg": {"without_battery": fuel["without"], "with_battery": fuel["with"]},
-        "fuel_change_in_loop_kg": fuel["with"] - fuel["without"],
-        "pack_mass_kg_total": mass,
-        "aircraft_mass_kg_assumed": AIRCRAFT_MASS_KG,
-        "pack_mass_fuel_kg": mass_fuel,
-        "net_fuel_effect_kg": fuel["with"] - fuel["without"] + mass_fuel,
-        "net_fuel_effect_pct": 100.0 * (fuel["with"] - fuel["without"] + mass_fuel) / fuel["without"],
-        "SOC": {"start": float(soc[0].min()), "min": float(soc.min()), "max": float(soc.max()),
-                "end": float(soc[-1].min())},
-        "SOC_deficit_kWh": float(np.sum(soc[0] - soc[-1]) * float(ems.pack.energy_Wh) / 1e3),
-        "throughput_kWh": float(np.sum(np.abs(P_pack) * h[:, None]) / 3.6e6),
-        "discharged_kWh": float(np.sum(np.maximum(P_pack, 0.0) * h[:, None]) / 3.6e6),
-        "charged_kWh": float(np.sum(np.maximum(-P_pack, 0.0) * h[:, None]) / 3.6e6),
-        "energy_balance": {"without_battery": energy_balance(without, h),
-                           "with_battery": energy_balance(with_, h, ems)},
-    }
+    return HybridMission(
+        fuel_burned_kg=WithAndWithout(without_battery=fuel["without"], with_battery=fuel["with"]),
+        fuel_change_in_loop_kg=fuel["with"] - fuel["without"],
+        pack_mass_kg_total=mass,
+        aircraft_mass_kg_assumed=AIRCRAFT_MASS_KG,
+        pack_mass_fuel_kg=mass_fuel,
+        net_fuel_effect_kg=fuel["with"] - fuel["without"] + mass_fuel,
+        net_fuel_effect_pct=100.0 * (fuel["with"] - fuel["without"] + mass_fuel) / fuel["without"],
+        SOC=SOCRange(start=float(soc[0].min()), min=float(soc.min()), max=float(soc.max()), end=float(soc[-1].min())),
+        SOC_deficit_kWh=float(np.sum(soc[0] - soc[-1]) * float(ems.pack.energy_Wh) / 1e3),
+        throughput_kWh=float(np.sum(np.abs(P_pack) * h[:, None]) / 3.6e6),
+        discharged_kWh=float(np.sum(np.maximum(P_pack, 0.0) * h[:, None]) / 3.6e6),
+        charged_kWh=float(np.sum(np.maximum(-P_pack, 0.0) * h[:, None]) / 3.6e6),
+        energy_balance=MissionBalances(without_battery=energy_balance(without, h),
+                                       with_battery=energy_balance(with_, h, ems)),
+        profile=profile)
 
 
 def mission_figure(folder, t, without, with_) -> str:

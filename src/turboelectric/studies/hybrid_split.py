@@ -34,6 +34,7 @@ from scipy.optimize import minimize
 from turboelectric.control.closed_loop import trim
 from turboelectric.control.ems import RAMP_NFC_PCT
 from turboelectric.errors import ConvergenceError, InputError, NonFiniteError
+from turboelectric.studies.hybrid_summary import DirectionCheck, HybridSummary, SplitEvaluation, SplitRecord
 from turboelectric.studies.takeoff import STEP_TIME_S, rated_thrust, takeoff_profile
 from turboelectric.studies.tune import (
     PACK_WEIGHT_S_PER_KWH,
@@ -80,18 +81,18 @@ def _with_tuning_held(s):
     return np.concatenate([np.zeros(_N_TUNING), s])
 
 
-def _direction_check(value_and_grad, trims, z, g, h=1e-3):
+def _direction_check(value_and_grad, trims, z, g, h=1e-3) -> DirectionCheck:
     """The gradient along its own direction against a central difference of the objective
-    there (two evaluations a case, one compiled program): {slope, central_difference, rel_err};
-    a zero gradient has no direction to check (rel_err None, zero_gradient True)."""
+    there (two evaluations a case, one compiled program); a zero gradient has no direction
+    to check (rel_err None, zero_gradient True)."""
     if not np.any(g):
-        return {"slope": 0.0, "central_difference": None, "rel_err": None, "h": h, "zero_gradient": True}
+        return DirectionCheck(slope=0.0, central_difference=None, rel_err=None, h=h, zero_gradient=True)
     d = g / float(np.linalg.norm(g))
     J = lambda s: summed_over_cases(value_and_grad, trims, _with_tuning_held(s))[0]  # noqa: E731
     fd = (J(z + h * d) - J(z - h * d)) / (2 * h)
     slope = float(np.dot(g, d))
-    return {"slope": slope, "central_difference": fd, "rel_err": abs(slope - fd) / max(abs(fd), 1e-12), "h": h,
-            "zero_gradient": False}
+    return DirectionCheck(slope=slope, central_difference=fd, rel_err=abs(slope - fd) / max(abs(fd), 1e-12), h=h,
+                          zero_gradient=False)
 
 
 def optimize_split(system, ctrl, *, iterations: int = SPLIT_ITERATIONS, profile=None, step_time_s=STEP_TIME_S,
@@ -152,36 +153,36 @@ def optimize_split(system, ctrl, *, iterations: int = SPLIT_ITERATIONS, profile=
     bounds = [(np.log(lo / f), np.log(hi / f)) for f in start]
     res = minimize(fun, s0, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": iterations})
     best = min((h for h in history if not h["failed"]), key=lambda h: h["objective"])
-    return np.asarray(best["ramp_factor"]), {
-        "knots_Nfc_pct": list(RAMP_NFC_PCT), "names": list(names), "cases": list(cases),
-        "pack_weight_s_per_kWh": pack_weight, "start": history[0], "optimized": best,
-        "iterations": int(res.nit), "evaluations": len(history), "optimizer_message": str(res.message),
-        "gradient_check": check, "compile_and_first_s": compile_s, "wall_s": time.perf_counter() - t0,
-        "history": history}
+    evaluated = tuple(SplitEvaluation(**{**h, "ramp_factor": tuple(h["ramp_factor"]), "gradient": tuple(h["gradient"])})
+                      for h in history)
+    return np.asarray(best["ramp_factor"]), SplitRecord(
+        knots_Nfc_pct=tuple(RAMP_NFC_PCT), names=tuple(names), cases=tuple(cases), pack_weight_s_per_kWh=pack_weight,
+        start=evaluated[0], optimized=evaluated[history.index(best)], iterations=int(res.nit),
+        evaluations=len(history), optimizer_message=str(res.message), gradient_check=check,
+        compile_and_first_s=compile_s, wall_s=time.perf_counter() - t0, history=evaluated)
 
 
-def split_section(s) -> dict:
+def split_section(s: HybridSummary) -> dict:
     """The optimized split's page section of the hybrid study (its summary `s`): what
     moved, what the objective and the flown takeoffs say against the rule as designed."""
-    r, rule, opt = s["split"], s["takeoff"]["with_battery"], s["takeoff"]["optimized_split"]
-    a, b = r["start"], r["optimized"]
-    pulled = ("" if r["backtracks"] == 0 else
+    r, rule, opt = s.split, s.takeoff.with_battery, s.takeoff.optimized_split
+    a, b = r.start, r.optimized
+    pulled = ("" if r.backtracks == 0 else
               " The rule as designed is kept: no pull-back of the optimum held the stall-margin floor flown."
-              if r["kept_rule"] else
-              f" Flown, the optimum's margins fell below {r['SM_floor_flown_pct']:.1f} %: its factors' logarithms "
-              f"were halved {r['backtracks']} time(s), to {', '.join(f'{f:.2f}' for f in r['ramp_factor'])}.")
-    text = (f"The ramp factors at Nfc {', '.join(f'{k:g}' for k in r['knots_Nfc_pct'])} % went from "
-            f"{', '.join(f'{f:.2f}' for f in a['ramp_factor'])} to {', '.join(f'{f:.2f}' for f in b['ramp_factor'])} "
-            f"({r['evaluations']} evaluations of the objective and its gradient, {r['wall_s']:.0f} s): objective "
-            f"{a['objective']:.4f} → {b['objective']:.4f}, thrust shortfall {a['shortfall_s']:.4f} → "
-            f"{b['shortfall_s']:.4f} s, packs' throughput {a['pack_throughput_kWh']:.3f} → "
-            f"{b['pack_throughput_kWh']:.3f} kWh. Flown in the compiled loop, worst case: t95 {rule['t95_s']:.3f} → "
-            f"{opt['t95_s']:.3f} s, lowest LPC SM {rule['SM_LPC_min_pct']:.1f} → {opt['SM_LPC_min_pct']:.1f} %. "
-            + ("The gradient is zero at the start." if r["gradient_check"]["zero_gradient"] else
+              if r.kept_rule else
+              f" Flown, the optimum's margins fell below {r.SM_floor_flown_pct:.1f} %: its factors' logarithms "
+              f"were halved {r.backtracks} time(s), to {', '.join(f'{f:.2f}' for f in r.ramp_factor)}.")
+    text = (f"The ramp factors at Nfc {', '.join(f'{k:g}' for k in r.knots_Nfc_pct)} % went from "
+            f"{', '.join(f'{f:.2f}' for f in a.ramp_factor)} to {', '.join(f'{f:.2f}' for f in b.ramp_factor)} "
+            f"({r.evaluations} evaluations of the objective and its gradient, {r.wall_s:.0f} s): objective "
+            f"{a.objective:.4f} → {b.objective:.4f}, thrust shortfall {a.shortfall_s:.4f} → "
+            f"{b.shortfall_s:.4f} s, packs' throughput {a.pack_throughput_kWh:.3f} → "
+            f"{b.pack_throughput_kWh:.3f} kWh. Flown in the compiled loop, worst case: t95 {rule.t95_s:.3f} → "
+            f"{opt.t95_s:.3f} s, lowest LPC SM {rule.SM_LPC_min_pct:.1f} → {opt.SM_LPC_min_pct:.1f} %. "
+            + ("The gradient is zero at the start." if r.gradient_check.zero_gradient else
                f"The gradient along its own direction against a central difference: relative error "
-               f"{r['gradient_check']['rel_err']:.1e}.") + pulled)
+               f"{r.gradient_check.rel_err:.1e}.") + pulled)
     rows = [{"Nfc [%]": k, "ramp factor as designed": f0, "optimum": f1, "flown": f2}
-            for k, f0, f1, f2 in zip(r["knots_Nfc_pct"], a["ramp_factor"], b["ramp_factor"], r["ramp_factor"],
-                                     strict=True)]
+            for k, f0, f1, f2 in zip(r.knots_Nfc_pct, a.ramp_factor, b.ramp_factor, r.ramp_factor, strict=True)]
     return {"title": "The split between packs and generators, optimized by gradient",
             "text": [__doc__.split("\n\n")[2], text], "tables": [rows]}

@@ -84,6 +84,15 @@ from turboelectric.studies.mission_profile import (  # noqa: F401
 )
 from turboelectric.studies.powersplit import ScheduledPoint
 from turboelectric.studies.runner import study_setup
+from turboelectric.studies.summary_types_cruise import (
+    DeterioratedPaper,
+    LeverOffsets,
+    MissionCase,
+    MissionPaper,
+    MissionSummary,
+    OptimizedPaper,
+    Record,
+)
 
 DIFFERENCES = (
     "Deteriorated case: it flies an autothrottle (one lever offset giving the nominal's steady thrust off the "
@@ -200,17 +209,14 @@ def cruise_window(wp: Waypoints, t) -> np.ndarray:
     return cruise & on if np.any(cruise & on) else cruise
 
 
-def summarize(wp: Waypoints, t, h, results: dict, ctrl, levers: dict | None = None) -> dict:
+def summarize(wp: Waypoints, t, h, results: dict, ctrl, levers: dict | None = None) -> dict[str, MissionCase]:
     """The per-case figures of the module notes; `levers` the cases' `lever_trims`."""
     sig = {c: mission_signals(r) for c, r in results.items()}
     win = cruise_window(wp, t)
     mean = lambda v, m=slice(None): float(np.sum(v[m] * h[m]) / np.sum(h[m]))  # noqa: E731
     phases = phase_at(wp, t)
     nom = sig.get("nominal")
-    out = {"range_nmi": still_air_range_nmi(t, h, np.interp(t, wp.t_s, wp.alt_m), np.interp(t, wp.t_s, wp.mach)),
-           "duration_s": float(t[-1] + h[-1]), "samples": int(t.size),
-           "cruise_window_s": [float(t[win][0]), float(t[win][-1] + h[win][-1])] if win.any() else None,
-           "cases": {}}
+    out = {}
     for c, s in sig.items():
         hpc = s["SM_HPC_pct"].mean(axis=1)
         lpc = s["SM_LPC_pct"]
@@ -218,7 +224,7 @@ def summarize(wp: Waypoints, t, h, results: dict, ctrl, levers: dict | None = No
         k_egt = np.unravel_index(np.argmax(egt), egt.shape)
         k_lpc = np.unravel_index(np.argmin(lpc), lpc.shape)
         rec = {
-            "health": list(CASES[c][0]),
+            "health": tuple(CASES[c][0]),
             "lever_rule": CASES[c][1],
             "cruise_TSFC_kg_per_N_s": mean(s["TSFC_kg_per_N_s"], win),
             "cruise_Fn_N": mean(s["Fn_N"], win),
@@ -231,7 +237,7 @@ def summarize(wp: Waypoints, t, h, results: dict, ctrl, levers: dict | None = No
             "SM_HPC_min_pct": float(s["SM_HPC_pct"].min()),
             "EGT_max_K": float(egt.max()), "EGT_max_at_s": float(t[k_egt[0]]), "EGT_max_phase": str(phases[k_egt[0]]),
             "EGT_limit_K": float(np.asarray(ctrl.gtf_limits.EGT_max)[0]),
-            "limit_violations": limit_violations(results[c], ctrl),
+            "limit_violations": tuple(limit_violations(results[c], ctrl)),
             "chord_iterations_per_step": float(np.mean(np.asarray(results[c].records["iterations"]))),
         }
         if levers is not None and c in levers:
@@ -241,8 +247,8 @@ def summarize(wp: Waypoints, t, h, results: dict, ctrl, levers: dict | None = No
             rec.update({
                 "GTF_lever_offset_cruise_deg": largest(lv["gtf_deg"]),
                 "tailfan_lever_offset_cruise_deg": largest(lv["tailfan_deg"]),
-                "lever_offsets_deg": {"t_s": wp.t_s.tolist(), "GTF": lv["gtf_deg"].tolist(),
-                                      "tailfan": lv["tailfan_deg"].tolist()},
+                "lever_offsets_deg": LeverOffsets(t_s=tuple(wp.t_s.tolist()), GTF=tuple(lv["gtf_deg"].tolist()),
+                                                  tailfan=tuple(lv["tailfan_deg"].tolist())),
                 "thrust_shortfall_max_pct": float(np.max(lv["thrust_shortfall_pct"])),
             })
         if nom is not None:
@@ -255,27 +261,28 @@ def summarize(wp: Waypoints, t, h, results: dict, ctrl, levers: dict | None = No
                 "power_extracted_cruise_change_pct": pct(mean(s["P_LP_ext_W"], win), mean(nom["P_LP_ext_W"], win)),
                 "fuel_burned_change_pct": pct(rec["fuel_burned_kg"], float(np.sum(nom["Wf_kg_s"] * h))),
             })
-        out["cases"][c] = rec
+        out[c] = MissionCase(**rec)
     return out
 
 
-PAPER = {"optimized": {"cruise_TSFC_change_pct": -0.58, "power_extracted_cruise_change_pct": -8.5},
-         "deteriorated": {"SM_HPC_mean_change_pct": -8.2, "power_extracted_mean_change_pct": 2.6}}
+PAPER = MissionPaper(optimized=OptimizedPaper(cruise_TSFC_change_pct=-0.58, power_extracted_cruise_change_pct=-8.5),
+                     deteriorated=DeterioratedPaper(SM_HPC_mean_change_pct=-8.2, power_extracted_mean_change_pct=2.6))
 
 
-def report_rows(summary: dict) -> list[dict]:
+def report_rows(summary: MissionSummary) -> list[dict]:
     """Our figure next to the paper's for each of its mission findings."""
     rows = []
     for c, by in PAPER.items():
         for k, v in by.items():
-            rows.append({"case": c, "quantity": k, "ours": summary["cases"].get(c, {}).get(k), "paper": v})
-    for c, s in summary["cases"].items():
-        rows.append({"case": c, "quantity": "limit violations", "ours": len(s["limit_violations"]), "paper": 0})
+            ours = summary.cases.get(c)
+            rows.append({"case": c, "quantity": k, "ours": None if ours is None else getattr(ours, k), "paper": v})
+    for c, s in summary.cases.items():
+        rows.append({"case": c, "quantity": "limit violations", "ours": len(s.limit_violations), "paper": 0})
     return rows
 
 
 def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ctrl=None, progress=None,
-                force: bool = False) -> dict:
+                force: bool = False) -> MissionSummary:
     """The study into `out` (atomically): both figures, the 1 s time series of every case,
     summary.json, index.html. `ctrl`, a controller designed with the EGT limit raised 5 %,
     skips the design."""
@@ -287,21 +294,23 @@ def run_mission(out: Path, profile: Path | str | None = None, *, system=None, ct
     t, h, results, levers = fly_mission(system, ctrl, wp,
                                         progress=lambda k, n: say(f"mission: {100 * k / n:.0f} % of the flight flown"))
     wall = time.perf_counter() - t0
-    summary = summarize(wp, t, h, results, ctrl, levers)
-    summary["profile"] = str(PROFILE_FILE.name if profile is None else profile)
-    summary["wall_s"] = wall
-    summary["paper"] = PAPER
-    summary["differences"] = DIFFERENCES
+    win = cruise_window(wp, t)
+    summary = MissionSummary(
+        range_nmi=still_air_range_nmi(t, h, np.interp(t, wp.t_s, wp.alt_m), np.interp(t, wp.t_s, wp.mach)),
+        duration_s=float(t[-1] + h[-1]), samples=int(t.size),
+        cruise_window_s=(float(t[win][0]), float(t[win][-1] + h[win][-1])) if win.any() else None,
+        cases=summarize(wp, t, h, results, ctrl, levers), profile=str(PROFILE_FILE.name if profile is None else profile),
+        wall_s=wall, paper=PAPER, differences=DIFFERENCES)
     say("mission: figures and report")
     with atomic_folder(out, force=force) as tmp:
         figs = write_figures(tmp, wp, t, results, paper_profile=profile is None)
         write_timeseries(tmp, wp, t, results)
         (tmp / "mission_profile.csv").write_text((PROFILE_FILE if profile is None else Path(profile)).read_text())
-        cases = [{"case": c, **{k: v for k, v in s.items() if not isinstance(v, (list, dict))},
-                  "limit violations": len(s["limit_violations"])} for c, s in summary["cases"].items()]
+        cases = [{"case": c, **{k: v for k, v in s.items() if not isinstance(v, (tuple, Record))},
+                  "limit violations": len(s.limit_violations)} for c, s in summary.cases.items()]
         title = ("900 nmi mission (paper Fig. 15, 16)" if profile is None else
-                 f"Mission {Path(profile).name}: {summary['range_nmi']:.0f} nmi still-air range, "
-                 f"{summary['duration_s'] / 60:.0f} min")
+                 f"Mission {Path(profile).name}: {summary.range_nmi:.0f} nmi still-air range, "
+                 f"{summary.duration_s / 60:.0f} min")
         write_report(tmp, title, [
             {"title": "Profile", "figures": figs[:1]},
             {"title": "Operability of the three cases", "text": DIFFERENCES, "figures": figs[1:],

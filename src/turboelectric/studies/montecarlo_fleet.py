@@ -47,7 +47,8 @@ from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
 from turboelectric.solvers.batches import stack
 from turboelectric.studies.montecarlo_inputs import FleetSamples
-from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile, time_to_fraction
+from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
+from turboelectric.studies.takeoff_metrics import time_to_fraction
 
 __all__ = ["BLOCK", "CASE_FIGURES", "N_STEPS", "RATED_FIRST_STEP_PCT", "RATED_SEARCH_PCT", "RATED_SECANTS",
            "RATED_TOL", "WINDOW_S", "Nominal", "first_unconverged_s", "flight_figures", "fly_blocks", "fly_trimmed",
@@ -198,7 +199,7 @@ def flight_figures(ctrl, rec: dict, prefix: str = "") -> tuple[dict, np.ndarray,
         lane = jax.tree_util.tree_map(lambda v, j=j: v[j], rec)
         result = ClosedLoopResult(t=t, records=lane, failed=np.asarray(not flown[j]), fail_time=np.asarray(0.0),
                                   fail_residual=np.asarray(0.0))
-        exceeded.append(", ".join(f"{v['engine']} {v['quantity']}" for v in limit_violations(result, ctrl))
+        exceeded.append(", ".join(f"{v.engine} {v.quantity}" for v in limit_violations(result, ctrl))
                         if flown[j] else "")
     return out, flown, exceeded
 

@@ -51,6 +51,7 @@ from turboelectric.errors import InputError
 from turboelectric.solvers.kept import kept
 from turboelectric.studies.montecarlo_fleet import BLOCK, N_STEPS, Nominal, stand_ins
 from turboelectric.studies.montecarlo_inputs import COMPONENTS, ENGINES, SCALARS, FleetSamples, wear_slope
+from turboelectric.studies.montecarlo_summary import GradientSensitivity, SensitivityFigures, Unavailable
 from turboelectric.studies.takeoff import STEP_TIME_S
 from turboelectric.systems.parameters import GTFHealth, HealthSets, TurbomachineHealth
 
@@ -180,7 +181,7 @@ def case_gradients(system, ctrl, nominal: Nominal, samples: FleetSamples, cases,
 
 
 def mean_sensitivities(grads: CaseGradients, samples: FleetSamples, fleet_figures: dict,
-                       sets: HealthSets = HealthSets()) -> dict:
+                       sets: HealthSets = HealthSets()) -> SensitivityFigures:
     """Per figure: the mean derivative over the differentiated cases by each independent
     input of `FleetSamples.regression_inputs` that health moves (wear and scatter; the day
     and field are not differentiated), chain-ruled from the multipliers (module notes),
@@ -197,8 +198,8 @@ def mean_sensitivities(grads: CaseGradients, samples: FleetSamples, fleet_figure
         keep = np.isfinite(np.asarray(fleet_figures[figure], float))
         y = np.asarray(fleet_figures[figure], float)[keep]
         if not ok.any() or y.size < 2 or np.std(y) == 0.0:
-            out[figure] = {"error": f"{int(ok.sum())} differentiated cases with finite derivatives, {y.size} fleet "
-                                    "cases with a finite figure: no standardized slope"}
+            out[figure] = Unavailable(error=f"{int(ok.sum())} differentiated cases with finite derivatives, {y.size} "
+                                            "fleet cases with a finite figure: no standardized slope")
             continue
         mean = d[ok].mean(axis=0)
         by_input = {}
@@ -208,7 +209,7 @@ def mean_sensitivities(grads: CaseGradients, samples: FleetSamples, fleet_figure
             by_input |= {f"{name}_{s}_scatter": float(block[j]) for j, s in enumerate(SCALARS)}
         standardized = {k: v * float(np.std(inputs[k][keep])) / float(np.std(y)) for k, v in by_input.items()}
         ranked = dict(sorted(standardized.items(), key=lambda kv: -abs(kv[1])))
-        out[figure] = {"method": "mean derivative of the differentiable loop (forward mode, implicit function theorem)",
-                       "cases": int(ok.sum()), "cases_left_out": int((~ok).sum()),
-                       "mean_derivative": by_input, "coefficients": ranked}
-    return out
+        out[figure] = GradientSensitivity(
+            method="mean derivative of the differentiable loop (forward mode, implicit function theorem)",
+            cases=int(ok.sum()), cases_left_out=int((~ok).sum()), mean_derivative=by_input, coefficients=ranked)
+    return SensitivityFigures(**out)

@@ -11,7 +11,14 @@ import numpy as np
 from turboelectric.control.limits import SM_FLOOR_PCT
 from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
-from turboelectric.studies.montecarlo import T95_REQUIRED_S, WORST
+from turboelectric.studies.montecarlo_summary import (
+    T95_REQUIRED_S,
+    WORST,
+    CruiseStepSummary,
+    FleetSummary,
+    GradientSensitivity,
+    RegressionSensitivity,
+)
 from turboelectric.studies.takeoff import STEP_TIME_S
 
 __all__ = ["write_page"]
@@ -45,36 +52,37 @@ def _figures(folder: Path, cols: dict) -> list[str]:
 _QUANTILES = ("p1", "p5", "p50", "p95", "p99", "min", "max")
 
 
-def _cruise_rows(cruise: dict) -> list[dict]:
+def _cruise_rows(cruise: CruiseStepSummary) -> list[dict]:
     """The page's table of the cruise step's distributions (a quantile a figure does not
     report is NaN: the margins' lower tail, the others' upper)."""
     rows = []
     for k, label in (("rise_s", "rise time [s]"), ("SM_LPC_min_pct", "min LPC SM [%]"),
                      ("SM_HPC_min_pct", "min HPC SM [%]"), ("EGT_max_K", "peak EGT [K]")):
-        if k in cruise:
-            rows.append({"figure": label, **{q: cruise[k].get(q, float("nan")) for q in _QUANTILES}})
-    return rows or [{"figure": "no converged case", "cases failed": cruise["failed_cases"]}]
+        tail = getattr(cruise, k)
+        if tail is not None:
+            rows.append({"figure": label, **{q: getattr(tail, q, float("nan")) for q in _QUANTILES}})
+    return rows or [{"figure": "no converged case", "cases failed": cruise.failed_cases}]
 
 
-def _sensitivity_rows(summary: dict, top: int = 5) -> list[dict]:
+def _sensitivity_rows(summary: FleetSummary, top: int = 5) -> list[dict]:
     """The page's table: per figure and method, its `top` inputs by magnitude."""
     rows = []
-    for figure, entry in summary["sensitivities"].items():
-        for method in ("gradient", "regression"):
-            m = entry.get(method)
+    for figure, entry in summary.sensitivities.items():
+        for method, m in (("gradient", entry.gradient), ("regression", entry.regression)):
             if m is None:
                 continue
-            coeffs = m.get("coefficients")
-            drivers = ", ".join(f"{k} {v:+.2f}" for k, v in list(coeffs.items())[:top]) if coeffs else m["error"]
-            rows.append({"figure": figure, "method": method, "cases": m.get("cases", 0),
+            taken = isinstance(m, (GradientSensitivity, RegressionSensitivity))
+            drivers = (", ".join(f"{k} {v:+.2f}" for k, v in list(m.coefficients.items())[:top])
+                       if taken and m.coefficients else m.error if not taken else "")
+            rows.append({"figure": figure, "method": method, "cases": m.cases if taken else 0,
                          "largest (standardized)": drivers,
-                         "rank correlation": entry.get("agreement", {}).get("rank_correlation", float("nan"))})
+                         "rank correlation": entry.agreement.rank_correlation if entry.agreement else float("nan")})
     return rows
 
 
-def _worst_rows(summary: dict) -> list[dict]:
+def _worst_rows(summary: FleetSummary) -> list[dict]:
     rows = []
-    for w in summary["worst_cases"]:
+    for w in summary.worst_cases:
         failure = "; ".join(f for f in (w["failure"], w.get("cruise_failure", "") and f"cruise: {w['cruise_failure']}")
                             if f)
         row = {"case": w["case"], "failure": failure or "-", "t95 [s]": w["t95_s"],
@@ -87,12 +95,12 @@ def _worst_rows(summary: dict) -> list[dict]:
     return rows
 
 
-def write_page(folder: Path, summary: dict, cols: dict) -> None:
+def write_page(folder: Path, summary: FleetSummary, cols: dict) -> None:
     """The figures and the page (report.html) into `folder` (the run's atomic folder)."""
     figs = _figures(folder, cols)
-    rows = [{"requirement": k, "failed cases": v["cases"], "P(fail)": v["p"], "95 % low": v["ci95"][0],
-             "95 % high": v["ci95"][1]} for k, v in summary["p_fail"].items()]
-    cruise = summary.get("cruise_step")
+    rows = [{"requirement": k, "failed cases": v.cases, "P(fail)": v.p, "95 % low": v.ci95[0],
+             "95 % high": v.ci95[1]} for k, v in summary.p_fail.items()]
+    cruise = summary.cruise_step
     flights = "the FAA takeoff" + (" and a cruise lever step" if cruise else "")
     sections = [
         {"title": "What each figure can and cannot show",
@@ -115,15 +123,15 @@ def write_page(folder: Path, summary: dict, cols: dict) -> None:
         {"title": "Probability of failing each requirement", "tables": [rows]},
         {"title": "Which inputs drive the takeoff's margins and t95", "tables": [_sensitivity_rows(summary)]}]
     if cruise:
-        c = cruise["condition"]
+        c = cruise.condition
         sections.append({"title": "The cruise step", "text": [
-            f"Each aircraft at {c['alt_m']:.0f} m, Mach {c['mach']:g}, its lever stepped from {c['pla_from_deg']:g}° "
-            f"to {c['pla_to_deg']:g}° at t = {STEP_TIME_S:g} s, its day's ISA deviation applied aloft (assumed; no "
+            f"Each aircraft at {c.alt_m:.0f} m, Mach {c.mach:g}, its lever stepped from {c.pla_from_deg:g}° "
+            f"to {c.pla_to_deg:g}° at t = {STEP_TIME_S:g} s, its day's ISA deviation applied aloft (assumed; no "
             "colder than the gas properties hold there, the case's cruise_dT_isa_K). The rise time is the total "
             "thrust's, 10 % to 90 % of its change towards the steady thrust the stepped lever commands (a trim of "
-            f"the same case), required within {c['rise_s_max']:g} s (assumed, the envelope study's bound); inf where "
+            f"the same case), required within {c.rise_s_max:g} s (assumed, the envelope study's bound); inf where "
             "a limiter holds it below 90 % within the window."],
             "tables": [_cruise_rows(cruise)]})
     sections += [{"title": "Distributions", "figures": figs},
                  {"title": f"The {WORST} worst cases", "tables": [_worst_rows(summary)]}]
-    write_report(folder, f"Probabilistic operability: {summary['cases']:,} aircraft through {flights}", sections)
+    write_report(folder, f"Probabilistic operability: {summary.cases:,} aircraft through {flights}", sections)

@@ -3,7 +3,7 @@ its confidence interval, the quantiles of a figure over the cases, and which inp
 a figure.
 
     `wilson_interval`  the Wilson score interval of a binomial proportion
-    `p_fail`           the share of cases failed, with its 95 % Wilson interval, JSON-ready
+    `p_fail`           the share of cases failed, with its 95 % Wilson interval
     `quantiles`        percentiles, min and max of a figure, JSON-ready; a case that never
                        reached a threshold is +inf, and the percentiles stay right with it
     `regression_sensitivities`  standardized linear-regression coefficients of a figure on
@@ -23,8 +23,9 @@ import numpy as np
 from scipy.special import ndtri
 
 from turboelectric.errors import InputError
+from turboelectric.report.summary import Record
 
-__all__ = ["PERCENTILES", "Regression", "p_fail", "quantiles", "regression_sensitivities", "wilson_interval"]
+__all__ = ["PERCENTILES", "FailureProbability", "Regression", "p_fail", "quantiles", "regression_sensitivities", "wilson_interval"]
 
 PERCENTILES = (1, 5, 50, 95, 99)
 
@@ -55,16 +56,25 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
     return lo, hi
 
 
-def p_fail(failed) -> dict:
-    """{"p": share failed, "ci95": [lo, hi] its Wilson interval, "cases": cases failed, "n":
-    cases run} from a boolean array, one element per case."""
+@dataclass(frozen=True)
+class FailureProbability(Record):
+    """The share of cases failed, its 95 % Wilson interval, the cases failed and run."""
+
+    p: float
+    ci95: tuple[float, float]
+    cases: int
+    n: int
+
+
+def p_fail(failed) -> FailureProbability:
+    """The failure probability from a boolean array, one element per case."""
     failed = np.asarray(failed)
     if failed.dtype != bool or failed.ndim != 1 or failed.size == 0:
         raise InputError(f"p_fail needs a non-empty 1-D boolean array, one per case; got dtype {failed.dtype}, "
                          f"shape {failed.shape}")
     k, n = int(failed.sum()), int(failed.size)
     lo, hi = wilson_interval(k, n)
-    return {"p": k / n, "ci95": [lo, hi], "cases": k, "n": n}
+    return FailureProbability(p=k / n, ci95=(lo, hi), cases=k, n=n)
 
 
 def _figure(values, figure: str) -> np.ndarray:

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from turboelectric.control.controller_tables import system_fingerprint
 from turboelectric.control import design
+from turboelectric.control.controller_tables import system_fingerprint
 from turboelectric.errors import InputError
 from turboelectric.report.html import anchor, broken_links, write_report
 from turboelectric.report.progress import collect_notes
@@ -31,6 +31,7 @@ from turboelectric.studies.envelope_response import run_envelope_study
 from turboelectric.studies.mission import run_mission
 from turboelectric.studies.powersplit import run_powersplit
 from turboelectric.studies.steady_stage import envelope_study, steady_stage
+from turboelectric.studies.summary_types import PaperSummary
 from turboelectric.studies.takeoff import EGT_RAISE, run_takeoff
 from turboelectric.studies.validation_page import TITLE as VALIDATION_TITLE
 from turboelectric.studies.validation_page import run_table1
@@ -64,7 +65,7 @@ ASSUMPTIONS = [
 ]
 
 
-def findings_rows(summary: dict) -> list[dict]:
+def findings_rows(summary: PaperSummary) -> list[dict]:
     """Our figure next to the paper's for each finding the report reproduces, with a verdict.
 
     Each row: study, finding, ours, paper, criterion (the test of ours against the paper's
@@ -99,89 +100,88 @@ def findings_rows(summary: dict) -> list[dict]:
             row["verdict_href"] = f"{sub}/index.html#{anchor(title)}"
         rows.append(row)
 
-    v = summary.get("validation")
+    v = summary.validation
     if v:
         def entries(t, paths):  # W, Pt, Tt of each path, in Table 1's order
-            return [(t[p] if p else t)[f"{q}_pct"] for p in paths for q in ("W", "Pt", "Tt")]
+            return [x for p in paths for x in (getattr(t, p) if p else t).values()]
 
-        for study, key, paths, finding in (
-                ("Table 1 (new)", "new", ("core", "bypass"), TABLE1_FINDING),
-                ("Table 1 (end of life)", "eol", ("core", "bypass"), TABLE1_FINDING),
-                ("Table A.1 (tail fan)", "tailfan", (None,), "mean |difference| W / Pt / Tt [%]")):
-            t = v[key]
-            theirs = entries(t["paper"], paths)
+        for study, t, theirs_of, paths, finding in (
+                ("Table 1 (new)", v.new, v.new.paper, ("core", "bypass"), TABLE1_FINDING),
+                ("Table 1 (end of life)", v.eol, v.eol.paper, ("core", "bypass"), TABLE1_FINDING),
+                ("Table A.1 (tail fan)", v.tailfan, v.tailfan.paper, (None,), "mean |difference| W / Pt / Tt [%]")):
+            theirs = entries(theirs_of, paths)
             worst = max(theirs)
+            ours = [getattr(t, f"{q}_pct") for q in ("W", "Pt", "Tt")] if paths == (None,) else (
+                entries(t, paths) if t.fresh else [])
             add(study, finding,
-                " / ".join(f"{x:.2f}" for x in entries(t, paths)) if t["fresh"] else "pyCycle cache stale: not compared",
+                " / ".join(f"{x:.2f}" for x in ours) if t.fresh else "pyCycle cache stale: not compared",
                 " / ".join(f"{x:g}" for x in theirs), f"fresh cache and every entry <= {worst:g} % (the paper's largest)",
-                t["fresh"] and all(x <= worst for x in entries(t, paths)))
-    c = summary.get("controller")
+                t.fresh and all(x <= worst for x in ours))
+    c = summary.controller
     if c:
-        add("controller (§IV.B)", f"lowest gain / phase margin over the {c['points']} PWLM nodes (python-control)",
-            f"{c['GM_dB_min']:.1f} dB / {c['PM_deg_min']:.1f}°", f">= {c['requirement']['GM_dB']:g} dB / "
-            f">= {c['requirement']['PM_deg']:g}°", "both met at every node",
-            c["GM_dB_min"] >= c["requirement"]["GM_dB"] and c["PM_deg_min"] >= c["requirement"]["PM_deg"])
-    e = summary.get("envelope_response")
+        add("controller (§IV.B)", f"lowest gain / phase margin over the {c.points} PWLM nodes (python-control)",
+            f"{c.GM_dB_min:.1f} dB / {c.PM_deg_min:.1f}°", f">= {c.requirement.GM_dB:g} dB / "
+            f">= {c.requirement.PM_deg:g}°", "both met at every node",
+            c.GM_dB_min >= c.requirement.GM_dB and c.PM_deg_min >= c.requirement.PM_deg)
+    e = summary.envelope_response
     if e:
-        r, n = e["rise_time_s"], e["points"]
-        over3, over5, never, low_hpc = (e["count_rise_over_3s"], e["count_rise_over_5s"], e["count_never_rising"],
-                                        e["count_SM_HPC_below_10pct"])
-        add("envelope (Fig. 10)", "rise time median / p95 / max [s]", f"{r['median']:.2f} / {r['p95']:.2f} / "
-            + (f"{r['max']:.2f}" if finite(r["max"]) else f"never for {never} points"), "most <= 3 s, all <= 5 s",
-            "median <= 3 s and max <= 5 s", r["median"] <= 3.0 and finite(r["max"]) and r["max"] <= 5.0)
+        r, n = e.rise_time_s, e.points
+        over3, over5, never, low_hpc = (e.count_rise_over_3s, e.count_rise_over_5s, e.count_never_rising,
+                                        e.count_SM_HPC_below_10pct)
+        add("envelope (Fig. 10)", "rise time median / p95 / max [s]", f"{r.median:.2f} / {r.p95:.2f} / "
+            + (f"{r.max:.2f}" if finite(r.max) else f"never for {never} points"), "most <= 3 s, all <= 5 s",
+            "median <= 3 s and max <= 5 s", r.median <= 3.0 and finite(r.max) and r.max <= 5.0)
         add("envelope (Fig. 10)", "responses over 3 s / over 5 s", f"{over3} / {over5}", "few / 0",
             "none over 5 s", over5 == 0)
         paper_low = 5.0 * n / 726
         add("envelope (Fig. 11)", "minimum HPC SM below 10 %", f"{low_hpc} of {n}", "about 5 of 726",
             f"within ±{100 * about:.0f} % of 5 per 726 points", near(low_hpc, paper_low, about))
-    el = summary.get("electrical_compare")
+    el = summary.electrical_compare
     if el:
-        lim_t, lim_s = el["paper"]["max_transient_diff_pct"], el["paper"]["steady_diff_pct"]
-        for q, label in (("generator_power", "generator"), ("tailfan_required_power", "tail-fan required"),
-                         ("motor_power", "motor")):
-            d_t, d_s = el[q]["max_transient_diff_pct"], el[q]["steady_diff_pct"]
+        lim_t, lim_s = el.paper.max_transient_diff_pct, el.paper.steady_diff_pct
+        for d, label in ((el.generator_power, "generator"), (el.tailfan_required_power, "tail-fan required"),
+                         (el.motor_power, "motor")):
+            d_t, d_s = d.max_transient_diff_pct, d.steady_diff_pct
             add("electrical (Fig. 13)", f"{label} power, detailed vs power flow: max transient / steady [%]",
                 f"{d_t:.2f} / {d_s:+.2f}", f"within {lim_t:g} / {lim_s:g}",
                 f"max transient <= {lim_t:g} % and |steady| <= {lim_s:g} %",
                 finite(d_t) and d_t <= lim_t and finite(d_s) and abs(d_s) <= lim_s)
-    t = summary.get("takeoff")
+    t = summary.takeoff
     if t:
-        m = t["cases"]["mixed"]
-        t95, lpc = m["t95_s"], m["SM_LPC_min_pct"]
-        f = t.get("findings", {})
-        egt, vbv = f.get("EGT_designed_limit"), f.get("VBV_baseline_rule")
-        add("takeoff (Fig. 12)", "t95 new GTF1 / end-of-life GTF2 [s]", f"{t95['GTF1']:.2f} / {t95['GTF2']:.2f}",
-            "< 3 (rule: 5)", "both < 3 s", all(finite(t95[g]) and t95[g] < 3.0 for g in ("GTF1", "GTF2")))
+        m = t.cases["mixed"]
+        t95, lpc = m.t95_s, m.SM_LPC_min_pct
+        egt, vbv = (t.findings.EGT_designed_limit, t.findings.VBV_baseline_rule) if t.findings else (None, None)
+        add("takeoff (Fig. 12)", "t95 new GTF1 / end-of-life GTF2 [s]", f"{t95.GTF1:.2f} / {t95.GTF2:.2f}",
+            "< 3 (rule: 5)", "both < 3 s", all(finite(x) and x < 3.0 for x in (t95.GTF1, t95.GTF2)))
         add("takeoff (Fig. 12)", "minimum LPC SM after the step, VBV as scheduled, new / end of life [%]",
-            f"{lpc['GTF1']:.1f} / {lpc['GTF2']:.1f}", "held after the 10 % idle VBV opening",
-            "both >= 10 %", min(lpc["GTF1"], lpc["GTF2"]) >= 10.0)
-        cases = t["cases"]
+            f"{lpc.GTF1:.1f} / {lpc.GTF2:.1f}", "held after the 10 % idle VBV opening",
+            "both >= 10 %", min(lpc.GTF1, lpc.GTF2) >= 10.0)
+        cases = t.cases
         if {"new", "eol"} <= set(cases):
-            tn, te = cases["new"]["t95_s"], cases["eol"]["t95_s"]
-            every = [v for c in cases.values() for v in c["t95_s"].values()]
+            tn, te = cases["new"].t95_s, cases["eol"].t95_s
+            every = [x for c in cases.values() for x in c.t95_s.values()]
             add("takeoff (Fig. 12)", "t95 both new / both end of life, GTF and total [s]",
-                f"{tn['GTF1']:.2f}, {tn['total']:.2f} / {te['GTF1']:.2f}, {te['total']:.2f}", "< 3",
+                f"{tn.GTF1:.2f}, {tn.total:.2f} / {te.GTF1:.2f}, {te.total:.2f}", "< 3",
                 "new GTF <= 2.0 s and every case, machine and total < 3 s",
-                finite(tn["GTF1"]) and tn["GTF1"] <= 2.0 and all(finite(v) and v < 3.0 for v in every))
-        margins = {q: min(v for c in cases.values() for v in c[q].values())
-                   for q in ("SM_LPC_min_pct", "SM_HPC_min_pct", "SM_fan_min_pct") if all(q in c for c in cases.values())}
-        if len(margins) == 3:
-            add("takeoff (Fig. 12)", "lowest LPC / HPC / fan SM after the step, every case, both GTFs and the tail "
-                "fan [%]", " / ".join(f"{v:.1f}" for v in margins.values()), "LPC kept above 10 by the VBV opening",
-                "all >= 10 %", min(margins.values()) >= 10.0)
+                finite(tn.GTF1) and tn.GTF1 <= 2.0 and all(finite(x) and x < 3.0 for x in every))
+        margins = {q: min(x for c in cases.values() for x in getattr(c, q).values())
+                   for q in ("SM_LPC_min_pct", "SM_HPC_min_pct", "SM_fan_min_pct")}
+        add("takeoff (Fig. 12)", "lowest LPC / HPC / fan SM after the step, every case, both GTFs and the tail "
+            "fan [%]", " / ".join(f"{x:.1f}" for x in margins.values()), "LPC kept above 10 by the VBV opening",
+            "all >= 10 %", min(margins.values()) >= 10.0)
         if vbv:
-            base = vbv["SM_LPC_min_pct"]
+            base = vbv.SM_LPC_min_pct
             add("takeoff (Fig. 12)", "minimum LPC SM after the step, VBV on the baseline rule, new / end of life [%]",
-                f"{base['GTF1']:.1f} / {base['GTF2']:.1f}", "below 10 at first", "either < 10 %",
-                min(base["GTF1"], base["GTF2"]) < 10.0)
+                f"{base.GTF1:.1f} / {base.GTF2:.1f}", "below 10 at first", "either < 10 %",
+                min(base.GTF1, base.GTF2) < 10.0)
         if egt:
-            slow, in_control = egt["t95_s"]["GTF2"], egt["EGT_regulator_in_control"]["GTF2"]
+            slow, in_control = egt.t95_s.GTF2, egt.EGT_regulator_in_control.GTF2
             add("takeoff (Fig. 12)", "end-of-life t95 on the designed EGT limit [s]",
                 slow if finite(slow) else "never: held by the EGT regulator",
                 "slowed by the EGT limiter: limit raised 5 %",
                 "EGT regulator in control of GTF2 and t95 longer than on the raised limit",
-                bool(in_control) and (not finite(slow) or slow > t95["GTF2"]))
-    p = summary.get("powersplit")
+                bool(in_control) and (not finite(slow) or slow > t95.GTF2))
+    p = summary.powersplit
     if p:
         paper_of = {"nominal": ("about -0.5 % with about 200 hp less per string",
                                 f"optimum TSFC change and extraction change each within ±{100 * about:.0f} % "
@@ -191,45 +191,45 @@ def findings_rows(summary: dict) -> list[dict]:
                     "end_of_life": ("about 5 % worse",
                                     f"baseline TSFC vs nominal within ±{100 * about:.0f} % of +5 %")}
         for case, (paper, criterion) in paper_of.items():
-            for key, v in p["cases"].get(case, {}).items():
+            for key, v in p.cases.get(case, {}).items():
                 if not key.endswith(("0.75", "0.80")):
                     continue
-                o, g, vs_nominal = v["optimum"], v.get("gradient_optimum"), v["baseline_TSFC_vs_nominal_pct"]
-                hp = o["extraction_change_per_string_hp"]
-                ours = (f"optimum {o['TSFC_change_pct']:+.2f} % at tail fan {o['tailfan_offset_deg']:+.0f}°, "
+                o, g, vs_nominal = v.optimum, v.gradient_optimum, v.baseline_TSFC_vs_nominal_pct
+                hp = o.extraction_change_per_string_hp
+                ours = (f"optimum {o.TSFC_change_pct:+.2f} % at tail fan {o.tailfan_offset_deg:+.0f}°, "
                         f"{hp:+.0f} hp ({hp * HP / 1e3:+.0f} kW) per string; baseline vs nominal {vs_nominal:+.2f} %")
                 if g:
-                    ours += f"; gradient optimum at {g['tailfan_offset_deg']:+.2f}° ({g['TSFC_change_pct']:+.2f} %)"
-                ok = {"nominal": near(o["TSFC_change_pct"], -0.5, about) and near(hp, -200.0, about),
+                    ours += f"; gradient optimum at {g.tailfan_offset_deg:+.2f}° ({g.TSFC_change_pct:+.2f} %)"
+                ok = {"nominal": near(o.TSFC_change_pct, -0.5, about) and near(hp, -200.0, about),
                       "machines_0.98": near(vs_nominal, -2.0, about),
                       "end_of_life": near(vs_nominal, 5.0, about)}[case]
                 add("power split (Fig. 14)", f"{case}, {key}", ours, paper, criterion, ok)
-    mi = summary.get("mission")
+    mi = summary.mission
     if mi:
-        c, paper = mi["cases"], mi["paper"]
+        c, paper = mi.cases, mi.paper
         for case, key, finding in (("optimized", "cruise_TSFC_change_pct", "optimized: cruise TSFC change [%]"),
                                    ("optimized", "power_extracted_cruise_change_pct",
                                     "optimized: cruise extraction change [%]"),
                                    ("deteriorated", "SM_HPC_mean_change_pct", "deteriorated: mean HPC SM change [%]"),
                                    ("deteriorated", "power_extracted_mean_change_pct",
                                     "deteriorated: mean extraction change [%]")):
-            ours, theirs = c[case][key], paper[case][key]
+            ours, theirs = getattr(c[case], key), getattr(getattr(paper, case), key)
             add("mission (Fig. 16)", finding, ours, theirs, f"within ±{100 * quoted:.0f} % of {theirs:g}",
                 near(ours, theirs, quoted))
-        violations = [len(c[k]["limit_violations"]) for k in ("nominal", "deteriorated", "optimized")]
+        violations = [len(c[k].limit_violations) for k in ("nominal", "deteriorated", "optimized")]
         add("mission (Fig. 16)", "limit violations (nominal / deteriorated / optimized)",
             " / ".join(str(k) for k in violations), "none", "0 in every case", sum(violations) == 0)
-        tight = min(c, key=lambda k: c[k]["SM_LPC_min_pct"])
+        tight = min(c, key=lambda k: c[k].SM_LPC_min_pct)
         idle = ("taxi-out", "taxi-in", "descent", "landing")
         add("mission (Fig. 16)", "tightest LPC SM [%] (case, phase)",
-            f"{c[tight]['SM_LPC_min_pct']:.1f} ({tight}, {c[tight]['SM_LPC_min_phase']})", "near idle",
-            f"in an idle phase ({', '.join(idle)})", c[tight]["SM_LPC_min_phase"] in idle)
+            f"{c[tight].SM_LPC_min_pct:.1f} ({tight}, {c[tight].SM_LPC_min_phase})", "near idle",
+            f"in an idle phase ({', '.join(idle)})", c[tight].SM_LPC_min_phase in idle)
         d = c["deteriorated"]
         add("mission (Fig. 16)", "deteriorated: peak EGT / limit [K] (phase)",
-            f"{d['EGT_max_K']:.0f} / {d['EGT_limit_K']:.0f} ({d['EGT_max_phase']})",
+            f"{d.EGT_max_K:.0f} / {d.EGT_limit_K:.0f} ({d.EGT_max_phase})",
             "nearly reached in the takeoff acceleration",
             "peak within 3 % below the limit (the regulators' 0.5 % overshoot allowed), in the takeoff phase",
-            0.97 <= d["EGT_max_K"] / d["EGT_limit_K"] <= 1.005 and d["EGT_max_phase"] == "takeoff")
+            0.97 <= d.EGT_max_K / d.EGT_limit_K <= 1.005 and d.EGT_max_phase == "takeoff")
     return rows
 
 
@@ -238,7 +238,7 @@ def _study_figures(folder: Path, sub: str) -> list[str]:
 
 
 def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=None, progress=None,
-              force: bool = False, validate_live: int = 0) -> dict:
+              force: bool = False, validate_live: int = 0) -> PaperSummary:
     """Every study of the paper, in order, into one report folder `out`, written
     atomically: index.html (figures inline, our findings next to the paper's, the
     assumptions), one subfolder per study with its data (CSV) and its own page, and
@@ -247,7 +247,7 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
     raised 5 % (tests do); `stages`: a subset of STAGES (default all); `progress(str)` is
     told each stage (e.g. a report.progress.StageLog); `force` replaces a previous report
     (report.writer.check_output). The model's notes met on the way (report.progress.
-    collect_notes) are summary["notes"] and a section of the front page. validate_live > 0
+    collect_notes) are the summary's notes and a section of the front page. validate_live > 0
     adds that many live pyCycle points to the validation stage (turboelectric[validate])."""
     stages = STAGES if stages is None else tuple(stages)
     unknown = [s for s in stages if s not in STAGES]
@@ -255,7 +255,7 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
         raise InputError(f"paper stages {', '.join(unknown)} are not among {', '.join(STAGES)}")
     out = check_output(out, force=force)
     timings = {}
-    summary = {}
+    summary = {}  # PaperSummary's fields, stage by stage
     say = progress or (lambda s: None)
     with atomic_folder(out, force=force) as folder, collect_notes() as notes:
 
@@ -276,7 +276,7 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
         sections, envelopes = [], None
         if "steady" in stages:
             summary["steady"], steady_sections, envelopes = stage("steady", lambda: steady_stage(folder, health, say, system))
-            summary["headline"] = summary["steady"]["headline"]
+            summary["headline"] = summary["steady"].headline
             sections += steady_sections
         needs_ctrl = any(s in stages for s in ("takeoff", "electrical", "envelope", "powersplit", "mission"))
         if system is None and (needs_ctrl or "validation" in stages or "controller" in stages):
@@ -323,20 +323,19 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
                              "figures": _study_figures(folder, name)})
         say("report")
         t0 = time.perf_counter()
-        summary["findings"] = findings_rows(summary)
-        summary["assumptions"] = [{"what": k, "assumed": v} for k, v in ASSUMPTIONS]
+        found = findings_rows(PaperSummary(**summary))
+        assumptions = [{"what": k, "assumed": v} for k, v in ASSUMPTIONS]
         if system is not None and system_fingerprint(system) != system_fingerprint(default_system()):
-            summary["assumptions"].append({"what": "system", "assumed": (
+            assumptions.append({"what": "system", "assumed": (
                 "not the embedded STARC-ABL (a system file's): where a line above gives a value of the embedded "
                 f"system, this run's system ({system_fingerprint(system)}) may give another")})
-        summary["notes"] = list(notes)
-        agree = sum(r["verdict"] == "agrees" for r in summary["findings"])
+        agree = sum(r["verdict"] == "agrees" for r in found)
         front = [{"title": "Our figures next to the paper's", "id": "findings",
-                  "text": f"{agree} of {len(summary['findings'])} findings agree with the paper. A finding agrees "
+                  "text": f"{agree} of {len(found)} findings agree with the paper. A finding agrees "
                           "where ours meets the criterion beside it and differs where not; each difference links "
                           "to the paragraph of the study's page that explains it.",
-                  "tables": [summary["findings"]]}] if summary["findings"] else []
-        front.append({"title": "Assumptions (where the paper is silent)", "tables": [summary["assumptions"]]})
+                  "tables": [found]}] if found else []
+        front.append({"title": "Assumptions (where the paper is silent)", "tables": [assumptions]})
         if notes:
             front.append({"title": "Model notes (limitations met in this run)",
                           "tables": [[{"note": n} for n in notes]]})
@@ -346,6 +345,7 @@ def run_paper(out: Path, health: str = "new", *, system=None, ctrl=None, stages=
         if broken:
             raise ValueError(f"the front page links to what the study pages lack: {', '.join(broken)}")
         timings["report"] = time.perf_counter() - t0
-        summary["stage_wall_s"] = timings
+        summary = PaperSummary(**summary, findings=found, assumptions=assumptions, notes=list(notes),
+                               stage_wall_s=timings)
         write_json(folder / "summary.json", summary)
     return summary

@@ -49,6 +49,14 @@ from turboelectric.solvers.kept import SHORT_RUN
 from turboelectric.solvers.newton import NewtonStatus, newton_solve
 from turboelectric.solvers.starc_steady import STARCSteadyError, solve_starc_steady, system_residual_and_state
 from turboelectric.studies.runner import study_setup
+from turboelectric.studies.summary_types_cruise import (
+    GradientOptimum,
+    PowersplitPaper,
+    PowersplitSummary,
+    SplitAtCondition,
+    SweepOptimum,
+    SweepPoint,
+)
 from turboelectric.units import FT, HP
 
 CRUISE_PLA_DEG = 72.0
@@ -302,18 +310,21 @@ def _figures(folder, results):
 
 
 def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS, cases=None, progress=None,
-                   force: bool = False) -> dict:
+                   force: bool = False) -> PowersplitSummary:
     """The study into `out` (atomically): figures, the sweeps as CSV, summary.json, index.html."""
     run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     results = run_sweeps(system, ctrl, conditions, cases, say=say)
-    summary = {"cruise_pla_deg": CRUISE_PLA_DEG, "sweep_step_deg": SWEEP_STEP_DEG,
-               "cases": {c: {k: {"optimum": e["optimum"], "baseline_TSFC_vs_nominal_pct": e["baseline_TSFC_vs_nominal_pct"],
-                                 "baseline": e["baseline"], "feasible_points": len(e["rows"]),
-                                 **({"gradient_optimum": e["gradient_optimum"]} if "gradient_optimum" in e else {})}
-                             for k, e in by.items()} for c, by in results.items()},
-               "paper": {"optimum": "about -0.5 % TSFC with about 200 hp less per string",
-                         "machines_0.98": "about 2 % better", "end_of_life": "about 5 % worse"}}
+    summary = PowersplitSummary(
+        cruise_pla_deg=CRUISE_PLA_DEG, sweep_step_deg=SWEEP_STEP_DEG,
+        cases={c: {k: SplitAtCondition(optimum=SweepOptimum(**e["optimum"]),
+                                       baseline_TSFC_vs_nominal_pct=e["baseline_TSFC_vs_nominal_pct"],
+                                       baseline=SweepPoint(**e["baseline"]), feasible_points=len(e["rows"]),
+                                       gradient_optimum=(GradientOptimum(**e["gradient_optimum"])
+                                                         if "gradient_optimum" in e else None))
+                   for k, e in by.items()} for c, by in results.items()},
+        paper=PowersplitPaper(optimum="about -0.5 % TSFC with about 200 hp less per string",
+                              machines_098="about 2 % better", end_of_life="about 5 % worse"))
     with atomic_folder(out, force=force) as tmp:
         figs = _figures(tmp, results)
         with open(tmp / "powersplit_sweeps.csv", "w", newline="") as f:
@@ -326,13 +337,13 @@ def run_powersplit(out, *, system=None, ctrl=None, conditions=CRUISE_CONDITIONS,
                             w = csv.DictWriter(f, fieldnames=list(row))
                             w.writeheader()
                         w.writerow(row)
-        table = [{"case": c, "condition": k, "optimum tail-fan offset [deg]": v["optimum"]["tailfan_offset_deg"],
-                  "TSFC change at optimum [%]": v["optimum"]["TSFC_change_pct"],
-                  "extraction change per string [hp]": v["optimum"]["extraction_change_per_string_hp"],
-                  "baseline TSFC vs nominal [%]": v["baseline_TSFC_vs_nominal_pct"],
-                  "gradient optimum tail-fan offset [deg]": v.get("gradient_optimum", {}).get("tailfan_offset_deg"),
-                  "gradient optimum TSFC change [%]": v.get("gradient_optimum", {}).get("TSFC_change_pct")}
-                 for c, by in summary["cases"].items() for k, v in by.items()]
+        table = [{"case": c, "condition": k, "optimum tail-fan offset [deg]": v.optimum.tailfan_offset_deg,
+                  "TSFC change at optimum [%]": v.optimum.TSFC_change_pct,
+                  "extraction change per string [hp]": v.optimum.extraction_change_per_string_hp,
+                  "baseline TSFC vs nominal [%]": v.baseline_TSFC_vs_nominal_pct,
+                  "gradient optimum tail-fan offset [deg]": g.tailfan_offset_deg if (g := v.gradient_optimum) else None,
+                  "gradient optimum TSFC change [%]": g.TSFC_change_pct if g else None}
+                 for c, by in summary.cases.items() for k, v in by.items()]
         write_report(tmp, "Power split at cruise (paper Fig. 14)", [
             {"title": "Thrust-matched sweep of the tail-fan lever",
              "text": "Where ours can differ from the paper's Fig. 14, and why. The baseline is our schedule (the "

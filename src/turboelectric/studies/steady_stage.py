@@ -17,6 +17,14 @@ from turboelectric.solvers.batches import stack
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.steady import solve_steady
 from turboelectric.studies.design_point import design_point
+from turboelectric.studies.summary_types import (
+    ByHealth,
+    ExtractionSweep,
+    FlightPoint,
+    Headline,
+    SteadyEnvelope,
+    SteadySummary,
+)
 from turboelectric.studies.tables import write_rows
 from turboelectric.systems.defaults import default_system
 from turboelectric.systems.envelope import envelope_points
@@ -26,7 +34,7 @@ from turboelectric.units import FT
 
 __all__ = ["EXTRACTION_SWEEP", "envelope_study", "extraction_sweep", "steady_stage"]
 
-EXTRACTION_SWEEP = {"alt_m": 35000 * FT, "mach": 0.78, "Nfc_pct": 90.0}
+EXTRACTION_SWEEP = FlightPoint(alt_m=35000 * FT, mach=0.78, Nfc_pct=90.0)
 
 
 def envelope_study(health: str, system=None):
@@ -51,12 +59,12 @@ def extraction_sweep(n=9, system=None):
     design = system.gtf
     p_design = design_inputs_of(design)
     p_ext = np.linspace(0.0, p_design.LP_extraction_W, n)
-    base = baseline_inputs(jnp.asarray(c["alt_m"], float), jnp.asarray(c["mach"], float),
-                           jnp.asarray(c["Nfc_pct"], float), health=system.health.new, p=p_design)
+    base = baseline_inputs(jnp.asarray(c.alt_m, float), jnp.asarray(c.mach, float),
+                           jnp.asarray(c.Nfc_pct, float), health=system.health.new, p=p_design)
     x, points = None, []
     for p in p_ext:
         inputs = dataclasses.replace(base, P_LP_ext=jnp.asarray(p, float), LP_ext_max_fraction=jnp.asarray(1.0))
-        res = solve_steady(design, inputs, nfc_target=float(c["Nfc_pct"]), x0=x)
+        res = solve_steady(design, inputs, nfc_target=float(c.Nfc_pct), x0=x)
         x = res.newton.x
         points.append(res)
     return p_ext, stack(points)
@@ -75,17 +83,18 @@ def _envelope_rows(res, pts) -> list[dict]:
 
 
 
-def _envelope_summary(res, seconds) -> dict:
+def _envelope_summary(res, seconds) -> SteadyEnvelope:
     o = res.outputs
-    return {"points": int(np.size(res.newton.status)), "converged_count": int(np.sum(np.asarray(res.newton.status) == 0)),
-            "max_residual_norm": float(np.max(np.asarray(res.newton.residual_norm))),
-            "solve_s": seconds, "solve_per_point_s": seconds / np.size(res.newton.status),
-            "SM_LPC_min_pct": float(np.min(np.asarray(o.SM_LPC))), "SM_HPC_min_pct": float(np.min(np.asarray(o.SM_HPC))),
-            "SM_fan_min_pct": float(np.min(np.asarray(o.SM_fan))), "T4_max_K": float(np.max(np.asarray(o.T4))),
-            "EGT_max_K": float(np.max(np.asarray(o.EGT))), "Fn_max_N": float(np.max(np.asarray(o.Fn)))}
+    return SteadyEnvelope(
+        points=int(np.size(res.newton.status)), converged_count=int(np.sum(np.asarray(res.newton.status) == 0)),
+        max_residual_norm=float(np.max(np.asarray(res.newton.residual_norm))),
+        solve_s=seconds, solve_per_point_s=seconds / np.size(res.newton.status),
+        SM_LPC_min_pct=float(np.min(np.asarray(o.SM_LPC))), SM_HPC_min_pct=float(np.min(np.asarray(o.SM_HPC))),
+        SM_fan_min_pct=float(np.min(np.asarray(o.SM_fan))), T4_max_K=float(np.max(np.asarray(o.T4))),
+        EGT_max_K=float(np.max(np.asarray(o.EGT))), Fn_max_N=float(np.max(np.asarray(o.Fn))))
 
 
-def steady_stage(folder: Path, health: str, say, system=None) -> tuple[dict, list[dict], dict]:
+def steady_stage(folder: Path, health: str, say, system=None) -> tuple[SteadySummary, list[dict], dict]:
     """The GTF layer's part of the report for the GTF of `system` (default the embedded
     one): design point, 726-point steady envelopes (new and end of life), the
     LP-extraction trend. Writes its CSVs and figures into `folder`; returns (summary,
@@ -137,21 +146,18 @@ def steady_stage(folder: Path, health: str, say, system=None) -> tuple[dict, lis
     for name, fig in figs.items():
         figures.save(fig, folder / name)
 
-    summary = {
-        "design_point": dp,
-        "envelope": {"new": _envelope_summary(env_new, t_new), "eol": _envelope_summary(env_eol, t_eol)},
-        "extraction_sweep": {"condition": EXTRACTION_SWEEP, "rows": sweep_rows},
-    }
-    summary["headline"] = {
-        "design_Fn_N": dp["Fn_N"], "design_TSFC_kg_per_N_s": dp["TSFC_kg_per_N_s"], "design_BPR": dp["BPR"],
-        "design_LP_extraction_W": dp["LP_extraction_W"],
-        "envelope_points_converged": f"{summary['envelope']['new']['converged_count']}/{summary['envelope']['new']['points']}",
-        "envelope_solve_s": t_new,
-    }
+    envelope = ByHealth(new=_envelope_summary(env_new, t_new), eol=_envelope_summary(env_eol, t_eol))
+    summary = SteadySummary(
+        design_point=dp, envelope=envelope,
+        extraction_sweep=ExtractionSweep(condition=EXTRACTION_SWEEP, rows=sweep_rows),
+        headline=Headline(design_Fn_N=dp["Fn_N"], design_TSFC_kg_per_N_s=dp["TSFC_kg_per_N_s"], design_BPR=dp["BPR"],
+                          design_LP_extraction_W=dp["LP_extraction_W"],
+                          envelope_points_converged=f"{envelope.new.converged_count}/{envelope.new.points}",
+                          envelope_solve_s=t_new))
     p_des = design_inputs_of(design)
     design_rows = [{"quantity": k, "value": v} for k, v in dp.items() if not isinstance(v, dict)]
     station_rows = [{"station": k, **v} for k, v in dp["stations"].items()]
-    env_rows = [{"health": h, **s} for h, s in summary["envelope"].items()]
+    env_rows = [{"health": h, **dict(s.items())} for h, s in summary.envelope.items()]
     sections = [
         {"title": f"GTF design point ({p_des.alt_m / FT:,.0f} ft, M {p_des.mach:.2f})",
          "text": "The designed engine solved off-design at its own inputs. The bypass ratio is derived: the N+3 "

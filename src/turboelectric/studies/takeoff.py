@@ -41,7 +41,6 @@ from turboelectric.control.closed_loop import (
     DT,
     RECORDED,
     RECORDED_COLUMN,
-    TAILFAN_ACTIVE_NAMES,
     TAILFAN_RECORDED,
     TAILFAN_RECORDED_COLUMN,
     constant_profile,
@@ -54,12 +53,20 @@ from turboelectric.errors import InputError
 from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
 from turboelectric.report.names import GTF_SIGNALS, TAILFAN_SIGNALS
+from turboelectric.report.summary import PerGTF
 from turboelectric.report.writer import atomic_folder, jsonable, write_json  # noqa: F401  (the studies' JSON writers)
 from turboelectric.studies.runner import EGT_RAISE, study_setup
+from turboelectric.studies.takeoff_metrics import (
+    STEP_TIME_S,
+    EGTDesignedLimit,
+    TakeoffFindings,
+    TakeoffSummary,
+    VBVBaselineRule,
+    summarize,
+)
 from turboelectric.systems.operating import baseline_VBV
 from turboelectric.systems.parameters import HEALTH_PAIRS
 
-STEP_TIME_S = 1.0
 DURATION_S = 10.0
 CASES = tuple(HEALTH_PAIRS)  # each flies the system's healths: STARCDesign.health.pair(case)
 
@@ -70,69 +77,6 @@ def takeoff_profile(duration_s=DURATION_S, step_time_s=STEP_TIME_S, pla_from=PLA
     p = constant_profile(n, alt_m=alt_m, mach=mach, dT_isa=dT_isa, pla_deg=pla_from)
     t = DT * np.arange(n)
     return p.__class__(**{**p.__dict__, "pla_deg": jnp.where(jnp.asarray(t) >= step_time_s, pla_to, pla_from)})
-
-
-def time_to_fraction(t, y, target, t0):
-    """First time after t0 at which y reaches target, minus t0 [s]; inf if never."""
-    t, y = np.asarray(t), np.asarray(y)
-    hit = np.nonzero((t >= t0) & (y >= target))[0]
-    return round(float(t[hit[0]] - t0), 6) if hit.size else float("inf")
-
-
-def active_spans(t, active, names, skip=0):
-    """[(name, t_start, t_end)] of the runs of each regulator other than index `skip`."""
-    t, active = np.asarray(t), np.asarray(active)
-    spans = []
-    start = 0
-    for k in range(1, active.size + 1):
-        if k == active.size or active[k] != active[start]:
-            if int(active[start]) != skip:
-                spans.append({"regulator": names[int(active[start])], "t_start_s": round(float(t[start]), 6),
-                              "t_end_s": round(float(t[k - 1] + DT), 6)})
-            start = k
-    return spans
-
-
-def limit_use(result, limits) -> dict:
-    """How close each GTF came to each FADEC maximum: {GTF1: {N_L, N_H, Ps3, EGT}} as the
-    largest value over the limit [%, 100 = on the limit]; `limits` the controller's
-    GTFLimits (leading axis 2)."""
-    gtf = np.asarray(result.records["gtf"])
-    col = RECORDED_COLUMN
-    return {f"GTF{i + 1}": {name: float(gtf[:, i, col[name]].max() / np.asarray(getattr(limits, f"{name}_max"))[i]
-                                        * 100.0) for name in ("N_L", "N_H", "Ps3", "EGT")} for i in range(2)}
-
-
-def summarize(result, rated_gtf_N, rated_total_N, rated_tailfan_N, step_time_s=STEP_TIME_S, limits=None):
-    """The metrics of one run (see the module docstring); with the controller's GTFLimits,
-    also how much of each limit it used (`limit_use`)."""
-    t = np.asarray(result.t)
-    rec = {k: np.asarray(v) for k, v in result.records.items()}
-    gtf = rec["gtf"]  # (n, 2, len(RECORDED))
-    col = RECORDED_COLUMN
-    Fn = gtf[:, :, col["Fn"]]
-    Fn_tf = rec["tailfan"][:, TAILFAN_RECORDED_COLUMN["Fn"]]
-    total = Fn.sum(axis=1) + Fn_tf
-    after = t >= step_time_s
-    out = {
-        "t95_s": {"GTF1": time_to_fraction(t, Fn[:, 0], 0.95 * rated_gtf_N, step_time_s),
-                  "GTF2": time_to_fraction(t, Fn[:, 1], 0.95 * rated_gtf_N, step_time_s),
-                  "tailfan": time_to_fraction(t, Fn_tf, 0.95 * rated_tailfan_N, step_time_s),
-                  "total": time_to_fraction(t, total, 0.95 * rated_total_N, step_time_s)},
-        "SM_LPC_min_pct": {f"GTF{i + 1}": float(gtf[after, i, col["SM_LPC"]].min()) for i in range(2)},
-        "SM_HPC_min_pct": {f"GTF{i + 1}": float(gtf[after, i, col["SM_HPC"]].min()) for i in range(2)},
-        "SM_fan_min_pct": {**{f"GTF{i + 1}": float(gtf[after, i, col["SM_fan"]].min()) for i in range(2)},
-                           "tailfan": float(rec["tailfan"][after, TAILFAN_RECORDED_COLUMN["SM_fan"]].min())},
-        "EGT_max_K": {f"GTF{i + 1}": float(gtf[:, i, col["EGT"]].max()) for i in range(2)},
-        "limits_active": {f"GTF{i + 1}": active_spans(t, rec["active"][:, i], ACTIVE_NAMES) for i in range(2)},
-        "tailfan_limits_active": active_spans(t, rec["tailfan_active"], TAILFAN_ACTIVE_NAMES),
-        "rated_thrust_N": {"GTF": rated_gtf_N, "tailfan": rated_tailfan_N, "total": rated_total_N},
-    }
-    if limits is not None:
-        out["limit_use_pct"] = limit_use(result, limits)
-    return out
-
-
 
 
 def rated_thrust(system, ctrl):
@@ -166,19 +110,18 @@ def findings(system, ctrl, rated, egt_raise, *, say=lambda s: None):
     vbv = simulate_closed_loop(system, baseline_vbv(ctrl), takeoff_profile(), health=health)
     se, sv = summarize(egt, *rated_args(rated)), summarize(vbv, *rated_args(rated))
     egt_max = float(np.asarray(designed_egt_limit(ctrl, egt_raise).gtf_limits.EGT_max)[1])
-    summary = {
-        "EGT_designed_limit": {
-            "EGT_limit_K": egt_max, "egt_raise_undone_fraction": egt_raise,
-            "EGT_regulator_in_control": {g: any(sp["regulator"] == "EGT_max" for sp in se["limits_active"][g])
-                                         for g in ("GTF1", "GTF2")},
+    last = np.asarray(egt.records["active"])[-1]
+    summary = TakeoffFindings(
+        EGT_designed_limit=EGTDesignedLimit(
+            EGT_limit_K=egt_max, egt_raise_undone_fraction=egt_raise,
+            EGT_regulator_in_control=PerGTF(*(any(sp.regulator == "EGT_max" for sp in spans)
+                                              for spans in se.limits_active.values())),
             # in control at the end: holding the engine below its commanded speed (an EGT
             # loop that only paces the fuel on the way up lets go once the engine settles)
-            "EGT_regulator_holds_at_end": {g: int(np.asarray(egt.records["active"])[-1, i]) == ACTIVE_NAMES.index(
-                "EGT_max") for i, g in enumerate(("GTF1", "GTF2"))},
-            "t95_s": se["t95_s"], "EGT_max_K": se["EGT_max_K"], "limits_active": se["limits_active"]},
-        "VBV_baseline_rule": {"SM_LPC_min_pct": sv["SM_LPC_min_pct"], "SM_HPC_min_pct": sv["SM_HPC_min_pct"],
-                              "t95_s": sv["t95_s"]},
-    }
+            EGT_regulator_holds_at_end=PerGTF(*(int(last[i]) == ACTIVE_NAMES.index("EGT_max") for i in range(2))),
+            t95_s=se.t95_s, EGT_max_K=se.EGT_max_K, limits_active=se.limits_active),
+        VBV_baseline_rule=VBVBaselineRule(SM_LPC_min_pct=sv.SM_LPC_min_pct, SM_HPC_min_pct=sv.SM_HPC_min_pct,
+                                          t95_s=sv.t95_s))
     return summary, {"egt_designed": egt, "vbv_baseline": vbv}
 
 
@@ -267,7 +210,7 @@ def _timeseries_rows(result):
 
 
 def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=None, egt_raise=EGT_RAISE,
-                with_findings=True, progress=None, force: bool = False) -> dict:
+                with_findings=True, progress=None, force: bool = False) -> TakeoffSummary:
     """Run the takeoff cases (and the paper's two findings) and write figures, time series
     and summary.json into `out` (atomically). Returns the summary. `ctrl`, a controller
     designed with the same `egt_raise`, skips the design."""
@@ -277,45 +220,41 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
     run = study_setup(out, system=system, ctrl=ctrl, egt_raise=egt_raise, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     rated = rated_thrust(system, ctrl)
-    summary = {"cases": {}, "step_time_s": STEP_TIME_S, "pla_deg": [PLA_IDLE_DEG, PLA_MAX_DEG],
-               "egt_raise": egt_raise}
     say(f"takeoff cases {', '.join(cases)}, side by side")
     flown = simulate_cases(system, ctrl, [takeoff_profile()] * len(cases), [system.health.pair(c) for c in cases])
     results = dict(zip(cases, flown, strict=True))
-    for c, res in results.items():
-        summary["cases"][c] = summarize(res, *rated_args(rated), limits=ctrl.gtf_limits)
-    extra = {}
+    metrics = {c: summarize(res, *rated_args(rated), limits=ctrl.gtf_limits) for c, res in results.items()}
+    extra, found = {}, None
     if with_findings:
-        summary["findings"], extra = findings(system, ctrl, rated, egt_raise, say=say)
+        found, extra = findings(system, ctrl, rated, egt_raise, say=say)
         if "mixed" in results:
-            reference, ref = results["mixed"], summary["cases"]["mixed"]
+            reference, ref = results["mixed"], metrics["mixed"]
         else:
             reference = simulate_closed_loop(system, ctrl, takeoff_profile(), health=system.health.pair("mixed"))
             ref = summarize(reference, *rated_args(rated))
     with atomic_folder(out, force=force) as tmp:
         sections = []
         if with_findings:
-            f = summary["findings"]
-            e, v = f["EGT_designed_limit"], f["VBV_baseline_rule"]
+            e, v = found.EGT_designed_limit, found.VBV_baseline_rule
             rows = [{"finding": "EoL GTF2 EGT regulator in control, designed limit",
-                     "value": e["EGT_regulator_in_control"]["GTF2"]},
+                     "value": e.EGT_regulator_in_control.GTF2},
                     {"finding": "new GTF1 EGT regulator in control, designed limit",
-                     "value": e["EGT_regulator_in_control"]["GTF1"]},
+                     "value": e.EGT_regulator_in_control.GTF1},
                     {"finding": "EGT regulator holding the engine at the end, designed limit: GTF1 / GTF2",
-                     "value": " / ".join(str(e["EGT_regulator_holds_at_end"][g]) for g in ("GTF1", "GTF2"))},
-                    {"finding": "EoL GTF2 t95, designed limit [s]", "value": e["t95_s"]["GTF2"]},
+                     "value": " / ".join(str(h) for h in e.EGT_regulator_holds_at_end.values())},
+                    {"finding": "EoL GTF2 t95, designed limit [s]", "value": e.t95_s.GTF2},
                     {"finding": "EoL GTF2 t95, limit raised 5 % [s]",
-                     "value": ref["t95_s"]["GTF2"]}]
-            rows += [{"finding": f"min LPC SM {g}, VBV baseline rule [%]", "value": v["SM_LPC_min_pct"][g]}
-                     for g in ("GTF1", "GTF2")]
-            rows += [{"finding": f"min LPC SM {g}, VBV as scheduled [%]",
-                      "value": ref["SM_LPC_min_pct"][g]} for g in ("GTF1", "GTF2")]
-            slow = e["t95_s"]["GTF2"]
-            held = "; ".join(f"{g}: " + (", ".join(f"{sp['regulator']} {sp['t_start_s']:.2f}-{sp['t_end_s']:.2f} s"
-                                                   for sp in ref["limits_active"][g]) or "the Nfc loop throughout")
-                             for g in ("GTF1", "GTF2"))
-            pace = (f"Thrust: 95 % of rated thrust in {ref['t95_s']['GTF1']:.2f} s (new GTF1) and "
-                    f"{ref['t95_s']['GTF2']:.2f} s (end-of-life GTF2) after the step, against the paper's under 3 s "
+                     "value": ref.t95_s.GTF2}]
+            rows += [{"finding": f"min LPC SM {g}, VBV baseline rule [%]", "value": x}
+                     for g, x in v.SM_LPC_min_pct.items()]
+            rows += [{"finding": f"min LPC SM {g}, VBV as scheduled [%]", "value": x}
+                     for g, x in ref.SM_LPC_min_pct.items()]
+            slow = e.t95_s.GTF2
+            held = "; ".join(f"{g}: " + (", ".join(f"{sp.regulator} {sp.t_start_s:.2f}-{sp.t_end_s:.2f} s"
+                                                   for sp in spans) or "the Nfc loop throughout")
+                             for g, spans in ref.limits_active.items())
+            pace = (f"Thrust: 95 % of rated thrust in {ref.t95_s.GTF1:.2f} s (new GTF1) and "
+                    f"{ref.t95_s.GTF2:.2f} s (end-of-life GTF2) after the step, against the paper's under 3 s "
                     "and the FAA rule's 5 s. The regulators that took the fuel from the Nfc loop on the way up ("
                     f"{held}) set the pace: where it is the acceleration limiter (accel), t95 follows from our "
                     "assumed HP-spool acceleration limit (control.limits; the paper publishes no acceleration "
@@ -323,13 +262,13 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
             text = ("EGT: with the limit as designed the end-of-life GTF2 "
                     + (f"reaches 95 % of rated thrust {slow:.2f} s after the step" if np.isfinite(slow)
                        else "never reaches 95 % of rated thrust: its EGT regulator holds it below")
-                    + f", against {ref['t95_s']['GTF2']:.2f} s on the limit raised 5 % (the paper's handling, "
+                    + f", against {ref.t95_s.GTF2:.2f} s on the limit raised 5 % (the paper's handling, "
                     "which every other case here flies). LPC stall margin: on the VBV's baseline rule the margin of "
                     "this model does not dip right after the step as the paper's does; it rises at first and falls "
                     "as the engine nears full power, where the baseline rule has the valve shut, to "
-                    f"{v['SM_LPC_min_pct']['GTF1']:.1f} % (new) and {v['SM_LPC_min_pct']['GTF2']:.1f} % (end of "
+                    f"{v.SM_LPC_min_pct.GTF1:.1f} % (new) and {v.SM_LPC_min_pct.GTF2:.1f} % (end of "
                     "life). What holds it above 10 % as scheduled "
-                    f"({ref['SM_LPC_min_pct']['GTF1']:.1f} / {ref['SM_LPC_min_pct']['GTF2']:.1f} %) is the "
+                    f"({ref.SM_LPC_min_pct.GTF1:.1f} / {ref.SM_LPC_min_pct.GTF2:.1f} %) is the "
                     "schedule's stall-margin floor (control.schedules) more than the paper's 10 % idle opening, "
                     "which raises the margin at idle.")
             sections.append({"title": "The paper's two findings (Fig. 12 case)", "text": [pace, text],
@@ -341,19 +280,21 @@ def run_takeoff(out: Path, cases=("mixed", "new", "eol"), *, system=None, ctrl=N
                 w = csv.DictWriter(f, fieldnames=list(rows[0]))
                 w.writeheader()
                 w.writerows(rows)
-            s = summary["cases"][c]
+            s = metrics[c]
             sections.append({"title": f"Case {c}", "figures": figs,
-                             "tables": [[{"quantity": f"t95 {k} [s]", "value": v} for k, v in s["t95_s"].items()]
+                             "tables": [[{"quantity": f"t95 {k} [s]", "value": v} for k, v in s.t95_s.items()]
                                         + [{"quantity": f"min LPC SM {k} [%]", "value": v}
-                                           for k, v in s["SM_LPC_min_pct"].items()]
+                                           for k, v in s.SM_LPC_min_pct.items()]
                                         + [{"quantity": f"min HPC SM {k} [%]", "value": v}
-                                           for k, v in s["SM_HPC_min_pct"].items()]
+                                           for k, v in s.SM_HPC_min_pct.items()]
                                         + [{"quantity": f"min fan SM {k} [%]", "value": v}
-                                           for k, v in s["SM_fan_min_pct"].items()]
+                                           for k, v in s.SM_fan_min_pct.items()]
                                         + [{"quantity": f"max EGT {k} [K]", "value": v}
-                                           for k, v in s["EGT_max_K"].items()]
+                                           for k, v in s.EGT_max_K.items()]
                                         + [{"quantity": f"peak {q} {k} [% of its limit]", "value": v}
-                                           for k, use in s["limit_use_pct"].items() for q, v in use.items()]]})
+                                           for k, use in s.limit_use_pct.items() for q, v in use.items()]]})
+        summary = TakeoffSummary(cases=metrics, step_time_s=STEP_TIME_S, pla_deg=(PLA_IDLE_DEG, PLA_MAX_DEG),
+                                 egt_raise=egt_raise, findings=found)
         write_report(tmp, "FAA takeoff transient (paper Fig. 12)", sections)
         write_json(tmp / "summary.json", summary)
     return summary

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import jax
@@ -57,9 +58,11 @@ from turboelectric.control.limits import SM_FLOOR_PCT
 from turboelectric.control.tuning import FACTOR_RANGE, Tuning, tuned, write_controller_file
 from turboelectric.errors import InputError, NonFiniteError
 from turboelectric.report.html import write_report
+from turboelectric.report.summary import Record, optional
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.runner import study_setup
 from turboelectric.studies.takeoff import EGT_RAISE, STEP_TIME_S, rated_args, rated_thrust, summarize, takeoff_profile
+from turboelectric.studies.takeoff_metrics import T95
 
 TUNED_CASES = ("new", "eol")
 PENALTY_WEIGHT = 10.0
@@ -184,30 +187,79 @@ def _flown(system, ctrl, rated, tuning: Tuning):
     return {k: summarize(r, *rated_args(rated), limits=c.gtf_limits) for k, r in zip(TUNED_CASES, res, strict=True)}
 
 
-def _record(flown, margins, tuning: Tuning, J=None):
-    worst = lambda q: min(v for s in flown.values() for v in s[q].values())  # noqa: E731
-    out = {"t95_s": float(np.mean([s["t95_s"]["total"] for s in flown.values()])),
-           "t95_by_case_s": {k: s["t95_s"] for k, s in flown.items()},
-           "t95_s_max": max(v for s in flown.values() for v in s["t95_s"].values()),
-           "SM_LPC_min_pct": worst("SM_LPC_min_pct"), "SM_HPC_min_pct": worst("SM_HPC_min_pct"),
-           "SM_fan_min_pct": worst("SM_fan_min_pct"),
-           "limit_use_max_pct": max(v for s in flown.values() for use in s["limit_use_pct"].values()
-                                    for v in use.values()),
-           "limits_active": sorted({sp["regulator"] for s in flown.values() for g in s["limits_active"].values()
-                                    for sp in g}),
-           "GM_dB_min": margins[0], "PM_deg_min": margins[1],
-           "factors": {f: float(getattr(tuning, f)) for f in ("accel_scale", "Kp_scale", "Ki_scale")}}
-    if J is not None:
-        out["objective"] = J
-    return out
+@dataclass(frozen=True)
+class Factors(Record):
+    """The tuning's three factors on the designed controller [-]."""
+
+    accel_scale: float
+    Kp_scale: float
+    Ki_scale: float
 
 
-def constraints_met(record, SM_floor_pct=SM_FLOOR_PCT) -> bool:
-    """Every margin and limit of a flown controller's record (`_record`) within its bound, the
-    stall margins at SM_floor_pct [%] (a system's design floor)."""
-    return bool(min(record["SM_LPC_min_pct"], record["SM_HPC_min_pct"], record["SM_fan_min_pct"]) >= SM_floor_pct
-                and record["limit_use_max_pct"] <= 100.5 and record["GM_dB_min"] >= GM_MIN_DB
-                and record["PM_deg_min"] >= PM_MIN_DEG)
+@dataclass(frozen=True)
+class FlownController(Record):
+    """A controller flown through both tuned takeoffs: the mean and worst t95, the lowest
+    margins, the peak use of any limit, the regulators that took control, its loops' least
+    margins over the PWLM nodes and its factors; the objective where it was evaluated, and
+    whether every constraint holds (`constraints_met`) once checked."""
+
+    t95_s: float
+    t95_by_case_s: dict[str, T95]
+    t95_s_max: float
+    SM_LPC_min_pct: float
+    SM_HPC_min_pct: float
+    SM_fan_min_pct: float
+    limit_use_max_pct: float
+    limits_active: tuple[str, ...]
+    GM_dB_min: float
+    PM_deg_min: float
+    factors: Factors
+    objective: float | None = optional()
+    constraints_met: bool | None = optional()
+
+
+@dataclass(frozen=True)
+class TuneSummary(Record):
+    """The tuning: both controllers flown, the backtracks the margins asked for, and the
+    optimizer's record (`history`: each evaluation; `gradient_check`: each factor's
+    gradient beside central differences, a table)."""
+
+    designed: FlownController
+    tuned: FlownController
+    backtracks: int
+    cases: tuple[str, ...]
+    egt_raise: float
+    iterations: int
+    evaluations: int
+    optimizer_message: str
+    compile_and_first_s: float
+    wall_s: float
+    history: list[dict]
+    gradient_check: list[dict]
+
+
+def _record(flown, margins, tuning: Tuning, J=None) -> FlownController:
+    worst = lambda q: min(v for s in flown.values() for v in getattr(s, q).values())  # noqa: E731
+    return FlownController(
+        t95_s=float(np.mean([s.t95_s.total for s in flown.values()])),
+        t95_by_case_s={k: s.t95_s for k, s in flown.items()},
+        t95_s_max=max(v for s in flown.values() for v in s.t95_s.values()),
+        SM_LPC_min_pct=worst("SM_LPC_min_pct"), SM_HPC_min_pct=worst("SM_HPC_min_pct"),
+        SM_fan_min_pct=worst("SM_fan_min_pct"),
+        limit_use_max_pct=max(v for s in flown.values() for use in s.limit_use_pct.values() for v in use.values()),
+        limits_active=tuple(sorted({sp.regulator for s in flown.values() for g in s.limits_active.values()
+                                    for sp in g})),
+        GM_dB_min=margins[0], PM_deg_min=margins[1],
+        factors=Factors(**{f: float(getattr(tuning, f)) for f in ("accel_scale", "Kp_scale", "Ki_scale")}),
+        objective=J)
+
+
+def constraints_met(record: FlownController, SM_floor_pct=SM_FLOOR_PCT) -> bool:
+    """Every margin and limit of a flown controller's record within its bound, the stall
+    margins at SM_floor_pct [%] (a system's design floor)."""
+    return bool(min(record.SM_LPC_min_pct, record.SM_HPC_min_pct, record.SM_fan_min_pct) >= SM_floor_pct
+                and record.limit_use_max_pct <= 100.5 and record.GM_dB_min >= GM_MIN_DB
+                and record.PM_deg_min >= PM_MIN_DEG)
 
 
 def tune(system, ctrl, *, iterations: int = 8, rated=None, say=lambda s: None):
@@ -248,7 +300,7 @@ def tune(system, ctrl, *, iterations: int = 8, rated=None, say=lambda s: None):
 
 
 def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_raise: float = EGT_RAISE,
-             progress=None, force: bool = False) -> dict:
+             progress=None, force: bool = False) -> TuneSummary:
     """Tune, fly both controllers, write summary.json, controller.toml with its tables
     controller.npz (the tuned controller, for `--controller`) and a page into `out`
     (atomically)."""
@@ -273,10 +325,9 @@ def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_rais
         z = 0.5 * z
     else:
         tuning, best, backtracks = designed, base, 6
-    summary = {"designed": base, "tuned": best, "backtracks": backtracks,
-               "cases": list(TUNED_CASES), "egt_raise": egt_raise, **record}
-    for k in ("designed", "tuned"):
-        summary[k]["constraints_met"] = constraints_met(summary[k], system.design_options.SM_floor_pct)
+    checked = {k: dataclasses.replace(r, constraints_met=constraints_met(r, system.design_options.SM_floor_pct))
+               for k, r in (("designed", base), ("tuned", best))}
+    summary = TuneSummary(**checked, backtracks=backtracks, cases=tuple(TUNED_CASES), egt_raise=egt_raise, **record)
     with atomic_folder(out, force=force) as tmp:
         # the designed tables beside the factors, so that --controller flies it without designing again
         fingerprint = system_fingerprint(system)
@@ -284,13 +335,14 @@ def run_tune(out: Path, *, system=None, ctrl=None, iterations: int = 8, egt_rais
         write_controller_file(tmp / "controller.toml", tuning, egt_raise=egt_raise, tables="controller.npz",
                               system=fingerprint,
                               note="tuned by turboelectric tune on the FAA takeoff (new and end-of-life engines)")
-        rows = [{"quantity": q, "designed": summary["designed"][k], "tuned": summary["tuned"][k]}
+        rows = [{"quantity": q, "designed": getattr(summary.designed, k), "tuned": getattr(summary.tuned, k)}
                 for q, k in (("mean t95 of the total thrust, new and end of life [s]", "t95_s"),
                              ("worst t95 [s]", "t95_s_max"), ("min LPC SM [%]", "SM_LPC_min_pct"),
                              ("min HPC SM [%]", "SM_HPC_min_pct"), ("min fan SM [%]", "SM_fan_min_pct"),
                              ("min GM [dB]", "GM_dB_min"), ("min PM [deg]", "PM_deg_min"),
                              ("peak limit use [%]", "limit_use_max_pct"))]
         write_report(tmp, "Controller tuned by gradient through the closed loop", [
-            {"title": "Designed and tuned", "text": [__doc__.split("\n\n")[1]], "tables": [rows, summary["gradient_check"]]}])
+            {"title": "Designed and tuned", "text": [__doc__.split("\n\n")[1]],
+             "tables": [rows, summary.gradient_check]}])
         write_json(tmp / "summary.json", summary)
     return summary

@@ -11,8 +11,9 @@ import os
 from importlib import metadata
 from pathlib import Path
 
+from turboelectric.validation.compare import ValidationRun
 from turboelectric.validation.pycycle_gtf import BYPASS_STATIONS, CORE_STATIONS
-from turboelectric.validation.pycycle_tailfan import TAILFAN_STATIONS
+from turboelectric.validation.pycycle_tailfan import TAILFAN_STATIONS, TailfanComparison
 
 CACHE_DIR = Path(__file__).parent / "data"
 HANDED = ("dT_isa", "Wf_kg_s", "Wf_ours_kg_s", "VBV", "VAFN", "P_LP_ext_W", "P_HP_ext_W")
@@ -38,23 +39,23 @@ def _made_by(command: str, date: str) -> str:
             f"{_version('openmdao')}, numpy {_version('numpy')}")
 
 
-def write_cache(result: dict, path: Path, command: str, date: str) -> Path:
+def write_cache(result: ValidationRun, path: Path, command: str, date: str) -> Path:
     """Write `run_validation`'s result as the cache file (atomically)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".partial")
     with open(tmp, "w", newline="") as f:
-        f.write(f"{_made_by(command, date)}; thermo {result['thermo']}; fuel handed "
-                f"{result['fuel']} (scale {result['fuel_scale']:.9f}); health {result['health']}\n")
+        f.write(f"{_made_by(command, date)}; thermo {result.thermo}; fuel handed "
+                f"{result.fuel} (scale {result.fuel_scale:.9f}); health {result.health}\n")
         f.write("# units: W kg/s, Pt Pa, Tt K, Fn N, extraction W; stations SAE ARP755 as systems.gtf\n")
         w = csv.writer(f)
         w.writerow(COLUMNS)
-        for r in result["points"]:
+        for r in result.points:
             st = r["pycycle"]["stations"]
             w.writerow([r["index"], r["alt_m"], r["mach"], r["nfc_pct"], "converged"]
                        + [repr(r["handed"][k]) for k in HANDED] + [repr(r["pycycle"]["Fn_N"])]
                        + [repr(v) for s in STATIONS for v in st[s]])
-        for r in result["failed_points"]:
+        for r in result.failed_points:
             w.writerow([r["index"], r["alt_m"], r["mach"], "", "failed: " + r["reason"]] + [""] * (len(COLUMNS) - 5))
     os.replace(tmp, path)
     return path
@@ -76,23 +77,23 @@ def read_cache(health: str = "new") -> list[dict]:
     return out
 
 
-def write_tailfan_cache(result: dict, path: Path, command: str, date: str) -> Path:
+def write_tailfan_cache(result: TailfanComparison, path: Path, command: str, date: str) -> Path:
     """Write `pycycle_tailfan.compare_tailfan`'s result as the tail fan's cache (atomically)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".partial")
     with open(tmp, "w", newline="") as f:
-        f.write(f"{_made_by(command, date)}; thermo {result['thermo']}; nozzle at its design area\n")
-        f.write(f"# design: {json.dumps(result['design'])}\n")
+        f.write(f"{_made_by(command, date)}; thermo {result.thermo}; nozzle at its design area\n")
+        f.write(f"# design: {json.dumps(result.design)}\n")
         f.write("# units: W kg/s, Pt Pa, Tt K, N rad/s; recovery the fan-face Pt over the free stream's\n")
         w = csv.writer(f)
         w.writerow(TAILFAN_COLUMNS)
-        for r in result["points"]:
+        for r in result.points:
             st = r["pycycle"]["stations"]
             w.writerow([repr(r[k]) for k in ("alt_m", "mach", "Nc_pct")] + ["converged"]
                        + [repr(r["handed"][k]) for k in TAILFAN_HANDED]
                        + [repr(v) for s in TAILFAN_STATION_NAMES for v in st[s]])
-        for r in result["failed_points"]:
+        for r in result.failed_points:
             w.writerow([repr(r[k]) for k in ("alt_m", "mach", "Nc_pct")] + ["failed: " + r["reason"]]
                        + [""] * (len(TAILFAN_COLUMNS) - 4))
     os.replace(tmp, path)

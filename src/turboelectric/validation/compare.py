@@ -9,7 +9,9 @@ absolute value over the stations of a path (core, bypass) and over the points.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import time
+from dataclasses import dataclass
 
 import jax.numpy as jnp
 import numpy as np
@@ -20,6 +22,7 @@ from turboelectric.gas.station import P_STD, T_STD
 from turboelectric.maps.library import load_map
 from turboelectric.report.figures import save, subplots
 from turboelectric.report.html import write_report
+from turboelectric.report.summary import ByHealth, Record, optional
 from turboelectric.report.writer import atomic_folder, check_output, write_json
 from turboelectric.solvers.envelope import solve_envelope
 from turboelectric.solvers.steady import solve_steady
@@ -38,7 +41,7 @@ from turboelectric.validation.pycycle_gtf import (
     PycycleOffDesign,
     design_pycycle,
 )
-from turboelectric.validation.pycycle_tailfan import compare_tailfan
+from turboelectric.validation.pycycle_tailfan import TailfanComparison, compare_tailfan
 
 QUANTITIES = ("W", "Pt", "Tt")
 
@@ -110,7 +113,7 @@ def cruise_index() -> int:
     return int(np.argmin(d))
 
 
-def gas_property_differences(at_design, pd) -> dict:
+def gas_property_differences(at_design, pd) -> GasDifferences:
     """Our polynomials against pyCycle's gas at the design point's stations, at pyCycle's
     temperature and our FAR (`at_design`: our GTFOutputs at the design point): {station:
     {cp_pct, gamma_pct}} and the means over the stations (a difference here is a property
@@ -120,20 +123,90 @@ def gas_property_differences(at_design, pd) -> dict:
         FAR = jnp.asarray(float(at_design.stations[st].FAR))
         rows[st] = {"Tt_K": T, "cp_pct": 100.0 * (float(thermo.cp(jnp.asarray(T), FAR)) / cp - 1.0),
                     "gamma_pct": 100.0 * (float(thermo.gamma(jnp.asarray(T), FAR)) / gam - 1.0)}
-    return {"stations": rows,
-            "cp_mean_abs_pct": float(np.mean([abs(r["cp_pct"]) for r in rows.values()])),
-            "gamma_mean_abs_pct": float(np.mean([abs(r["gamma_pct"]) for r in rows.values()])),
-            "fuel_for_design_T4_pct": 100.0 * (float(at_design.Wf) / pd.Wf_kg_s - 1.0)}
+    return GasDifferences(stations=rows,
+                          cp_mean_abs_pct=float(np.mean([abs(r["cp_pct"]) for r in rows.values()])),
+                          gamma_mean_abs_pct=float(np.mean([abs(r["gamma_pct"]) for r in rows.values()])),
+                          fuel_for_design_T4_pct=100.0 * (float(at_design.Wf) / pd.Wf_kg_s - 1.0))
 
 
 # points.csv: one row per compared station of each point, differences ours vs pyCycle [%]
 POINTS_CSV_COLUMNS = ("index", "alt_m", "mach", "Nfc_pct", "station", "W_diff_pct", "Pt_diff_pct", "Tt_diff_pct")
 
 
+# Table 1 and Table A.1 of the paper: T-MATS against NPSS, average % differences.
+@dataclass(frozen=True)
+class PathMeans(Record):
+    """Mean |difference| of W, Pt, Tt over a path's stations and the points [%]."""
+
+    W_pct: float
+    Pt_pct: float
+    Tt_pct: float
+
+
+@dataclass(frozen=True)
+class CoreAndBypass(Record):
+    core: PathMeans
+    bypass: PathMeans
+
+
+PAPER_TABLE1 = ByHealth(new=CoreAndBypass(core=PathMeans(W_pct=0.33, Pt_pct=0.26, Tt_pct=0.16),
+                                          bypass=PathMeans(W_pct=0.58, Pt_pct=0.24, Tt_pct=0.09)),
+                        eol=CoreAndBypass(core=PathMeans(W_pct=6.51, Pt_pct=2.91, Tt_pct=3.44),
+                                          bypass=PathMeans(W_pct=2.53, Pt_pct=0.68, Tt_pct=0.29)))
+
+
+@dataclass(frozen=True)
+class GasDifferences(Record):
+    """Our gas properties against pyCycle's at the design point's stations (`stations`: by
+    station, Tt_K, cp_pct, gamma_pct) and the fuel each burner needs for the design T4 [%]."""
+
+    stations: dict[str, dict]
+    cp_mean_abs_pct: float
+    gamma_mean_abs_pct: float
+    fuel_for_design_T4_pct: float
+
+
+@dataclass(frozen=True)
+class DesignComparison(Record):
+    pycycle_Wf_kg_s: float
+    ours_Wf_kg_s: float
+    pycycle_Fn_N: float
+    pycycle_design_s: float
+
+
+@dataclass(frozen=True)
+class SecondsPerPoint(Record):
+    ours: float
+    pycycle: float | None
+
+
+@dataclass(frozen=True)
+class ValidationRun(Record):
+    """Our GTF against pyCycle (`run_validation`): what pyCycle was handed and how, each
+    point compared (`points`: per point its condition, what pyCycle was handed and gave,
+    the station differences [%]; the rows of points.csv and of the cache), those pyCycle
+    did not solve, Table 1's means, the gas properties alone, the design point's stations
+    and what each point cost; the tail fan's comparison where it was run with it."""
+
+    health: str
+    thermo: str
+    fuel: str
+    fuel_scale: float
+    points: list[dict]
+    failed_points: list[dict]
+    core: PathMeans
+    bypass: PathMeans
+    gas: GasDifferences
+    cruise_index: int
+    design_stations: dict[str, dict]
+    design: DesignComparison
+    seconds_per_point: SecondsPerPoint
+    tailfan: TailfanComparison | None = optional()
+
+
 def run_validation(points: int | None = 12, health: str = "new", thermo: str = "CEA", progress=None, *,
-                   fuel: str = "heat", system=None) -> dict:
+                   fuel: str = "heat", system=None) -> ValidationRun:
     """Design both models, compare at the design point and at the sampled envelope points.
-    Returns {design, points: [...], core, bypass, gas, seconds_per_point: {ours, pycycle}}.
 
     fuel: how our fuel flow is handed to pyCycle. "heat" (default) scales it by the two
     models' fuel flows for the same design T4: our burner releases LHV·η_b per kg, CEA's
@@ -181,24 +254,20 @@ def run_validation(points: int | None = 12, health: str = "new", thermo: str = "
 
     at_design = solve_steady(design, design_inputs_as_operating_point(p, design)).outputs
     ours_design = {k: (float(v.W), float(v.Pt), float(v.Tt)) for k, v in at_design.stations.items()}
-    return {"health": health, "thermo": thermo, "fuel": fuel, "fuel_scale": fuel_scale, "points": rows,
-            "failed_points": failed, **summary,
-            "gas": gas_property_differences(at_design, pd), "cruise_index": cruise_index(),
-            "design_stations": station_differences(ours_design, pd.stations),
-            "design": {"pycycle_Wf_kg_s": pd.Wf_kg_s, "ours_Wf_kg_s": float(design.Wf_des),
-                       "pycycle_Fn_N": pd.Fn_N, "pycycle_design_s": pd.seconds},
-            "seconds_per_point": {"ours": ours_s / 726.0, "pycycle": float(np.mean(py_s)) if py_s else None}}
+    return ValidationRun(
+        health=health, thermo=thermo, fuel=fuel, fuel_scale=fuel_scale, points=rows, failed_points=failed,
+        core=PathMeans(**summary["core"]), bypass=PathMeans(**summary["bypass"]),
+        gas=gas_property_differences(at_design, pd), cruise_index=cruise_index(),
+        design_stations=station_differences(ours_design, pd.stations),
+        design=DesignComparison(pycycle_Wf_kg_s=pd.Wf_kg_s, ours_Wf_kg_s=float(design.Wf_des), pycycle_Fn_N=pd.Fn_N,
+                                pycycle_design_s=pd.seconds),
+        seconds_per_point=SecondsPerPoint(ours=ours_s / 726.0, pycycle=float(np.mean(py_s)) if py_s else None))
 
 
-# Table 1 and Table A.1 of the paper: T-MATS against NPSS, average % differences.
-PAPER_TABLE1 = {"new": {"core": {"W_pct": 0.33, "Pt_pct": 0.26, "Tt_pct": 0.16},
-                        "bypass": {"W_pct": 0.58, "Pt_pct": 0.24, "Tt_pct": 0.09}},
-                "eol": {"core": {"W_pct": 6.51, "Pt_pct": 2.91, "Tt_pct": 3.44},
-                        "bypass": {"W_pct": 2.53, "Pt_pct": 0.68, "Tt_pct": 0.29}}}
-
-
-def _figure_a1(folder, result) -> str:
-    row = next(r for r in result["points"] if r["index"] == result["cruise_index"])
+def _figure_a1(folder, points: list[dict], at_index: int, health: str) -> str:
+    """Fig. A.1's bars: each compared station's differences at the point `at_index` of
+    `points` (run_validation's rows), `health`'s engine."""
+    row = next(r for r in points if r["index"] == at_index)
     stations = [st for _, st in CORE_STATIONS + BYPASS_STATIONS]
     fig, ax = subplots(figsize=(8, 3.6))
     x = np.arange(len(stations))
@@ -208,7 +277,7 @@ def _figure_a1(folder, result) -> str:
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_ylabel("ours − pyCycle [%]")
     ax.set_title(f"Station differences at cruise (alt {row['alt_m']:.0f} m, Mach {row['mach']:.2f}, "
-                 f"Nfc {row['nfc_pct']:.0f} %), {result['health']} engine (cf. Fig. A.1)")
+                 f"Nfc {row['nfc_pct']:.0f} %), {health} engine (cf. Fig. A.1)")
     ax.legend()
     name = "fig_a1_stations_at_cruise.png"
     save(fig, folder / name)
@@ -221,7 +290,7 @@ EOL_NOTE = (" End of life: both models carry the same health scalars (pyCycle's 
             "paper's 6.5 % core-flow difference came from a T-MATS engine deteriorated apart from NPSS's, which "
             "is not the case here.")
 
-PAPER_TABLE_A1 = {"W_pct": 2.62, "Pt_pct": 0.67, "Tt_pct": 0.11}
+PAPER_TABLE_A1 = PathMeans(W_pct=2.62, Pt_pct=0.67, Tt_pct=0.11)
 
 
 def _on_shipped_maps(system):
@@ -239,7 +308,8 @@ def _on_shipped_maps(system):
 
 
 def run_validation_study(out, points: int | None = 12, health: str = "new", thermo: str = "CEA",
-                         progress=None, *, tailfan_speeds: int = 2, force: bool = False, system=None) -> dict:
+                         progress=None, *, tailfan_speeds: int = 2, force: bool = False,
+                         system=None) -> ValidationRun:
     """`run_validation` written atomically into `out`: validation.json, the per-point and
     per-station differences (points.csv), Fig. A.1's bars at cruise and index.html with
     Table 1's layout beside the paper's; with tailfan_speeds > 0 also the tail fan against
@@ -247,42 +317,43 @@ def run_validation_study(out, points: int | None = 12, health: str = "new", ther
     out = check_output(out, force=force)
     result = run_validation(points, health, thermo, progress, system=system)
     if tailfan_speeds > 0:
-        result["tailfan"] = compare_tailfan(tailfan_speeds, thermo, progress,
-                                            p=None if system is None else system.tailfan.inputs)
+        result = dataclasses.replace(result, tailfan=compare_tailfan(
+            tailfan_speeds, thermo, progress, p=None if system is None else system.tailfan.inputs))
     with atomic_folder(out, force=force) as folder:
         write_json(folder / "validation.json", result)
         with open(folder / "points.csv", "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(POINTS_CSV_COLUMNS)
-            for r in result["points"]:
+            for r in result.points:
                 for st, d in r["stations"].items():
                     w.writerow([r["index"], r["alt_m"], r["mach"], r["nfc_pct"], st, d["W"], d["Pt"], d["Tt"]])
-        fig = _figure_a1(folder, result)
-        paper = PAPER_TABLE1[health]
+        fig = _figure_a1(folder, result.points, result.cruise_index, health)
+        paper = getattr(PAPER_TABLE1, health)
         table = [{"path": path, "source": src, **{q: vals[f"{q}_pct"] for q in QUANTITIES}}
                  for path in ("core", "bypass")
-                 for src, vals in ((f"turboelectric vs pyCycle ({thermo})", result[path]),
-                                   ("T-MATS vs NPSS (paper)", paper[path]))]
-        gas = result["gas"]
+                 for src, vals in ((f"turboelectric vs pyCycle ({thermo})", dict(getattr(result, path).items())),
+                                   ("T-MATS vs NPSS (paper)", dict(getattr(paper, path).items())))]
+        gas = result.gas
         write_report(folder, f"turboelectric GTF against pyCycle, {health} engine", [
             {"title": "Average % difference on core and bypass stations (Table 1's layout)",
-             "text": f"{len(result['points'])} envelope points ({len(result['failed_points'])} more pyCycle did not "
+             "text": f"{len(result.points)} envelope points ({len(result.failed_points)} more pyCycle did not "
                      "solve from our start, listed in validation.json); pyCycle handed our fuel flow, VBV, VAFN, "
                      "extraction and health scalars at each." + (EOL_NOTE if health == "eol" else ""),
              "tables": [table]},
             {"title": "Gas properties alone (ours against pyCycle's at the design point's stations)",
-             "text": f"cp differs by {gas['cp_mean_abs_pct']:.3f} % and gamma by {gas['gamma_mean_abs_pct']:.3f} % "
-                     f"on average; for the design T4 our burner needs {gas['fuel_for_design_T4_pct']:+.2f} % "
+             "text": f"cp differs by {gas.cp_mean_abs_pct:.3f} % and gamma by {gas.gamma_mean_abs_pct:.3f} % "
+                     f"on average; for the design T4 our burner needs {gas.fuel_for_design_T4_pct:+.2f} % "
                      "fuel against pyCycle's.",
-             "tables": [[{"station": k, **v} for k, v in gas["stations"].items()]]},
+             "tables": [[{"station": k, **v} for k, v in gas.stations.items()]]},
             {"title": "Where the models differ by construction",
              "tables": [[{"what": a, "difference": b} for a, b in MODEL_DIFFERENCES]]},
             {"title": "Stations at cruise (Fig. A.1)", "figures": [fig]},
         ] + ([{"title": "Tail fan: average % difference on its stations 2, 13, 18 (Table A.1's layout)",
-               "text": f"{len(result['tailfan']['points'])} points ({len(result['tailfan']['failed_points'])} pyCycle "
+               "text": f"{len(result.tailfan.points)} points ({len(result.tailfan.failed_points)} pyCycle "
                        "did not solve); pyCycle's inlet is handed our BLI recovery, so fan, duct and nozzle are compared.",
                "tables": [[{"source": f"turboelectric vs pyCycle ({thermo})",
-                            **{q: result["tailfan"][f"{q}_pct"] for q in QUANTITIES}},
-                           {"source": "T-MATS vs NPSS (paper)", **{q: PAPER_TABLE_A1[f"{q}_pct"] for q in QUANTITIES}}]]}]
-             if "tailfan" in result else []))
+                            **{q: getattr(result.tailfan, f"{q}_pct") for q in QUANTITIES}},
+                           {"source": "T-MATS vs NPSS (paper)",
+                            **{q: getattr(PAPER_TABLE_A1, f"{q}_pct") for q in QUANTITIES}}]]}]
+             if result.tailfan is not None else []))
     return result

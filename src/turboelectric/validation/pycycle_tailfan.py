@@ -10,10 +10,12 @@ is of fan, duct and nozzle. Units SI at the edges, as in `pycycle_gtf`.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.report.summary import Record
 from turboelectric.solvers.tailfan_steady import solve_tailfan
 from turboelectric.systems.envelope import flight_conditions
 from turboelectric.systems.tailfan import TailFanInputs
@@ -84,7 +86,26 @@ def tailfan_design_record(d) -> dict:
     return rec
 
 
-def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None, p=None) -> dict:
+@dataclass(frozen=True)
+class TailfanComparison(Record):
+    """Our tail fan against pyCycle's (`compare_tailfan`): each point compared (`points`:
+    per point its condition, station differences [%], what pyCycle was handed and gave),
+    those pyCycle did not solve, the means over stations 2, 13, 18 [%], the design pyCycle's
+    fan was made on, and what each point cost."""
+
+    thermo: str
+    points: list[dict]
+    failed_points: list[dict]
+    W_pct: float
+    Pt_pct: float
+    Tt_pct: float
+    design_s: float
+    design: dict[str, float]
+    seconds_per_point: float | None
+    alt_ft_range: tuple[float, float]
+
+
+def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None, p=None) -> TailfanComparison:
     """Our tail fan against pyCycle's at every envelope flight condition and n_speeds
     corrected speeds (100 % down to 70 %), nozzle at its design area: per point the %
     differences of W, Pt, Tt at stations 2, 13, 18, and their mean absolute values
@@ -151,6 +172,6 @@ def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None, p=Non
     # what pyCycle's tail fan was designed on: a change here changes pyCycle's engine
     # without moving any point's handed inputs, so the cache records it (validation.table1)
     design_inputs = tailfan_design_record(d)
-    return {"thermo": thermo, "points": rows, "failed_points": failed, **mean, "design_s": design_s,
-            "design": design_inputs,
-            "seconds_per_point": float(np.mean(seconds)) if seconds else None, "alt_ft_range": [0.0, float(A.max() / FT)]}
+    return TailfanComparison(thermo=thermo, points=rows, failed_points=failed, **mean, design_s=design_s,
+                             design=design_inputs, seconds_per_point=float(np.mean(seconds)) if seconds else None,
+                             alt_ft_range=(0.0, float(A.max() / FT)))

@@ -19,15 +19,24 @@ own.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import jax.numpy as jnp
 import numpy as np
 
+from turboelectric.report.summary import Record, optional
 from turboelectric.solvers.tailfan_steady import solve_tailfan
 from turboelectric.systems.tailfan import TailFanInputs
 from turboelectric.validation.cache import HANDED, TAILFAN_HANDED, read_cache, read_tailfan_cache
-from turboelectric.validation.compare import PAPER_TABLE1, PAPER_TABLE_A1, QUANTITIES, cruise_index
+from turboelectric.validation.compare import (
+    PAPER_TABLE1,
+    PAPER_TABLE_A1,
+    QUANTITIES,
+    CoreAndBypass,
+    PathMeans,
+    cruise_index,
+)
 from turboelectric.validation.pycycle_gtf import BYPASS_STATIONS, CORE_STATIONS
 from turboelectric.validation.pycycle_tailfan import TAILFAN_STATIONS, tailfan_design_record
 
@@ -88,22 +97,52 @@ def _differences(ours_stations, cached, k, station_names) -> dict:
                  for j, q in enumerate(QUANTITIES)} for st in station_names}
 
 
-def gtf_table1(envelope, health: str) -> dict:
+@dataclass(frozen=True)
+class GTFTable1(Record):
+    """Table 1 for one health state. Where the cache is fresh: the core and bypass means,
+    `rows` (per point: index, alt_m, mach, nfc_pct, stations {station: {W, Pt, Tt}}) and
+    the cruise point's index among them (None where cruise is not among the cached)."""
+
+    health: str
+    fresh: bool
+    check: str
+    points: int
+    failed_points: int
+    paper: CoreAndBypass
+    core: PathMeans | None = optional()
+    bypass: PathMeans | None = optional()
+    rows: list[dict] | None = optional()
+    cruise_index: int | None = optional()
+
+
+@dataclass(frozen=True)
+class TailfanTableA1(Record):
+    """Table A.1: the tail fan's means over its stations, where the cache is fresh."""
+
+    fresh: bool
+    check: str
+    points: int
+    failed_points: int
+    paper: PathMeans
+    W_pct: float | None = optional()
+    Pt_pct: float | None = optional()
+    Tt_pct: float | None = optional()
+
+
+def gtf_table1(envelope, health: str) -> GTFTable1:
     """Table 1 for one health from its cache against `envelope`, our 726-point steady
     envelope of that health on the baseline rules (`solvers.envelope.solve_envelope`).
 
-    Returns {health, fresh, check (message), points, failed_points, and when fresh: core,
-    bypass ({W_pct, Pt_pct, Tt_pct}: mean |difference| over the path's stations and the
-    points), paper (Table 1's T-MATS vs NPSS figures), rows (per point: index, alt_m, mach,
-    nfc_pct, stations {st: {W, Pt, Tt} %}), cruise_index}."""
+    The paper's figures beside (T-MATS against NPSS); the means, rows and cruise index only
+    where the cache is fresh."""
     rows = read_cache(health)
     n = int(np.size(envelope.newton.status))
     ok = [r for r in rows if r["status"] == "converged"]
     if not ok or any(not 0 <= r["index"] < n for r in ok):
-        return {"health": health, "fresh": False, "points": len(ok), "failed_points": len(rows) - len(ok),
-                "paper": PAPER_TABLE1[health],
-                "check": f"Table 1, {health} engine: the pyCycle cache's points are not those of the current "
-                         f"{n}-point envelope (stale); rebuild it with `{REBUILD[health]}`"}
+        return GTFTable1(health=health, fresh=False, points=len(ok), failed_points=len(rows) - len(ok),
+                         paper=getattr(PAPER_TABLE1, health),
+                         check=f"Table 1, {health} engine: the pyCycle cache's points are not those of the current "
+                               f"{n}-point envelope (stale); rebuild it with `{REBUILD[health]}`")
     idx = np.array([r["index"] for r in ok])
     u, o = envelope.inputs, envelope.outputs
     at = lambda v: np.asarray(v)[idx]  # noqa: E731
@@ -111,26 +150,27 @@ def gtf_table1(envelope, health: str) -> dict:
             "VBV": at(u.VBV), "VAFN": at(u.VAFN), "P_LP_ext_W": at(o.P_LP_ext), "P_HP_ext_W": at(o.P_HP_ext)}
     assert set(ours) <= set(HANDED) | {"alt_m", "mach"}
     check = check_inputs(ours, ok, [int(i) for i in idx], REBUILD[health])
-    out = {"health": health, "fresh": check.fresh, "check": check.message(f"Table 1, {health} engine"),
-           "points": len(ok), "failed_points": len(rows) - len(ok), "paper": PAPER_TABLE1[health]}
+    out = GTFTable1(health=health, fresh=check.fresh, check=check.message(f"Table 1, {health} engine"),
+                    points=len(ok), failed_points=len(rows) - len(ok), paper=getattr(PAPER_TABLE1, health))
     if not check.fresh:
         return out
     names = [st for _, st in CORE_STATIONS + BYPASS_STATIONS]
     per_point = [{"index": int(i), "alt_m": r["alt_m"], "mach": r["mach"], "nfc_pct": r["nfc_pct"],
                   "stations": _differences(o.stations, r, int(i), names)} for i, r in zip(idx, ok, strict=True)]
-    for path, stations in (("core", CORE_STATIONS), ("bypass", BYPASS_STATIONS)):
-        out[path] = {f"{q}_pct": float(np.mean([abs(p["stations"][st][q]) for p in per_point for _, st in stations]))
-                     for q in QUANTITIES}
-    out["rows"] = per_point
-    out["cruise_index"] = cruise_index() if cruise_index() in set(idx.tolist()) else None
-    return out
+
+    def means(stations):
+        return PathMeans(**{f"{q}_pct": float(np.mean([abs(p["stations"][st][q]) for p in per_point
+                                                        for _, st in stations])) for q in QUANTITIES})
+
+    return dataclasses.replace(out, core=means(CORE_STATIONS), bypass=means(BYPASS_STATIONS), rows=per_point,
+                               cruise_index=cruise_index() if cruise_index() in set(idx.tolist()) else None)
 
 
-def tailfan_table_a1(design) -> dict:
+def tailfan_table_a1(design) -> TailfanTableA1:
     """Table A.1 from the tail fan's cache: our tail fan (`design`, a TailFanDesign) solved
     at the cached flight conditions and corrected speeds, its recovery and shaft speed
     checked against what pyCycle was handed, then W, Pt, Tt at stations 2, 13, 18.
-    Returns {fresh, check, points, failed_points, paper, and when fresh W_pct, Pt_pct, Tt_pct}."""
+    The means only where the cache (and the design pyCycle's fan was made on) is fresh."""
     rows, cached_design = read_tailfan_cache()
     ok = [r for r in rows if r["status"] == "converged"]
     col = lambda k: jnp.asarray([r[k] for r in ok])  # noqa: E731
@@ -152,11 +192,11 @@ def tailfan_table_a1(design) -> dict:
         moved["design"] = (float("inf"), "the cache's header, which records none")
     if moved:
         check = CacheCheck(fresh=False, points=check.points, moved={**check.moved, **moved}, rebuild=check.rebuild)
-    out = {"fresh": check.fresh, "check": check.message("Table A.1, tail fan"), "points": len(ok),
-           "failed_points": len(rows) - len(ok), "paper": PAPER_TABLE_A1}
+    out = TailfanTableA1(fresh=check.fresh, check=check.message("Table A.1, tail fan"), points=len(ok),
+                         failed_points=len(rows) - len(ok), paper=PAPER_TABLE_A1)
     if not check.fresh:
         return out
     names = [st for _, st in TAILFAN_STATIONS]
     diffs = [_differences(o.stations, r, k, names) for k, r in enumerate(ok)]
-    out.update({f"{q}_pct": float(np.mean([abs(d[st][q]) for d in diffs for st in names])) for q in QUANTITIES})
-    return out
+    return dataclasses.replace(out, **{f"{q}_pct": float(np.mean([abs(d[st][q]) for d in diffs for st in names]))
+                                       for q in QUANTITIES})
