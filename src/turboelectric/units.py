@@ -39,6 +39,9 @@ HP = 550.0 * FT * LBF
 RPM = 2.0 * math.pi / 60.0
 """One revolution per minute [rad/s]."""
 
+RAD_S_TO_RPM = 1.0 / RPM
+"""Revolutions per minute in one rad/s [rpm per rad/s]: the factor the tables multiply by."""
+
 HOUR = 3600.0
 """One hour [s]."""
 

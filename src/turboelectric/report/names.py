@@ -22,7 +22,7 @@ design, everything else in SI.
 
 from __future__ import annotations
 
-from turboelectric.units import RPM
+from turboelectric.units import RAD_S_TO_RPM
 
 # no "min": in a name it reads as "minimum" (SM_LPC_min_pct), so minutes are written in s
 UNITS = ("pct", "rpm", "K", "Pa", "N", "kg_s", "kg", "kg_per_N_s", "W", "kW", "V", "A", "s", "deg", "m",
@@ -122,12 +122,11 @@ def json_problems(record, path: str = "", unit_above: bool = False) -> list[str]
     return problems
 
 
-_RPM = 1.0 / RPM  # rad/s → rpm
 # the closed loop's recorded signals (control.closed_loop.RECORDED, TAILFAN_RECORDED, in
 # the model's SI) as written: (name with its unit, factor from the model's unit)
-GTF_SIGNALS = {"Nfc_pct": ("Nfc_pct", 1.0), "N_L": ("N_L_rpm", _RPM), "N_H": ("N_H_rpm", _RPM),
+GTF_SIGNALS = {"Nfc_pct": ("Nfc_pct", 1.0), "N_L": ("N_L_rpm", RAD_S_TO_RPM), "N_H": ("N_H_rpm", RAD_S_TO_RPM),
                "Ps3": ("Ps3_Pa", 1.0), "EGT": ("EGT_K", 1.0), "T4": ("T4_K", 1.0), "SM_LPC": ("SM_LPC_pct", 1.0),
                "SM_HPC": ("SM_HPC_pct", 1.0), "SM_fan": ("SM_fan_pct", 1.0), "Fn": ("Fn_N", 1.0),
                "Wf": ("Wf_kg_s", 1.0), "P_LP_ext": ("P_LP_ext_W", 1.0)}
-TAILFAN_SIGNALS = {"Nc_pct": ("Nc_pct", 1.0), "N": ("N_rpm", _RPM), "P_motors": ("P_shaft_W", 1.0),
+TAILFAN_SIGNALS = {"Nc_pct": ("Nc_pct", 1.0), "N": ("N_rpm", RAD_S_TO_RPM), "P_motors": ("P_shaft_W", 1.0),
                    "SM_fan": ("SM_fan_pct", 1.0), "Fn": ("Fn_N", 1.0)}

@@ -3,9 +3,7 @@
 import numpy as np
 
 from turboelectric.systems.gtf import GTFOutputs
-from turboelectric.units import RPM
-
-RAD_S_TO_RPM = 1.0 / RPM
+from turboelectric.units import RAD_S_TO_RPM
 
 
 def _pick(value, index):

@@ -48,7 +48,7 @@ from turboelectric.studies.summary_types import (
 )
 from turboelectric.studies.tables import write_rows
 from turboelectric.systems.control_inputs import LimitMargins
-from turboelectric.units import FT, RPM
+from turboelectric.units import FT, RAD_S_TO_RPM, RPM
 
 TABLES_FILE = "controller.npz"
 CONTROLLER_FILE = "controller.toml"
@@ -115,7 +115,7 @@ def _where(row) -> Node:
 
 def _shown(value, unit: str) -> float:
     """A limit in the unit the page and the JSON give it (speeds in rpm, the rest in SI)."""
-    return value * (1.0 / RPM if unit == "rpm" else 1.0)
+    return value * (RAD_S_TO_RPM if unit == "rpm" else 1.0)
 
 
 def _limit_rows(ctrl, margins: LimitMargins) -> list[dict]:

@@ -26,7 +26,7 @@ from turboelectric.systems.gtf import check_gtf_inputs
 from turboelectric.systems.operating import baseline_starc_inputs
 from turboelectric.systems.parameters import VAFN_RANGE, VBV_MAX
 from turboelectric.systems.starc_abl import STATE_NAMES, STARCDesign, starc_plant
-from turboelectric.units import FT, RPM
+from turboelectric.units import FT, RAD_S_TO_RPM
 
 COLUMNS = {  # name: (default, what it is)
     "alt_ft": (0.0, "pressure altitude [ft]"),
@@ -155,7 +155,7 @@ def run_simulation(design: STARCDesign, table: dict[str, np.ndarray], dt: float 
 
 def timeseries_rows(t, res) -> list[dict]:
     o = res.outputs
-    to_rpm = 1.0 / RPM
+    to_rpm = RAD_S_TO_RPM
     speed = {name: res.states[:, i] * to_rpm for i, name in enumerate(STATE_NAMES)}
     cols = {"t_s": t, "GTF1_N_L_rpm": speed["N_L1"], "GTF1_N_H_rpm": speed["N_H1"],
             "GTF2_N_L_rpm": speed["N_L2"], "GTF2_N_H_rpm": speed["N_H2"],

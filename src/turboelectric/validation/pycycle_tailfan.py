@@ -21,7 +21,7 @@ from turboelectric.systems.envelope import flight_conditions
 from turboelectric.systems.tailfan import TailFanInputs
 from turboelectric.systems.tailfan_design import design_tailfan
 from turboelectric.systems.tailfan_parameters import TailFanDesignInputs
-from turboelectric.units import FT, RPM
+from turboelectric.units import FT, RAD_S_TO_RPM
 from turboelectric.validation.pycycle_gtf import _check, _require_pycycle, _set_flight, _thermo, use_newton
 
 # (pyCycle element, our station)
@@ -114,7 +114,7 @@ def compare_tailfan(n_speeds: int = 4, thermo: str = "CEA", progress=None, p=Non
     say = progress or (lambda s: None)
     p = TailFanDesignInputs() if p is None else p  # the design inputs: a system file's, or the embedded
     d = design_tailfan(p)
-    rpm = 1.0 / RPM
+    rpm = RAD_S_TO_RPM
     # design: our flow, FPR, efficiency, speed and fan-face recovery at the design point
     des = solve_tailfan(d, TailFanInputs(alt_m=jnp.asarray(p.alt_m), mach=jnp.asarray(p.mach)), N=float(d.N_des))
     t0 = time.perf_counter()
