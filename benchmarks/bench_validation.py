@@ -62,9 +62,9 @@ def main() -> None:
     thermos = ("TABULAR",) if args.smoke else ("CEA", "TABULAR")
     for thermo in thermos:
         r = run_validation(args.points, "new", thermo)
-        result[f"pycycle_{thermo}"] = {"per_point_s": r["seconds_per_point"]["pycycle"],
-                                       "design_s": r["design"]["pycycle_design_s"],
-                                       "failed": len(r["failed_points"])}
+        result[f"pycycle_{thermo}"] = {"per_point_s": r.seconds_per_point.pycycle,
+                                       "design_s": r.design.pycycle_design_s,
+                                       "failed": len(r.failed_points)}
     t = result["turboelectric"]
     for thermo in thermos:
         p = result[f"pycycle_{thermo}"]["per_point_s"]

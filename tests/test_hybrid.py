@@ -14,6 +14,7 @@ from turboelectric.cli import app
 from turboelectric.control import design as control_design
 from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, simulate_cases
 from turboelectric.electrical.battery import BatteryInputs
+from turboelectric.studies.hybrid_summary import CaseMetrics
 from turboelectric.studies.hybrid import REQUIRED_SM_PCT, REQUIRED_T95_S, TAKEOFF_CASES, meets, with_packs
 from turboelectric.studies.hybrid_energy import energy_balance
 from turboelectric.studies.takeoff import takeoff_profile
@@ -251,10 +252,11 @@ def test_the_packs_unload_the_gtfs_while_they_spool_up(flown, system, ctrl):
 
 
 def test_meets_is_the_requirement():
-    ok = {"t95_s": REQUIRED_T95_S - 0.01, "SM_LPC_min_pct": REQUIRED_SM_PCT, "SM_HPC_min_pct": 20.0}
+    ok = CaseMetrics(t95_s=REQUIRED_T95_S - 0.01, t95_tailfan_s=1.0, t95_gtf_s=1.0, SM_LPC_min_pct=REQUIRED_SM_PCT,
+                     SM_HPC_min_pct=20.0, EGT_max_K=1000.0)
     assert meets(ok)
-    assert not meets({**ok, "t95_s": REQUIRED_T95_S})
-    assert not meets({**ok, "SM_LPC_min_pct": REQUIRED_SM_PCT - 1e-9})
+    assert not meets(dataclasses.replace(ok, t95_s=REQUIRED_T95_S))
+    assert not meets(dataclasses.replace(ok, SM_LPC_min_pct=REQUIRED_SM_PCT - 1e-9))
 
 
 @pytest.mark.parametrize("args, words", [
