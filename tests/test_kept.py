@@ -53,3 +53,24 @@ def test_static_arguments_are_part_of_the_signature():
 
     assert float(f(jnp.asarray(3.0), power=2)) == 9.0
     assert float(f(jnp.asarray(3.0), power=3)) == 27.0
+
+
+def test_a_prepared_program_serves_the_arrays_of_its_shapes_without_tracing_again():
+    """prepare compiles for shapes alone (jax.ShapeDtypeStruct); a later call with numpy
+    and strongly typed JAX arrays of those shapes finds that program."""
+    traces = []
+
+    @kept
+    @jax.jit
+    def f(x, n):
+        traces.append(1)
+        return jnp.cumsum(x) * n
+
+    f.prepare(jax.ShapeDtypeStruct((4,), jnp.float64), jax.ShapeDtypeStruct((), jnp.int32))
+    assert traces == [1]
+    x = np.arange(4.0)
+    np.testing.assert_array_equal(f(x, np.int32(2)), 2.0 * np.cumsum(x))
+    np.testing.assert_array_equal(f(jnp.asarray(x), jnp.asarray(3, jnp.int32)), 3.0 * np.cumsum(x))
+    assert traces == [1]
+    f(x, 2)  # a Python int is weakly typed: another program
+    assert traces == [1, 1]

@@ -158,6 +158,40 @@ def test_the_split_of_the_blocks_changes_nothing(system, ctrl, nominal, samples,
         np.testing.assert_array_equal(v, fleet[k][32:], err_msg=k)
 
 
+def test_the_flight_order_groups_the_days_and_comes_back_to_case_order():
+    """Cases are flown by band of ISA deviation, then by field (`flight_order`); whatever
+    order they are flown in, in_case_order gives each case its own row back."""
+    many = draw_samples(MonteCarloSpec(), 500)
+    order = mf.flight_order(many)
+    assert sorted(order.tolist()) == list(range(500))
+    band = np.floor(many.dT_isa_K[order] / mf.DT_ISA_BAND_K)
+    assert (np.diff(band) >= 0).all()
+    same = np.diff(band) == 0
+    assert (np.diff(many.elevation_m[order])[same] >= 0).all()
+    # columns as flown: position k flew case order[k]
+    flown = {"case": np.arange(500), "dT": many.dT_isa_K[order], "label": np.array([f"c{i}" for i in order], object)}
+    back = mf.in_case_order(flown, order)
+    np.testing.assert_array_equal(back["case"], np.arange(500))
+    np.testing.assert_array_equal(back["dT"], many.dT_isa_K)
+    assert back["label"].tolist() == [f"c{i}" for i in range(500)]
+
+
+@pytest.mark.slow
+def test_prepared_programs_are_the_ones_a_block_flies(system, ctrl, fleet):
+    """The programs a Dask worker compiles before the first block (`prepare_programs`, from
+    shapes alone) have the signatures the blocks call: after a flown fleet, preparing them
+    compiles nothing new."""
+    from turboelectric.control import closed_loop_runs, closed_loop_trims
+
+    kept_programs = (closed_loop_runs._chunk, closed_loop_trims._trims, closed_loop_trims.nfc_demand)
+    before = [len(p._programs) for p in kept_programs]
+    for program in mf.PROGRAMS:
+        assert mf.prepare_programs(system, ctrl, program) == program
+    assert [len(p._programs) for p in kept_programs] == before
+    with pytest.raises(Exception, match="not one of trims, flight"):
+        mf.prepare_programs(system, ctrl, "fly")
+
+
 @pytest.mark.slow
 def test_two_dask_workers_one_killed_give_the_single_process_results(system, ctrl, nominal, samples, fleet):
     """A LocalCluster of two workers, one task per block; when the first task is done, a

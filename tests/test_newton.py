@@ -32,6 +32,34 @@ def test_batched_lanes_converge_independently():
     np.testing.assert_allclose(np.asarray(res.x), np.stack([cs, cs], axis=1), rtol=1e-12)
 
 
+def test_a_batch_member_already_solved_buys_its_neighbours_no_jacobians():
+    """Chord solves side by side share a refresh when any member still iterating asks for
+    one. A member solved at its start, still asking for the Jacobian its first solve never
+    needed, must not make every iteration of a neighbour a refresh: the neighbour, started
+    from a stale inverse, spends the Jacobians and iterations it spends alone, and lands on
+    the same bits."""
+    def fn(x, c):
+        return jnp.array([x[0] ** 2 + x[1] ** 2 - 2.0 * c * c, x[0] - x[1]]), None
+
+    def solve(x0, c, J_inv, need, batch_axis=None):
+        return chord_solve(lambda x: fn(x, c), x0, J_inv, need_jacobian=need, tol=1e-12, refresh_ratio=0.05,
+                           batch_axis=batch_axis)
+
+    root = jnp.array([1.0, 1.0])
+    # a stale inverse, of the Jacobian at another point
+    J_inv = jnp.linalg.inv(jax.jacfwd(lambda x: fn(x, 1.0)[0])(jnp.array([2.0, 0.5])))
+    alone = solve(jnp.array([1.2, 1.1]), 1.0, J_inv, False)
+    both = jax.vmap(lambda x0, c, J, need: solve(x0, c, J, need, batch_axis="lane"), axis_name="lane")(
+        jnp.stack([jnp.array([1.2, 1.1]), root]), jnp.array([1.0, 1.0]), jnp.stack([J_inv, jnp.zeros((2, 2))]),
+        jnp.array([False, True]))
+    assert bool(alone.converged) and np.asarray(both.converged).all()
+    assert int(alone.jacobians) >= 1 and int(alone.iterations) > int(alone.jacobians)
+    assert int(both.jacobians[0]) == int(alone.jacobians)
+    assert int(both.iterations[0]) == int(alone.iterations)
+    np.testing.assert_array_equal(np.asarray(both.x[0]), np.asarray(alone.x))
+    assert int(both.iterations[1]) == 0 and int(both.jacobians[1]) == 0
+
+
 def test_no_root_reports_iteration_limit():
     # x² + 1 = 0 has no real root: the solver must stop and say so, not return a fake root
     res = newton_solve(lambda x: x**2 + 1.0, jnp.array([0.3]), max_iter=30)

@@ -19,8 +19,8 @@ from turboelectric.control.closed_loop_records import (LIMIT_TOLERANCE, RECORDED
                                                       LimitViolation, check_closed_loop, limit_violations,
                                                       recorded_at)
 from turboelectric.control.closed_loop_runs import (CASE_BATCH, CHUNK_STEPS, QUIET_ATOL, QUIET_RTOL, RECORD_CHUNK,
-                                                   WIDE_BATCH, fly_lanes, lane_rows, run_cases, run_closed_loop, simulate_cases,
-                                                   simulate_closed_loop, trim)
+                                                   WIDE_BATCH, fly_lanes, lane_rows, prepare_lanes, run_cases,
+                                                   run_closed_loop, simulate_cases, simulate_closed_loop, trim)
 from turboelectric.control.closed_loop_step import (ACTIVE_NAMES, CMD_WIDTH, DT, GTF_SIGNALS, LOOP_TOL,
                                                    TAILFAN_ACTIVE_NAMES, Command, ControllerDesign, ControlStep,
                                                    LoopState, Profile, TailFanSensed, air_data_delta, constant_profile,
@@ -75,6 +75,7 @@ __all__ = [
     "run_cases",
     "fly_lanes",
     "lane_rows",
+    "prepare_lanes",
     "simulate_cases",
     "simulate_closed_loop",
 ]

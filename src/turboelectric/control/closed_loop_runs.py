@@ -49,6 +49,7 @@ __all__ = [
     "run_closed_loop",
     "fly_lanes",
     "lane_rows",
+    "prepare_lanes",
     "run_cases",
     "simulate_cases",
     "simulate_closed_loop",
@@ -268,6 +269,15 @@ def fly_lanes(system: STARCDesign, ctrl: ControllerDesign, states: LoopState, ba
         if progress is not None:
             progress(k + chunk_steps)
     return jax.tree_util.tree_map(lambda *v: np.concatenate(v, axis=1), *chunks)
+
+
+def prepare_lanes(system: STARCDesign, ctrl: ControllerDesign, states, bases, rows: dict, *,
+                  chunk_steps: int = CHUNK_STEPS, method: str = "euler") -> None:
+    """Compile, without flying, the program `fly_lanes` flies these lanes with (states and
+    bases may be jax.ShapeDtypeStruct leaves, as numpy arrays of those shapes would be)."""
+    part = jax.tree_util.tree_map(lambda v: jax.ShapeDtypeStruct((v.shape[0], chunk_steps) + v.shape[2:], v.dtype),
+                                  rows)
+    _chunk.prepare(system, ctrl, states, bases, part, method=method)
 
 
 def run_cases(system: STARCDesign, ctrl: ControllerDesign, states0: list, bases: list, profiles: list,

@@ -27,12 +27,12 @@ from turboelectric.errors import InputError
 from turboelectric.gas.atmosphere import check_flight_condition
 from turboelectric.solvers.kept import kept
 from turboelectric.solvers.newton import newton_solve
-from turboelectric.solvers.starc_steady import system_residual_and_state
+from turboelectric.solvers.starc_steady import system_residual_and_state, system_unknowns
 from turboelectric.status import SolverStatus
 from turboelectric.systems.parameters import GTFHealth
 from turboelectric.systems.starc_abl import STARCDesign, STARCInputs, STARCOutputs
 
-__all__ = ["TRIM_TOL", "TrimBatch", "nfc_demand", "trim_batch", "trim_residual"]
+__all__ = ["TRIM_TOL", "TrimBatch", "nfc_demand", "prepare_trims", "trim_batch", "trim_batch_shapes", "trim_residual"]
 
 # The system Newton's tolerance on its scaled residuals, as the eager trim solves it.
 TRIM_TOL = 1e-10
@@ -111,3 +111,25 @@ def trim_batch(system: STARCDesign, ctrl: ControllerDesign, z0, *, alt_m, mach, 
     nfc = f(nfc_pct) if pla_deg is None else nfc_demand(ctrl, f(pla_deg), f(alt_m), f(mach))
     z0 = jnp.broadcast_to(f(z0), nfc.shape + jnp.shape(z0)[-1:])
     return _trims(system, ctrl, z0, f(alt_m), f(mach), f(dT_isa), nfc, h1, h2)
+
+
+def _case_shapes(system: STARCDesign, cases: int):
+    """The shapes trim_batch hands its programs for `cases` cases: the unknowns, one value
+    per case, each engine's health."""
+    v = jax.ShapeDtypeStruct((cases,), jnp.float64)
+    health = jax.tree_util.tree_map(lambda _: v, system.health.new)
+    return jax.ShapeDtypeStruct((cases, system_unknowns(True, "nc_pct")), jnp.float64), v, health
+
+
+def prepare_trims(system: STARCDesign, ctrl: ControllerDesign, cases: int) -> None:
+    """Compile, without running, trim_batch's programs for `cases` cases (kept.prepare)."""
+    z0, v, health = _case_shapes(system, cases)
+    nfc_demand.prepare(ctrl, v, v, v)
+    _trims.prepare(system, ctrl, z0, v, v, v, v, health, health)
+
+
+def trim_batch_shapes(system: STARCDesign, ctrl: ControllerDesign, cases: int) -> TrimBatch:
+    """The shapes and dtypes of a TrimBatch of `cases` cases (jax.ShapeDtypeStruct
+    leaves), without solving one: what a program flown from it is compiled for."""
+    z0, v, health = _case_shapes(system, cases)
+    return jax.eval_shape(_trims.__wrapped__, system, ctrl, z0, v, v, v, v, health, health)

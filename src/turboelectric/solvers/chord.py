@@ -82,7 +82,12 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
         # The model's Jacobian has one call site, here: every refresh goes through it, so a
         # compiled transient holds one copy of the forward-mode program.
         if batch_axis is not None:
-            refresh = jax.lax.psum(refresh.astype(jnp.int32), batch_axis) > 0
+            # Only members still iterating vote: under vmap the body also runs for those
+            # already solved (their carry is frozen), and one that solved without
+            # iterating keeps the first solve's request for a Jacobian (a settled idle
+            # lane beside a moving one) — its vote would buy every iteration of the
+            # batch a Jacobian it never uses.
+            refresh = jax.lax.psum((refresh & not_done(s)).astype(jnp.int32), batch_axis) > 0
         J_inv = jax.lax.cond(refresh, lambda: jnp.linalg.inv(jac(x)), lambda: J_inv)
         x_new = x + limit_step(jnp.where(started, -J_inv @ r, 0.0), max_step)
         r_new, aux_new = fn(x_new)

@@ -26,9 +26,11 @@ SHORT_RUN = {"xla_backend_optimization_level": 0}
 
 def _signature(args, static):
     leaves, tree = jax.tree_util.tree_flatten(args)
-    # weak types are part of a compiled program's signature (a Python float is weakly typed)
+    # weak types are part of a compiled program's signature (a Python float is weakly
+    # typed); the dtype itself, not its name, is the key: naming every leaf's dtype cost
+    # a fleet's block more than its Python work besides
     return tree, tuple(sorted(static.items())), tuple(
-        (np.shape(v), str(getattr(v, "dtype", type(v).__name__)), bool(getattr(v, "weak_type", not hasattr(v, "dtype"))))
+        (np.shape(v), getattr(v, "dtype", type(v)), bool(getattr(v, "weak_type", not hasattr(v, "dtype"))))
         for v in leaves)
 
 
@@ -43,8 +45,18 @@ class kept:  # noqa: N801 (used like a decorator, as jax.jit is)
         self.__doc__ = getattr(jitted, "__doc__", None)
 
     def __call__(self, *args, **static):
+        return self._program(args, static)(*args)
+
+    def prepare(self, *args, **static) -> None:
+        """Compile the program for these arguments' signature without running it (any of
+        them may be a jax.ShapeDtypeStruct): a process can compile while the inputs are
+        still being computed, and with a compilation cache on disk every other process
+        then loads the program instead of compiling it."""
+        self._program(args, static)
+
+    def _program(self, args, static):
         key = _signature(args, static)
         program = self._programs.get(key)
         if program is None:
             program = self._programs[key] = self._jitted.lower(*args, **static).compile()
-        return program(*args)
+        return program

@@ -50,6 +50,13 @@ def plant_unknowns(z):
     return z[:N_UNKNOWNS]
 
 
+def system_unknowns(gtf_target: bool, tf_target) -> int:
+    """How many unknowns z the system Newton solves for (`unpack_unknowns`' layout): the
+    plant's, the five spool speeds, with gtf_target both fuel flows, with a tail-fan target
+    its motors' torque."""
+    return N_UNKNOWNS + 5 + (2 if gtf_target else 0) + (1 if tf_target is not None else 0)
+
+
 def unpack_unknowns(design: STARCDesign, inputs: STARCInputs, z, gtf_target: bool, tf_target, share=None):
     """The system Newton's unknowns z as (inputs with the targeted fuel flows and motor
     torques filled in, the plant's algebraic independents x, the spool speeds s [rad/s])."""

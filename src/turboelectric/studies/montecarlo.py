@@ -30,6 +30,7 @@ deviations per standard deviation of the input), so their agreement can be read 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from pathlib import Path
 
@@ -41,7 +42,14 @@ from turboelectric.control.closed_loop import DT
 from turboelectric.errors import InputError
 from turboelectric.report.writer import atomic_folder, write_json
 from turboelectric.studies.montecarlo_dask import fly_on_cluster
-from turboelectric.studies.montecarlo_fleet import BLOCK, N_STEPS, fly_blocks, nominal_trims
+from turboelectric.studies.montecarlo_fleet import (
+    BLOCK,
+    N_STEPS,
+    flight_order,
+    fly_blocks,
+    in_case_order,
+    nominal_trims,
+)
 from turboelectric.studies.montecarlo_gradients import case_gradients, mean_sensitivities
 from turboelectric.studies.montecarlo_inputs import FleetSamples, MonteCarloSpec, draw_samples
 from turboelectric.studies.montecarlo_page import write_page
@@ -69,14 +77,19 @@ GRADIENT_CASES_MAX = 1024
 
 def fly_fleet(system, ctrl, samples: FleetSamples, *, workers: int | None = None, scheduler: str | None = None,
               cruise: bool = True, progress=None) -> dict:
-    """Every case's figures, in case order (`studies.montecarlo_fleet`), through the
-    takeoff and, with cruise, the cruise step (`studies.montecarlo_cruise`), on this
-    process or on a Dask cluster (`studies.montecarlo_dask`); progress(cases done)."""
-    nominal = nominal_trims(system, ctrl, cruise=cruise)
+    """Every case's figures, in case order, flown in the fleet's flight order
+    (`studies.montecarlo_fleet`) through the takeoff and, with cruise, the cruise step
+    (`studies.montecarlo_cruise`), on this process or on a Dask cluster
+    (`studies.montecarlo_dask`); progress(cases done)."""
+    nominal = functools.partial(nominal_trims, system, ctrl, cruise=cruise)
+    order = flight_order(samples)
+    flown = samples.take(order)
     if workers is None and scheduler is None:
-        return fly_blocks(system, ctrl, nominal, samples, range(-(-samples.n // BLOCK)), progress=progress)
-
-    return fly_on_cluster(system, ctrl, nominal, samples, workers=workers, scheduler=scheduler, progress=progress)
+        cols = fly_blocks(system, ctrl, nominal(), flown, range(-(-samples.n // BLOCK)), progress=progress)
+    else:
+        # solved here while the workers compile
+        cols = fly_on_cluster(system, ctrl, nominal, flown, workers=workers, scheduler=scheduler, progress=progress)
+    return in_case_order(cols, order)
 
 
 def case_table(cols: dict, samples: FleetSamples, sets: HealthSets = HealthSets()):

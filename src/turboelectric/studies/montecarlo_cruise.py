@@ -22,6 +22,8 @@ exceeded; a failure's reason. Each column is named with the prefix `cruise_`.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from turboelectric.control.closed_loop import DT, RECORDED_COLUMN, TAILFAN_RECORDED_COLUMN, Profile, lane_rows, trim
@@ -29,9 +31,16 @@ from turboelectric.control.closed_loop_trims import trim_batch
 from turboelectric.control.power_management import PLA_MAX_DEG
 from turboelectric.gas.atmosphere import isa
 from turboelectric.gas.thermo_tables import T_MIN
-from turboelectric.solvers.batches import stack
 from turboelectric.studies.envelope_response import rise_time
-from turboelectric.studies.montecarlo_fleet import BLOCK, N_STEPS, flight_figures, fly_trimmed, masked, outcomes
+from turboelectric.studies.montecarlo_fleet import (
+    BLOCK,
+    N_STEPS,
+    flight_figures,
+    fly_trimmed,
+    masked,
+    outcomes,
+    rows_per_lane,
+)
 from turboelectric.studies.montecarlo_inputs import FleetSamples
 from turboelectric.studies.powersplit import CRUISE_PLA_DEG
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
@@ -58,7 +67,12 @@ def cruise_profile(dT: float, n: int = N_STEPS) -> Profile:
 def cruise_rows(dT_isa_K: np.ndarray) -> dict:
     """The cruise step's profile of each case (lane) on its day, as the loop takes its
     rows: (lanes, N_STEPS) each."""
-    return stack([lane_rows(cruise_profile(dT), N_STEPS) for dT in np.asarray(dT_isa_K, float)])
+    return rows_per_lane(_cruise_row_template(), dT_isa=dT_isa_K)
+
+
+@functools.cache
+def _cruise_row_template() -> dict:
+    return lane_rows(cruise_profile(0.0), N_STEPS)
 
 
 def cruise_dT_isa(dT_isa_K) -> np.ndarray:

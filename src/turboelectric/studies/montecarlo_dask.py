@@ -9,9 +9,11 @@ results to the last bit (on workers of the same CPU and build: the last bits of 
 point differ between instruction sets). The system, the controller and the nominal trims are
 tasks of their own, computed once on a worker and fetched by the others (not scattered:
 scattered data a killed worker held cannot be recovered, a task's result can be computed
-again); each worker compiles the programs once and keeps them
-(the compiled-program cache on disk this process uses, which the command sets from
-TURBOELECTRIC_JAX_CACHE, is shared by workers on one file system). A worker that dies loses its running task;
+again). Before the first block, each of a block's programs is compiled by one worker
+(`montecarlo_fleet.prepare_programs`), the programs on different workers side by side,
+while this process solves the nominal trims: every other worker then loads it from the
+compiled-program cache on disk this process uses (the command sets it from
+TURBOELECTRIC_JAX_CACHE; shared by workers on one file system) instead of compiling it too. A worker that dies loses its running task;
 Dask hands that task to another worker, and its blocks are counted once because the
 results are gathered by task, not appended as they arrive.
 """
@@ -19,13 +21,14 @@ results are gathered by task, not appended as they arrive.
 from __future__ import annotations
 
 import uuid
+from collections.abc import Callable
 
 import jax
 import numpy as np
 
 from turboelectric import use_compilation_cache
 from turboelectric.errors import InputError
-from turboelectric.studies.montecarlo_fleet import BLOCK, Nominal, fly_blocks
+from turboelectric.studies.montecarlo_fleet import BLOCK, PROGRAMS, Nominal, fly_blocks, prepare_programs
 from turboelectric.studies.montecarlo_inputs import FleetSamples
 
 __all__ = ["BLOCKS_PER_TASK", "CONNECT_TIMEOUT_S", "ClusterError", "check_scheduler", "fly_on_cluster"]
@@ -41,9 +44,21 @@ class ClusterError(InputError):
     task that killed every worker it was given (the workers' memory, say)."""
 
 
-def _task(system, ctrl, nominal: Nominal, part: FleetSamples, first_case: int, cache: str | None) -> dict:
-    if cache:
+def _use(cache: str | None) -> None:
+    if cache and jax.config.jax_compilation_cache_dir != cache:
         use_compilation_cache(cache)
+
+
+def _prepare(system, ctrl, program: str, cache: str | None) -> str:
+    _use(cache)
+    return prepare_programs(system, ctrl, program)
+
+
+def _task(system, ctrl, nominal: Nominal, part: FleetSamples, first_case: int, cache: str | None,
+          compiled: list) -> dict:
+    """The blocks of `part`; `compiled`: the programs prepared (their tasks' results), so
+    that no block starts before they are in the cache."""
+    _use(cache)
     cols = fly_blocks(system, ctrl, nominal, part, range(-(-part.n // BLOCK)))
     cols["case"] = cols["case"] + first_case
     return cols
@@ -70,11 +85,13 @@ def _shared(value):
     return value
 
 
-def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, workers: int | None = None,
-                   scheduler: str | None = None, blocks_per_task: int = BLOCKS_PER_TASK, progress=None) -> dict:
+def fly_on_cluster(system, ctrl, nominal: Nominal | Callable[[], Nominal], samples: FleetSamples, *,
+                   workers: int | None = None, scheduler: str | None = None, blocks_per_task: int = BLOCKS_PER_TASK,
+                   progress=None) -> dict:
     """Every case's figures (as `fly_blocks` gives them, in case order), flown on a
     LocalCluster of `workers` processes or on the cluster at `scheduler`; progress(cases
-    done) as tasks finish."""
+    done) as tasks finish. nominal: the Nominal trims, or a function that solves them
+    (called once the workers are compiling, module notes)."""
     from dask.distributed import LocalCluster, as_completed  # noqa: PLC0415 (only for a cluster run)
     from distributed.scheduler import KilledWorker  # noqa: PLC0415 (as above)
 
@@ -99,9 +116,18 @@ def fly_on_cluster(system, ctrl, nominal: Nominal, samples: FleetSamples, *, wor
             # the inputs every task shares, as tasks of their own rather than scattered: a
             # worker killed with them in its memory takes data the scheduler can compute
             # again (it cannot recover scattered data, and every task needing it fails)
-            sys_f, ctrl_f, nom_f = (client.submit(_shared, v, key=f"montecarlo-{run}-{name}", pure=False)
-                                    for name, v in (("system", system), ("controller", ctrl), ("nominal", nominal)))
-            futures = {client.submit(_task, sys_f, ctrl_f, nom_f, samples.take(slice(s, s + step)), s, cache,
+            sys_f, ctrl_f = (client.submit(_shared, v, key=f"montecarlo-{run}-{name}", pure=False)
+                             for name, v in (("system", system), ("controller", ctrl)))
+            # each program on its own worker where there are several (any other may take
+            # it over if that one is lost)
+            where = sorted(client.scheduler_info()["workers"])
+            compiled = [client.submit(_prepare, sys_f, ctrl_f, program, cache, pure=False,
+                                      key=f"montecarlo-{run}-compile-{program}",
+                                      workers=[where[i % len(where)]] if where else None, allow_other_workers=True)
+                        for i, program in enumerate(PROGRAMS)]
+            nominal = nominal() if callable(nominal) else nominal
+            nom_f = client.submit(_shared, nominal, key=f"montecarlo-{run}-nominal", pure=False)
+            futures = {client.submit(_task, sys_f, ctrl_f, nom_f, samples.take(slice(s, s + step)), s, cache, compiled,
                                      key=f"montecarlo-{run}-cases-{s}", pure=False): s for s in starts}
             parts, done = {}, 0
             for fut in as_completed(futures):

@@ -12,6 +12,13 @@ the blocks fixed by case number, a case has the same neighbours however the work
 (one process, or any number of Dask workers, each handed whole blocks), and the results
 are the same to the last bit.
 
+Why the cases are flown sorted (`flight_order`): the lanes of a block iterate in lockstep,
+so a block costs what its slowest case costs, and one case that moves at idle (a hot day
+whose EGT limiter holds the fuel below the trim's) keeps the whole block from holding its
+quiet steps before the lever's step. Cases of one band of ISA deviation and of nearby
+fields side by side share their transients' shape; the order is fixed by the samples
+alone (never by the split of the work), so the results stay the same whatever the split.
+
 The requirement a case is held to is the takeoff study's (`studies.takeoff`): 95 % of
 rated takeoff thrust within 5 s of the lever's step from idle to maximum, the rated thrust
 that of the all-new system at maximum power on the same day and at the same field, in
@@ -24,6 +31,7 @@ says so (`failure`), its figures are NaN in the table, and the study counts it.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import jax
@@ -40,19 +48,20 @@ from turboelectric.control.closed_loop import (
     fly_lanes,
     lane_rows,
     limit_violations,
+    prepare_lanes,
     trim,
 )
-from turboelectric.control.closed_loop_trims import trim_batch
+from turboelectric.control.closed_loop_trims import prepare_trims, trim_batch, trim_batch_shapes
 from turboelectric.control.power_management import PLA_IDLE_DEG, PLA_MAX_DEG
 from turboelectric.errors import InputError
-from turboelectric.solvers.batches import stack
 from turboelectric.studies.montecarlo_inputs import FleetSamples
 from turboelectric.studies.takeoff import STEP_TIME_S, takeoff_profile
 from turboelectric.studies.takeoff_metrics import time_to_fraction
 
-__all__ = ["BLOCK", "CASE_FIGURES", "N_STEPS", "RATED_FIRST_STEP_PCT", "RATED_SEARCH_PCT", "RATED_SECANTS",
-           "RATED_TOL", "WINDOW_S", "Nominal", "first_unconverged_s", "flight_figures", "fly_blocks", "fly_trimmed",
-           "masked", "nominal_trims", "outcomes", "stand_ins", "takeoff_rows"]
+__all__ = ["BLOCK", "CASE_FIGURES", "DT_ISA_BAND_K", "N_STEPS", "PROGRAMS", "RATED_FIRST_STEP_PCT", "RATED_SEARCH_PCT",
+           "RATED_SECANTS", "RATED_TOL", "WINDOW_S", "Nominal", "first_unconverged_s", "flight_figures", "flight_order",
+           "fly_blocks", "fly_trimmed", "in_case_order", "masked", "nominal_trims", "outcomes", "prepare_programs",
+           "rows_per_lane", "stand_ins", "takeoff_rows"]
 
 BLOCK = WIDE_BATCH  # cases side by side (module notes)
 # How long after the lever's step a case is flown: the requirement's 5 s and one more, so
@@ -67,6 +76,9 @@ RATED_SEARCH_PCT = 20.0
 RATED_SECANTS = 5
 RATED_TOL = 1e-6
 N_STEPS = int(round((STEP_TIME_S + WINDOW_S) / DT))
+
+# the width of the bands of ISA deviation the cases are flown in (`flight_order`) [K]
+DT_ISA_BAND_K = 5.0
 
 # the figures of each case, in the per-case table's order
 CASE_FIGURES = ("t95_s", "SM_LPC_min_pct", "SM_HPC_min_pct", "SM_fan_min_pct", "SM_tailfan_min_pct", "EGT_max_K",
@@ -98,11 +110,64 @@ def nominal_trims(system, ctrl, cruise: bool = False) -> Nominal:
     return Nominal(z_idle=np.asarray(idle.newton.x), z_max=np.asarray(top.newton.x), z_cruise=z_cruise)
 
 
+def flight_order(samples: FleetSamples) -> np.ndarray:
+    """The order the cases are flown in (module notes): by band of ISA deviation
+    (DT_ISA_BAND_K wide), within a band by field elevation, ties by case number."""
+    return np.lexsort((np.arange(samples.n), samples.elevation_m, np.floor(samples.dT_isa_K / DT_ISA_BAND_K)))
+
+
+def in_case_order(cols: dict, order: np.ndarray) -> dict:
+    """The columns of cases flown in `order` (`flight_order`; their `case` column the
+    position flown), back in case order, `case` the case number."""
+    case = np.asarray(order)[cols["case"]]
+    back = np.argsort(case, kind="stable")
+    return {k: (case if k == "case" else np.asarray(v))[back] for k, v in cols.items()}
+
+
+def rows_per_lane(rows: dict, **held) -> dict:
+    """One case's rows (`lane_rows`) for every lane, (lanes, steps) each, the columns named
+    in `held` at each lane's own value (one per lane) over the whole run: a block's rows
+    without a profile built per case, the same numbers (a profile's constant column is
+    its value repeated)."""
+    lanes = len(next(iter(held.values())))
+    out = {k: np.repeat(np.asarray(v)[None], lanes, axis=0) for k, v in rows.items()}
+    for k, v in held.items():
+        out[k] = np.repeat(np.asarray(v, float)[:, None], out[k].shape[1], axis=1)
+    return out
+
+
+@functools.cache
+def _takeoff_row_template() -> dict:
+    return lane_rows(takeoff_profile(duration_s=N_STEPS * DT), N_STEPS)
+
+
 def takeoff_rows(elevation_m: np.ndarray, dT_isa_K: np.ndarray) -> dict:
     """The takeoff profile of each case (lane) at its field and day, as the loop takes its
     rows: (lanes, N_STEPS) each."""
-    return stack([lane_rows(takeoff_profile(duration_s=N_STEPS * DT, alt_m=alt, dT_isa=dT), N_STEPS)
-                  for alt, dT in zip(np.asarray(elevation_m, float), np.asarray(dT_isa_K, float), strict=True)])
+    return rows_per_lane(_takeoff_row_template(), alt_m=elevation_m, dT_isa=dT_isa_K)
+
+
+# the compiled programs every block runs (`prepare_programs`)
+PROGRAMS = ("trims", "flight")
+
+
+def prepare_programs(system, ctrl, program: str) -> str:
+    """Compile, without running, one of the PROGRAMS a block runs, for BLOCK cases: the
+    batched trims (every trim of a block, the cruise step's too) or the flight (the loop
+    of BLOCK lanes over N_STEPS steps, the cruise step's too). Workers that compile one
+    each while the nominal trims are solved, and find the others' in the compilation
+    cache on disk, start flying sooner than if each compiled both. Returns `program`."""
+    if program == "trims":
+        prepare_trims(system, ctrl, BLOCK)
+    elif program == "flight":
+        start = trim_batch_shapes(system, ctrl, BLOCK)
+        strong = lambda v: jax.ShapeDtypeStruct(v.shape, v.dtype)  # noqa: E731  (numpy arrays fly, never weakly typed)
+        states, bases = jax.tree_util.tree_map(strong, (start.state, start.base))
+        prepare_lanes(system, ctrl, states, bases, takeoff_rows(np.zeros(BLOCK), np.zeros(BLOCK)),
+                      chunk_steps=N_STEPS)
+    else:
+        raise InputError(f"program {program!r} is not one of {', '.join(PROGRAMS)}")
+    return program
 
 
 def stand_ins(trimmed: np.ndarray) -> np.ndarray:
