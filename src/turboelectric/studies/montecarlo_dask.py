@@ -28,6 +28,7 @@ import numpy as np
 
 from turboelectric import use_compilation_cache
 from turboelectric.errors import InputError
+from turboelectric.report.writer import release_memory
 from turboelectric.studies.montecarlo_fleet import BLOCK, PROGRAMS, Nominal, fly_blocks, prepare_programs
 from turboelectric.studies.montecarlo_inputs import FleetSamples
 
@@ -51,7 +52,14 @@ def _use(cache: str | None) -> None:
 
 def _prepare(system, ctrl, program: str, cache: str | None) -> str:
     _use(cache)
-    return prepare_programs(system, ctrl, program)
+    prepare_programs(system, ctrl, program)
+    # what compiling left behind (its traces, the compiler's freed heap), not the program:
+    # kept programs outlive it
+    release_memory()
+    return program
+
+
+_FIRST_TASK = [True]
 
 
 def _task(system, ctrl, nominal: Nominal, part: FleetSamples, first_case: int, cache: str | None,
@@ -61,6 +69,9 @@ def _task(system, ctrl, nominal: Nominal, part: FleetSamples, first_case: int, c
     _use(cache)
     cols = fly_blocks(system, ctrl, nominal, part, range(-(-part.n // BLOCK)))
     cols["case"] = cols["case"] + first_case
+    if _FIRST_TASK[0]:  # this worker's first blocks traced and loaded the programs another compiled
+        _FIRST_TASK[0] = False
+        release_memory()
     return cols
 
 
@@ -125,7 +136,11 @@ def fly_on_cluster(system, ctrl, nominal: Nominal | Callable[[], Nominal], sampl
                                       key=f"montecarlo-{run}-compile-{program}",
                                       workers=[where[i % len(where)]] if where else None, allow_other_workers=True)
                         for i, program in enumerate(PROGRAMS)]
-            nominal = nominal() if callable(nominal) else nominal
+            if callable(nominal):
+                nominal = nominal()
+                # this process flies nothing: the programs of the design and of the
+                # nominal trims only take memory from the workers from here on
+                release_memory()
             nom_f = client.submit(_shared, nominal, key=f"montecarlo-{run}-nominal", pure=False)
             futures = {client.submit(_task, sys_f, ctrl_f, nom_f, samples.take(slice(s, s + step)), s, cache, compiled,
                                      key=f"montecarlo-{run}-cases-{s}", pure=False): s for s in starts}
