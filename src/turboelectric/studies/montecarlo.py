@@ -40,7 +40,7 @@ import pyarrow.parquet as pq
 
 from turboelectric.control.closed_loop import DT
 from turboelectric.errors import InputError
-from turboelectric.report.writer import atomic_folder, write_json
+from turboelectric.report.writer import atomic_folder, release_memory, write_json
 from turboelectric.studies.montecarlo_dask import fly_on_cluster
 from turboelectric.studies.montecarlo_fleet import (
     BLOCK,
@@ -128,6 +128,7 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
     run = study_setup(out, system=system, ctrl=ctrl, progress=progress, force=force)
     out, system, ctrl, say = run.out, run.system, run.ctrl, run.say
     samples = draw_samples(spec, int(cases))
+    release_memory()  # the design's programs: the fleet needs none of them
     say(f"flying {cases:,} takeoffs" + (" and cruise steps" if cruise_step else "") + f" in blocks of {BLOCK}"
         + (f" on {workers} Dask workers" if workers else f" on the cluster at {scheduler}" if scheduler else ""))
     t0 = time.perf_counter()
@@ -148,6 +149,7 @@ def run_montecarlo(out: Path, cases: int, *, spec: MonteCarloSpec | None = None,
         say(f"differentiating {n_grad} converged cases by their health scalars on this process (forward mode "
             "through the loop; its first compilation takes minutes)")
         t1 = time.perf_counter()
+        release_memory()  # what the fleet traced: the gradients' program is the largest (kept programs stay)
         try:
             gradients = fleet_gradients(system, ctrl, samples, cols, n_grad)
         except Exception as err:  # noqa: BLE001  (a flown fleet is kept: the summary says what failed)
