@@ -176,6 +176,32 @@ def test_the_flight_order_groups_the_days_and_comes_back_to_case_order():
     assert back["label"].tolist() == [f"c{i}" for i in range(500)]
 
 
+def test_a_program_not_prepared_leaves_the_blocks_to_compile_it_and_a_cluster_may_still_be_joining():
+    """A prepare that fails is the prepare task's answer (the blocks then compile for
+    themselves), never an error that fails every block; with no worker joined yet, the
+    prepares are not pinned to one (Dask refuses a placement naming none)."""
+    from turboelectric.studies import montecarlo_dask as md
+
+    assert md._prepare(None, None, "fly", None).startswith("fly: not prepared (InputError")
+    assert md._placed([], 0) == {}
+    assert md._placed(["tcp://a", "tcp://b"], 3) == {"workers": ["tcp://b"], "allow_other_workers": True}
+
+
+@pytest.mark.slow
+def test_the_fleet_flies_in_flight_order_and_answers_in_case_order(system, ctrl, samples):
+    """fly_fleet (one process) is fly_blocks over the cases sorted by flight_order, each
+    row given back to its case."""
+    from turboelectric.studies.montecarlo import fly_fleet
+
+    cols = fly_fleet(system, ctrl, samples, cruise=False)
+    order = mf.flight_order(samples)
+    flown = mf.fly_blocks(system, ctrl, mf.nominal_trims(system, ctrl), samples.take(order), range(3))
+    np.testing.assert_array_equal(cols["case"], np.arange(N))
+    for k, v in flown.items():
+        if k != "case":
+            np.testing.assert_array_equal(cols[k][order], v, err_msg=k)
+
+
 @pytest.mark.slow
 def test_prepared_programs_are_the_ones_a_block_flies(system, ctrl, fleet):
     """The programs a Dask worker compiles before the first block (`prepare_programs`, from

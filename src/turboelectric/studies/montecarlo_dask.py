@@ -9,13 +9,14 @@ results to the last bit (on workers of the same CPU and build: the last bits of 
 point differ between instruction sets). The system, the controller and the nominal trims are
 tasks of their own, computed once on a worker and fetched by the others (not scattered:
 scattered data a killed worker held cannot be recovered, a task's result can be computed
-again). Before the first block, each of a block's programs is compiled by one worker
+again). Before the first block, where there is a compiled-program cache on disk (the one
+this process uses, which the command sets from TURBOELECTRIC_JAX_CACHE; shared by workers
+on one file system), each of a block's programs is compiled by one worker
 (`montecarlo_fleet.prepare_programs`), the programs on different workers side by side,
-while this process solves the nominal trims: every other worker then loads it from the
-compiled-program cache on disk this process uses (the command sets it from
-TURBOELECTRIC_JAX_CACHE; shared by workers on one file system) instead of compiling it too. A worker that dies loses its running task;
-Dask hands that task to another worker, and its blocks are counted once because the
-results are gathered by task, not appended as they arrive.
+while this process solves the nominal trims: every other worker then loads it from that
+cache instead of compiling it too. A worker that dies loses its running task; Dask hands
+that task to another worker, and its blocks are counted once because the results are
+gathered by task, not appended as they arrive.
 """
 
 from __future__ import annotations
@@ -50,12 +51,26 @@ def _use(cache: str | None) -> None:
         use_compilation_cache(cache)
 
 
+def _release_if_alone() -> None:
+    """Release what compiling left (`report.writer.release_memory`; kept programs outlive
+    it) where this worker runs one task at a time: a cache cleared under another thread's
+    tracing would only cost it, never help."""
+    from distributed import get_worker  # noqa: PLC0415 (only on a worker)
+
+    if getattr(get_worker(), "nthreads", 1) == 1:
+        release_memory()
+
+
 def _prepare(system, ctrl, program: str, cache: str | None) -> str:
+    """Compile one program for the blocks (module notes); a failure here only costs speed
+    (each block's worker then compiles for itself), so it is the task's answer, not an
+    error that would fail every block."""
     _use(cache)
-    prepare_programs(system, ctrl, program)
-    # what compiling left behind (its traces, the compiler's freed heap), not the program:
-    # kept programs outlive it
-    release_memory()
+    try:
+        prepare_programs(system, ctrl, program)
+    except Exception as err:  # noqa: BLE001  (the blocks compile it themselves, and say what fails)
+        return f"{program}: not prepared ({type(err).__name__}: {err})"
+    _release_if_alone()
     return program
 
 
@@ -71,8 +86,15 @@ def _task(system, ctrl, nominal: Nominal, part: FleetSamples, first_case: int, c
     cols["case"] = cols["case"] + first_case
     if _FIRST_TASK[0]:  # this worker's first blocks traced and loaded the programs another compiled
         _FIRST_TASK[0] = False
-        release_memory()
+        _release_if_alone()
     return cols
+
+
+def _placed(where: list, i: int) -> dict:
+    """Where the i-th program is compiled: on the i-th worker known (round the list), any
+    other allowed should that one be lost; unplaced while no worker has joined yet (a
+    cluster still scaling up)."""
+    return {"workers": [where[i % len(where)]], "allow_other_workers": True} if where else {}
 
 
 def _client(where, scheduler: str | None):
@@ -99,7 +121,7 @@ def _shared(value):
 def fly_on_cluster(system, ctrl, nominal: Nominal | Callable[[], Nominal], samples: FleetSamples, *,
                    workers: int | None = None, scheduler: str | None = None, blocks_per_task: int = BLOCKS_PER_TASK,
                    progress=None) -> dict:
-    """Every case's figures (as `fly_blocks` gives them, in case order), flown on a
+    """Every case's figures (as `fly_blocks` gives them, in the order of `samples`), flown on a
     LocalCluster of `workers` processes or on the cluster at `scheduler`; progress(cases
     done) as tasks finish. nominal: the Nominal trims, or a function that solves them
     (called once the workers are compiling, module notes)."""
@@ -129,13 +151,12 @@ def fly_on_cluster(system, ctrl, nominal: Nominal | Callable[[], Nominal], sampl
             # again (it cannot recover scattered data, and every task needing it fails)
             sys_f, ctrl_f = (client.submit(_shared, v, key=f"montecarlo-{run}-{name}", pure=False)
                              for name, v in (("system", system), ("controller", ctrl)))
-            # each program on its own worker where there are several (any other may take
-            # it over if that one is lost)
+            # each program on its own worker where there are several; without a cache on
+            # disk no worker could load another's, and each compiles its own at once
             where = sorted(client.scheduler_info()["workers"])
             compiled = [client.submit(_prepare, sys_f, ctrl_f, program, cache, pure=False,
-                                      key=f"montecarlo-{run}-compile-{program}",
-                                      workers=[where[i % len(where)]] if where else None, allow_other_workers=True)
-                        for i, program in enumerate(PROGRAMS)]
+                                      key=f"montecarlo-{run}-compile-{program}", **_placed(where, i))
+                        for i, program in enumerate(PROGRAMS)] if cache else []
             if callable(nominal):
                 nominal = nominal()
                 # this process flies nothing: the programs of the design and of the

@@ -5,12 +5,13 @@ in blocks of BLOCK cases side by side, each block trimmed in one program, flown 
 row of figures per case at once, so that ten thousand cases never hold their time series
 together.
 
-Why blocks of a fixed size, numbered from the first case: the cases flown side by side
-share the chord solver's Jacobian refreshes and the quiet-step holding (a step is held
-only when every lane may hold), so a case's last digits depend on its neighbours. With
-the blocks fixed by case number, a case has the same neighbours however the work is split
-(one process, or any number of Dask workers, each handed whole blocks), and the results
-are the same to the last bit.
+Why blocks of a fixed size, numbered from the first case flown: the cases flown side by
+side share the chord solver's Jacobian refreshes and the quiet-step holding (a step is held
+only when every lane may hold), so a case's last digits depend on its neighbours. With the
+blocks fixed by position in the flight order, a case has the same neighbours however the
+work is split (one process, or any number of Dask workers, each handed whole blocks), and
+the results are the same to the last bit. (The flight order sorts every case drawn, so a
+case's neighbours, and its last digits, can change with the number of cases.)
 
 Why the cases are flown sorted (`flight_order`): the lanes of a block iterate in lockstep,
 so a block costs what its slowest case costs, and one case that moves at idle (a hot day
