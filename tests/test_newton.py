@@ -117,3 +117,20 @@ def test_step_limit_shortens_long_steps_keeps_short_ones_and_has_a_tangent_at_ze
     np.testing.assert_array_equal(limit_step(jnp.array([0.1, jnp.nan]), 0.25), [0.1, 0.0])
     tangent = jax.jacfwd(lambda d: limit_step(d, 0.25))(jnp.zeros(2))
     assert np.all(np.isfinite(np.asarray(tangent)))
+
+
+def test_a_jacobian_by_blocks_is_the_jacobian_of_a_block_diagonal_system():
+    """block_jacobian seeds every block's j-th column in one pass: for a system whose
+    residuals depend only on their own block's unknowns it is jax.jacfwd's Jacobian, with
+    blocks of unequal size (3, 1, 2)."""
+    from turboelectric.solvers.chord import block_jacobian
+
+    def f(x):
+        a, b, c = x[:3], x[3:4], x[4:]
+        return jnp.concatenate([jnp.array([a[0] * a[1], jnp.sin(a[2]) + a[0] ** 2, a[1] * a[2] ** 3]), jnp.exp(b),
+                                jnp.array([c[0] * c[1], c[1] - c[0] ** 2])])
+
+    x = jnp.array([0.3, -1.2, 0.7, 0.1, 2.0, -0.4])
+    full = np.asarray(jax.jacfwd(f)(x))
+    np.testing.assert_allclose(np.asarray(block_jacobian(f, x, (3, 1, 2))), full, rtol=1e-15, atol=0.0)
+    assert np.count_nonzero(full) > 0

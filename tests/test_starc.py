@@ -178,3 +178,39 @@ def test_system_request_limits_are_the_ratings(request_, refused):
     else:
         with pytest.raises(ValueError, match=refused):
             check_starc_request(**args)
+
+
+def test_the_flow_balance_jacobian_is_block_diagonal_by_machine(design, cruise):
+    """No flow residual depends on another machine's unknowns (systems.starc_abl's
+    FLOW_BLOCKS): at points scattered around a cruise steady state and an idle one
+    (unknowns, spool speeds, fuel flows, one string open), every entry of the full
+    forward-mode Jacobian off the blocks is exactly zero, and the Jacobian by blocks
+    (one pass per column of the largest block, what the closed loop refreshes) equals it."""
+    from turboelectric.solvers.chord import block_jacobian
+    from turboelectric.systems.starc_abl import FLOW_BLOCKS, N_UNKNOWNS
+
+    sizes = np.asarray(FLOW_BLOCKS)
+    assert sizes.sum() == N_UNKNOWNS
+    block = np.repeat(np.arange(sizes.size), sizes)
+    off = block[:, None] != block[None, :]
+    rng = np.random.default_rng(7)
+    idle = _solve(design, power=0.3e6, where=(0.0, 0.0, 62.0))
+    checked = 0
+    for point in (cruise, idle):
+        x0, s0 = np.asarray(plant_unknowns(point.newton.x)), np.asarray(point.states)
+        for k in range(6):
+            u = point.inputs
+            if k % 3 == 2:
+                u = dataclasses.replace(u, connected=jnp.asarray([1.0, 0.0]))
+            Wf2 = u.gtf2.Wf * (1.0 + 0.05 * rng.standard_normal())
+            u = dataclasses.replace(u, gtf2=dataclasses.replace(u.gtf2, Wf=Wf2))
+            x = jnp.asarray(x0 * (1.0 + 0.02 * rng.standard_normal(x0.shape)))
+            s = jnp.asarray(s0 * (1.0 + 0.02 * rng.standard_normal(s0.shape)))
+            f = lambda x, s=s, u=u: starc_plant(design, x, s, u)[0]  # noqa: E731
+            full = np.asarray(jax.jacfwd(f)(x))
+            assert np.isfinite(full).all()
+            assert (full[off] == 0.0).all()
+            assert (full[~off] != 0.0).sum() > 2 * N_UNKNOWNS  # the blocks are not empty themselves
+            np.testing.assert_allclose(np.asarray(block_jacobian(f, x, FLOW_BLOCKS)), full, rtol=1e-12, atol=0.0)
+            checked += 1
+    assert checked == 12

@@ -34,7 +34,7 @@ from turboelectric.gas.atmosphere import P0, isa
 from turboelectric.solvers.pwlm import PWLM
 from turboelectric.solvers.transient import StepCarry, make_step
 from turboelectric.systems.gtf import GTFInputs
-from turboelectric.systems.starc_abl import STARCDesign, STARCInputs, starc_plant
+from turboelectric.systems.starc_abl import FLOW_BLOCKS, STARCDesign, STARCInputs, starc_plant
 
 __all__ = [
     "DT",
@@ -331,7 +331,8 @@ def make_loop_step(system: STARCDesign, ctrl: ControllerDesign, base: STARCInput
     # controllers), so a Jacobian that merely contracts is kept too long: ask for a fresh one
     # unless an iteration gains a factor 20 (a fresh one gains about 1000).
     plant_step = make_step(starc_plant, system, dt, method=method, measure=_measure, refresh_ratio=0.05,
-                           batch_axis=batch_axis, tol=LOOP_TOL, differentiable=differentiable)
+                           batch_axis=batch_axis, tol=LOOP_TOL, differentiable=differentiable,
+                           jacobian_blocks=FLOW_BLOCKS)
 
     def step(state: LoopState, row):
         dt = dt_fixed if row.get("dt_s") is None else row["dt_s"]

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 from turboelectric.solvers.newton import blank_evaluation, limit_step, select
 from turboelectric.status import SolverStatus, residual_norm, solve_status
 
-__all__ = ["ChordResult", "chord_solve", "chord_solve_implicit"]
+__all__ = ["ChordResult", "block_jacobian", "chord_solve", "chord_solve_implicit"]
 
 
 @jax.tree_util.register_dataclass
@@ -48,8 +48,23 @@ class ChordResult:
         return self.status == SolverStatus.CONVERGED
 
 
+def block_jacobian(f, x, blocks):
+    """The Jacobian of f at x (square: residual i belongs to unknown i's block) where it is
+    block-diagonal, `blocks` the sizes of its diagonal blocks in order, by one
+    forward-mode pass per column of the largest block instead of one per unknown: the
+    blocks' columns are seeded together (column j of every block in pass j), each block's
+    rows read from its own columns' pass, and every entry off the blocks is zero. Exact
+    only where no residual depends on another block's unknowns (the caller's structure)."""
+    sizes = tuple(int(b) for b in blocks)
+    seed_of = jnp.concatenate([jnp.arange(b) for b in sizes])
+    block_of = jnp.concatenate([jnp.full(b, k) for k, b in enumerate(sizes)])
+    seeds = (seed_of[None, :] == jnp.arange(max(sizes))[:, None]).astype(jnp.result_type(x))
+    passes = jax.vmap(lambda t: jax.jvp(f, (x,), (t,))[1])(seeds)  # (passes, residuals)
+    return jnp.where(block_of[:, None] == block_of[None, :], passes[seed_of, :].T, 0.0)
+
+
 def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, refresh_ratio=0.25,
-                max_step=0.25, batch_axis=None) -> ChordResult:
+                max_step=0.25, batch_axis=None, jacobian_blocks=None) -> ChordResult:
     """Solve r(x) = 0 from x0 using the inverse Jacobian J_inv0 until it stops contracting,
     then fresh Jacobians.
 
@@ -66,8 +81,15 @@ def chord_solve(fn, x0, J_inv0, *, need_jacobian=False, tol=1e-10, max_iter=30, 
     both branches, so every iteration would pay for a Jacobian; with the axis named, the
     flag is reduced over the batch first and one refresh serves every member whenever any
     of them needs it.
+    jacobian_blocks: the sizes of the diagonal blocks where the system's Jacobian is
+    block-diagonal by construction (`block_jacobian`: a refresh then costs one forward
+    pass per column of the largest block), or None (every column its own pass).
     """
-    jac = jax.jacfwd(lambda x: fn(x)[0])
+    residual = lambda x: fn(x)[0]  # noqa: E731
+    if jacobian_blocks is None:
+        jac = jax.jacfwd(residual)
+    else:
+        jac = lambda x: block_jacobian(residual, x, jacobian_blocks)  # noqa: E731
 
     def not_done(s):
         x, r, aux, J_inv, need, k, nj, started = s

@@ -99,7 +99,8 @@ def initial_carry(s0, x0) -> StepCarry:
 
 
 def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-10, max_iter: int = 30,
-              measure=None, refresh_ratio: float = 0.25, batch_axis=None, differentiable: bool = False):
+              measure=None, refresh_ratio: float = 0.25, batch_axis=None, differentiable: bool = False,
+              jacobian_blocks=None):
     """One fixed step of the T-MATS scheme as a function step(carry, u) -> (carry, record),
     to be driven by `lax.scan`: by `simulate` on a table of inputs, or by a closed loop
     whose controller computes u from the previous record's `measured`. Inputs are held
@@ -108,7 +109,9 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
     length may be overridden per call (step(carry, u, dt=h), h traceable: a multi-rate
     profile). batch_axis: see solvers.chord (cases vmapped under that axis name).
     differentiable: each solve's root carries reverse-mode derivatives too
-    (`solvers.chord.chord_solve_implicit`: one more plant evaluation per solve)."""
+    (`solvers.chord.chord_solve_implicit`: one more plant evaluation per solve).
+    jacobian_blocks: the diagonal blocks of the plant's flow-balance Jacobian where it is
+    block-diagonal by construction (solvers.chord.block_jacobian), or None."""
     if method not in ("rk4", "euler"):
         raise InputError(f"integrator {method!r} is not one of 'rk4', 'euler'")
 
@@ -123,7 +126,7 @@ def make_step(plant, params, dt: float, *, method: str = "rk4", tol: float = 1e-
         # plant in every compiled closed loop.
         return (chord_solve_implicit if differentiable else chord_solve)(
             fn, x, J_inv, need_jacobian=need, tol=tol, max_iter=max_iter, refresh_ratio=refresh_ratio,
-            batch_axis=batch_axis)
+            batch_axis=batch_axis, jacobian_blocks=jacobian_blocks)
 
     # Butcher weights of the explicit stages. The stages run in one scan so the plant and
     # its Newton are compiled once, not once per stage; the first stage solves at the

@@ -32,6 +32,13 @@ from turboelectric.systems.tailfan import TailFanDesign, TailFanInputs, TailFanO
 N_FLOW_GTF = 7
 N_FLOW_TAILFAN = 2
 N_UNKNOWNS = 2 * N_FLOW_GTF + N_FLOW_TAILFAN + 2
+# The flow balance's residuals come in the order of its unknowns, machine by machine (GTF1,
+# GTF2, the tail fan, each string's bus voltage), and none depends on another machine's
+# unknowns: the machines meet through the spools' torques (a generator's power is an LP
+# extraction, which enters the torque balance, a state's derivative) and the motors'
+# commanded torque, never through the flows. Its Jacobian is block-diagonal in these
+# blocks (solvers.chord.block_jacobian; tests/test_starc.py checks it).
+FLOW_BLOCKS = (N_FLOW_GTF, N_FLOW_GTF, N_FLOW_TAILFAN, 1, 1)
 STATE_NAMES = ("N_L1", "N_H1", "N_L2", "N_H2", "N_tail")
 
 
